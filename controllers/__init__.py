@@ -1,0 +1,1 @@
+"""Model-based parts: contact trigger, instructions, OSQP limit projection, leg kinematics."""

@@ -1,0 +1,1 @@
+"""Learning: the batched MuJoCo environment, PPO, evaluation and export."""

@@ -1,0 +1,1 @@
+"""Robot and world models: ``RobotSpec`` presets, URDF/MJCF generation, loaders, terrain."""
