@@ -1,0 +1,393 @@
+"""``RobotSpec``: one description of a wheeled biped, the single source of every model.
+
+A spec describes the left leg; the right leg is its mirror image (``y -> -y``) with LimX's mirrored
+joint axes (:mod:`models.names`). URDF (Pinocchio) and MJCF (MuJoCo) are both generated from it
+(:mod:`models.kinematic_tree`), so the two simulators see exactly the same robot.
+
+Every field states its unit. Vectors are ``(x, y, z)`` in the parent link's frame, x forward,
+z up, at the zero joint configuration. Inertias are principal moments about the link's centre
+of mass, aligned with the link frame.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import typing
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+from models.errors import InvalidValueError, LegCannotReachGroundError, UnknownNameError
+
+Vec3 = tuple[float, float, float]
+Range = tuple[float, float]
+
+TYRES = ("pneumatic", "solid")
+
+#: Clearance [m] by which the wheel's lowest point must be below every other collision shape of
+#: the robot at its default pose; less than this and the body would touch flat ground first.
+GROUND_CLEARANCE_MARGIN = 0.01
+
+
+@dataclass(frozen=True)
+class RobotSpec:
+    """A wheeled biped with abad, hip-pitch, knee-pitch and wheel joints per leg."""
+
+    name: str
+    """Robot name, used for file names and model names."""
+
+    # --- base -----------------------------------------------------------------------------
+    base_mass: float
+    """Base (trunk) mass including payload [kg]."""
+    base_com: Vec3
+    """Base centre of mass in the base frame [m]."""
+    base_inertia: Vec3
+    """Base principal moments of inertia (ixx, iyy, izz) about its CoM [kg m^2]."""
+    base_size: Vec3
+    """Full size of the base collision box (x, y, z) [m]."""
+    base_box_centre: Vec3
+    """Centre of the base collision box in the base frame [m]."""
+
+    # --- leg geometry (left leg; right = mirror) --------------------------------------------
+    base_to_abad: Vec3
+    """Origin of the abad joint in the base frame [m]."""
+    abad_to_hip: Vec3
+    """Origin of the hip-pitch joint in the abad link frame [m]."""
+    hip_to_knee: Vec3
+    """Origin of the knee-pitch joint in the hip (thigh) link frame [m]."""
+    knee_to_wheel: Vec3
+    """Wheel centre (wheel joint origin) in the knee (shank) link frame [m]."""
+    leg_link_radius: float
+    """Radius of the thigh and shank collision capsules [m]."""
+
+    # --- link inertials ----------------------------------------------------------------------
+    abad_mass: float
+    """Abad link mass [kg]."""
+    abad_com: Vec3
+    """Abad link CoM in its frame [m]."""
+    abad_inertia: Vec3
+    """Abad link principal inertia [kg m^2]."""
+    hip_mass: float
+    """Hip (thigh) link mass [kg]."""
+    hip_com: Vec3
+    """Thigh CoM in its frame [m]."""
+    hip_inertia: Vec3
+    """Thigh principal inertia [kg m^2]."""
+    knee_mass: float
+    """Knee (shank) link mass [kg]."""
+    knee_com: Vec3
+    """Shank CoM in its frame [m]."""
+    knee_inertia: Vec3
+    """Shank principal inertia [kg m^2]."""
+    wheel_mass: float
+    """Wheel mass (tyre and hub) [kg]."""
+    wheel_inertia_axial: float
+    """Wheel moment of inertia about its spin axis (y) [kg m^2]."""
+    wheel_inertia_radial: float
+    """Wheel moment of inertia about a diameter (x and z) [kg m^2]."""
+
+    # --- wheel and tyre ----------------------------------------------------------------------
+    wheel_radius: float
+    """Wheel (tyre) radius [m]."""
+    wheel_width: float
+    """Wheel (tyre) width along its axis [m]."""
+    tyre: str
+    """Tyre type: ``"pneumatic"`` or ``"solid"``."""
+    tyre_timeconst: float
+    """Contact softness: MuJoCo ``solref`` time constant of the tyre contact [s] (softer = larger;
+    keep >= 2 physics steps)."""
+    tyre_dampratio: float
+    """MuJoCo ``solref`` damping ratio of the tyre contact [-] (1 = critical)."""
+    tyre_friction: float
+    """Sliding friction coefficient of the tyre [-]."""
+
+    # --- joint limits (left leg; right leg mirrored) ----------------------------------------
+    abad_range: Range
+    """Abad position limits (lower, upper) [rad]."""
+    hip_range: Range
+    """Hip-pitch position limits [rad]."""
+    knee_range: Range
+    """Knee-pitch position limits [rad]."""
+    abad_velocity_limit: float
+    """Abad speed limit [rad/s]."""
+    hip_velocity_limit: float
+    """Hip-pitch speed limit [rad/s]."""
+    knee_velocity_limit: float
+    """Knee-pitch speed limit [rad/s]."""
+    wheel_velocity_limit: float
+    """Wheel speed limit [rad/s]."""
+    abad_torque_limit: float
+    """Abad torque limit [N m]."""
+    hip_torque_limit: float
+    """Hip-pitch torque limit [N m]."""
+    knee_torque_limit: float
+    """Knee-pitch torque limit [N m]."""
+    wheel_torque_limit: float
+    """Wheel torque limit [N m]."""
+    leg_armature: float
+    """Reflected rotor inertia of each leg joint (MJCF ``armature``) [kg m^2]."""
+    wheel_armature: float
+    """Reflected rotor inertia of each wheel joint [kg m^2]."""
+
+    # --- control ----------------------------------------------------------------------------
+    leg_kp: float
+    """Leg joint PD stiffness [N m/rad]."""
+    leg_kd: float
+    """Leg joint PD damping [N m s/rad]."""
+    wheel_kd: float
+    """Wheel velocity gain: tau = wheel_kd (qd_target - qd) [N m s/rad]."""
+    leg_action_scale: float
+    """Leg position target per unit action, around the default pose [rad]."""
+    wheel_action_scale: float
+    """Wheel velocity target per unit action [rad/s]."""
+    default_abad: float
+    """Default (standing) abad angle of the left leg [rad]."""
+    default_hip: float
+    """Default hip-pitch angle of the left leg [rad]."""
+    default_knee: float
+    """Default knee-pitch angle of the left leg [rad]."""
+
+    def __post_init__(self) -> None:
+        validate(self)
+
+    def replace(self, **changes: Any) -> RobotSpec:
+        """A copy with some fields changed, validated (e.g. ``spec.replace(wheel_radius=0.10)``)."""
+        unknown = set(changes) - set(field_names())
+        if unknown:
+            raise UnknownNameError("RobotSpec field", sorted(unknown)[0], field_names())
+        return dataclasses.replace(self, **changes)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready dict of every field (tuples become lists)."""
+        return {f.name: _jsonable(getattr(self, f.name)) for f in dataclasses.fields(self)}
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> RobotSpec:
+        """Inverse of :meth:`to_dict`; unknown or missing keys raise a typed error."""
+        names = field_names()
+        for key in data:
+            if key not in names:
+                raise UnknownNameError("RobotSpec field", str(key), names)
+        missing = [n for n in names if n not in data]
+        if missing:
+            raise InvalidValueError(
+                missing[0], None, "a value", "the spec file is incomplete; export it again"
+            )
+        return cls(**{n: _coerce(n, data[n]) for n in names})
+
+    @property
+    def total_mass(self) -> float:
+        """Mass of the whole robot [kg]."""
+        leg = self.abad_mass + self.hip_mass + self.knee_mass + self.wheel_mass
+        return self.base_mass + 2.0 * leg
+
+    @property
+    def thigh_length(self) -> float:
+        """Hip-to-knee distance [m]."""
+        return _norm(self.hip_to_knee)
+
+    @property
+    def shank_length(self) -> float:
+        """Knee-to-wheel-centre distance [m]."""
+        return _norm(self.knee_to_wheel)
+
+
+def field_names() -> tuple[str, ...]:
+    """Names of every ``RobotSpec`` field, in declaration order."""
+    return tuple(f.name for f in dataclasses.fields(RobotSpec))
+
+
+def field_docs() -> dict[str, str]:
+    """Field name -> its docstring (with unit), read from the class body."""
+    import ast
+    import inspect
+    import textwrap
+
+    tree = ast.parse(textwrap.dedent(inspect.getsource(RobotSpec)))
+    body = tree.body[0].body  # type: ignore[attr-defined]
+    docs: dict[str, str] = {}
+    for node, nxt in zip(body, body[1:], strict=False):
+        if (
+            isinstance(node, ast.AnnAssign)
+            and isinstance(node.target, ast.Name)
+            and isinstance(nxt, ast.Expr)
+            and isinstance(nxt.value, ast.Constant)
+            and isinstance(nxt.value.value, str)
+        ):
+            docs[node.target.id] = " ".join(nxt.value.value.split())
+    return docs
+
+
+def _jsonable(value: Any) -> Any:
+    return list(value) if isinstance(value, tuple) else value
+
+
+def _norm(v: Vec3) -> float:
+    return math.sqrt(sum(c * c for c in v))
+
+
+def _field_type(name: str) -> Any:
+    return typing.get_type_hints(RobotSpec)[name]
+
+
+def _coerce(name: str, value: Any) -> Any:
+    """Convert a JSON or CLI value to the field's type, with a typed error on failure."""
+    hint = _field_type(name)
+    try:
+        if hint is float:
+            if isinstance(value, bool):
+                raise TypeError
+            return float(value)
+        if hint is str:
+            if not isinstance(value, str):
+                raise TypeError
+            return value
+        # tuple[float, ...] (Vec3 or Range)
+        n = len(typing.get_args(hint))
+        if isinstance(value, str):
+            parts = [p for p in value.replace("(", "").replace(")", "").split(",") if p.strip()]
+        else:
+            parts = list(value)
+        if len(parts) != n:
+            raise TypeError
+        return tuple(float(p) for p in parts)
+    except (TypeError, ValueError):
+        kind = {float: "a number", str: "a string"}.get(hint, "")
+        if not kind:
+            n = len(typing.get_args(hint))
+            kind = f"{n} comma-separated numbers (e.g. {','.join(['0.1'] * n)})"
+        raise InvalidValueError(name, value, kind) from None
+
+
+def parse_overrides(assignments: list[str] | tuple[str, ...]) -> dict[str, Any]:
+    """Parse ``["wheel_radius=0.10", "base_com=0.05,0,-0.16"]`` into typed field values.
+
+    Raises:
+        InvalidValueError: An assignment without ``=`` or a value of the wrong type.
+        UnknownNameError: A name that is not a ``RobotSpec`` field.
+    """
+    result: dict[str, Any] = {}
+    names = field_names()
+    for item in assignments:
+        if "=" not in item:
+            raise InvalidValueError("--set", item, "FIELD=VALUE", "e.g. --set wheel_radius=0.10")
+        key, value = (s.strip() for s in item.split("=", 1))
+        if key not in names:
+            raise UnknownNameError("RobotSpec field", key, names)
+        result[key] = _coerce(key, value)
+    return result
+
+
+def _positive(spec: RobotSpec, name: str, unit: str) -> None:
+    value = getattr(spec, name)
+    values = value if isinstance(value, tuple) else (value,)
+    for v in values:
+        if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+            raise InvalidValueError(name, value, f"> 0 {unit}".rstrip(), f"set a positive {name}")
+
+
+def _finite(spec: RobotSpec, name: str) -> None:
+    value = getattr(spec, name)
+    values = value if isinstance(value, tuple) else (value,)
+    if not all(isinstance(v, (int, float)) and math.isfinite(v) for v in values):
+        raise InvalidValueError(name, value, "finite numbers")
+
+
+def _inertia_valid(spec: RobotSpec, name: str, moments: Vec3) -> None:
+    a, b, c = moments
+    if min(a + b - c, a + c - b, b + c - a) < -1e-12:
+        raise InvalidValueError(
+            name,
+            moments,
+            "principal moments satisfying the triangle inequality (a + b >= c for every order)",
+            "a physical body cannot have these moments; check the numbers",
+        )
+
+
+def validate(spec: RobotSpec) -> None:
+    """Check every field; raise a typed error naming the first bad field.
+
+    Raises:
+        InvalidValueError: A value outside its valid range.
+        LegCannotReachGroundError: The wheel is not the lowest point at the default pose.
+    """
+    types = typing.get_type_hints(RobotSpec)
+    for f in dataclasses.fields(spec):
+        hint = types[f.name]
+        value = getattr(spec, f.name)
+        if hint is float:
+            _finite(spec, f.name)
+        elif hint is not str:
+            if not isinstance(value, tuple) or len(value) != len(typing.get_args(hint)):
+                n = len(typing.get_args(hint))
+                raise InvalidValueError(f.name, value, f"a tuple of {n} numbers")
+            _finite(spec, f.name)
+    if not spec.name or not spec.name.replace("-", "_").isidentifier():
+        raise InvalidValueError(
+            "name", spec.name, "a non-empty identifier (letters, digits, _ or -)"
+        )
+    for name in ("base_mass", "abad_mass", "hip_mass", "knee_mass", "wheel_mass"):
+        _positive(spec, name, "kg")
+    for name in ("base_inertia", "abad_inertia", "hip_inertia", "knee_inertia"):
+        _positive(spec, name, "kg m^2")
+        _inertia_valid(spec, name, getattr(spec, name))
+    for name in ("wheel_inertia_axial", "wheel_inertia_radial"):
+        _positive(spec, name, "kg m^2")
+    _inertia_valid(
+        spec,
+        "wheel_inertia_axial",
+        (spec.wheel_inertia_radial, spec.wheel_inertia_axial, spec.wheel_inertia_radial),
+    )
+    for name in ("base_size", "leg_link_radius", "wheel_radius", "wheel_width"):
+        _positive(spec, name, "m")
+    if spec.tyre not in TYRES:
+        raise UnknownNameError("tyre", spec.tyre, TYRES)
+    _positive(spec, "tyre_timeconst", "s")
+    _positive(spec, "tyre_dampratio", "")
+    _positive(spec, "tyre_friction", "")
+    for kind in ("abad", "hip", "knee"):
+        rng: Range = getattr(spec, f"{kind}_range")
+        default = getattr(spec, f"default_{kind}")
+        if not rng[0] < rng[1]:
+            raise InvalidValueError(
+                f"{kind}_range", rng, "lower < upper [rad]", "swap or widen the limits"
+            )
+        if not rng[0] <= default <= rng[1]:
+            raise InvalidValueError(
+                f"default_{kind}", default, f"within {kind}_range [{rng[0]}, {rng[1]}] rad"
+            )
+        _positive(spec, f"{kind}_velocity_limit", "rad/s")
+        _positive(spec, f"{kind}_torque_limit", "N m")
+    _positive(spec, "wheel_velocity_limit", "rad/s")
+    _positive(spec, "wheel_torque_limit", "N m")
+    for name in ("leg_armature", "wheel_armature", "leg_kd"):
+        if getattr(spec, name) < 0:
+            raise InvalidValueError(name, getattr(spec, name), ">= 0")
+    for name in ("leg_kp", "wheel_kd", "leg_action_scale", "wheel_action_scale"):
+        _positive(spec, name, "")
+    if spec.wheel_radius <= spec.leg_link_radius:
+        raise InvalidValueError(
+            "wheel_radius",
+            spec.wheel_radius,
+            f"> leg_link_radius = {spec.leg_link_radius} m",
+            "the shank capsule would stick out of the wheel; reduce leg_link_radius",
+        )
+    _check_reaches_ground(spec)
+
+
+def _check_reaches_ground(spec: RobotSpec) -> None:
+    """The wheel must be the lowest collision shape at the default pose."""
+    from models.kinematic_tree import lowest_points_at_default_pose
+
+    lowest = lowest_points_at_default_pose(spec)
+    wheel_bottom = lowest.pop("wheel")
+    other_name, other_z = min(lowest.items(), key=lambda kv: kv[1])
+    if wheel_bottom > other_z - GROUND_CLEARANCE_MARGIN:
+        raise LegCannotReachGroundError(
+            "knee_to_wheel",
+            spec.knee_to_wheel,
+            f"a leg whose wheel bottom (z = {wheel_bottom:.3f} m in the base frame) lies at least "
+            f"{GROUND_CLEARANCE_MARGIN} m below the {other_name} (z = {other_z:.3f} m)",
+            "lengthen the leg, enlarge wheel_radius or change the default pose",
+        )
