@@ -110,6 +110,26 @@ class Leg:
         hip_origin = hip_parent * self.model.jointPlacements[self.joint_id(self.hip_joint)]
         return np.asarray(hip_origin.actInv(poses[self.wheel_joint].translation))
 
+    def lift_signs(self, probe: float = 0.1) -> tuple[int, int]:
+        """Signs (hip, knee) of the paper's 1:2 hip:knee motion that lift the wheel.
+
+        Found on the model, not assumed from axis conventions: of the four sign pairs, the one
+        whose ``(hip, knee) = (s_h probe, 2 s_k probe)`` [rad] raises the wheel centre most per
+        unit of fore-aft shift. For Tron1's left leg this is (+1, +1), for its right (-1, -1).
+        """
+        base = self.wheel_centre_in_root(self.q_hip_reference, self.q_knee_reference)
+        best: tuple[float, tuple[int, int]] | None = None
+        for sh in (1, -1):
+            for sk in (1, -1):
+                moved = self.wheel_centre_in_root(
+                    self.q_hip_reference + sh * probe, self.q_knee_reference + 2 * sk * probe
+                )
+                score = float(moved[2] - base[2] - abs(moved[0] - base[0]))
+                if best is None or score > best[0]:
+                    best = (score, (sh, sk))
+        assert best is not None
+        return best[1]
+
     def pitch_axis_in_root(self) -> np.ndarray:
         """Unit hip axis in the root frame at the reference pose (3,)."""
         return _axis_in_world(self.model, self._data, self.q_reference, self.joint_id(self.hip_joint))

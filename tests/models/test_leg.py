@@ -65,6 +65,7 @@ def test_paper_lift_signs_raise_the_wheel_straight_up() -> None:
     spec = get_robot("tron1")
     for side, sign in (("L", 1.0), ("R", -1.0)):
         leg = leg_from_spec(spec, side)  # type: ignore[arg-type]
+        assert leg.lift_signs() == (int(sign), int(sign))
         low = leg.wheel_centre_in_root(0.0, 0.0)
         high = leg.wheel_centre_in_root(sign * 0.5, sign * 1.0)
         assert high[2] - low[2] == pytest.approx(0.207, abs=1e-3)
