@@ -28,8 +28,10 @@ Vec3 = tuple[float, float, float]
 
 @dataclass(frozen=True)
 class Inertial:
-    """Mass properties of a body: mass [kg], CoM in the body frame [m], principal inertia
-    aligned with the body frame [kg m^2]."""
+    """Mass properties of a body.
+
+    Mass [kg], CoM in the body frame [m], principal inertia aligned with the body frame [kg m^2].
+    """
 
     mass: float
     com: Vec3
@@ -229,9 +231,9 @@ def body_poses(
 
 def _geom_lowest_z(geom: Geom, rot: np.ndarray, pos: np.ndarray) -> float:
     if geom.kind == "box":
-        corners = np.array(
-            [[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]
-        ) * (np.asarray(geom.size) / 2)
+        corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * (
+            np.asarray(geom.size) / 2
+        )
         world = (rot @ (np.asarray(geom.centre) + corners).T).T + pos
         return float(world[:, 2].min())
     if geom.kind == "capsule":
@@ -240,14 +242,14 @@ def _geom_lowest_z(geom: Geom, rot: np.ndarray, pos: np.ndarray) -> float:
     axis = rot @ np.array([0.0, 1.0, 0.0])
     centre = rot @ np.asarray(geom.centre) + pos
     az = abs(float(axis[2]))
-    return float(
-        centre[2] - geom.length / 2 * az - geom.radius * np.sqrt(max(0.0, 1.0 - az * az))
-    )
+    return float(centre[2] - geom.length / 2 * az - geom.radius * np.sqrt(max(0.0, 1.0 - az * az)))
 
 
 def lowest_points_at_default_pose(spec: RobotSpec) -> dict[str, float]:
-    """Lowest z [m] in the base frame, at the default pose, of ``"wheel"`` (both wheels) and of
-    every other collision shape (keyed by geom name)."""
+    """Lowest z [m] in the base frame at the default pose of each collision shape.
+
+    Keyed by geom name, with both wheels together under ``"wheel"``.
+    """
     tree = robot_tree(spec)
     poses = body_poses(tree, default_joint_angles(spec))
     lowest: dict[str, float] = {}

@@ -132,7 +132,9 @@ class Leg:
 
     def pitch_axis_in_root(self) -> np.ndarray:
         """Unit hip axis in the root frame at the reference pose (3,)."""
-        return _axis_in_world(self.model, self._data, self.q_reference, self.joint_id(self.hip_joint))
+        return _axis_in_world(
+            self.model, self._data, self.q_reference, self.joint_id(self.hip_joint)
+        )
 
 
 def _axis_in_world(model: pin.Model, data: pin.Data, q: np.ndarray, jid: int) -> np.ndarray:
@@ -196,7 +198,10 @@ def leg_from_model(
     for role, name in (("hip", hip_joint), ("knee", knee_joint)):
         if model.joints[ids[name]].nq != 1 or model.joints[ids[name]].nv != 1:
             raise InvalidValueError(
-                role, name, "a 1-DoF revolute joint", f"{name} is {model.joints[ids[name]].shortname()}"
+                role,
+                name,
+                "a 1-DoF revolute joint",
+                f"{name} is {model.joints[ids[name]].shortname()}",
             )
     if not _is_ancestor(model, ids[hip_joint], ids[knee_joint]):
         raise InvalidValueError("knee", knee_joint, f"a joint below the hip {hip_joint!r}")

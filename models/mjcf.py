@@ -36,8 +36,9 @@ def _fmt(values: Sequence[float]) -> str:
 def _defaults(root: ET.Element, spec: RobotSpec) -> None:
     default = ET.SubElement(root, "default")
     robot = ET.SubElement(default, "default", {"class": ROBOT_CLASS})
-    ET.SubElement(robot, "geom", contype="2", conaffinity="1", condim="3", group="1",
-                  rgba="0.6 0.6 0.65 1")
+    ET.SubElement(
+        robot, "geom", contype="2", conaffinity="1", condim="3", group="1", rgba="0.6 0.6 0.65 1"
+    )
     ET.SubElement(robot, "joint", damping="0", frictionloss="0")
     wheel = ET.SubElement(robot, "default", {"class": WHEEL_CLASS})
     ET.SubElement(
@@ -56,33 +57,65 @@ def _geom(parent: ET.Element, geom: object) -> None:
 
     assert isinstance(geom, Geom)
     if geom.kind == "box":
-        ET.SubElement(parent, "geom", name=geom.name, type="box", pos=_fmt(geom.centre),
-                      size=_fmt([s / 2 for s in geom.size]))
+        ET.SubElement(
+            parent,
+            "geom",
+            name=geom.name,
+            type="box",
+            pos=_fmt(geom.centre),
+            size=_fmt([s / 2 for s in geom.size]),
+        )
     elif geom.kind == "capsule":
-        ET.SubElement(parent, "geom", name=geom.name, type="capsule",
-                      fromto=_fmt((*geom.start, *geom.end)), size=f"{geom.radius:.12g}")
+        ET.SubElement(
+            parent,
+            "geom",
+            name=geom.name,
+            type="capsule",
+            fromto=_fmt((*geom.start, *geom.end)),
+            size=f"{geom.radius:.12g}",
+        )
     else:
-        ET.SubElement(parent, "geom", {"class": WHEEL_CLASS}, name=geom.name, type="cylinder",
-                      pos=_fmt(geom.centre), zaxis="0 1 0",
-                      size=_fmt((geom.radius, geom.length / 2)))
+        ET.SubElement(
+            parent,
+            "geom",
+            {"class": WHEEL_CLASS},
+            name=geom.name,
+            type="cylinder",
+            pos=_fmt(geom.centre),
+            zaxis="0 1 0",
+            size=_fmt((geom.radius, geom.length / 2)),
+        )
 
 
 def _robot_body(worldbody: ET.Element, spec: RobotSpec, base_height: float) -> None:
     elements: dict[str, ET.Element] = {}
     for body in robot_tree(spec):
         if body.parent is None:
-            el = ET.SubElement(worldbody, "body", {"childclass": ROBOT_CLASS}, name=body.name,
-                               pos=_fmt((0.0, 0.0, base_height)))
+            el = ET.SubElement(
+                worldbody,
+                "body",
+                {"childclass": ROBOT_CLASS},
+                name=body.name,
+                pos=_fmt((0.0, 0.0, base_height)),
+            )
             ET.SubElement(el, "freejoint", name=names.FREE_JOINT)
             ET.SubElement(el, "site", name=names.IMU_SITE, pos="0 0 0", size="0.01")
         else:
             el = ET.SubElement(elements[body.parent], "body", name=body.name, pos=_fmt(body.pos))
         elements[body.name] = el
-        ET.SubElement(el, "inertial", pos=_fmt(body.inertial.com),
-                      mass=f"{body.inertial.mass:.12g}", diaginertia=_fmt(body.inertial.inertia))
+        ET.SubElement(
+            el,
+            "inertial",
+            pos=_fmt(body.inertial.com),
+            mass=f"{body.inertial.mass:.12g}",
+            diaginertia=_fmt(body.inertial.inertia),
+        )
         if body.joint is not None:
-            attrs = {"name": body.joint.name, "axis": _fmt(body.joint.axis),
-                     "armature": f"{body.joint.armature:.12g}"}
+            attrs = {
+                "name": body.joint.name,
+                "axis": _fmt(body.joint.axis),
+                "armature": f"{body.joint.armature:.12g}",
+            }
             if body.joint.range is not None:
                 attrs["range"] = _fmt(body.joint.range)
             ET.SubElement(el, "joint", attrs)
@@ -98,8 +131,9 @@ def _actuators_and_sensors(root: ET.Element, spec: RobotSpec) -> None:
         ET.SubElement(actuator, "motor", name=name, joint=name, ctrlrange=_fmt((-limit, limit)))
     sensor = ET.SubElement(root, "sensor")
     ET.SubElement(sensor, "gyro", name=names.GYRO_SENSOR, site=names.IMU_SITE)
-    ET.SubElement(sensor, "framequat", name=names.ORIENTATION_SENSOR, objtype="site",
-                  objname=names.IMU_SITE)
+    ET.SubElement(
+        sensor, "framequat", name=names.ORIENTATION_SENSOR, objtype="site", objname=names.IMU_SITE
+    )
     ET.SubElement(sensor, "accelerometer", name=names.ACCELEROMETER_SENSOR, site=names.IMU_SITE)
     ET.SubElement(sensor, "velocimeter", name=names.BASE_LINVEL_SENSOR, site=names.IMU_SITE)
     for name in names.JOINT_NAMES:
@@ -107,20 +141,37 @@ def _actuators_and_sensors(root: ET.Element, spec: RobotSpec) -> None:
     for name in names.JOINT_NAMES:
         ET.SubElement(sensor, "jointvel", name=names.sensor_name("jointvel", name), joint=name)
     for side in names.SIDES:
-        ET.SubElement(sensor, "contact", name=names.wheel_contact_sensor(side),
-                      body2=names.link_name("wheel", side), data="force", reduce="netforce")
+        ET.SubElement(
+            sensor,
+            "contact",
+            name=names.wheel_contact_sensor(side),
+            body2=names.link_name("wheel", side),
+            data="force",
+            reduce="netforce",
+        )
 
 
 def _floor(root: ET.Element, worldbody: ET.Element) -> None:
     asset = root.find("asset")
     if asset is None:
         asset = ET.SubElement(root, "asset")
-    ET.SubElement(asset, "texture", name="grid", type="2d", builtin="checker", width="512",
-                  height="512", rgb1="0.25 0.28 0.32", rgb2="0.35 0.38 0.42")
-    ET.SubElement(asset, "material", name="grid", texture="grid", texrepeat="8 8",
-                  reflectance="0.1")
-    ET.SubElement(worldbody, "geom", name=names.FLOOR_GEOM, type="plane", size="0 0 0.05",
-                  material="grid")
+    ET.SubElement(
+        asset,
+        "texture",
+        name="grid",
+        type="2d",
+        builtin="checker",
+        width="512",
+        height="512",
+        rgb1="0.25 0.28 0.32",
+        rgb2="0.35 0.38 0.42",
+    )
+    ET.SubElement(
+        asset, "material", name="grid", texture="grid", texrepeat="8 8", reflectance="0.1"
+    )
+    ET.SubElement(
+        worldbody, "geom", name=names.FLOOR_GEOM, type="plane", size="0 0 0.05", material="grid"
+    )
 
 
 def build_mjcf(

@@ -15,7 +15,9 @@ from models.errors import InvalidValueError
 def example_robot_data_dir() -> Path:
     """The ``robots/`` folder of the installed example-robot-data package."""
     for key in ("purelib", "platlib"):
-        candidate = Path(sysconfig.get_paths()[key]) / "cmeel.prefix/share/example-robot-data/robots"
+        candidate = (
+            Path(sysconfig.get_paths()[key]) / "cmeel.prefix/share/example-robot-data/robots"
+        )
         if candidate.is_dir():
             return candidate
     raise InvalidValueError(

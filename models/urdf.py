@@ -1,4 +1,6 @@
-"""URDF of a ``RobotSpec`` (for Pinocchio), serialised from :func:`models.kinematic_tree.robot_tree`.
+"""URDF of a ``RobotSpec`` (for Pinocchio), serialised from the kinematic tree.
+
+The tree is :func:`models.kinematic_tree.robot_tree`.
 
 The base is the root link; load it with a free-flyer root joint
 (``pinocchio.buildModelFromXML(urdf, pinocchio.JointModelFreeFlyer())``, see
@@ -48,16 +50,16 @@ def _shape(parent: ET.Element, tag: str, geom: Geom) -> None:
     elif geom.kind == "cylinder":
         ET.SubElement(el, "origin", xyz=_fmt(geom.centre), rpy=_fmt((math.pi / 2, 0.0, 0.0)))
         geometry = ET.SubElement(el, "geometry")
-        ET.SubElement(geometry, "cylinder", radius=f"{geom.radius:.12g}", length=f"{geom.length:.12g}")
+        ET.SubElement(
+            geometry, "cylinder", radius=f"{geom.radius:.12g}", length=f"{geom.length:.12g}"
+        )
     else:
         start, end = np.asarray(geom.start), np.asarray(geom.end)
         mid = (start + end) / 2
         length = float(np.linalg.norm(end - start))
         ET.SubElement(el, "origin", xyz=_fmt(mid), rpy=_fmt(_rpy_from_z_to(end - start)))
         geometry = ET.SubElement(el, "geometry")
-        ET.SubElement(
-            geometry, "cylinder", radius=f"{geom.radius:.12g}", length=f"{length:.12g}"
-        )
+        ET.SubElement(geometry, "cylinder", radius=f"{geom.radius:.12g}", length=f"{length:.12g}")
 
 
 def build_urdf(spec: RobotSpec) -> str:
@@ -95,6 +97,6 @@ def build_urdf(spec: RobotSpec) -> str:
         limit = {"effort": f"{jt.torque_limit:.12g}", "velocity": f"{jt.velocity_limit:.12g}"}
         if jt.range:
             limit.update(lower=f"{jt.range[0]:.12g}", upper=f"{jt.range[1]:.12g}")
-        ET.SubElement(joint, "limit", **limit)
+        ET.SubElement(joint, "limit", limit)
     ET.indent(robot)
     return '<?xml version="1.0"?>\n' + ET.tostring(robot, encoding="unicode") + "\n"

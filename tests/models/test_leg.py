@@ -25,7 +25,10 @@ def test_centauro_leg_matches_the_full_model() -> None:
     data = full.createData()
     hip, knee = full.getJointId("hip_pitch_1"), full.getJointId("knee_pitch_1")
     assert leg.hip_range == pytest.approx(
-        (full.lowerPositionLimit[full.joints[hip].idx_q], full.upperPositionLimit[full.joints[hip].idx_q])
+        (
+            full.lowerPositionLimit[full.joints[hip].idx_q],
+            full.upperPositionLimit[full.joints[hip].idx_q],
+        )
     )
     assert leg.knee_velocity_limit == pytest.approx(full.velocityLimit[full.joints[knee].idx_v])
     rng = np.random.default_rng(0)
@@ -88,12 +91,13 @@ def test_bad_external_legs_raise_typed_errors() -> None:
         leg_from_urdf("/nonexistent.urdf", *args, 0.124)
 
 
-UPSIDE_DOWN = """<robot name="up">
+LIMIT = '<limit lower="-1" upper="1" effort="10" velocity="5"/>'
+UPSIDE_DOWN = f"""<robot name="up">
   <link name="base"/><link name="thigh"/><link name="shank"/><link name="wheel"/>
   <joint name="hip" type="revolute"><parent link="base"/><child link="thigh"/>
-    <origin xyz="0 0 0"/><axis xyz="0 1 0"/><limit lower="-1" upper="1" effort="10" velocity="5"/></joint>
+    <origin xyz="0 0 0"/><axis xyz="0 1 0"/>{LIMIT}</joint>
   <joint name="knee" type="revolute"><parent link="thigh"/><child link="shank"/>
-    <origin xyz="0 0 0.3"/><axis xyz="0 1 0"/><limit lower="-1" upper="1" effort="10" velocity="5"/></joint>
+    <origin xyz="0 0 0.3"/><axis xyz="0 1 0"/>{LIMIT}</joint>
   <joint name="spin" type="continuous"><parent link="shank"/><child link="wheel"/>
     <origin xyz="0 0 0.3"/><axis xyz="0 1 0"/><limit effort="10" velocity="20"/></joint>
 </robot>"""

@@ -45,7 +45,7 @@ def models(request: pytest.FixtureRequest) -> tuple[RobotSpec, mujoco.MjModel, p
 
 
 def test_joint_anchors_and_wheel_centres_agree(models) -> None:
-    spec, m, pm = models
+    _, m, pm = models
     d, pd = mujoco.MjData(m), pm.createData()
     rng = np.random.default_rng(0)
     worst = 0.0

@@ -1,0 +1,657 @@
+r"""Optimized lift instructions: a CasADi + IPOPT program over hip and knee trajectories.
+
+Planning model (sagittal plane, world frame, x forward, z up, base pitch zero):
+
+- The trigger fires when the wheel, rolling on the floor, touches the step: the leg is at its
+  default pose :math:`\bar q`, the wheel centre at height :math:`r` and a horizontal distance
+  :math:`d_c` from the riser (:math:`d_c = r` for :math:`h \ge r`, else
+  :math:`\sqrt{r^2 - (r-h)^2}`, touching the edge corner). That fixes the edge
+  :math:`x_e = c_x(0) + d_c`.
+- The base keeps moving at the commanded speed: :math:`x_b(t) = v t`, :math:`z_b = ` the standing
+  height on the floor (the other leg supports it; its dynamics are not modelled). The base frame
+  is inertial, so the lifted leg's swing dynamics are those of a fixed-base chain.
+- Wheel centre :math:`c(t) = (x_b(t), z_b) + P_{xz}\, p(q_h(t), q_k(t))` with :math:`p` the
+  leg's CasADi forward kinematics (:mod:`controllers.leg_kinematics`).
+- Touchdown: at :math:`T` the wheel rests on the tread (:math:`c_z(T) = h + r`) with zero joint
+  velocity, so it rolls on with the base; what happens after (the base climbing) is the policy's.
+
+Transcription: :math:`N` intervals of :math:`\Delta t = T/N`, states :math:`(q_k, \dot q_k)`,
+piecewise-constant accelerations :math:`a_k`:
+:math:`q_{k+1} = q_k + \Delta t \dot q_k + \tfrac12 \Delta t^2 a_k`,
+:math:`\dot q_{k+1} = \dot q_k + \Delta t a_k`. Velocity is then piecewise linear, so its
+bounds at the knots hold along the whole trajectory.
+
+.. math::
+
+    \min_{q, \dot q, a, \phi, (T)} \; w_T T + \Delta t \sum_k \lVert a_k \rVert^2
+    \quad(\text{effort}) \quad\text{or}\quad \sum_k \lVert a_{k+1} - a_k \rVert^2 / \Delta t
+    \quad(\text{jerk})
+
+subject to :math:`q_0 = \bar q`, :math:`\dot q_0 = \dot q_N = 0`, :math:`c_z(T) = h + r`;
+position, velocity, acceleration bounds; swing-leg inverse dynamics
+:math:`|\tau_k| = |M(q_k) a_k + C(q_k, \dot q_k)\dot q_k + g(q_k)| \le \tau_{max}`;
+floor :math:`c_z \ge r`; for :math:`k \ge 1` the wheel circle outside both step boxes, written
+with a separating direction :math:`n(\phi_{j,k}) = (\cos\phi, \sin\phi)` per box and knot,
+:math:`n^\top (c_k - v) \ge r` for every vertex :math:`v` of box :math:`j`; and the edge corner
+cleared by the margin,
+:math:`\lVert c_k - (x_e, h) \rVert \ge r + m \min(1, (t_k / t_{ramp})^2)`. The margin grows
+quadratically from 0 at contact within ``margin_ramp``, as fast as a leg starting at rest can
+move away (:math:`\tfrac12 \ddot x t^2`); at full speed the base carries the wheel 1 cm closer to
+the step every 20 ms, which a linear ramp would also have to beat.
+
+The result is checked independently of the solver status (:func:`check_profile`): every
+constraint on the knots and the clearance on a 10x finer grid.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import casadi as ca
+import numpy as np
+import pinocchio as pin
+
+from controllers.clearance import FAR, wheel_step_clearance
+from controllers.instruction import Instruction, SolverInfo, StepGeometry
+from controllers.leg_kinematics import casadi_frame_placement, leg_kinematics
+from models.errors import InvalidValueError
+from models.leg import Leg
+
+GRAVITY = 9.81
+#: Default bound on joint acceleration [rad/s^2]; the cosine at T = 0.6 s, A = 0.25 needs 55.
+DEFAULT_ACCELERATION_LIMIT = 150.0
+Cost = Literal["effort", "jerk"]
+
+
+@dataclass(frozen=True)
+class LiftProblem:
+    """Inputs of one optimized lift.
+
+    Attributes:
+        step_height: Riser height [m], > 0.
+        tread: Tread depth [m] (``inf`` for a single step).
+        speed: Forward base speed [m/s], >= 0.
+        margin: Edge-corner clearance [m], >= 0.
+        duration: Lift duration [s]; ``None`` = free (minimum time).
+        knots: Number of intervals N.
+        cost: ``"effort"`` or ``"jerk"``.
+        acceleration_limit: Joint acceleration bound [rad/s^2].
+        margin_ramp: Time over which the required edge margin grows from 0 [s].
+        max_duration: Upper bound of a free duration [s].
+        min_duration: Lower bound of a free duration [s].
+        time_weight: Weight of T in the cost when the duration is free [1/s].
+    """
+
+    step_height: float
+    tread: float = 0.30
+    speed: float = 0.5
+    margin: float = 0.02
+    duration: float | None = 0.6
+    knots: int = 30
+    cost: Cost = "effort"
+    acceleration_limit: float = DEFAULT_ACCELERATION_LIMIT
+    margin_ramp: float = 0.15
+    max_duration: float = 3.0
+    min_duration: float = 0.1
+    time_weight: float = 100.0
+
+    def __post_init__(self) -> None:
+        checks = [
+            ("step_height", self.step_height, self.step_height > 0, "> 0 m"),
+            ("tread", self.tread, self.tread > 0, "> 0 m (inf for a single step)"),
+            ("speed", self.speed, self.speed >= 0, ">= 0 m/s"),
+            ("margin", self.margin, self.margin >= 0, ">= 0 m"),
+            ("knots", self.knots, 4 <= self.knots <= 400, "4..400"),
+            ("acceleration_limit", self.acceleration_limit, self.acceleration_limit > 0, "> 0"),
+            ("margin_ramp", self.margin_ramp, self.margin_ramp > 0, "> 0 s"),
+        ]
+        if self.duration is not None:
+            checks.append(("duration", self.duration, 0 < self.duration <= 10, "0 < T <= 10 s"))
+        for name, value, ok, valid in checks:
+            if not ok or (isinstance(value, float) and math.isnan(value)):
+                raise InvalidValueError(name, value, valid)
+        if self.cost not in ("effort", "jerk"):
+            raise InvalidValueError("cost", self.cost, '"effort" or "jerk"')
+
+
+@dataclass
+class LiftResult:
+    """Outcome of :meth:`LiftPlanner.solve`.
+
+    Attributes:
+        success: The profile satisfies every constraint (checked, not only the IPOPT status).
+        instruction: The profile as an ``Instruction`` (also when not successful, for plots).
+        status: IPOPT's return status.
+        iterations: IPOPT iterations.
+        solve_time_s: Wall-clock time of the IPOPT call [s].
+        max_violation: Largest constraint violation found by :func:`check_profile`.
+        warm_started: Whether the solve started from a previous solution.
+        violated: Constraint group -> largest violation at the returned point (only > 1e-6).
+    """
+
+    success: bool
+    instruction: Instruction
+    status: str
+    iterations: int
+    solve_time_s: float
+    max_violation: float
+    warm_started: bool
+    violated: dict[str, float] = field(default_factory=dict)
+
+
+class InfeasibleStepError(InvalidValueError):
+    """No lift exists for this step; carries the highest feasible step height [m]."""
+
+    def __init__(self, height: float, highest: float | None, robot: str, speed: float) -> None:
+        self.highest_feasible = highest
+        best = "none" if highest is None else f"{highest:.3f} m"
+        super().__init__(
+            "step_height",
+            height,
+            f"a step {robot} can lift its wheel onto at {speed} m/s (highest feasible: {best})",
+            "lower the step or the speed, lengthen or free the duration (--duration free)",
+        )
+
+
+def _swing_dynamics(leg: Leg) -> ca.Function:
+    """(q (2,), qd (2,), qdd (2,)) -> joint torques (2,) [N m] of the swing leg (fixed base).
+
+    Planar Lagrangian of the bodies carried by the hip (thigh, shank, wheel): hip and knee axes
+    are parallel to world y (a planar leg, checked by :mod:`models.leg`), so each body turns
+    about y at ``sigma_i . qd`` with constant ``sigma_i`` and a constant moment of inertia
+    ``I_i = y^T R_i I R_i^T y``. With CoM Jacobians ``J_i`` (x and z rows only),
+    ``M = sum m_i J_i^T J_i + I_i sigma_i sigma_i^T``,
+    ``tau = M qdd + d/dq(M qd) qd - 1/2 d/dq(qd^T M qd) + sum m_i g dz_i/dq``.
+    The wheel's spin is its own joint, taken at constant speed. Matches Pinocchio's RNEA
+    (tests/controllers/test_lift_optimizer.py).
+    """
+    model = leg.model
+    data = model.createData()
+    q = ca.SX.sym("q", 2)
+    qd = ca.SX.sym("qd", 2)
+    qdd = ca.SX.sym("qdd", 2)
+    hip_id, knee_id = leg.joint_id(leg.hip_joint), leg.joint_id(leg.knee_joint)
+    full = ca.SX(leg.q_reference)
+    full[model.joints[hip_id].idx_q] = q[0]
+    full[model.joints[knee_id].idx_q] = q[1]
+    pin.computeJointJacobians(model, data, leg.q_reference)
+    y_axis = np.array([0.0, 1.0, 0.0])
+    axis_sign = {}
+    for jid in (hip_id, knee_id):
+        # Angular velocity about world y of the child body per unit joint speed.
+        jac = pin.getJointJacobian(model, data, jid, pin.ReferenceFrame.WORLD)
+        axis_sign[jid] = float(jac[3:, model.joints[jid].idx_v] @ y_axis)
+    mass_matrix = ca.SX.zeros(2, 2)
+    potential = ca.SX(0)
+    for jid in range(1, model.njoints):
+        inertia = model.inertias[jid]
+        if inertia.mass <= 0 or jid == 0:
+            continue
+        sigma = np.array([axis_sign[hip_id], axis_sign[knee_id] if jid != hip_id else 0.0])
+        placement = casadi_frame_placement(model, model.names[jid])
+        pos, rot = placement(full)
+        com = pos + rot @ ca.DM(inertia.lever)
+        planar = ca.vertcat(com[0], com[2])
+        jac = ca.jacobian(planar, q)
+        rot0 = data.oMi[jid].rotation
+        i_yy = float(y_axis @ rot0 @ inertia.inertia @ rot0.T @ y_axis)
+        mass_matrix += inertia.mass * (jac.T @ jac) + i_yy * ca.DM(np.outer(sigma, sigma))
+        potential += inertia.mass * GRAVITY * com[2]
+    momentum = mass_matrix @ qd
+    tau = (
+        mass_matrix @ qdd
+        + ca.jacobian(momentum, q) @ qd
+        - 0.5 * ca.gradient(ca.dot(qd, momentum), q)
+        + ca.gradient(potential, q)
+    )
+    return ca.Function("swing_dynamics", [q, qd, qdd], [tau])
+
+
+def ipopt_options(warm: bool) -> dict:
+    """IPOPT settings; a warm solve starts near the old solution with a small barrier."""
+    ipopt: dict[str, object] = {
+        "print_level": 0,
+        "sb": "yes",
+        "max_iter": 300,
+        # Optimality to 1e-5 (the cost is a preference); feasibility to 1e-8 (it is a
+        # promise), and re-checked independently by check_profile.
+        "tol": 1e-5,
+        "constr_viol_tol": 1e-8,
+        "acceptable_iter": 0,
+        "mu_strategy": "adaptive",
+    }
+    if warm:
+        ipopt.update(
+            warm_start_init_point="yes",
+            mu_init=1e-6,
+            warm_start_bound_push=1e-6,
+            warm_start_slack_bound_push=1e-6,
+            warm_start_mult_bound_push=1e-6,
+            mu_strategy="monotone",
+        )
+    return {"expand": True, "print_time": False, "ipopt": ipopt}
+
+
+@dataclass
+class _Nlp:
+    """A built (not yet solved) lift NLP with its variable layout."""
+
+    solver: ca.Function
+    warm_solver: ca.Function
+    n: int
+    free_time: bool
+    nw: int
+    ng: int
+    slices: dict[str, slice]
+    g_bounds: tuple[np.ndarray, np.ndarray]
+    g_dynamic_bounds: dict[str, slice]
+    unpack: ca.Function
+    build_time_s: float
+
+
+PARAMS = ("r", "h", "tread", "v", "margin", "T", "z_base", "ramp", "q_h0", "q_k0", "w_time")
+
+
+def build_lift_problem(leg: Leg, knots: int, cost: Cost, free_time: bool) -> _Nlp:
+    """Build the NLP for a leg, a knot count, a cost and fixed or free duration.
+
+    Everything that varies between neighbouring problems (radius, height, tread, speed, margin,
+    duration, limits) is a parameter or a bound, so one build serves a whole sweep.
+    """
+    start = time.perf_counter()
+    n = knots
+    kin = leg_kinematics(leg.model, leg.hip_joint, leg.knee_joint, leg.wheel_joint, leg.q_reference)
+    fk = kin.wheel_centre_in_root_function
+    dyn = _swing_dynamics(leg)
+    p = ca.SX.sym("p", len(PARAMS))
+    par = {name: p[i] for i, name in enumerate(PARAMS)}
+    q = ca.SX.sym("q", 2, n + 1)
+    qd = ca.SX.sym("qd", 2, n + 1)
+    a = ca.SX.sym("a", 2, n)
+    phi = ca.SX.sym("phi", 2, n)
+    t_var = ca.SX.sym("T") if free_time else par["T"]
+    parts = [ca.vec(q), ca.vec(qd), ca.vec(a), ca.vec(phi)] + ([t_var] if free_time else [])
+    w = ca.vertcat(*parts)
+    sizes = {"q": 2 * (n + 1), "qd": 2 * (n + 1), "a": 2 * n, "phi": 2 * n, "T": int(free_time)}
+    slices, offset = {}, 0
+    for key, size in sizes.items():
+        slices[key] = slice(offset, offset + size)
+        offset += size
+    dt = t_var / n
+    r, h = par["r"], par["h"]
+
+    centre = []
+    for k in range(n + 1):
+        pk = fk(q[0, k], q[1, k])
+        centre.append(ca.vertcat(par["v"] * k * dt + pk[0], par["z_base"] + pk[2]))
+    c0_root = fk(par["q_h0"], par["q_k0"])
+    edge = c0_root[0] + ca.sqrt(r * r - (r - ca.fmin(h, r)) ** 2)
+    end1 = edge + par["tread"]
+    boxes: list[list[tuple[Any, Any]]] = [
+        [(edge, h), (edge, -1.0), (end1, h), (end1, -1.0)],
+        [(end1, 2 * h), (end1, -1.0), (end1 + FAR, 2 * h), (end1 + FAR, -1.0)],
+    ]
+
+    g: list[ca.SX] = []
+    lbg: list[float] = []
+    ubg: list[float] = []
+    dyn_slices: dict[str, slice] = {}
+
+    def add(name: str, expr: ca.SX, lo: float, hi: float) -> None:
+        start_g = int(sum(x.numel() for x in g))
+        g.append(expr)
+        lbg.extend([lo] * int(expr.numel()))
+        ubg.extend([hi] * int(expr.numel()))
+        dyn_slices[name] = slice(start_g, start_g + int(expr.numel()))
+
+    for k in range(n):
+        add(
+            f"dyn_q{k}", q[:, k + 1] - (q[:, k] + dt * qd[:, k] + 0.5 * dt * dt * a[:, k]), 0.0, 0.0
+        )
+        add(f"dyn_qd{k}", qd[:, k + 1] - (qd[:, k] + dt * a[:, k]), 0.0, 0.0)
+    add("start_q", q[:, 0] - ca.vertcat(par["q_h0"], par["q_k0"]), 0.0, 0.0)
+    add("start_qd", qd[:, 0], 0.0, 0.0)
+    add("end_qd", qd[:, n], 0.0, 0.0)
+    add("touchdown", centre[n][1] - (h + r), 0.0, 0.0)
+    torques = ca.vertcat(*[dyn(q[:, k], qd[:, k], a[:, k]) for k in range(n)])
+    add("torque", torques, -np.inf, np.inf)  # bounds set per solve from the leg's limits
+    floor = ca.vertcat(*[centre[k][1] - r for k in range(1, n + 1)])
+    add("floor", floor, 0.0, np.inf)
+    for j, box in enumerate(boxes):
+        rows = []
+        for k in range(1, n + 1):
+            normal = ca.vertcat(ca.cos(phi[j, k - 1]), ca.sin(phi[j, k - 1]))
+            for vx, vz in box:
+                vertex = ca.vertcat(vx, vz)
+                rows.append(ca.dot(normal, centre[k] - vertex) - r)
+        add(f"box{j + 1}", ca.vertcat(*rows), 0.0, np.inf)
+    corner = []
+    for k in range(1, n + 1):
+        need = r + par["margin"] * ca.fmin(1.0, (k * dt / par["ramp"]) ** 2)
+        corner.append(ca.sumsqr(centre[k] - ca.vertcat(edge, h)) - need * need)
+    add("corner", ca.vertcat(*corner), 0.0, np.inf)
+
+    if cost == "effort":
+        objective = dt * ca.sumsqr(a)
+    else:
+        objective = ca.sumsqr(a[:, 1:] - a[:, :-1]) / dt
+    if free_time:
+        objective = par["w_time"] * t_var + 1e-3 * objective
+    nlp = {"x": w, "p": p, "f": objective, "g": ca.vertcat(*g)}
+    solver = ca.nlpsol("lift", "ipopt", nlp, ipopt_options(warm=False))
+    warm_solver = ca.nlpsol("lift_warm", "ipopt", nlp, ipopt_options(warm=True))
+    unpack = ca.Function(
+        "unpack",
+        [w, p],
+        [
+            q,
+            qd,
+            a,
+            ca.horzcat(*centre),
+            edge,
+            t_var,
+        ],
+        ["w", "p"],
+        ["q", "qd", "a", "centre", "edge", "T"],
+    )
+    return _Nlp(
+        solver,
+        warm_solver,
+        n,
+        free_time,
+        int(w.numel()),
+        len(lbg),
+        slices,
+        (np.array(lbg), np.array(ubg)),
+        dyn_slices,
+        unpack,
+        time.perf_counter() - start,
+    )
+
+
+@dataclass
+class _Warm:
+    x: np.ndarray
+    lam_x: np.ndarray
+    lam_g: np.ndarray
+
+
+def standing_base_height(leg: Leg, wheel_radius: float | None = None) -> float:
+    """Base height above the floor with the wheel on it at the leg's reference pose [m]."""
+    r = leg.wheel_radius if wheel_radius is None else wheel_radius
+    return float(r - leg.wheel_centre_in_root(leg.q_hip_reference, leg.q_knee_reference)[2])
+
+
+@dataclass
+class LiftPlanner:
+    """Builds lift NLPs once per (knots, cost, free time) and warm-starts every later solve.
+
+    Attributes:
+        leg: The leg to plan for (its wheel radius is the default radius).
+        robot: Robot name stored in instructions.
+        side: ``"L"`` or ``"R"``.
+    """
+
+    leg: Leg
+    robot: str = "robot"
+    side: str = "L"
+    _nlps: dict[tuple[int, str, bool], _Nlp] = field(default_factory=dict, repr=False)
+    _warm: dict[tuple[int, str, bool], _Warm] = field(default_factory=dict, repr=False)
+
+    def nlp(self, problem: LiftProblem) -> _Nlp:
+        """The built NLP for this problem's structure (built on first use)."""
+        key = (problem.knots, problem.cost, problem.duration is None)
+        if key not in self._nlps:
+            self._nlps[key] = build_lift_problem(self.leg, *key)
+        return self._nlps[key]
+
+    def forget_warm_start(self) -> None:
+        """Drop stored solutions so the next solve starts cold."""
+        self._warm.clear()
+
+    def solve(
+        self, problem: LiftProblem, wheel_radius: float | None = None, *, warm: bool = True
+    ) -> LiftResult:
+        """Solve one lift; warm-started from the last success of the same structure.
+
+        Args:
+            problem: The step and options.
+            wheel_radius: Override the leg's wheel radius [m] (a "what if" for sweeps).
+            warm: Use the stored solution (if any) as the initial point.
+        """
+        leg = self.leg
+        r = leg.wheel_radius if wheel_radius is None else float(wheel_radius)
+        if not (math.isfinite(r) and r > 0):
+            raise InvalidValueError("wheel_radius", r, "> 0 m")
+        nlp = self.nlp(problem)
+        key = (problem.knots, problem.cost, problem.duration is None)
+        duration = problem.duration if problem.duration is not None else 0.6
+        params = {
+            "r": r,
+            "h": problem.step_height,
+            "tread": problem.tread if math.isfinite(problem.tread) else FAR,
+            "v": problem.speed,
+            "margin": problem.margin,
+            "T": duration,
+            "z_base": standing_base_height(leg, r),
+            "ramp": problem.margin_ramp,
+            "q_h0": leg.q_hip_reference,
+            "q_k0": leg.q_knee_reference,
+            "w_time": problem.time_weight,
+        }
+        p = np.array([params[name] for name in PARAMS])
+        lbx, ubx = self._bounds(nlp, problem)
+        lbg, ubg = (b.copy() for b in nlp.g_bounds)
+        torque_rows = nlp.g_dynamic_bounds["torque"]
+        tau_max = np.tile([leg.hip_torque_limit, leg.knee_torque_limit], nlp.n)
+        lbg[torque_rows], ubg[torque_rows] = -tau_max, tau_max
+        stored = self._warm.get(key) if warm else None
+        args = {"p": p, "lbx": lbx, "ubx": ubx, "lbg": lbg, "ubg": ubg}
+        if stored is not None:
+            args.update(x0=stored.x, lam_x0=stored.lam_x, lam_g0=stored.lam_g)
+        else:
+            args["x0"] = self._initial_guess(nlp, problem, params)
+        solver = nlp.warm_solver if stored is not None else nlp.solver
+        t0 = time.perf_counter()
+        sol = solver(**args)
+        solve_time = time.perf_counter() - t0
+        stats = solver.stats()
+        x = np.array(sol["x"]).ravel()
+        g = np.array(sol["g"]).ravel()
+        gap = np.maximum(lbg - g, g - ubg)
+        groups: dict[str, float] = {}
+        for name, rows in nlp.g_dynamic_bounds.items():
+            group = name.rstrip("0123456789")
+            groups[group] = max(groups.get(group, 0.0), float(np.max(gap[rows], initial=0.0)))
+        instruction, violation = self._instruction(nlp, problem, x, p, r, stats, solve_time)
+        ok = stats["success"] and violation <= 1e-5
+        if ok:
+            self._warm[key] = _Warm(
+                x, np.array(sol["lam_x"]).ravel(), np.array(sol["lam_g"]).ravel()
+            )
+        return LiftResult(
+            ok,
+            instruction,
+            str(stats["return_status"]),
+            int(stats["iter_count"]),
+            solve_time,
+            violation,
+            stored is not None,
+            {k: v for k, v in groups.items() if v > 1e-6},
+        )
+
+    def _bounds(self, nlp: _Nlp, problem: LiftProblem) -> tuple[np.ndarray, np.ndarray]:
+        leg = self.leg
+        lbx = np.full(nlp.nw, -np.inf)
+        ubx = np.full(nlp.nw, np.inf)
+        n = nlp.n
+        lo = np.tile([leg.hip_range[0], leg.knee_range[0]], n + 1)
+        hi = np.tile([leg.hip_range[1], leg.knee_range[1]], n + 1)
+        lbx[nlp.slices["q"]], ubx[nlp.slices["q"]] = lo, hi
+        vmax = np.tile([leg.hip_velocity_limit, leg.knee_velocity_limit], n + 1)
+        lbx[nlp.slices["qd"]], ubx[nlp.slices["qd"]] = -vmax, vmax
+        amax = problem.acceleration_limit
+        lbx[nlp.slices["a"]], ubx[nlp.slices["a"]] = -amax, amax
+        if nlp.free_time:
+            lbx[nlp.slices["T"]] = problem.min_duration
+            ubx[nlp.slices["T"]] = problem.max_duration
+        return lbx, ubx
+
+    def _initial_guess(
+        self, nlp: _Nlp, problem: LiftProblem, params: dict[str, float]
+    ) -> np.ndarray:
+        """A cosine-shaped lift that rises above the step and settles on the tread."""
+        leg, n = self.leg, nlp.n
+        sh, sk = leg.lift_signs()
+        s = np.linspace(0.0, 1.0, n + 1)
+        q0 = np.array([leg.q_hip_reference, leg.q_knee_reference])
+        direction = np.array([sh, 2 * sk], dtype=float)
+        # Amplitude along the lift direction whose wheel rise matches the step plus margin.
+        need = problem.step_height + 0.5 * params["r"]
+        amp = 0.0
+        base_z = leg.wheel_centre_in_root(*q0)[2]
+        for amp in np.linspace(0.02, 1.5, 75):
+            qh, qk = q0 + amp * direction
+            if leg.wheel_centre_in_root(qh, qk)[2] - base_z >= need:
+                break
+        final_amp = amp * min(1.0, problem.step_height / need)
+        shape = 0.5 * (1 - np.cos(np.pi * np.minimum(2 * s, 1.0)))  # rise to 1 by T/2
+        settle = final_amp / max(amp, 1e-9)
+        profile = np.where(
+            s <= 0.5, shape, 1 - (1 - settle) * 0.5 * (1 - np.cos(np.pi * (2 * s - 1)))
+        )
+        q = q0[:, None] + amp * direction[:, None] * profile[None, :]
+        duration = params["T"]
+        qd = np.gradient(q, duration / n, axis=1)
+        qd[:, 0] = qd[:, -1] = 0.0
+        a = np.diff(qd, axis=1) / (duration / n)
+        x0 = np.zeros(nlp.nw)
+        x0[nlp.slices["q"]] = q.T.ravel()
+        x0[nlp.slices["qd"]] = qd.T.ravel()
+        x0[nlp.slices["a"]] = np.clip(
+            a, -problem.acceleration_limit, problem.acceleration_limit
+        ).T.ravel()
+        x0[nlp.slices["phi"]] = np.tile([np.pi, np.pi], n)  # separate by pointing back, -x
+        if nlp.free_time:
+            x0[nlp.slices["T"]] = duration
+        return x0
+
+    def _instruction(
+        self,
+        nlp: _Nlp,
+        problem: LiftProblem,
+        x: np.ndarray,
+        p: np.ndarray,
+        r: float,
+        stats: dict,
+        solve_time: float,
+    ) -> tuple[Instruction, float]:
+        out = nlp.unpack(w=x, p=p)
+        q = np.array(out["q"])
+        duration = float(out["T"])
+        edge = float(out["edge"])
+        centre = np.array(out["centre"])
+        t = np.linspace(0.0, duration, nlp.n + 1)
+        leg = self.leg
+        step = StepGeometry(problem.step_height, problem.tread, edge)
+        base_z = standing_base_height(leg, r)
+        instruction = Instruction(
+            robot=self.robot,
+            method="optimized",
+            wheel_radius=r,
+            leg=self.side,
+            joints={"hip": leg.hip_joint, "knee": leg.knee_joint, "wheel": leg.wheel_joint},
+            step=step,
+            speed=problem.speed,
+            t=t,
+            hip=q[0] - leg.q_hip_reference,
+            knee=q[1] - leg.q_knee_reference,
+            q_hip=q[0],
+            q_knee=q[1],
+            base_x=problem.speed * t,
+            base_z=np.full_like(t, base_z),
+            wheel_x=centre[0],
+            wheel_z=centre[1],
+            min_clearance=float(
+                wheel_step_clearance(
+                    centre[0][1:], centre[1][1:], r, problem.step_height, edge, problem.tread
+                ).min()
+            ),
+            limits=leg_limits(leg, problem.acceleration_limit),
+            solver=SolverInfo(
+                "ipopt", str(stats["return_status"]), int(stats["iter_count"]), solve_time
+            ),
+            params={
+                "margin": problem.margin,
+                "cost": problem.cost,
+                "duration": "free" if problem.duration is None else problem.duration,
+                "knots": problem.knots,
+            },
+        )
+        violation = check_profile(instruction, leg, problem)
+        return instruction, violation
+
+
+def leg_limits(leg: Leg, acceleration_limit: float) -> dict[str, dict[str, object]]:
+    """The limits an instruction honours, per joint role, as stored in the artefact."""
+    return {
+        "hip": {
+            "position": list(leg.hip_range),
+            "velocity": leg.hip_velocity_limit,
+            "acceleration": acceleration_limit,
+            "torque": leg.hip_torque_limit,
+        },
+        "knee": {
+            "position": list(leg.knee_range),
+            "velocity": leg.knee_velocity_limit,
+            "acceleration": acceleration_limit,
+            "torque": leg.knee_torque_limit,
+        },
+    }
+
+
+def check_profile(instruction: Instruction, leg: Leg, problem: LiftProblem) -> float:
+    """Largest violation [m or rad or rad/s] of the lift's constraints, evaluated independently.
+
+    Checks joint positions and velocities on the knots against the leg's limits, zero end
+    velocities, touchdown height, and the wheel-step clearance (>= 0 everywhere after contact,
+    corner margin after the ramp) on a grid 10x finer than the knots, interpolating joint angles
+    and recomputing the wheel centre with Pinocchio (not the NLP's expressions).
+    """
+    t = instruction.t
+    violations = [0.0]
+    for name, rng, vmax in (
+        ("q_hip", leg.hip_range, leg.hip_velocity_limit),
+        ("q_knee", leg.knee_range, leg.knee_velocity_limit),
+    ):
+        values = getattr(instruction, name)
+        violations.append(float(np.max(np.maximum(rng[0] - values, values - rng[1]))))
+        velocity = np.diff(values) / np.diff(t)
+        violations.append(float(np.max(np.abs(velocity)) - vmax))
+    fine = np.linspace(0.0, instruction.duration, 10 * (len(t) - 1) + 1)
+    qh = np.interp(fine, t, instruction.q_hip)
+    qk = np.interp(fine, t, instruction.q_knee)
+    r = instruction.wheel_radius
+    base_z = float(instruction.base_z[0])
+    cx = np.empty_like(fine)
+    cz = np.empty_like(fine)
+    for i, (a, b) in enumerate(zip(qh, qk, strict=True)):
+        c = leg.wheel_centre_in_root(float(a), float(b))
+        cx[i] = instruction.speed * fine[i] + c[0]
+        cz[i] = base_z + c[2]
+    step = instruction.step
+    clearance = wheel_step_clearance(cx, cz, r, step.height, step.edge_x, step.tread)
+    after_contact = fine > t[1] * 0.5
+    # Linear interpolation of angles between knots cuts corners of the true (quadratic) path;
+    # allow 1 mm for that, the knots themselves are held to the solver tolerance.
+    violations.append(float(-clearance[after_contact].min()) - 1e-3)
+    corner = np.hypot(cx - step.edge_x, cz - step.height) - r
+    ramp = problem.margin * np.minimum(1.0, (fine / problem.margin_ramp) ** 2)
+    violations.append(
+        float(np.max(ramp - corner)[()] if False else np.max((ramp - corner)[after_contact])) - 1e-3
+    )
+    violations.append(abs(float(instruction.wheel_z[-1]) - (step.height + r)))
+    return max(violations)

@@ -1,0 +1,1 @@
+"""Sub-commands of ``ctbc``; each module has ``register(subparsers)``."""

@@ -1,0 +1,60 @@
+"""Arguments and helpers shared by several sub-commands."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from models.errors import InvalidValueError
+from models.presets import PRESETS, robot_from_cli
+from models.robot_spec import RobotSpec
+
+
+def add_robot_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--robot NAME`` and repeatable ``--set FIELD=VALUE``."""
+    parser.add_argument(
+        "--robot", default="tron1", help=f"robot preset, one of: {', '.join(PRESETS)}"
+    )
+    parser.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="FIELD=VALUE",
+        help="override a RobotSpec field, e.g. --set wheel_radius=0.10 "
+        "(vectors as x,y,z; list fields with `ctbc model fields`)",
+    )
+
+
+def robot_from_args(args: argparse.Namespace) -> RobotSpec:
+    """The spec named by ``--robot`` with ``--set`` overrides applied."""
+    return robot_from_cli(args.robot, args.overrides)
+
+
+def add_force_argument(parser: argparse.ArgumentParser) -> None:
+    """``--force``: allow overwriting existing output files."""
+    parser.add_argument(
+        "--force", action="store_true", help="overwrite output files that already exist"
+    )
+
+
+def check_writable(paths: list[Path], force: bool) -> None:
+    """Refuse to overwrite existing files unless ``force``; create parent folders.
+
+    Raises:
+        InvalidValueError: A file exists and ``force`` is false.
+    """
+    existing = [p for p in paths if p.exists()]
+    if existing and not force:
+        raise InvalidValueError(
+            "--out", str(existing[0]), "a path that does not exist yet", "pass --force to overwrite"
+        )
+    for p in paths:
+        p.parent.mkdir(parents=True, exist_ok=True)
+
+
+def write_text_atomic(path: Path, text: str) -> None:
+    """Write ``text`` to ``path`` through a temporary file and an atomic rename."""
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(text)
+    tmp.replace(path)
