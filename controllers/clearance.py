@@ -74,3 +74,67 @@ def contact_offset(wheel_radius: float, step_height: float) -> float:
     """
     r, h = wheel_radius, min(step_height, wheel_radius)
     return math.sqrt(r * r - (r - h) ** 2)
+
+
+#: Time after the trigger from which the edge clearance is scored [s] (the wheel starts touching
+#: the riser or corner, so the first instants say nothing about how well the lift clears it).
+CLEARANCE_SCORED_AFTER = 0.15
+
+
+def edge_clearance(
+    t: ArrayLike,
+    wheel_x: ArrayLike,
+    wheel_z: ArrayLike,
+    wheel_radius: float,
+    step_height: float,
+    edge_x: float,
+    tread: float = math.inf,
+    after: float = CLEARANCE_SCORED_AFTER,
+) -> float:
+    """How well a wheel path clears a step: the ``min_clearance`` of an instruction [m].
+
+    If the wheel circle penetrates the floor or a step box anywhere after ``t = 0``, the most
+    negative penetration; otherwise the smallest gap between the circle and the edge corner
+    ``(edge_x, step_height)`` from ``t >= after`` on (resting on the tread or touching the riser
+    is allowed; only the corner is scored).
+    """
+    t = np.asarray(t, dtype=float)
+    x = np.asarray(wheel_x, dtype=float)
+    z = np.asarray(wheel_z, dtype=float)
+    moving = t > 0
+    penetration = wheel_step_clearance(
+        x[moving], z[moving], wheel_radius, step_height, edge_x, tread
+    ).min(initial=0.0)
+    if penetration < -1e-6:
+        return float(penetration)
+    scored = t >= min(after, float(t[-1]))
+    corner = np.hypot(x[scored] - edge_x, z[scored] - step_height) - wheel_radius
+    return float(corner.min())
+
+
+def reaches_tread(
+    wheel_x: ArrayLike,
+    wheel_z: ArrayLike,
+    wheel_radius: float,
+    step_height: float,
+    edge_x: float,
+    tread: float = math.inf,
+) -> bool:
+    """Whether a planned wheel path gets onto the tread.
+
+    True when some knot has the wheel centre past the edge with its bottom at or above the tread,
+    and the circle never penetrated the step before it.
+
+    This scores any instruction in the kinematic planning model, including the paper's cosine,
+    which returns to the default pose (the base climbing after that is not modelled).
+    """
+    x = np.asarray(wheel_x, dtype=float)
+    z = np.asarray(wheel_z, dtype=float)
+    over = (x >= edge_x) & (z - wheel_radius >= step_height - 1e-6)
+    if not over.any():
+        return False
+    first = int(np.argmax(over))
+    before = wheel_step_clearance(
+        x[1 : first + 1], z[1 : first + 1], wheel_radius, step_height, edge_x, tread
+    )
+    return bool(before.min(initial=0.0) >= -1e-6)

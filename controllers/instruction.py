@@ -77,8 +77,10 @@ class Instruction:
         base_z: Planned base z [m].
         wheel_x: Planned wheel-centre x [m].
         wheel_z: Planned wheel-centre z [m].
-        min_clearance: Smallest distance between the wheel circle and the step box over the
-            profile after the first knot (negative = penetration) [m].
+        min_clearance: How well the planned wheel path clears the step [m]: the smallest gap
+            between the wheel circle and the edge corner from 0.15 s after the trigger on, or
+            the (negative) depth if the circle penetrates the floor or step anywhere
+            (:func:`controllers.clearance.edge_clearance`).
         limits: Joint limits honoured: ``{"hip": {...}, "knee": {...}}`` with ``position``
             [rad], ``velocity`` [rad/s], ``acceleration`` [rad/s^2], ``torque`` [N m].
         solver: How it was computed.

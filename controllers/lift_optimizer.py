@@ -54,7 +54,7 @@ import casadi as ca
 import numpy as np
 import pinocchio as pin
 
-from controllers.clearance import FAR, wheel_step_clearance
+from controllers.clearance import FAR, edge_clearance, wheel_step_clearance
 from controllers.instruction import Instruction, SolverInfo, StepGeometry
 from controllers.leg_kinematics import casadi_frame_placement, leg_kinematics
 from models.errors import InvalidValueError
@@ -575,10 +575,8 @@ class LiftPlanner:
             base_z=np.full_like(t, base_z),
             wheel_x=centre[0],
             wheel_z=centre[1],
-            min_clearance=float(
-                wheel_step_clearance(
-                    centre[0][1:], centre[1][1:], r, problem.step_height, edge, problem.tread
-                ).min()
+            min_clearance=edge_clearance(
+                t, centre[0], centre[1], r, problem.step_height, edge, problem.tread
             ),
             limits=leg_limits(leg, problem.acceleration_limit),
             solver=SolverInfo(

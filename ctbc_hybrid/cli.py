@@ -12,7 +12,7 @@ from collections.abc import Sequence
 from typing import NoReturn
 
 from ctbc_hybrid import __version__
-from ctbc_hybrid.commands import demo, model, terrain
+from ctbc_hybrid.commands import demo, model, profile, terrain
 from models.errors import CtbcError
 
 EXIT_USER_ERROR = 2
@@ -39,7 +39,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"ctbc-hybrid {__version__}")
     commands = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=OneLineParser)
     commands.required = True
-    for module in (model, terrain, demo):
+    for module in (model, profile, terrain, demo):
         module.register(commands)
     return parser
 
@@ -47,7 +47,9 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``ctbc`` script; returns the exit status."""
     parser = build_parser()
+    argv = list(sys.argv[1:] if argv is None else argv)
     args = parser.parse_args(argv)
+    args.argv = argv
     try:
         return int(args.handler(args) or 0)
     except CtbcError as exc:

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from models.errors import InvalidValueError, LegCannotReachGroundError, UnknownNameError
+from models.fields import coerce, parse_assignments
 
 Vec3 = tuple[float, float, float]
 Range = tuple[float, float]
@@ -228,37 +229,8 @@ def _norm(v: Vec3) -> float:
     return math.sqrt(sum(c * c for c in v))
 
 
-def _field_type(name: str) -> Any:
-    return typing.get_type_hints(RobotSpec)[name]
-
-
 def _coerce(name: str, value: Any) -> Any:
-    """Convert a JSON or CLI value to the field's type, with a typed error on failure."""
-    hint = _field_type(name)
-    try:
-        if hint is float:
-            if isinstance(value, bool):
-                raise TypeError
-            return float(value)
-        if hint is str:
-            if not isinstance(value, str):
-                raise TypeError
-            return value
-        # tuple[float, ...] (Vec3 or Range)
-        n = len(typing.get_args(hint))
-        if isinstance(value, str):
-            parts = [p for p in value.replace("(", "").replace(")", "").split(",") if p.strip()]
-        else:
-            parts = list(value)
-        if len(parts) != n:
-            raise TypeError
-        return tuple(float(p) for p in parts)
-    except (TypeError, ValueError):
-        kind = {float: "a number", str: "a string"}.get(hint, "")
-        if not kind:
-            n = len(typing.get_args(hint))
-            kind = f"{n} comma-separated numbers (e.g. {','.join(['0.1'] * n)})"
-        raise InvalidValueError(name, value, kind) from None
+    return coerce(RobotSpec, name, value)
 
 
 def parse_overrides(assignments: list[str] | tuple[str, ...]) -> dict[str, Any]:
@@ -268,16 +240,7 @@ def parse_overrides(assignments: list[str] | tuple[str, ...]) -> dict[str, Any]:
         InvalidValueError: An assignment without ``=`` or a value of the wrong type.
         UnknownNameError: A name that is not a ``RobotSpec`` field.
     """
-    result: dict[str, Any] = {}
-    names = field_names()
-    for item in assignments:
-        if "=" not in item:
-            raise InvalidValueError("--set", item, "FIELD=VALUE", "e.g. --set wheel_radius=0.10")
-        key, value = (s.strip() for s in item.split("=", 1))
-        if key not in names:
-            raise UnknownNameError("RobotSpec field", key, names)
-        result[key] = _coerce(key, value)
-    return result
+    return parse_assignments(RobotSpec, assignments, what="RobotSpec field", option="--set")
 
 
 def _positive(spec: RobotSpec, name: str, unit: str) -> None:

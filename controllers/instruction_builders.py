@@ -1,0 +1,267 @@
+"""Build ``Instruction`` artefacts by method: the paper's cosine, its OSQP projection, optimized.
+
+All three share the planning model of :mod:`controllers.lift_optimizer` (base at constant speed
+from the trigger, pitch zero, the leg at its default pose at contact), so their planned wheel
+paths and clearances are comparable. ``cosine`` is the paper's formula as is;
+``projected-cosine`` is the closest profile (least squares, OSQP) within the leg's position,
+velocity and acceleration limits, on a horizon stretched so a slow joint (R0's 2 rad/s knee) can
+follow it; ``optimized`` is the CasADi + IPOPT lift.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from controllers.clearance import contact_offset, edge_clearance
+from controllers.cosine import PAPER_HIP_KNEE_RATIO, PAPER_PERIOD, cosine_hip_knee
+from controllers.instruction import Instruction, SolverInfo, StepGeometry
+from controllers.lift_optimizer import (
+    DEFAULT_ACCELERATION_LIMIT,
+    InfeasibleStepError,
+    LiftPlanner,
+    LiftProblem,
+    leg_limits,
+    standing_base_height,
+)
+from controllers.limit_projection import LimitProjector
+from models.errors import InvalidValueError
+from models.leg import Leg
+
+#: The paper's cosine was "designed for about 10 cm" of lift (paper, Sec. III-D).
+PAPER_LIFT_HEIGHT = 0.10
+
+
+def wheel_paths(
+    leg: Leg, q_hip: np.ndarray, q_knee: np.ndarray, t: np.ndarray, speed: float, radius: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Planned ``base_x, base_z, wheel_x, wheel_z`` [m] (world, base pitch zero), each ``(N,)``."""
+    base_z = standing_base_height(leg, radius)
+    centre = np.array(
+        [leg.wheel_centre_in_root(float(a), float(b)) for a, b in zip(q_hip, q_knee, strict=True)]
+    )
+    base_x = speed * t
+    return base_x, np.full_like(t, base_z), base_x + centre[:, 0], base_z + centre[:, 2]
+
+
+def contact_edge_x(leg: Leg, radius: float, step_height: float) -> float:
+    """World x of the riser when the wheel, at the default pose and base x = 0, touches it [m]."""
+    centre = leg.wheel_centre_in_root(leg.q_hip_reference, leg.q_knee_reference)
+    return float(centre[0] + contact_offset(radius, step_height))
+
+
+def lift_height(leg: Leg, amplitude: float, ratio: float = PAPER_HIP_KNEE_RATIO) -> float:
+    """Peak wheel rise [m] of the cosine with hip amplitude ``amplitude`` [rad] (at t = T/2)."""
+    sh, sk = leg.lift_signs()
+    q0h, q0k = leg.q_hip_reference, leg.q_knee_reference
+    low = leg.wheel_centre_in_root(q0h, q0k)[2]
+    high = leg.wheel_centre_in_root(q0h + 2 * sh * amplitude, q0k + 2 * ratio * sk * amplitude)[2]
+    return float(high - low)
+
+
+def default_amplitude(leg: Leg, lift: float = PAPER_LIFT_HEIGHT) -> float:
+    """Hip amplitude A [rad] whose cosine lifts this leg's wheel by ``lift`` [m] at its peak.
+
+    The paper sized its cosine for "about 10 cm" on Tron1 but gives no A; this makes the same
+    lift on any leg. Raises ``InvalidValueError`` if the leg cannot lift that high.
+    """
+    lo, hi = 0.0, 0.8
+    if lift_height(leg, hi) < lift:
+        raise InvalidValueError("lift", lift, f"<= {lift_height(leg, hi):.3f} m for this leg")
+    for _ in range(50):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if lift_height(leg, mid) < lift else (lo, mid)
+    return 0.5 * (lo + hi)
+
+
+def _instruction(
+    leg: Leg,
+    *,
+    robot: str,
+    side: str,
+    method: str,
+    t: np.ndarray,
+    hip: np.ndarray,
+    knee: np.ndarray,
+    step_height: float,
+    tread: float,
+    speed: float,
+    radius: float,
+    acceleration_limit: float,
+    solver: SolverInfo,
+    params: dict,
+) -> Instruction:
+    q_hip, q_knee = leg.q_hip_reference + hip, leg.q_knee_reference + knee
+    base_x, base_z, wheel_x, wheel_z = wheel_paths(leg, q_hip, q_knee, t, speed, radius)
+    edge = contact_edge_x(leg, radius, step_height)
+    return Instruction(
+        robot=robot,
+        method=method,
+        wheel_radius=radius,
+        leg=side,
+        joints={"hip": leg.hip_joint, "knee": leg.knee_joint, "wheel": leg.wheel_joint},
+        step=StepGeometry(step_height, tread, edge),
+        speed=speed,
+        t=t,
+        hip=hip,
+        knee=knee,
+        q_hip=q_hip,
+        q_knee=q_knee,
+        base_x=base_x,
+        base_z=base_z,
+        wheel_x=wheel_x,
+        wheel_z=wheel_z,
+        min_clearance=edge_clearance(t, wheel_x, wheel_z, radius, step_height, edge, tread),
+        limits=leg_limits(leg, acceleration_limit),
+        solver=solver,
+        params=params,
+    )
+
+
+def cosine_instruction(
+    leg: Leg,
+    *,
+    step_height: float,
+    tread: float = 0.30,
+    speed: float = 0.5,
+    amplitude: float | None = None,
+    period: float = PAPER_PERIOD,
+    knots: int = 30,
+    robot: str = "robot",
+    side: str = "L",
+    wheel_radius: float | None = None,
+) -> Instruction:
+    """The paper's cosine a_ff = A (1 - cos(2 pi t / T)) on hip and knee at 1:2 (Sec. III-D).
+
+    ``amplitude`` defaults to :func:`default_amplitude` (10 cm of lift on this leg); the signs
+    come from :meth:`models.leg.Leg.lift_signs`.
+    """
+    radius = leg.wheel_radius if wheel_radius is None else wheel_radius
+    amp = default_amplitude(leg) if amplitude is None else amplitude
+    sh, sk = leg.lift_signs()
+    t = np.linspace(0.0, period, knots + 1)
+    start = time.perf_counter()
+    offsets = cosine_hip_knee(t, amp, period, hip_sign=sh, knee_sign=sk)
+    return _instruction(
+        leg,
+        robot=robot,
+        side=side,
+        method="cosine",
+        t=t,
+        hip=np.asarray(offsets.hip),
+        knee=np.asarray(offsets.knee),
+        step_height=step_height,
+        tread=tread,
+        speed=speed,
+        radius=radius,
+        acceleration_limit=math.inf,
+        solver=SolverInfo("closed-form", "ok", 0, time.perf_counter() - start),
+        params={"amplitude": amp, "period": period, "ratio": PAPER_HIP_KNEE_RATIO},
+    )
+
+
+def projected_cosine_instruction(
+    leg: Leg,
+    *,
+    step_height: float,
+    tread: float = 0.30,
+    speed: float = 0.5,
+    amplitude: float | None = None,
+    period: float = PAPER_PERIOD,
+    knots: int = 30,
+    horizon_factor: float = 1.5,
+    acceleration_limit: float = DEFAULT_ACCELERATION_LIMIT,
+    robot: str = "robot",
+    side: str = "L",
+    wheel_radius: float | None = None,
+    projector: LimitProjector | None = None,
+) -> Instruction:
+    """The cosine projected onto the leg's limits (OSQP least squares).
+
+    The profile starts and ends at rest at the default pose, over ``horizon_factor * period`` so
+    a slow joint has time to follow.
+
+    Raises:
+        InvalidValueError, SolverError: As :meth:`LimitProjector.project`.
+    """
+    if not horizon_factor >= 1.0:
+        raise InvalidValueError("horizon_factor", horizon_factor, ">= 1")
+    radius = leg.wheel_radius if wheel_radius is None else wheel_radius
+    amp = default_amplitude(leg) if amplitude is None else amplitude
+    sh, sk = leg.lift_signs()
+    dt = period / knots
+    n = math.ceil(horizon_factor * knots) + 2  # one knot of rest before, the rest after
+    t = np.arange(n) * dt
+    offsets = cosine_hip_knee(t - dt, amp, period, hip_sign=sh, knee_sign=sk)
+    q0 = np.array([leg.q_hip_reference, leg.q_knee_reference])
+    reference = q0 + np.column_stack([offsets.hip, offsets.knee])
+    result = (projector or LimitProjector()).project(
+        reference,
+        dt,
+        position_lower=[leg.hip_range[0], leg.knee_range[0]],
+        position_upper=[leg.hip_range[1], leg.knee_range[1]],
+        velocity_limit=[leg.hip_velocity_limit, leg.knee_velocity_limit],
+        acceleration_limit=[acceleration_limit, acceleration_limit],
+        start=q0,
+        end=q0,
+    )
+    q = result.positions
+    return _instruction(
+        leg,
+        robot=robot,
+        side=side,
+        method="projected-cosine",
+        t=t,
+        hip=q[:, 0] - q0[0],
+        knee=q[:, 1] - q0[1],
+        step_height=step_height,
+        tread=tread,
+        speed=speed,
+        radius=radius,
+        acceleration_limit=acceleration_limit,
+        solver=SolverInfo("osqp", result.status, result.iterations, result.solve_time_s),
+        params={
+            "amplitude": amp,
+            "period": period,
+            "horizon_factor": horizon_factor,
+            "max_change_rad": float(result.max_change),
+        },
+    )
+
+
+def highest_feasible_step(
+    planner: LiftPlanner, problem: LiftProblem, *, low: float = 0.01, tolerance: float = 0.005
+) -> float | None:
+    """Highest step height [m] up to ``problem.step_height`` the optimizer can plan.
+
+    Bisection with warm starts; ``None`` if not even ``low`` is feasible.
+    """
+    import dataclasses
+
+    def ok(h: float) -> bool:
+        return planner.solve(dataclasses.replace(problem, step_height=h)).success
+
+    if not ok(low):
+        return None
+    lo, hi = low, problem.step_height
+    while hi - lo > tolerance:
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if ok(mid) else (lo, mid)
+    return lo
+
+
+def optimized_instruction(planner: LiftPlanner, problem: LiftProblem) -> Instruction:
+    """Solve one lift; on failure retry cold, then raise with the highest feasible step.
+
+    Raises:
+        InfeasibleStepError: No lift exists (its message names the highest feasible height).
+    """
+    result = planner.solve(problem)
+    if not result.success and result.warm_started:
+        result = planner.solve(problem, warm=False)
+    if result.success:
+        return result.instruction
+    highest = highest_feasible_step(planner, problem)
+    raise InfeasibleStepError(problem.step_height, highest, planner.robot, problem.speed)

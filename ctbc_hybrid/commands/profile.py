@@ -1,0 +1,246 @@
+"""``ctbc profile``: generate a lift instruction, or sweep a table of them.
+
+``ctbc profile --robot tron1 --step-height 0.15 --out lift.json --plot lift.png`` writes one
+``Instruction``; ``ctbc profile table --robot tron1 --heights 0.05:0.25:0.025 --out DIR`` sweeps
+heights (and wheel radii) for every method with warm-started solves.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+from controllers.instruction import Instruction
+from controllers.instruction_builders import (
+    cosine_instruction,
+    optimized_instruction,
+    projected_cosine_instruction,
+)
+from controllers.lift_optimizer import DEFAULT_ACCELERATION_LIMIT, LiftPlanner, LiftProblem
+from ctbc_hybrid.commands.common import (
+    add_force_argument,
+    add_robot_arguments,
+    check_writable,
+    robot_from_args,
+)
+from models.errors import InvalidValueError
+from models.leg import Leg, leg_from_spec, leg_from_urdf
+
+METHODS = ("optimized", "cosine", "projected-cosine")
+
+
+def register(commands: argparse._SubParsersAction) -> None:
+    """Add ``profile`` (one instruction) and ``profile table`` (a sweep)."""
+    parser = commands.add_parser(
+        "profile",
+        help="lift instructions: `profile ... --out FILE.json`, or `profile table ... --out DIR`",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+        description="Generate a feedforward lift instruction for a robot and a step, or (with "
+        "`table`) sweep step heights and wheel radii for every method.",
+    )
+    parser.add_argument(
+        "mode", nargs="?", choices=["table"], help="`table`: sweep instead of one profile"
+    )
+    add_robot_arguments(parser)
+    parser.add_argument("--leg", choices=["L", "R"], default="L", help="which leg lifts")
+    urdf = parser.add_argument_group("external leg (instead of --robot)")
+    urdf.add_argument("--urdf", type=Path, help="URDF file of your robot")
+    urdf.add_argument("--hip", help="hip-pitch joint name")
+    urdf.add_argument("--knee", help="knee-pitch joint name")
+    urdf.add_argument("--wheel", help="wheel joint name")
+    urdf.add_argument("--wheel-radius", type=float, help="wheel radius [m]")
+    urdf.add_argument(
+        "--hold",
+        action="append",
+        default=[],
+        metavar="JOINT=VALUE",
+        help="hold another joint at a value [rad] (default 0)",
+    )
+    parser.add_argument("--step-height", type=float, help="riser height [m]")
+    parser.add_argument("--heights", help="table: step heights LO:HI:STEP [m]")
+    parser.add_argument("--wheel-radii", help="table: wheel radii LO:HI:STEP [m]")
+    parser.add_argument("--tread", type=float, default=0.30, help="tread depth [m]")
+    parser.add_argument("--speed", type=float, default=0.5, help="forward base speed [m/s]")
+    parser.add_argument("--margin", type=float, default=0.02, help="edge clearance [m]")
+    parser.add_argument("--method", choices=METHODS, default="optimized")
+    parser.add_argument(
+        "--amplitude", type=float, help="cosine hip amplitude A [rad] (default: 10 cm of lift)"
+    )
+    parser.add_argument(
+        "--duration", default="0.6", help="optimized lift duration [s], or `free` (minimum time)"
+    )
+    parser.add_argument("--cost", choices=["effort", "jerk"], default="effort")
+    parser.add_argument("--knots", type=int, default=30, help="time intervals of the profile")
+    parser.add_argument(
+        "--acceleration-limit",
+        type=float,
+        default=DEFAULT_ACCELERATION_LIMIT,
+        help="joint acceleration bound [rad/s^2]",
+    )
+    parser.add_argument("--out", type=Path, required=True, help="FILE.json (or DIR for table)")
+    parser.add_argument("--plot", type=Path, help="PNG: this profile beside the cosine")
+    add_force_argument(parser)
+    parser.set_defaults(handler=run_profile)
+
+
+def leg_from_args(args: argparse.Namespace) -> tuple[Leg, str]:
+    """The leg and robot name from ``--robot/--set/--leg`` or ``--urdf/--hip/...``."""
+    if args.urdf is None:
+        spec = robot_from_args(args)
+        return leg_from_spec(spec, args.leg), spec.name
+    for option in ("hip", "knee", "wheel", "wheel_radius"):
+        if getattr(args, option) is None:
+            flag = "--" + option.replace("_", "-")
+            raise InvalidValueError(flag, None, "a value", f"--urdf needs {flag}")
+    held = {}
+    for item in args.hold:
+        if "=" not in item:
+            raise InvalidValueError("--hold", item, "JOINT=VALUE")
+        name, value = item.split("=", 1)
+        try:
+            held[name.strip()] = float(value)
+        except ValueError:
+            raise InvalidValueError(f"--hold {name}", value, "a number [rad]") from None
+    leg = leg_from_urdf(args.urdf, args.hip, args.knee, args.wheel, args.wheel_radius, held)
+    return leg, args.urdf.stem
+
+
+def _duration(text: str) -> float | None:
+    if text == "free":
+        return None
+    try:
+        return float(text)
+    except ValueError:
+        raise InvalidValueError("--duration", text, "seconds or `free`") from None
+
+
+def problem_from_args(args: argparse.Namespace, step_height: float) -> LiftProblem:
+    """The optimizer inputs given on the command line."""
+    return LiftProblem(
+        step_height=step_height,
+        tread=args.tread,
+        speed=args.speed,
+        margin=args.margin,
+        duration=_duration(args.duration),
+        knots=args.knots,
+        cost=args.cost,
+        acceleration_limit=args.acceleration_limit,
+    )
+
+
+def make_instruction(
+    method: str,
+    leg: Leg,
+    robot: str,
+    side: str,
+    problem: LiftProblem,
+    amplitude: float | None,
+    planner: LiftPlanner | None = None,
+    wheel_radius: float | None = None,
+) -> Instruction:
+    """One instruction by method for ``problem``'s step."""
+    common: dict[str, Any] = {
+        "step_height": problem.step_height,
+        "tread": problem.tread,
+        "speed": problem.speed,
+        "robot": robot,
+        "side": side,
+        "wheel_radius": wheel_radius,
+    }
+    if method == "cosine":
+        return cosine_instruction(leg, amplitude=amplitude, knots=problem.knots, **common)
+    if method == "projected-cosine":
+        return projected_cosine_instruction(
+            leg,
+            amplitude=amplitude,
+            knots=problem.knots,
+            acceleration_limit=problem.acceleration_limit,
+            **common,
+        )
+    planner = planner or LiftPlanner(leg, robot, side)
+    if wheel_radius is not None and wheel_radius != leg.wheel_radius:
+        result = planner.solve(problem, wheel_radius)
+        if not result.success:
+            result = planner.solve(problem, wheel_radius, warm=False)
+        if not result.success:
+            from controllers.lift_optimizer import InfeasibleStepError
+
+            raise InfeasibleStepError(problem.step_height, None, robot, problem.speed)
+        return result.instruction
+    return optimized_instruction(planner, problem)
+
+
+def summary(instruction: Instruction) -> dict[str, Any]:
+    """The figures a user reads first, JSON-ready."""
+    peaks = instruction.peak_velocity()
+    return {
+        "robot": instruction.robot,
+        "method": instruction.method,
+        "leg": instruction.leg,
+        "wheel_radius_m": instruction.wheel_radius,
+        "step_height_m": instruction.step.height,
+        "speed_m_s": instruction.speed,
+        "duration_s": round(instruction.duration, 4),
+        "min_clearance_m": round(instruction.min_clearance, 5),
+        "peak_hip_speed_rad_s": round(peaks["hip"], 3),
+        "peak_knee_speed_rad_s": round(peaks["knee"], 3),
+        "knee_velocity_limit_rad_s": instruction.limits["knee"]["velocity"],
+        "solver": instruction.solver.name,
+        "solver_status": instruction.solver.status,
+        "iterations": instruction.solver.iterations,
+        "solve_time_ms": round(1000 * instruction.solver.solve_time_s, 2),
+    }
+
+
+def run_profile(args: argparse.Namespace) -> int:
+    """Dispatch to one profile or the table."""
+    if args.mode == "table":
+        from ctbc_hybrid.profile_table import run_table
+
+        return run_table(args)
+    if args.step_height is None:
+        raise InvalidValueError("--step-height", None, "a riser height [m]", "e.g. 0.15")
+    leg, robot = leg_from_args(args)
+    outputs = [args.out] + ([args.plot] if args.plot else [])
+    check_writable(outputs, args.force)
+    problem = problem_from_args(args, args.step_height)
+    instruction = make_instruction(args.method, leg, robot, args.leg, problem, args.amplitude)
+    instruction.save(args.out)
+    result = summary(instruction)
+    result["out"] = str(args.out)
+    if args.plot:
+        from ctbc_hybrid.profile_plot import plot_instructions
+
+        shown = [instruction]
+        if args.method != "cosine":
+            shown.insert(
+                0, make_instruction("cosine", leg, robot, args.leg, problem, args.amplitude)
+            )
+        plot_instructions(shown, leg, args.plot, title=f"{robot}: lift instructions")
+        result["plot"] = str(args.plot)
+    print(json.dumps(result, indent=2))
+    return 0
+
+
+def parse_range(option: str, text: str | None, default: tuple[float, ...] = ()) -> list[float]:
+    """``"0.05:0.25:0.05"`` -> [0.05, 0.10, ..., 0.25] (inclusive); a single number is one value."""
+    if text is None:
+        if default:
+            return list(default)
+        raise InvalidValueError(option, None, "LO:HI:STEP", f"e.g. {option} 0.05:0.25:0.025")
+    try:
+        parts = [float(p) for p in text.split(":")]
+    except ValueError:
+        raise InvalidValueError(option, text, "LO:HI:STEP numbers") from None
+    if len(parts) == 1:
+        return parts
+    if len(parts) != 3 or parts[2] <= 0 or parts[1] < parts[0]:
+        raise InvalidValueError(option, text, "LO:HI:STEP with LO <= HI and STEP > 0")
+    lo, hi, step = parts
+    count = math.floor((hi - lo) / step + 1e-9) + 1
+    if count > 200:
+        raise InvalidValueError(option, text, "at most 200 values", "use a larger STEP")
+    return [round(lo + i * step, 10) for i in range(count)]

@@ -1,0 +1,218 @@
+"""``ctbc profile table``: which steps each method can lift a wheel onto, per wheel radius.
+
+For every wheel radius and step height the three methods are scored in the planning model:
+``optimized`` is feasible when IPOPT's solution passes the independent check; ``cosine`` and
+``projected-cosine`` when their wheel path gets onto the tread without penetrating the step
+(:func:`controllers.clearance.reaches_tread`) and, for the cosine, within the joint speed limits.
+Optimized solves are warm-started along the sweep (heights ascending, radius by radius).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import platform
+import time
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+from controllers.clearance import reaches_tread
+from controllers.lift_optimizer import LiftPlanner
+from ctbc_hybrid.commands.common import check_writable
+from ctbc_hybrid.commands.profile import (
+    METHODS,
+    leg_from_args,
+    make_instruction,
+    parse_range,
+    problem_from_args,
+)
+from models.errors import InvalidValueError
+
+
+def sweep(args: argparse.Namespace) -> dict[str, Any]:
+    """Run the sweep; returns rows and metadata."""
+    leg, robot = leg_from_args(args)
+    heights = parse_range("--heights", args.heights)
+    radii = parse_range("--wheel-radii", args.wheel_radii, default=(leg.wheel_radius,))
+    for option, values in (("--heights", heights), ("--wheel-radii", radii)):
+        if min(values) <= 0:
+            raise InvalidValueError(option, min(values), "> 0 m")
+    planner = LiftPlanner(leg, robot, args.leg)
+    rows: list[dict[str, Any]] = []
+    start = time.perf_counter()
+    for radius in radii:
+        for height in heights:
+            problem = problem_from_args(args, height)
+            for method in METHODS:
+                row: dict[str, Any] = {"wheel_radius_m": radius, "step_height_m": height}
+                row["method"] = method
+                try:
+                    if method == "optimized":
+                        result = planner.solve(problem, radius)
+                        if not result.success and result.warm_started:
+                            result = planner.solve(problem, radius, warm=False)
+                        ins = result.instruction
+                        feasible = result.success
+                        row["warm_started"] = result.warm_started
+                    else:
+                        ins = make_instruction(
+                            method,
+                            leg,
+                            robot,
+                            args.leg,
+                            problem,
+                            args.amplitude,
+                            wheel_radius=radius,
+                        )
+                        step = ins.step
+                        feasible = reaches_tread(
+                            ins.wheel_x, ins.wheel_z, radius, step.height, step.edge_x, step.tread
+                        )
+                        peaks = ins.peak_velocity()
+                        within = (
+                            peaks["hip"] <= leg.hip_velocity_limit + 1e-6
+                            and peaks["knee"] <= leg.knee_velocity_limit + 1e-6
+                        )
+                        row["within_speed_limits"] = within
+                        feasible = feasible and within
+                except InvalidValueError as exc:  # e.g. projection infeasible
+                    row.update(feasible=False, error=str(exc))
+                    rows.append(row)
+                    continue
+                peaks = ins.peak_velocity()
+                row.update(
+                    feasible=bool(feasible),
+                    min_clearance_m=round(ins.min_clearance, 5),
+                    peak_hip_speed_rad_s=round(peaks["hip"], 3),
+                    peak_knee_speed_rad_s=round(peaks["knee"], 3),
+                    solve_time_ms=round(1000 * ins.solver.solve_time_s, 2),
+                    iterations=ins.solver.iterations,
+                )
+                rows.append(row)
+    return {
+        "robot": robot,
+        "leg": args.leg,
+        "speed_m_s": args.speed,
+        "tread_m": args.tread,
+        "margin_m": args.margin,
+        "duration": args.duration,
+        "knee_velocity_limit_rad_s": leg.knee_velocity_limit,
+        "heights_m": heights,
+        "wheel_radii_m": radii,
+        "rows": rows,
+        "wall_clock_s": round(time.perf_counter() - start, 2),
+        "machine": f"{platform.machine()} {platform.processor() or ''}".strip(),
+        "date": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+        "command": "ctbc " + " ".join(getattr(args, "argv", [])),
+    }
+
+
+def highest_feasible(table: dict[str, Any]) -> dict[str, dict[str, float | None]]:
+    """Method -> wheel radius -> highest feasible step height [m] (None if none)."""
+    best: dict[str, dict[str, float | None]] = {m: {} for m in METHODS}
+    for radius in table["wheel_radii_m"]:
+        for method in METHODS:
+            ok = [
+                r["step_height_m"]
+                for r in table["rows"]
+                if r["method"] == method and r["wheel_radius_m"] == radius and r["feasible"]
+            ]
+            best[method][f"{radius:g}"] = max(ok) if ok else None
+    return best
+
+
+def markdown(table: dict[str, Any]) -> str:
+    """A Markdown table of the sweep plus the highest feasible step per method and radius."""
+    lines = [
+        f"Lift instructions for `{table['robot']}` (leg {table['leg']}), speed "
+        f"{table['speed_m_s']} m/s, tread {table['tread_m']} m, margin {table['margin_m']} m; "
+        f"{table['date']} on {table['machine']}, {table['wall_clock_s']} s.",
+        "",
+        "| r [m] | h [m] | method | feasible | min clearance [m] | peak hip [rad/s] "
+        "| peak knee [rad/s] | solve [ms] |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for r in table["rows"]:
+        lines.append(
+            f"| {r['wheel_radius_m']:g} | {r['step_height_m']:g} | {r['method']} | "
+            f"{'yes' if r['feasible'] else 'no'} | {r.get('min_clearance_m', '')} | "
+            f"{r.get('peak_hip_speed_rad_s', '')} | {r.get('peak_knee_speed_rad_s', '')} | "
+            f"{r.get('solve_time_ms', '')} |"
+        )
+    lines += ["", "Highest feasible step [m] per wheel radius:", ""]
+    best = highest_feasible(table)
+    radii = [f"{r:g}" for r in table["wheel_radii_m"]]
+    lines.append("| method | " + " | ".join(f"r = {r}" for r in radii) + " |")
+    lines.append("|---" * (len(radii) + 1) + "|")
+    for method in METHODS:
+        cells = ["-" if best[method][r] is None else f"{best[method][r]:g}" for r in radii]
+        lines.append(f"| {method} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def plot_region(table: dict[str, Any], path: Path) -> None:
+    """Feasible (wheel radius, step height) cells per method."""
+    heights, radii = table["heights_m"], table["wheel_radii_m"]
+    fig = Figure(figsize=(4.0 * len(METHODS), 3.6), constrained_layout=True)
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(1, len(METHODS), squeeze=False)[0]
+    for ax, method in zip(axes, METHODS, strict=True):
+        grid = np.zeros((len(heights), len(radii)))
+        for r in table["rows"]:
+            if r["method"] == method and r["feasible"]:
+                grid[heights.index(r["step_height_m"]), radii.index(r["wheel_radius_m"])] = 1
+        dr = (radii[1] - radii[0]) / 2 if len(radii) > 1 else 0.005
+        dh = (heights[1] - heights[0]) / 2 if len(heights) > 1 else 0.005
+        ax.imshow(
+            grid,
+            origin="lower",
+            aspect="auto",
+            cmap="Greens",
+            vmin=0,
+            vmax=1.3,
+            extent=(radii[0] - dr, radii[-1] + dr, heights[0] - dh, heights[-1] + dh),
+        )
+        ax.plot(radii, radii, "k--", lw=0.8, label="h = r")
+        ax.set_title(method)
+        ax.set_xlabel("wheel radius [m]")
+        ax.set_ylabel("step height [m]")
+        ax.legend(fontsize=7, loc="upper left")
+    fig.suptitle(f"{table['robot']}: feasible steps at {table['speed_m_s']} m/s (green)")
+    fig.savefig(path, dpi=110)
+
+
+def run_table(args: argparse.Namespace) -> int:
+    """Write ``DIR/profile_table.{json,csv,md}`` and ``DIR/feasible_region.png``."""
+    out: Path = args.out
+    names = ("profile_table.json", "profile_table.csv", "profile_table.md", "feasible_region.png")
+    paths = [out / n for n in names]
+    check_writable(paths, args.force)
+    table = sweep(args)
+    paths[0].write_text(json.dumps(table, indent=1) + "\n")
+    keys = sorted({k for r in table["rows"] for k in r})
+    with paths[1].open("w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=keys)
+        writer.writeheader()
+        writer.writerows(table["rows"])
+    text = markdown(table)
+    paths[2].write_text(text)
+    plot_region(table, paths[3])
+    best = highest_feasible(table)
+    print(text.split("Highest feasible step")[1].split("\n", 2)[2])
+    print(
+        json.dumps(
+            {
+                "highest_feasible_step_m": best,
+                "files": [str(p) for p in paths],
+                "wall_clock_s": table["wall_clock_s"],
+            },
+            indent=1,
+        )
+    )
+    return 0
