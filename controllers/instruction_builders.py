@@ -241,7 +241,11 @@ def highest_feasible_step(
     import dataclasses
 
     def ok(h: float) -> bool:
-        return planner.solve(dataclasses.replace(problem, step_height=h)).success
+        trial = dataclasses.replace(problem, step_height=h)
+        result = planner.solve(trial)
+        if not result.success and result.warm_started:
+            result = planner.solve(trial, warm=False)
+        return result.success
 
     if not ok(low):
         return None

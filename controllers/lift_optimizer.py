@@ -64,6 +64,7 @@ GRAVITY = 9.81
 #: Default bound on joint acceleration [rad/s^2]; the cosine at T = 0.6 s, A = 0.25 needs 55.
 DEFAULT_ACCELERATION_LIMIT = 150.0
 Cost = Literal["effort", "jerk"]
+PHI_SMOOTHING = 0.1
 
 
 @dataclass(frozen=True)
@@ -340,6 +341,9 @@ def build_lift_problem(leg: Leg, knots: int, cost: Cost, free_time: bool) -> _Nl
         objective = ca.sumsqr(a[:, 1:] - a[:, :-1]) / dt
     if free_time:
         objective = par["w_time"] * t_var + 1e-3 * objective
+    # The separating directions are free wherever the wheel is far from a box; a small smoothness
+    # term makes them unique, which keeps the KKT system regular and warm starts short.
+    objective += PHI_SMOOTHING * ca.sumsqr(phi[:, 1:] - phi[:, :-1])
     nlp = {"x": w, "p": p, "f": objective, "g": ca.vertcat(*g)}
     solver = ca.nlpsol("lift", "ipopt", nlp, ipopt_options(warm=False))
     warm_solver = ca.nlpsol("lift_warm", "ipopt", nlp, ipopt_options(warm=True))

@@ -1,0 +1,145 @@
+"""The ctbc command line through its real entry point."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import mujoco
+import pinocchio as pin
+import pytest
+
+from controllers.instruction import Instruction
+from ctbc_hybrid.cli import main
+
+
+def run(capsys, *argv: str) -> tuple[int, str, str]:
+    code = main(list(argv))
+    captured = capsys.readouterr()
+    return code, captured.out, captured.err
+
+
+def test_help_lists_every_command() -> None:
+    out = subprocess.run(
+        [sys.executable, "-m", "ctbc_hybrid.cli", "--help"], capture_output=True, text=True
+    )
+    assert out.returncode == 0
+    for command in ("model", "profile", "terrain", "demo"):
+        assert command in out.stdout
+
+
+@pytest.mark.parametrize("robot", ["tron1", "r0"])
+def test_model_export_loads_in_both_simulators_and_they_agree(tmp_path, capsys, robot) -> None:
+    code, out, _ = run(capsys, "model", "export", "--robot", robot, "--out", str(tmp_path))
+    assert code == 0
+    files = json.loads(out)["files"]
+    model = pin.buildModelFromUrdf(files["urdf"], pin.JointModelFreeFlyer())
+    mj = mujoco.MjModel.from_xml_path(files["xml"])
+    assert model.nv == mj.nv == 14
+    assert json.loads(open(files["json"]).read())["name"] == robot
+    code, out, _ = run(capsys, "model", "check", "--robot", robot, "--from", str(tmp_path))
+    report = json.loads(out)
+    assert code == 0 and report["max_fk_error_m"] < 1e-6 and report["joint_limits_equal"]
+    assert report["total_mass_pinocchio_kg"] == pytest.approx(report["total_mass_mujoco_kg"])
+
+
+def test_export_refuses_to_overwrite_without_force(tmp_path, capsys) -> None:
+    assert run(capsys, "model", "export", "--out", str(tmp_path))[0] == 0
+    code, _, err = run(capsys, "model", "export", "--out", str(tmp_path))
+    assert code == 2 and "--force" in err
+    assert run(capsys, "model", "export", "--out", str(tmp_path), "--force")[0] == 0
+
+
+@pytest.mark.parametrize(
+    ("argv", "needle"),
+    [
+        (["model", "export", "--robot", "tron2", "--out", "x"], "unknown robot 'tron2'"),
+        (["model", "export", "--set", "wheel_radius=-0.1", "--out", "x"], "wheel_radius=-0.1"),
+        (["model", "export", "--set", "knee_range=1,-1", "--out", "x"], "knee_range"),
+        (["model", "export", "--set", "wheel_radus=0.1", "--out", "x"], "did you mean"),
+        (
+            ["terrain", "plot", "--kind", "stairs", "--param", "step_height=-1", "--out", "x.png"],
+            "step_height",
+        ),
+        (["profile", "--step-height", "1.5", "--out", "x.json"], "highest feasible"),
+        (["profile", "--out", "x.json"], "--step-height"),
+    ],
+)
+def test_bad_input_is_one_line_and_exit_2(tmp_path, argv, needle) -> None:
+    out = subprocess.run(
+        [sys.executable, "-m", "ctbc_hybrid.cli", *argv],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+    )
+    assert out.returncode == 2
+    lines = out.stderr.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in out.stderr, out.stderr
+    assert needle in lines[0]
+
+
+def test_profile_writes_a_loadable_instruction_and_plot(tmp_path, capsys) -> None:
+    path, png = tmp_path / "lift.json", tmp_path / "lift.png"
+    code, out, _ = run(
+        capsys,
+        "profile",
+        "--robot",
+        "r0",
+        "--step-height",
+        "0.075",
+        "--out",
+        str(path),
+        "--plot",
+        str(png),
+    )
+    assert code == 0
+    summary = json.loads(out)
+    assert summary["peak_knee_speed_rad_s"] <= 2.0 + 1e-6
+    ins = Instruction.load(path)
+    assert ins.method == "optimized" and ins.robot == "r0" and ins.joints["knee"] == "knee_L_Joint"
+    assert png.stat().st_size > 10_000
+
+
+def test_profile_table_sweeps_heights_and_radii(tmp_path, capsys) -> None:
+    code, out, _ = run(
+        capsys,
+        "profile",
+        "table",
+        "--robot",
+        "tron1",
+        "--heights",
+        "0.10:0.20:0.10",
+        "--wheel-radii",
+        "0.10:0.127:0.027",
+        "--out",
+        str(tmp_path),
+    )
+    assert code == 0
+    table = json.loads((tmp_path / "profile_table.json").read_text())
+    assert len(table["rows"]) == 2 * 2 * 3
+    optimized = [r for r in table["rows"] if r["method"] == "optimized"]
+    assert all(r["feasible"] for r in optimized)
+    assert (tmp_path / "feasible_region.png").stat().st_size > 5_000
+    assert "optimized" in (tmp_path / "profile_table.md").read_text()
+
+
+def test_terrain_plots(tmp_path, capsys) -> None:
+    one = tmp_path / "stairs.png"
+    assert (
+        run(
+            capsys,
+            "terrain",
+            "plot",
+            "--kind",
+            "stairs",
+            "--param",
+            "step_height=0.15",
+            "--out",
+            str(one),
+        )[0]
+        == 0
+    )
+    grid = tmp_path / "grid.png"
+    assert run(capsys, "terrain", "plot", "--grid", "--out", str(grid))[0] == 0
+    assert one.stat().st_size > 5_000 and grid.stat().st_size > 5_000
