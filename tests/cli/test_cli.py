@@ -115,7 +115,7 @@ def test_profile_table_sweeps_heights_and_radii(tmp_path, capsys) -> None:
         "--out",
         str(tmp_path),
     )
-    assert code == 0
+    assert code == 0 and "highest_feasible_step_m" in out
     table = json.loads((tmp_path / "profile_table.json").read_text())
     assert len(table["rows"]) == 2 * 2 * 3
     optimized = [r for r in table["rows"] if r["method"] == "optimized"]
