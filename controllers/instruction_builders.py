@@ -269,3 +269,63 @@ def optimized_instruction(planner: LiftPlanner, problem: LiftProblem) -> Instruc
         return result.instruction
     highest = highest_feasible_step(planner, problem)
     raise InfeasibleStepError(problem.step_height, highest, planner.robot, problem.speed)
+
+
+def safety_project(
+    instruction: Instruction,
+    leg: Leg,
+    *,
+    acceleration_limit: float = DEFAULT_ACCELERATION_LIMIT,
+    projector: LimitProjector | None = None,
+) -> tuple[Instruction, float]:
+    """Project any instruction onto the leg's limits (the OSQP safety pass).
+
+    The profile is resampled on a uniform grid of its own knot count, projected (least squares)
+    onto position, velocity and acceleration limits with its start and end held at rest, and its
+    planned paths and clearance recomputed. Returns the projected instruction and the largest
+    change [rad] (0 when it already respected the limits).
+
+    Raises:
+        InvalidValueError, SolverError: As :meth:`LimitProjector.project`.
+    """
+    n = len(instruction.t)
+    t = np.linspace(0.0, instruction.duration, n)
+    dt = float(t[1] - t[0])
+    q = np.column_stack(
+        [
+            np.interp(t, instruction.t, instruction.q_hip),
+            np.interp(t, instruction.t, instruction.q_knee),
+        ]
+    )
+    # Rest at the ends in the projection's forward-difference sense: pad one knot each side.
+    reference = np.vstack([q[:1], q, q[-1:]])
+    result = (projector or LimitProjector()).project(
+        reference,
+        dt,
+        position_lower=[leg.hip_range[0], leg.knee_range[0]],
+        position_upper=[leg.hip_range[1], leg.knee_range[1]],
+        velocity_limit=[leg.hip_velocity_limit, leg.knee_velocity_limit],
+        acceleration_limit=[acceleration_limit, acceleration_limit],
+        start=reference[0],
+        end=reference[-1],
+    )
+    projected = result.positions
+    times = np.arange(n + 2) * dt
+    step = instruction.step
+    rebuilt = _instruction(
+        leg,
+        robot=instruction.robot,
+        side=instruction.leg,
+        method=instruction.method,
+        t=times,
+        hip=projected[:, 0] - leg.q_hip_reference,
+        knee=projected[:, 1] - leg.q_knee_reference,
+        step_height=step.height,
+        tread=step.tread,
+        speed=instruction.speed,
+        radius=instruction.wheel_radius,
+        acceleration_limit=acceleration_limit,
+        solver=instruction.solver,
+        params={**instruction.params, "safety_projection_max_change_rad": float(result.max_change)},
+    )
+    return rebuilt, float(result.max_change)

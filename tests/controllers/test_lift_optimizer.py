@@ -191,3 +191,15 @@ def test_instruction_json_round_trip(tmp_path, tron1_planner) -> None:
     assert back.step == ins.step and back.solver == ins.solver and back.joints == ins.joints
     hip, knee = back.offsets_at(np.array([-1.0, 0.3, 99.0]))
     assert hip[0] == 0.0 and hip[-1] == ins.hip[-1] and knee[-1] == ins.knee[-1]
+
+
+def test_safety_pass_keeps_a_valid_lift_and_fixes_a_fast_one(tron1_planner, r0_planner) -> None:
+    from controllers.instruction_builders import safety_project
+
+    ins = tron1_planner.solve(LiftProblem(step_height=0.15)).instruction
+    projected, change = safety_project(ins, tron1_planner.leg)
+    assert change < 1e-3  # already within limits: (almost) unchanged
+    cosine = cosine_instruction(r0_planner.leg, step_height=0.075)
+    fixed, change = safety_project(cosine, r0_planner.leg)
+    assert change > 0.01
+    assert np.abs(np.diff(fixed.q_knee) / np.diff(fixed.t)).max() <= 2.0 + 1e-5

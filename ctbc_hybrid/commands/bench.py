@@ -1,0 +1,91 @@
+"""``ctbc bench``: performance figures as JSON, each with its baseline from the same run.
+
+``ctbc bench profile`` times the optimized lift of a 0.6 s, 30-knot problem: cold solves
+(from the cosine-shaped guess) and warm solves (from the solution of a neighbouring problem,
+step height +-2 mm), medians over repeats; the ratio warm/cold is the figure that survives a
+noisy shared machine. The share of time spent evaluating CasADi functions tells what dominates.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import platform
+import statistics
+from pathlib import Path
+from typing import Any
+
+from controllers.lift_optimizer import LiftPlanner, LiftProblem
+from ctbc_hybrid.commands.common import add_robot_arguments, robot_from_args
+from models.errors import InvalidValueError
+from models.leg import leg_from_spec
+
+
+def register(commands: argparse._SubParsersAction) -> None:
+    """Add ``bench profile``."""
+    parser = commands.add_parser("bench", help="benchmarks (JSON with in-run baselines)")
+    sub = parser.add_subparsers(dest="bench_command", metavar="SUBCOMMAND")
+    sub.required = True
+    profile = sub.add_parser(
+        "profile",
+        help="cold and warm solve time of the optimized lift",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    add_robot_arguments(profile)
+    profile.add_argument("--step-height", type=float, default=0.15, help="[m]")
+    profile.add_argument("--knots", type=int, default=30)
+    profile.add_argument("--repeats", type=int, default=10)
+    profile.add_argument("--json", type=Path, help="also write the result here")
+    profile.set_defaults(handler=run_profile_bench)
+
+
+def run_profile_bench(args: argparse.Namespace) -> int:
+    """Time cold and warm solves; print JSON."""
+    if args.repeats < 1:
+        raise InvalidValueError("--repeats", args.repeats, ">= 1")
+    spec = robot_from_args(args)
+    planner = LiftPlanner(leg_from_spec(spec, "L"), spec.name, "L")
+    problem = LiftProblem(step_height=args.step_height, knots=args.knots, duration=0.6)
+    planner.solve(problem, warm=False)  # build and JIT-free warm-up
+    cold, warm, cold_it, warm_it = [], [], [], []
+    eval_share: list[float] = []
+    hessian_share: list[float] = []
+    for i in range(args.repeats):
+        result = planner.solve(problem, warm=False)
+        cold.append(result.solve_time_s)
+        cold_it.append(result.iterations)
+        stats = planner.nlp(problem).solver.stats()
+        evals = sum(v for k, v in stats.items() if k.startswith("t_wall_nlp"))
+        eval_share.append(evals / max(result.solve_time_s, 1e-12))
+        hessian_share.append(stats["t_wall_nlp_hess_l"] / max(result.solve_time_s, 1e-12))
+        neighbour = dataclasses.replace(
+            problem, step_height=args.step_height + (0.002 if i % 2 == 0 else -0.002)
+        )
+        result = planner.solve(neighbour)
+        warm.append(result.solve_time_s)
+        warm_it.append(result.iterations)
+    cold_ms, warm_ms = 1000 * statistics.median(cold), 1000 * statistics.median(warm)
+    report: dict[str, Any] = {
+        "bench": "profile",
+        "robot": spec.name,
+        "step_height_m": args.step_height,
+        "knots": args.knots,
+        "duration_s": 0.6,
+        "repeats": args.repeats,
+        "cold_solve_ms": round(cold_ms, 2),
+        "warm_solve_ms": round(warm_ms, 2),
+        "warm_over_cold": round(warm_ms / cold_ms, 3),
+        "cold_iterations": statistics.median(cold_it),
+        "warm_iterations": statistics.median(warm_it),
+        "casadi_evaluation_share_of_cold_solve": round(statistics.median(eval_share), 3),
+        "hessian_share_of_cold_solve": round(statistics.median(hessian_share), 3),
+        "targets_ms": {"cold": 50, "warm": 10},
+        "machine": platform.machine(),
+    }
+    text = json.dumps(report, indent=2)
+    print(text)
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(text + "\n")
+    return 0
