@@ -197,7 +197,7 @@ def test_safety_pass_keeps_a_valid_lift_and_fixes_a_fast_one(tron1_planner, r0_p
     from controllers.instruction_builders import safety_project
 
     ins = tron1_planner.solve(LiftProblem(step_height=0.15)).instruction
-    projected, change = safety_project(ins, tron1_planner.leg)
+    _, change = safety_project(ins, tron1_planner.leg)
     assert change < 1e-3  # already within limits: (almost) unchanged
     cosine = cosine_instruction(r0_planner.leg, step_height=0.075)
     fixed, change = safety_project(cosine, r0_planner.leg)
