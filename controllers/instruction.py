@@ -21,7 +21,19 @@ from models.errors import InvalidValueError
 
 FORMAT = "ctbc-instruction/1"
 METHODS = ("cosine", "projected-cosine", "optimized")
-ARRAY_FIELDS = ("t", "hip", "knee", "q_hip", "q_knee", "base_x", "base_z", "wheel_x", "wheel_z")
+ARRAY_FIELDS = (
+    "t",
+    "hip",
+    "knee",
+    "q_hip",
+    "q_knee",
+    "base_x",
+    "base_z",
+    "wheel_x",
+    "wheel_z",
+    "hip_target",
+    "knee_target",
+)
 
 
 @dataclass(frozen=True)
@@ -85,6 +97,11 @@ class Instruction:
             [rad], ``velocity`` [rad/s], ``acceleration`` [rad/s^2], ``torque`` [N m].
         solver: How it was computed.
         params: Method parameters (amplitude, period, margin, cost, ...).
+        hip_target: What the env and the jig play: the hip PD-target offset from the default
+            pose [rad]. For the cosine it is the offset itself (the paper adds a_ff to the
+            action); an optimized lift adds the lead a PD law needs to follow the plan,
+            ``(tau + kd qd) / kp``, with tau the swing leg's inverse dynamics.
+        knee_target: The same for the knee [rad].
     """
 
     robot: str
@@ -107,8 +124,13 @@ class Instruction:
     limits: dict[str, dict[str, Any]]
     solver: SolverInfo
     params: dict[str, Any] = field(default_factory=dict)
+    hip_target: np.ndarray | None = None
+    knee_target: np.ndarray | None = None
 
     def __post_init__(self) -> None:
+        for name, source in (("hip_target", "hip"), ("knee_target", "knee")):
+            if getattr(self, name) is None:
+                object.__setattr__(self, name, np.array(getattr(self, source), dtype=float))
         if self.method not in METHODS:
             raise InvalidValueError("method", self.method, f"one of {', '.join(METHODS)}")
         if self.leg not in ("L", "R"):
@@ -135,6 +157,17 @@ class Instruction:
         tt = np.asarray(time, dtype=float)
         hip = np.interp(tt, self.t, self.hip, left=0.0, right=float(self.hip[-1]))
         knee = np.interp(tt, self.t, self.knee, left=0.0, right=float(self.knee[-1]))
+        return hip, knee
+
+    def targets_at(self, time: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
+        """Hip and knee PD-target offsets [rad] at ``time`` since the trigger (what is played).
+
+        Linearly interpolated; 0 before the start, the end values after it.
+        """
+        tt = np.asarray(time, dtype=float)
+        assert self.hip_target is not None and self.knee_target is not None
+        hip = np.interp(tt, self.t, self.hip_target, left=0.0, right=float(self.hip_target[-1]))
+        knee = np.interp(tt, self.t, self.knee_target, left=0.0, right=float(self.knee_target[-1]))
         return hip, knee
 
     def peak_velocity(self) -> dict[str, float]:

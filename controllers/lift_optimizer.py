@@ -30,10 +30,12 @@ bounds at the knots hold along the whole trajectory.
 subject to :math:`q_0 = \bar q`, :math:`\dot q_0 = \dot q_N = 0`, :math:`c_z(T) = h + r`;
 position, velocity, acceleration bounds; swing-leg inverse dynamics
 :math:`|\tau_k| = |M(q_k) a_k + C(q_k, \dot q_k)\dot q_k + g(q_k)| \le \tau_{max}`;
-floor :math:`c_z \ge r`; for :math:`k \ge 1` the wheel circle outside both step boxes, written
-with a separating direction :math:`n(\phi_{j,k}) = (\cos\phi, \sin\phi)` per box and knot,
-:math:`n^\top (c_k - v) \ge r` for every vertex :math:`v` of box :math:`j`; and the edge corner
-cleared by the margin,
+floor :math:`c_z \ge r`; for :math:`k \ge 1` the wheel circle outside both step boxes by
+:math:`m_k = m \min(1, (t_k/t_{ramp})^2, ((T - t_k)/t_{ramp})^2)` (lifting off the riser and
+landing on the tread may touch), written with a separating direction
+:math:`n(\phi_{j,k}) = (\cos\phi, \sin\phi)` per box and knot,
+:math:`n^\top (c_k - v) \ge r + m_k` for every vertex :math:`v` of box :math:`j`; and the edge
+corner cleared by the margin,
 :math:`\lVert c_k - (x_e, h) \rVert \ge r + m \min(1, (t_k / t_{ramp})^2)`. The margin grows
 quadratically from 0 at contact within ``margin_ramp``, as fast as a leg starting at rest can
 move away (:math:`\tfrac12 \ddot x t^2`); at full speed the base carries the wheel 1 cm closer to
@@ -59,12 +61,16 @@ from controllers.instruction import Instruction, SolverInfo, StepGeometry
 from controllers.leg_kinematics import casadi_frame_placement, leg_kinematics
 from models.errors import InvalidValueError
 from models.leg import Leg
+from models.robot_spec import RobotSpec
 
 GRAVITY = 9.81
 #: Default bound on joint acceleration [rad/s^2]; the cosine at T = 0.6 s, A = 0.25 needs 55.
 DEFAULT_ACCELERATION_LIMIT = 150.0
 Cost = Literal["effort", "jerk"]
 PHI_SMOOTHING = 0.1
+#: Penetration allowed between knots by :func:`check_profile` [m] (the chord of a 30-knot lift
+#: of R0's 5.5 cm wheel cuts up to 1.5 mm into a corner the knots clear).
+CHORD_SLACK = 2e-3
 
 
 @dataclass(frozen=True)
@@ -75,7 +81,9 @@ class LiftProblem:
         step_height: Riser height [m], > 0.
         tread: Tread depth [m] (``inf`` for a single step).
         speed: Forward base speed [m/s], >= 0.
-        margin: Edge-corner clearance [m], >= 0.
+        margin: Clearance from the step [m], >= 0. The default, 4 cm, covers the tracking error
+            of a PD-played lift: on the jig, Tron1 (kp = 42) cleared 10-18 cm steps with 2 cm
+            and 10-25 cm with 4 cm.
         duration: Lift duration [s]; ``None`` = free (minimum time).
         knots: Number of intervals N.
         cost: ``"effort"`` or ``"jerk"``.
@@ -89,7 +97,7 @@ class LiftProblem:
     step_height: float
     tread: float = 0.30
     speed: float = 0.5
-    margin: float = 0.02
+    margin: float = 0.04
     duration: float | None = 0.6
     knots: int = 30
     cost: Cost = "effort"
@@ -251,6 +259,7 @@ class _Nlp:
     g_dynamic_bounds: dict[str, slice]
     unpack: ca.Function
     build_time_s: float
+    dynamics: ca.Function
 
 
 PARAMS = ("r", "h", "tread", "v", "margin", "T", "z_base", "ramp", "q_h0", "q_k0", "w_time")
@@ -325,9 +334,14 @@ def build_lift_problem(leg: Leg, knots: int, cost: Cost, free_time: bool) -> _Nl
         rows = []
         for k in range(1, n + 1):
             normal = ca.vertcat(ca.cos(phi[j, k - 1]), ca.sin(phi[j, k - 1]))
+            # Clear the whole step by the margin, except while leaving the riser (start ramp)
+            # and while landing on the tread (end ramp).
+            ramp = ca.fmin(
+                1.0, ca.fmin((k * dt / par["ramp"]) ** 2, ((n - k) * dt / par["ramp"]) ** 2)
+            )
             for vx, vz in box:
                 vertex = ca.vertcat(vx, vz)
-                rows.append(ca.dot(normal, centre[k] - vertex) - r)
+                rows.append(ca.dot(normal, centre[k] - vertex) - r - par["margin"] * ramp)
         add(f"box{j + 1}", ca.vertcat(*rows), 0.0, np.inf)
     corner = []
     for k in range(1, n + 1):
@@ -373,6 +387,7 @@ def build_lift_problem(leg: Leg, knots: int, cost: Cost, free_time: bool) -> _Nl
         dyn_slices,
         unpack,
         time.perf_counter() - start,
+        dyn,
     )
 
 
@@ -397,13 +412,32 @@ class LiftPlanner:
         leg: The leg to plan for (its wheel radius is the default radius).
         robot: Robot name stored in instructions.
         side: ``"L"`` or ``"R"``.
+        kp: Leg PD stiffness [N m/rad] the instruction will be played through; with it the
+            instruction's PD targets lead the plan by ``(tau + kd qd) / kp`` so the PD law
+            produces the planned swing torques. ``None``: targets equal the plan.
+        kd: Leg PD damping [N m s/rad].
     """
 
     leg: Leg
     robot: str = "robot"
     side: str = "L"
+    kp: float | None = None
+    kd: float = 0.0
     _nlps: dict[tuple[int, str, bool], _Nlp] = field(default_factory=dict, repr=False)
     _warm: dict[tuple[int, str, bool], _Warm] = field(default_factory=dict, repr=False)
+
+    @classmethod
+    def for_robot(cls, spec: RobotSpec, side: str = "L") -> LiftPlanner:
+        """A planner for one leg of a spec, with the spec's leg PD gains for the targets."""
+        from models.leg import leg_from_spec
+
+        return cls(
+            leg_from_spec(spec, "L" if side == "L" else "R"),
+            spec.name,
+            side,
+            kp=spec.leg_kp,
+            kd=spec.leg_kd,
+        )
 
     def nlp(self, problem: LiftProblem) -> _Nlp:
         """The built NLP for this problem's structure (built on first use)."""
@@ -555,6 +589,19 @@ class LiftPlanner:
     ) -> tuple[Instruction, float]:
         out = nlp.unpack(w=x, p=p)
         q = np.array(out["q"])
+        qd = np.array(out["qd"])
+        acc = np.array(out["a"])
+        lead = np.zeros_like(q)
+        if self.kp is not None:
+            # At the last knot the leg holds still: gravity only, no inertial lead.
+            acc_knots = np.concatenate([acc, np.zeros((2, 1))], axis=1)
+            tau = np.column_stack(
+                [
+                    np.array(nlp.dynamics(q[:, k], qd[:, k], acc_knots[:, k])).ravel()
+                    for k in range(q.shape[1])
+                ]
+            )
+            lead = (tau + self.kd * qd) / self.kp
         duration = float(out["T"])
         edge = float(out["edge"])
         centre = np.array(out["centre"])
@@ -586,7 +633,10 @@ class LiftPlanner:
             solver=SolverInfo(
                 "ipopt", str(stats["return_status"]), int(stats["iter_count"]), solve_time
             ),
+            hip_target=q[0] + lead[0] - leg.q_hip_reference,
+            knee_target=q[1] + lead[1] - leg.q_knee_reference,
             params={
+                "pd_gains": None if self.kp is None else [self.kp, self.kd],
                 "margin": problem.margin,
                 "cost": problem.cost,
                 "duration": "free" if problem.duration is None else problem.duration,
@@ -648,12 +698,10 @@ def check_profile(instruction: Instruction, leg: Leg, problem: LiftProblem) -> f
     clearance = wheel_step_clearance(cx, cz, r, step.height, step.edge_x, step.tread)
     after_contact = fine > t[1] * 0.5
     # Linear interpolation of angles between knots cuts corners of the true (quadratic) path;
-    # allow 1 mm for that, the knots themselves are held to the solver tolerance.
-    violations.append(float(-clearance[after_contact].min()) - 1e-3)
+    # allow CHORD_SLACK for that, the knots themselves are held to the solver tolerance.
+    violations.append(float(-clearance[after_contact].min()) - CHORD_SLACK)
     corner = np.hypot(cx - step.edge_x, cz - step.height) - r
     ramp = problem.margin * np.minimum(1.0, (fine / problem.margin_ramp) ** 2)
-    violations.append(
-        float(np.max(ramp - corner)[()] if False else np.max((ramp - corner)[after_contact])) - 1e-3
-    )
+    violations.append(float(np.max((ramp - corner)[after_contact])) - CHORD_SLACK)
     violations.append(abs(float(instruction.wheel_z[-1]) - (step.height + r)))
     return max(violations)

@@ -23,13 +23,12 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from controllers.clearance import reaches_tread
-from controllers.lift_optimizer import LiftPlanner
 from ctbc_hybrid.commands.common import check_writable
 from ctbc_hybrid.commands.profile import (
     METHODS,
-    leg_from_args,
     make_instruction,
     parse_range,
+    planner_from_args,
     problem_from_args,
 )
 from models.errors import InvalidValueError
@@ -37,13 +36,13 @@ from models.errors import InvalidValueError
 
 def sweep(args: argparse.Namespace) -> dict[str, Any]:
     """Run the sweep; returns rows and metadata."""
-    leg, robot = leg_from_args(args)
+    planner = planner_from_args(args)
+    leg, robot = planner.leg, planner.robot
     heights = parse_range("--heights", args.heights)
     radii = parse_range("--wheel-radii", args.wheel_radii, default=(leg.wheel_radius,))
     for option, values in (("--heights", heights), ("--wheel-radii", radii)):
         if min(values) <= 0:
             raise InvalidValueError(option, min(values), "> 0 m")
-    planner = LiftPlanner(leg, robot, args.leg)
     rows: list[dict[str, Any]] = []
     start = time.perf_counter()
     for radius in radii:
@@ -62,13 +61,7 @@ def sweep(args: argparse.Namespace) -> dict[str, Any]:
                         row["warm_started"] = result.warm_started
                     else:
                         ins = make_instruction(
-                            method,
-                            leg,
-                            robot,
-                            args.leg,
-                            problem,
-                            args.amplitude,
-                            wheel_radius=radius,
+                            method, planner, problem, args.amplitude, wheel_radius=radius
                         )
                         step = ins.step
                         feasible = reaches_tread(

@@ -6,8 +6,9 @@ staircase of the instruction's height and tread; the base moves at the instructi
 +x at the standing height, pitch zero. Both legs run the spec's PD law every physics step
 (``tau = kp (q* - q) - kd qd`` on the legs, ``tau = kd_w (v / r - qd)`` on the wheels, clipped to
 the torque limits); targets change at 50 Hz. When the instruction leg's wheel pushes on the riser
-(xy contact force above 30 N on 3 consecutive frames, the paper's trigger) its hip and knee
-targets become the default pose plus the instruction's offsets. The result says whether the
+(xy contact force above ``JIG_TRIGGER_THRESHOLD`` on 3 consecutive frames, the paper's 3-frame
+window) its hip and knee targets become the default pose plus the instruction's PD-target
+offsets (``Instruction.targets_at``). The result says whether the
 wheel ends on the first tread without pushing on the riser after a short grace period.
 
 How the base is driven: the free joint becomes one slide joint along x with a huge armature
@@ -52,6 +53,8 @@ from models.terrain_mjcf import terrain_elements
 from models.terrain_shapes import Stairs
 
 BASE_JOINT = "jig_base_x"
+#: Trigger threshold of the jig [N]; see :func:`run_jig` for why it is not the paper's 30 N.
+JIG_TRIGGER_THRESHOLD = 10.0
 #: Reflected inertia of the base slide joint [kg]: the legs' forces move it by < 1 um per step.
 BASE_ARMATURE = 1e6
 #: Physics steps per target update (200 Hz / 4 = 50 Hz, LimX's decimation, FACTS.md).
@@ -209,7 +212,7 @@ def run_jig(
     spec: RobotSpec,
     instruction: Instruction,
     *,
-    trigger_threshold: float = 30.0,
+    trigger_threshold: float = JIG_TRIGGER_THRESHOLD,
     trigger_frames: int = 3,
     riser_force_limit: float = 20.0,
     settle_time: float = 0.3,
@@ -223,8 +226,11 @@ def run_jig(
     Args:
         spec: The robot (PD gains, torque limits, default pose).
         instruction: The lift; its step, speed and leg set the experiment.
-        trigger_threshold: xy contact force over which a 50 Hz frame counts as contact [N]
-            (paper: 30 N).
+        trigger_threshold: xy contact force over which a 50 Hz frame counts as contact [N].
+            The paper's 30 N is for a free robot whose body presses a blocked wheel on the
+            riser; with the jig's kinematic base only the leg's PD spring does, which stays
+            near 28 N on Tron1 and fired the trigger 0.26 s after contact at 0.5 m/s (the base
+            13 cm further on). 10 N fires it on the third frame of contact, as on the robot.
         trigger_frames: Consecutive contact frames that fire the trigger (paper: 3).
         riser_force_limit: Largest riser force on the lifted wheel after the grace time [N].
             20 N: below the trigger threshold, i.e. less than the trigger would call contact, and
@@ -282,7 +288,7 @@ def run_jig(
                 t_trigger = data.time
                 end = min(time_limit, t_trigger + instruction.duration + settle_time)
             if t_trigger is not None:
-                offsets = instruction.offsets_at(data.time - t_trigger)
+                offsets = instruction.targets_at(data.time - t_trigger)
                 target[[hip, knee]] = default[[hip, knee]] + np.array(offsets)
         tau = spec.leg_kp * (target - data.qpos[leg_q]) - spec.leg_kd * data.qvel[leg_v]
         data.ctrl[leg_act] = np.clip(tau, -limit[leg_act], limit[leg_act])

@@ -59,7 +59,7 @@ def run_demo(args: argparse.Namespace) -> int:
     report["model"] = {"robot": spec.name, "total_mass_kg": spec.total_mass, **check}
 
     leg = leg_from_spec(spec, "L")
-    planner = LiftPlanner(leg, spec.name, "L")
+    planner = LiftPlanner.for_robot(spec, "L")
     problem = LiftProblem(step_height=DEMO_STEP, speed=0.5)
     cold = planner.solve(problem, warm=False)
     warm = planner.solve(dataclasses.replace(problem, step_height=DEMO_STEP + 0.005))

@@ -27,7 +27,7 @@ from ctbc_hybrid.commands.common import (
     robot_from_args,
 )
 from models.errors import InvalidValueError
-from models.leg import Leg, leg_from_spec, leg_from_urdf
+from models.leg import leg_from_urdf
 
 METHODS = ("optimized", "cosine", "projected-cosine")
 
@@ -52,6 +52,8 @@ def register(commands: argparse._SubParsersAction) -> None:
     urdf.add_argument("--knee", help="knee-pitch joint name")
     urdf.add_argument("--wheel", help="wheel joint name")
     urdf.add_argument("--wheel-radius", type=float, help="wheel radius [m]")
+    urdf.add_argument("--kp", type=float, help="leg PD stiffness [N m/rad] the lift is played with")
+    urdf.add_argument("--kd", type=float, default=0.0, help="leg PD damping [N m s/rad]")
     urdf.add_argument(
         "--hold",
         action="append",
@@ -64,7 +66,7 @@ def register(commands: argparse._SubParsersAction) -> None:
     parser.add_argument("--wheel-radii", help="table: wheel radii LO:HI:STEP [m]")
     parser.add_argument("--tread", type=float, default=0.30, help="tread depth [m]")
     parser.add_argument("--speed", type=float, default=0.5, help="forward base speed [m/s]")
-    parser.add_argument("--margin", type=float, default=0.02, help="edge clearance [m]")
+    parser.add_argument("--margin", type=float, default=0.04, help="clearance from the step [m]")
     parser.add_argument("--method", choices=METHODS, default="optimized")
     parser.add_argument(
         "--amplitude", type=float, help="cosine hip amplitude A [rad] (default: 10 cm of lift)"
@@ -86,11 +88,10 @@ def register(commands: argparse._SubParsersAction) -> None:
     parser.set_defaults(handler=run_profile)
 
 
-def leg_from_args(args: argparse.Namespace) -> tuple[Leg, str]:
-    """The leg and robot name from ``--robot/--set/--leg`` or ``--urdf/--hip/...``."""
+def planner_from_args(args: argparse.Namespace) -> LiftPlanner:
+    """A lift planner for ``--robot/--set/--leg`` or ``--urdf/--hip/...`` (with ``--kp/--kd``)."""
     if args.urdf is None:
-        spec = robot_from_args(args)
-        return leg_from_spec(spec, args.leg), spec.name
+        return LiftPlanner.for_robot(robot_from_args(args), args.leg)
     for option in ("hip", "knee", "wheel", "wheel_radius"):
         if getattr(args, option) is None:
             flag = "--" + option.replace("_", "-")
@@ -105,7 +106,7 @@ def leg_from_args(args: argparse.Namespace) -> tuple[Leg, str]:
         except ValueError:
             raise InvalidValueError(f"--hold {name}", value, "a number [rad]") from None
     leg = leg_from_urdf(args.urdf, args.hip, args.knee, args.wheel, args.wheel_radius, held)
-    return leg, args.urdf.stem
+    return LiftPlanner(leg, args.urdf.stem, args.leg, kp=args.kp, kd=args.kd)
 
 
 def _duration(text: str) -> float | None:
@@ -133,21 +134,19 @@ def problem_from_args(args: argparse.Namespace, step_height: float) -> LiftProbl
 
 def make_instruction(
     method: str,
-    leg: Leg,
-    robot: str,
-    side: str,
+    planner: LiftPlanner,
     problem: LiftProblem,
-    amplitude: float | None,
-    planner: LiftPlanner | None = None,
+    amplitude: float | None = None,
     wheel_radius: float | None = None,
 ) -> Instruction:
-    """One instruction by method for ``problem``'s step."""
+    """One instruction by method for ``problem``'s step, on the planner's leg."""
+    leg = planner.leg
     common: dict[str, Any] = {
         "step_height": problem.step_height,
         "tread": problem.tread,
         "speed": problem.speed,
-        "robot": robot,
-        "side": side,
+        "robot": planner.robot,
+        "side": planner.side,
         "wheel_radius": wheel_radius,
     }
     if method == "cosine":
@@ -160,7 +159,6 @@ def make_instruction(
             acceleration_limit=problem.acceleration_limit,
             **common,
         )
-    planner = planner or LiftPlanner(leg, robot, side)
     if wheel_radius is not None and wheel_radius != leg.wheel_radius:
         result = planner.solve(problem, wheel_radius)
         if not result.success:
@@ -168,7 +166,7 @@ def make_instruction(
         if not result.success:
             from controllers.lift_optimizer import InfeasibleStepError
 
-            raise InfeasibleStepError(problem.step_height, None, robot, problem.speed)
+            raise InfeasibleStepError(problem.step_height, None, planner.robot, problem.speed)
         return result.instruction
     return optimized_instruction(planner, problem)
 
@@ -203,11 +201,11 @@ def run_profile(args: argparse.Namespace) -> int:
         return run_table(args)
     if args.step_height is None:
         raise InvalidValueError("--step-height", None, "a riser height [m]", "e.g. 0.15")
-    leg, robot = leg_from_args(args)
+    planner = planner_from_args(args)
     outputs = [args.out] + ([args.plot] if args.plot else [])
     check_writable(outputs, args.force)
     problem = problem_from_args(args, args.step_height)
-    instruction = make_instruction(args.method, leg, robot, args.leg, problem, args.amplitude)
+    instruction = make_instruction(args.method, planner, problem, args.amplitude)
     instruction.save(args.out)
     result = summary(instruction)
     result["out"] = str(args.out)
@@ -216,10 +214,9 @@ def run_profile(args: argparse.Namespace) -> int:
 
         shown = [instruction]
         if args.method != "cosine":
-            shown.insert(
-                0, make_instruction("cosine", leg, robot, args.leg, problem, args.amplitude)
-            )
-        plot_instructions(shown, leg, args.plot, title=f"{robot}: lift instructions")
+            shown.insert(0, make_instruction("cosine", planner, problem, args.amplitude))
+        title = f"{planner.robot}: lift instructions"
+        plot_instructions(shown, planner.leg, args.plot, title=title)
         result["plot"] = str(args.plot)
     print(json.dumps(result, indent=2))
     return 0
