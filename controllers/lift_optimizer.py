@@ -30,11 +30,10 @@ bounds at the knots hold along the whole trajectory.
 subject to :math:`q_0 = \bar q`, :math:`\dot q_0 = \dot q_N = 0`, :math:`c_z(T) = h + r`;
 position, velocity, acceleration bounds; swing-leg inverse dynamics
 :math:`|\tau_k| = |M(q_k) a_k + C(q_k, \dot q_k)\dot q_k + g(q_k)| \le \tau_{max}`;
-floor :math:`c_z \ge r`; for :math:`k \ge 1` the wheel circle outside both step boxes by
-:math:`m_k = m \min(1, (t_k/t_{ramp})^2, ((T - t_k)/t_{ramp})^2)` (lifting off the riser and
-landing on the tread may touch), written with a separating direction
+floor :math:`c_z \ge r`; for :math:`k \ge 1` the wheel circle outside both step boxes (it may
+touch the riser face and the tread), written with a separating direction
 :math:`n(\phi_{j,k}) = (\cos\phi, \sin\phi)` per box and knot,
-:math:`n^\top (c_k - v) \ge r + m_k` for every vertex :math:`v` of box :math:`j`; and the edge
+:math:`n^\top (c_k - v) \ge r` for every vertex :math:`v` of box :math:`j`; and the edge
 corner cleared by the margin,
 :math:`\lVert c_k - (x_e, h) \rVert \ge r + m \min(1, (t_k / t_{ramp})^2)`. The margin grows
 quadratically from 0 at contact within ``margin_ramp``, as fast as a leg starting at rest can
@@ -81,9 +80,9 @@ class LiftProblem:
         step_height: Riser height [m], > 0.
         tread: Tread depth [m] (``inf`` for a single step).
         speed: Forward base speed [m/s], >= 0.
-        margin: Clearance from the step [m], >= 0. The default, 4 cm, covers the tracking error
-            of a PD-played lift: on the jig, Tron1 (kp = 42) cleared 10-18 cm steps with 2 cm
-            and 10-25 cm with 4 cm.
+        margin: Clearance from the step's edge corner [m], >= 0. The default, 4 cm, covers the
+            tracking error of a PD-played lift: on the jig, Tron1 (kp = 42) cleared 10-18 cm
+            steps with 2 cm and 5-27.5 cm with 4 cm.
         duration: Lift duration [s]; ``None`` = free (minimum time).
         knots: Number of intervals N.
         cost: ``"effort"`` or ``"jerk"``.
@@ -334,14 +333,9 @@ def build_lift_problem(leg: Leg, knots: int, cost: Cost, free_time: bool) -> _Nl
         rows = []
         for k in range(1, n + 1):
             normal = ca.vertcat(ca.cos(phi[j, k - 1]), ca.sin(phi[j, k - 1]))
-            # Clear the whole step by the margin, except while leaving the riser (start ramp)
-            # and while landing on the tread (end ramp).
-            ramp = ca.fmin(
-                1.0, ca.fmin((k * dt / par["ramp"]) ** 2, ((n - k) * dt / par["ramp"]) ** 2)
-            )
             for vx, vz in box:
                 vertex = ca.vertcat(vx, vz)
-                rows.append(ca.dot(normal, centre[k] - vertex) - r - par["margin"] * ramp)
+                rows.append(ca.dot(normal, centre[k] - vertex) - r)
         add(f"box{j + 1}", ca.vertcat(*rows), 0.0, np.inf)
     corner = []
     for k in range(1, n + 1):
@@ -541,29 +535,52 @@ class LiftPlanner:
     def _initial_guess(
         self, nlp: _Nlp, problem: LiftProblem, params: dict[str, float]
     ) -> np.ndarray:
-        """A cosine-shaped lift that rises above the step and settles on the tread."""
+        """A geometric lift: up beside the riser, over the edge, down onto the tread.
+
+        Wheel-centre waypoints in the world, minus the base's motion, turned into joint angles
+        knot by knot (damped Gauss-Newton on the leg's Pinocchio kinematics, from the previous
+        knot), smoothed by a smoothstep in time; separating directions point from each box's
+        nearest point to the guessed centre.
+        """
         leg, n = self.leg, nlp.n
-        sh, sk = leg.lift_signs()
-        s = np.linspace(0.0, 1.0, n + 1)
-        q0 = np.array([leg.q_hip_reference, leg.q_knee_reference])
-        direction = np.array([sh, 2 * sk], dtype=float)
-        # Amplitude along the lift direction whose wheel rise matches the step plus margin.
-        need = problem.step_height + 0.5 * params["r"]
-        amp = 0.0
-        base_z = leg.wheel_centre_in_root(*q0)[2]
-        for amp in np.linspace(0.02, 1.5, 75):
-            qh, qk = q0 + amp * direction
-            if leg.wheel_centre_in_root(qh, qk)[2] - base_z >= need:
-                break
-        final_amp = amp * min(1.0, problem.step_height / need)
-        shape = 0.5 * (1 - np.cos(np.pi * np.minimum(2 * s, 1.0)))  # rise to 1 by T/2
-        settle = final_amp / max(amp, 1e-9)
-        profile = np.where(
-            s <= 0.5, shape, 1 - (1 - settle) * 0.5 * (1 - np.cos(np.pi * (2 * s - 1)))
-        )
-        q = q0[:, None] + amp * direction[:, None] * profile[None, :]
+        r, h, v, m = params["r"], params["h"], params["v"], problem.margin
         duration = params["T"]
-        qd = np.gradient(q, duration / n, axis=1)
+        t = np.linspace(0.0, duration, n + 1)
+        q0 = np.array([leg.q_hip_reference, leg.q_knee_reference])
+        c0 = leg.wheel_centre_in_root(*q0)
+        base_z = params["z_base"]
+        edge = float(c0[0] + np.sqrt(r * r - (r - min(h, r)) ** 2))
+        land = edge + np.sqrt((r + m) ** 2 - r * r) + 0.02
+        top = h + r + m
+        way_t = np.array([0.0, 0.4, 0.75, 1.0]) * duration
+        way_x = np.array([c0[0], edge - r - 0.3 * m, land, land])
+        way_z = np.array([base_z + c0[2], top, top, h + r])
+        smooth = lambda u: u * u * (3 - 2 * u)  # noqa: E731 - a local easing curve
+        seg = np.clip(np.searchsorted(way_t, t, side="right") - 1, 0, len(way_t) - 2)
+        u = smooth((t - way_t[seg]) / (way_t[seg + 1] - way_t[seg]))
+        wx = way_x[seg] + u * (way_x[seg + 1] - way_x[seg]) - v * t
+        wz = way_z[seg] + u * (way_z[seg + 1] - way_z[seg]) - base_z
+        lo = np.array([leg.hip_range[0], leg.knee_range[0]])
+        hi = np.array([leg.hip_range[1], leg.knee_range[1]])
+        q = np.empty((2, n + 1))
+        current = q0.copy()
+        for k in range(n + 1):
+            goal = np.array([wx[k], wz[k]])
+            for _ in range(20):
+                c = leg.wheel_centre_in_root(*current)[[0, 2]]
+                err = goal - c
+                if np.linalg.norm(err) < 1e-6:
+                    break
+                jac = np.empty((2, 2))
+                for col in range(2):
+                    dq = np.zeros(2)
+                    dq[col] = 1e-6
+                    jac[:, col] = (leg.wheel_centre_in_root(*(current + dq))[[0, 2]] - c) / 1e-6
+                step = np.linalg.solve(jac.T @ jac + 1e-4 * np.eye(2), jac.T @ err)
+                current = np.clip(current + step, lo, hi)
+            q[:, k] = current
+        q[:, 0] = q0
+        qd = np.asarray(np.gradient(q, duration / n, axis=1))
         qd[:, 0] = qd[:, -1] = 0.0
         a = np.diff(qd, axis=1) / (duration / n)
         x0 = np.zeros(nlp.nw)
@@ -572,7 +589,17 @@ class LiftPlanner:
         x0[nlp.slices["a"]] = np.clip(
             a, -problem.acceleration_limit, problem.acceleration_limit
         ).T.ravel()
-        x0[nlp.slices["phi"]] = np.tile([np.pi, np.pi], n)  # separate by pointing back, -x
+        cx = wx[1:] + v * t[1:]
+        cz = wz[1:] + base_z
+        end1 = edge + (problem.tread if math.isfinite(problem.tread) else FAR)
+        phi = np.empty((2, n))
+        for j, (x0_box, top_box) in enumerate(((edge, h), (end1, 2 * h))):
+            nearest_x = np.maximum(cx, x0_box)
+            nearest_z = np.minimum(cz, top_box)
+            phi[j] = np.arctan2(cz - nearest_z, cx - nearest_x + 1e-9 * (cx == nearest_x))
+            inside = (cx >= x0_box) & (cz <= top_box)
+            phi[j][inside] = np.pi / 2
+        x0[nlp.slices["phi"]] = phi.T.ravel()
         if nlp.free_time:
             x0[nlp.slices["T"]] = duration
         return x0

@@ -18,6 +18,7 @@ from controllers.instruction_builders import (
     projected_cosine_instruction,
 )
 from controllers.lift_optimizer import (
+    CHORD_SLACK,
     InfeasibleStepError,
     LiftPlanner,
     LiftProblem,
@@ -87,17 +88,17 @@ def _assert_lift_is_valid(ins: Instruction, leg: Leg, problem: LiftProblem) -> N
         assert ins.wheel_x[k] == pytest.approx(problem.speed * t[k] + c[0], abs=1e-9)
         assert ins.wheel_z[k] == pytest.approx(base_z + c[2], abs=1e-9)
     # No penetration of floor or steps after contact, on a 20x finer grid (linear interpolation
-    # of the joint angles between knots: 1 mm slack for the chord).
+    # of the joint angles between knots: CHORD_SLACK for the chord).
     fine = np.linspace(0, ins.duration, 20 * (len(t) - 1) + 1)[1:]
     qh, qk = np.interp(fine, t, ins.q_hip), np.interp(fine, t, ins.q_knee)
     centres = np.array([leg.wheel_centre_in_root(a, b) for a, b in zip(qh, qk, strict=True)])
     cx, cz = problem.speed * fine + centres[:, 0], base_z + centres[:, 2]
     clearance = wheel_step_clearance(cx, cz, r, step.height, step.edge_x, step.tread)
-    assert clearance.min() >= -1e-3
+    assert clearance.min() >= -CHORD_SLACK
     # The edge corner is cleared by the margin once the ramp is over.
     late = fine >= problem.margin_ramp
     corner = np.hypot(cx[late] - step.edge_x, cz[late] - step.height) - r
-    assert corner.min() >= problem.margin - 1e-3
+    assert corner.min() >= problem.margin - CHORD_SLACK
     assert ins.min_clearance == pytest.approx(problem.margin, abs=1e-4)
 
 
