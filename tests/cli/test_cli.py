@@ -143,3 +143,24 @@ def test_terrain_plots(tmp_path, capsys) -> None:
     grid = tmp_path / "grid.png"
     assert run(capsys, "terrain", "plot", "--grid", "--out", str(grid))[0] == 0
     assert one.stat().st_size > 5_000 and grid.stat().st_size > 5_000
+
+
+def test_jig_scores_a_profile_and_compares_methods(tmp_path, capsys) -> None:
+    lift = tmp_path / "lift.json"
+    assert run(capsys, "profile", "--step-height", "0.2", "--out", str(lift))[0] == 0
+    code, out, _ = run(capsys, "jig", "--robot", "tron1", "--instruction", str(lift))
+    result = json.loads(out)
+    assert code == 0 and result["triggered"] and result["cleared"]
+    code, out, _ = run(
+        capsys, "jig", "compare", "--heights", "0.15:0.20:0.05", "--out", str(tmp_path / "cmp")
+    )
+    report = json.loads((tmp_path / "cmp" / "jig_compare.json").read_text())
+    assert code == 0 and "| optimized |" in out
+    assert report["methods"]["optimized"]["highest_cleared"] == 0.2
+    assert report["methods"]["cosine"]["highest_cleared"] is None
+
+
+def test_bench_profile_prints_timings_with_a_baseline(capsys) -> None:
+    code, out, _ = run(capsys, "bench", "profile", "--repeats", "1")
+    report = json.loads(out)
+    assert code == 0 and report["cold_solve_ms"] > 0 and report["warm_over_cold"] > 0
