@@ -140,6 +140,15 @@ def _actuators_and_sensors(root: ET.Element, spec: RobotSpec) -> None:
         ET.SubElement(sensor, "jointpos", name=names.sensor_name("jointpos", name), joint=name)
     for name in names.JOINT_NAMES:
         ET.SubElement(sensor, "jointvel", name=names.sensor_name("jointvel", name), joint=name)
+    for body in names.PENALISED_BODIES:
+        ET.SubElement(
+            sensor,
+            "contact",
+            name=names.body_contact_sensor(body),
+            body2=body,
+            data="force",
+            reduce="netforce",
+        )
     for side in names.SIDES:
         ET.SubElement(
             sensor,

@@ -81,6 +81,19 @@ ACCELEROMETER_SENSOR = sensor_name("accelerometer")
 BASE_LINVEL_SENSOR = sensor_name("base_linvel")
 
 
+#: Bodies whose contacts the env penalises (paper's "Collision" term) and terminates on
+#: (LimX: base or abad contact), in this order.
+PENALISED_BODIES: tuple[str, ...] = (
+    BASE_LINK,
+    *(link_name(kind, side) for side in SIDES for kind in LEG_JOINT_KINDS),
+)
+
+
+def body_contact_sensor(body: str) -> str:
+    """Name of the net contact-force sensor of a penalised body (3 values, world frame) [N]."""
+    return sensor_name("contact_force", body)
+
+
 def wheel_contact_sensor(side: Side) -> str:
     """Name of the net contact-force sensor of one wheel (3 values, world frame) [N]."""
     return sensor_name("contact_force", link_name("wheel", side))

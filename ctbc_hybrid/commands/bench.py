@@ -38,6 +38,17 @@ def register(commands: argparse._SubParsersAction) -> None:
     profile.add_argument("--repeats", type=int, default=10)
     profile.add_argument("--json", type=Path, help="also write the result here")
     profile.set_defaults(handler=run_profile_bench)
+    env = sub.add_parser(
+        "env",
+        help="env steps/s of the full training step beside raw physics of the same batch",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    add_robot_arguments(env)
+    env.add_argument("--envs", type=int, default=256, help="simulations in the batch")
+    env.add_argument("--steps", type=int, default=200, help="policy steps to time")
+    env.add_argument("--threads", type=int, default=0, help="physics threads (0: all cores)")
+    env.add_argument("--json", type=Path, help="also write the result here")
+    env.set_defaults(handler=run_env_bench)
 
 
 def run_profile_bench(args: argparse.Namespace) -> int:
@@ -81,6 +92,67 @@ def run_profile_bench(args: argparse.Namespace) -> int:
         "casadi_evaluation_share_of_cold_solve": round(statistics.median(eval_share), 3),
         "hessian_share_of_cold_solve": round(statistics.median(hessian_share), 3),
         "targets_ms": {"cold": 50, "warm": 10},
+        "machine": platform.machine(),
+    }
+    text = json.dumps(report, indent=2)
+    print(text)
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(text + "\n")
+    return 0
+
+
+def run_env_bench(args: argparse.Namespace) -> int:
+    """Time (a) the full env step, (b) physics only on the same batch, (c) one mj_step."""
+    import time
+
+    import mujoco
+    import numpy as np
+
+    from learning.env import make_env
+    from learning.env_config import EnvConfig
+
+    for name in ("envs", "steps"):
+        if getattr(args, name) < 1:
+            raise InvalidValueError(f"--{name}", getattr(args, name), ">= 1")
+    spec = robot_from_args(args)
+    config = EnvConfig(num_envs=args.envs, nthread=args.threads)
+    env = make_env(spec, config)
+    rng = np.random.default_rng(0)
+    actions = rng.normal(0.0, 0.3, (args.steps, args.envs, 8))
+    actions[:, :, [3, 7]] += 0.5
+    for i in range(5):  # warm-up
+        env.step(actions[i])
+    start = time.perf_counter()
+    for i in range(args.steps):
+        env.step(actions[i])
+    env_time = time.perf_counter() - start
+    start = time.perf_counter()
+    for _ in range(args.steps):
+        env.physics_only_step()
+    raw_time = time.perf_counter() - start
+    single = mujoco.MjData(env.model)
+    mujoco.mj_resetDataKeyframe(env.model, single, env.model.key("home").id)
+    n_single = 2000
+    start = time.perf_counter()
+    for _ in range(n_single):
+        mujoco.mj_step(env.model, single)
+    single_time = time.perf_counter() - start
+    env_sps = args.envs * args.steps / env_time
+    raw_sps = args.envs * args.steps * config.decimation / raw_time
+    report = {
+        "bench": "env",
+        "robot": spec.name,
+        "envs": args.envs,
+        "steps": args.steps,
+        "threads": env.batch.nthread,
+        "decimation": config.decimation,
+        "env_steps_per_s": round(env_sps, 1),
+        "raw_physics_steps_per_s": round(raw_sps, 1),
+        "single_sim_steps_per_s": round(n_single / single_time, 1),
+        "ratio": round(env_sps * config.decimation / raw_sps, 3),
+        "nonfinite_resets": env.nonfinite_resets,
+        "targets": {"ratio": 0.85, "env_steps_per_s_at_256": 25000},
         "machine": platform.machine(),
     }
     text = json.dumps(report, indent=2)

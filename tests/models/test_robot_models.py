@@ -149,6 +149,7 @@ def test_sensors_are_present_and_wheel_force_is_the_world_on_the_wheel() -> None
         names.BASE_LINVEL_SENSOR,
         *(names.sensor_name("jointpos", j) for j in names.JOINT_NAMES),
         *(names.sensor_name("jointvel", j) for j in names.JOINT_NAMES),
+        *(names.body_contact_sensor(b) for b in names.PENALISED_BODIES),
         *(names.wheel_contact_sensor(s) for s in names.SIDES),
     ]
     assert [m.sensor(i).name for i in range(m.nsensor)] == expected

@@ -1,0 +1,584 @@
+"""``ClimbEnv``: a batch of MuJoCo simulations of one robot climbing per-env staircases.
+
+One policy step (``step(actions)``), all whole-batch numpy on live views, no per-env loop:
+
+1. fused action ``a = k_fb a_pi + k_ff a_ff``: ``a_ff`` is the instruction's PD-target offset
+   at each lifted leg's ``lift_time`` (hip and knee only), in action units (/ leg scale);
+2. ``decimation`` physics steps, each with the PD law on live state,
+   ``tau_leg = kp (q_default + s_leg a - q) - kd qd`` and ``tau_wheel = kd_w (s_wheel a - qd)``,
+   clipped to the torque limits (:mod:`mujoco.batch`, C threads, GIL released);
+3. the state (:class:`learning.env_state.EnvState`), the contact trigger's update from the
+   wheels' xy contact forces, rewards (:mod:`learning.rewards`), terminations;
+4. resets of finished envs (curriculum, commands, spawn) and the observations (Table I).
+
+Terrain: every sim holds the same ``step_count`` box geoms, compiled at the tallest size and
+re-placed per sim (``geom_pos``/``geom_size`` per-simulation fields), so a staircase costs a
+handful of geoms and each env has its own height and tread; flat-ground envs move theirs away.
+Terrain heights (height scan, wheel clearance, base height) come from the same numbers
+analytically, not from ray casts.
+"""
+
+from __future__ import annotations
+
+import xml.etree.ElementTree as ET
+from typing import Any
+
+import mujoco
+import mujoco.batch
+import numpy as np
+
+from controllers.contact_trigger import ContactTrigger, PeriodicSchedule
+from controllers.instruction import Instruction
+from learning.env_config import EnvConfig
+from learning.env_state import HIP_KNEE_INDEX, LEG_INDEX, WHEEL_INDEX, EnvState
+from learning.observations import ACTOR_LAYOUT, CRITIC_LAYOUT, assemble, raw_terms, scan_points
+from learning.rewards import RewardConfig, tracking_potentials
+from models import names
+from models.errors import InvalidValueError
+from models.kinematic_tree import default_joint_angles, standing_height
+from models.mjcf import build_mjcf
+from models.robot_spec import RobotSpec
+
+STAIR_PREFIX = "env_stair_"
+#: Stairs are compiled at this riser height so per-env sizes only shrink (broadphase bounds).
+MAX_STEP_HEIGHT = 0.30
+MAX_TREAD = 0.60
+MIN_TREAD = 0.10
+#: Range of first-riser positions a staircase may be placed at (ahead of the spawn) [m].
+START_RANGE = (0.0, 6.0)
+FAR_AWAY = 1000.0
+BOX_BOTTOM = -0.1
+#: Spawn height above the standing height [m] (a small drop onto the floor).
+SPAWN_DROP = 0.02
+
+
+def quat_rotate_inverse(quat: np.ndarray, vec: np.ndarray) -> np.ndarray:
+    """Rotate world vectors into the body frame: ``R(q)^T v`` for (w, x, y, z) quaternions.
+
+    Args:
+        quat: (N, 4) unit quaternions.
+        vec: (N, 3) vectors.
+
+    Returns:
+        (N, 3).
+    """
+    w = quat[:, :1]
+    u = quat[:, 1:]
+    t = 2.0 * np.cross(u, vec)
+    return vec - w * t + np.cross(u, t)
+
+
+def stairs_height(
+    x: np.ndarray,
+    start: np.ndarray,
+    height: np.ndarray,
+    tread: np.ndarray,
+    count: int,
+    end: np.ndarray,
+) -> np.ndarray:
+    """Surface height of per-env staircases at world x, broadcast over trailing axes.
+
+    Args:
+        x: (N, ...) positions [m].
+        start: (N,) first riser x [m].
+        height: (N,) riser height [m].
+        tread: (N,) tread [m].
+        count: Risers per staircase.
+        end: (N,) x where the top platform ends [m].
+    """
+    shape = (-1,) + (1,) * (x.ndim - 1)
+    s, h, w, e = (a.reshape(shape) for a in (start, height, tread, end))
+    level = np.clip(np.floor((x - s) / w) + 1.0, 0.0, count)
+    return np.where((x >= s) & (x <= e), level * h, 0.0)
+
+
+def _stair_geoms(count: int, platform: float, width: float) -> list[ET.Element]:
+    """Box k compiled over the whole region any staircase's box k may occupy.
+
+    MuJoCo's broadphase bounds (the world body's bounding volumes, each geom's bounding sphere)
+    come from the compiled sizes and positions; per-env placements must stay inside them, so
+    every box is compiled as the union of its possible placements (first riser in
+    ``START_RANGE``, tread up to ``MAX_TREAD``, riser up to ``MAX_STEP_HEIGHT``). An env whose
+    stairs are moved ``FAR_AWAY`` (outside the bounds) collides with none of them.
+    """
+    geoms = []
+    for k in range(count):
+        length = MAX_TREAD if k < count - 1 else platform
+        x0 = START_RANGE[0] + k * MIN_TREAD
+        x1 = START_RANGE[1] + k * MAX_TREAD + length
+        half_z = ((k + 1) * MAX_STEP_HEIGHT - BOX_BOTTOM) / 2
+        geoms.append(
+            ET.Element(
+                "geom",
+                name=f"{STAIR_PREFIX}{k}",
+                type="box",
+                size=f"{(x1 - x0) / 2} {width / 2} {half_z}",
+                pos=f"{(x0 + x1) / 2} 0 {half_z + BOX_BOTTOM}",
+                rgba="0.55 0.5 0.45 1",
+            )
+        )
+    return geoms
+
+
+class ClimbEnv:
+    """The batched env; see the module docstring.
+
+    Attributes:
+        spec: The robot.
+        config: The env configuration.
+        num_envs: Batch size.
+        num_actions: 8 (6 leg position targets, 2 wheel velocity targets).
+        actor_layout: Observation layout of the actor.
+        critic_layout: Observation layout of the critic (actor terms + privileged).
+    """
+
+    num_actions = 8
+
+    def __init__(
+        self,
+        spec: RobotSpec,
+        config: EnvConfig | None = None,
+        instructions: dict[str, Instruction] | None = None,
+    ) -> None:
+        """Build the model and the batch.
+
+        Args:
+            spec: The robot.
+            config: Env settings (defaults: :class:`EnvConfig`).
+            instructions: ``{"L": ..., "R": ...}`` lift profiles; required when
+                ``config.use_instruction``.
+        """
+        self.spec = spec
+        self.config = cfg = config or EnvConfig()
+        self.num_envs = n = cfg.num_envs
+        self.actor_layout, self.critic_layout = ACTOR_LAYOUT, CRITIC_LAYOUT
+        if cfg.use_instruction and not instructions:
+            raise InvalidValueError(
+                "instructions",
+                None,
+                '{"L": Instruction, "R": Instruction}',
+                "pass instructions or set use_instruction=False",
+            )
+        self.instructions = instructions or {}
+        terrain = cfg.terrain
+        xml = build_mjcf(
+            spec,
+            floor=True,
+            timestep=cfg.sim_dt,
+            world_geoms=_stair_geoms(terrain.step_count, terrain.platform_length, terrain.width),
+        )
+        self.model = mujoco.MjModel.from_xml_string(xml)
+        # A diverged sim must stay non-finite so this env resets and counts it, instead of
+        # MuJoCo silently resetting it to qpos0 mid-episode.
+        self.model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_AUTORESET
+        self.batch = mujoco.batch.Batch(self.model, n, nthread=cfg.nthread, persistent=True)
+        self._bind()
+        self.rng = np.random.default_rng(cfg.seed)
+        self.trigger: ContactTrigger | PeriodicSchedule = (
+            ContactTrigger(n, cfg.trigger) if cfg.use_trigger else PeriodicSchedule(n, cfg.periodic)
+        )
+        self.k_ff = 1.0
+        self.reward_config = RewardConfig()
+        self.level = np.minimum(
+            self.rng.integers(0, terrain.max_init_level + 1, n), terrain.num_levels - 1
+        )
+        self.stair_start = np.full(n, FAR_AWAY)
+        self.stair_height = np.full(n, terrain.easiest[0])
+        self.stair_tread = np.full(n, terrain.easiest[1])
+        self.flat = np.zeros(n, dtype=bool)
+        self.commands = np.zeros((n, 3))
+        self.episode_step = np.zeros(n, dtype=np.int64)
+        self.tilt_steps = np.zeros(n, dtype=np.int64)
+        self.spawn_x = np.zeros(n)
+        self.nonfinite_resets = 0
+        self.state = EnvState.zeros(n, cfg.dt)
+        self.state.default_q[:] = self._default_q
+        self.state.wheel_radius[:] = spec.wheel_radius
+        self._avg_force = np.zeros((n, 2, 3))
+        self.reset()
+
+    # --- model bindings ------------------------------------------------------------------
+    def _bind(self) -> None:
+        m, b = self.model, self.batch
+        self.qpos, self.qvel = b.bind("qpos"), b.bind("qvel")
+        self.ctrl, self.sensordata = b.bind("ctrl"), b.bind("sensordata")
+        self.xpos = b.bind("xpos")
+        self._jq = np.array([m.joint(j).qposadr[0] for j in names.JOINT_NAMES])
+        self._jv = np.array([m.joint(j).dofadr[0] for j in names.JOINT_NAMES])
+        self._act = np.array([m.actuator(j).id for j in names.JOINT_NAMES])
+        self._limit = m.actuator_ctrlrange[self._act, 1].copy()
+        self._wheel_body = np.array([m.body(names.link_name("wheel", s)).id for s in names.SIDES])
+        self._wheel_sensor = np.array(
+            [m.sensor(names.wheel_contact_sensor(s)).adr[0] for s in names.SIDES]
+        )
+        self._body_sensor = np.array(
+            [m.sensor(names.body_contact_sensor(b)).adr[0] for b in names.PENALISED_BODIES]
+        )
+        self._stair_geom = np.array(
+            [m.geom(f"{STAIR_PREFIX}{k}").id for k in range(self.config.terrain.step_count)]
+        )
+        self.geom_pos, self.geom_size = b.expand("geom_pos"), b.expand("geom_size")
+        q0 = default_joint_angles(self.spec)
+        self._default_q = np.array([q0[j] for j in names.JOINT_NAMES])
+        spec = self.spec
+        self._scale = np.array(
+            [
+                spec.wheel_action_scale if "wheel" in j else spec.leg_action_scale
+                for j in names.JOINT_NAMES
+            ]
+        )
+        self._is_wheel = np.isin(np.arange(8), WHEEL_INDEX)
+        self._kp = np.where(self._is_wheel, 0.0, spec.leg_kp)
+        self._kd = np.where(self._is_wheel, spec.wheel_kd, spec.leg_kd)
+        self._standing = standing_height(spec)
+
+    # --- terrain and resets --------------------------------------------------------------
+    def set_stairs(
+        self,
+        ids: np.ndarray,
+        height: np.ndarray,
+        tread: np.ndarray,
+        start: np.ndarray,
+    ) -> None:
+        """Place the staircases of envs ``ids`` (heights, treads, first-riser x, all (k,)) [m]."""
+        cfg = self.config.terrain
+        bad = (height <= 0) | (height > MAX_STEP_HEIGHT) | (tread < MIN_TREAD) | (tread > MAX_TREAD)
+        if np.any(bad):
+            raise InvalidValueError(
+                "step_height/tread",
+                (float(height.max()), float(tread.max())),
+                f"0 < h <= {MAX_STEP_HEIGHT} m and {MIN_TREAD} <= tread <= {MAX_TREAD} m",
+            )
+        placed = start != FAR_AWAY
+        if np.any(placed & ((start < START_RANGE[0]) | (start > START_RANGE[1]))):
+            raise InvalidValueError(
+                "start",
+                float(start[placed].max()),
+                f"{START_RANGE[0]}..{START_RANGE[1]} m ahead of the spawn",
+                "or FAR_AWAY for flat ground",
+            )
+        self.stair_height[ids], self.stair_tread[ids], self.stair_start[ids] = height, tread, start
+        for k, g in enumerate(self._stair_geom):
+            x0 = start + k * tread
+            length = tread if k < cfg.step_count - 1 else np.full_like(x0, cfg.platform_length)
+            top = (k + 1) * height
+            self.geom_pos[ids, g] = np.stack(
+                [x0 + length / 2, np.zeros_like(x0), (top + BOX_BOTTOM) / 2], axis=1
+            )
+            self.geom_size[ids, g] = np.stack(
+                [length / 2, np.full_like(x0, cfg.width / 2), (top - BOX_BOTTOM) / 2], axis=1
+            )
+
+    @property
+    def stair_end(self) -> np.ndarray:
+        """Position x where each env's top platform ends (N,) [m]."""
+        cfg = self.config.terrain
+        return self.stair_start + (cfg.step_count - 1) * self.stair_tread + cfg.platform_length
+
+    @property
+    def top_edge(self) -> np.ndarray:
+        """Position x of each env's last riser (N,) [m]."""
+        return self.stair_start + (self.config.terrain.step_count - 1) * self.stair_tread
+
+    def terrain_height(self, x: np.ndarray) -> np.ndarray:
+        """Terrain height under world x for every env, x shaped (N, ...) [m]."""
+        return stairs_height(
+            x,
+            self.stair_start,
+            self.stair_height,
+            self.stair_tread,
+            self.config.terrain.step_count,
+            self.stair_end,
+        )
+
+    def _update_curriculum(self, ids: np.ndarray) -> None:
+        cfg = self.config.terrain
+        x = self.qpos[ids, 0]
+        up = (~self.flat[ids]) & (x > self.top_edge[ids] + cfg.promote_margin)
+        down = (~self.flat[ids]) & (x < self.stair_start[ids] + self.stair_tread[ids])
+        self.level[ids] = np.clip(self.level[ids] + up - down, 0, cfg.num_levels - 1)
+
+    def reset(self, ids: np.ndarray | None = None) -> dict[str, np.ndarray]:
+        """Reset envs ``ids`` (all when None): terrain, commands, pose; returns observations."""
+        n = self.num_envs
+        ids = np.arange(n) if ids is None else np.asarray(ids, dtype=np.int64)
+        if ids.size:
+            self._reset_envs(ids)
+        return self.observations()
+
+    def _reset_envs(self, ids: np.ndarray) -> None:
+        cfg, rng, k = self.config, self.rng, ids.size
+        terrain = cfg.terrain
+        self.flat[ids] = rng.random(k) < terrain.flat_fraction
+        h, w = terrain.stairs_at(self.level[ids].astype(float))
+        start = rng.uniform(*terrain.start_x, k)
+        start = np.where(self.flat[ids], FAR_AWAY, start)
+        self.set_stairs(
+            ids, np.asarray(h, float) * np.ones(k), np.asarray(w, float) * np.ones(k), start
+        )
+        c = cfg.commands
+        self.commands[ids] = np.stack(
+            [rng.uniform(*c.vx, k), rng.uniform(*c.vy, k), rng.uniform(*c.yaw_rate, k)], axis=1
+        )
+        self.batch.reset(ids, stage=mujoco.mjtStage.mjSTAGE_NONE)
+        qpos = np.zeros((k, self.model.nq))
+        qpos[:, 2] = self._standing + SPAWN_DROP
+        qpos[:, 3] = 1.0
+        qpos[:, self._jq] = self._default_q
+        self.qpos[ids] = qpos
+        self.qvel[ids] = 0.0
+        self.ctrl[ids] = 0.0
+        self.batch.forward(ids, stage=mujoco.mjtStage.mjSTAGE_VEL)
+        self.spawn_x[ids] = 0.0
+        self.episode_step[ids] = 0
+        self.tilt_steps[ids] = 0
+        self.trigger.reset(ids)
+        s = self.state
+        for arr in (s.actions, s.last_actions, s.last_last_actions, s.qdd, s.tau):
+            arr[ids] = 0.0
+        s.air_time[ids] = 0.0
+        self._read_state(np.zeros((self.num_envs, 2, 3)), ids)
+        # The potential-based terms are 0 on the first step after a reset.
+        potential = tracking_potentials(s)[ids]
+        s.potential[ids], s.potential_prev[ids] = potential, potential
+
+    # --- stepping ------------------------------------------------------------------------
+    def set_k_ff(self, value: float) -> None:
+        """Feedforward gain k_ff of the fused action (annealed by the runner)."""
+        self.k_ff = float(value)
+
+    def feedforward(self) -> np.ndarray:
+        """a_ff (N, 8) in action units from the trigger's current lifts."""
+        a_ff = np.zeros((self.num_envs, 8))
+        if not self.config.use_instruction:
+            return a_ff
+        lift_time, lifting = self.trigger.lift_time, self.trigger.lifting
+        for side_index, side in enumerate(names.SIDES):
+            ins = self.instructions[side]
+            hip, knee = ins.targets_at(lift_time[:, side_index])
+            active = lifting[:, side_index]
+            hi, ki = HIP_KNEE_INDEX[side_index]
+            a_ff[:, hi] = np.where(active, hip, 0.0) / self._scale[hi]
+            a_ff[:, ki] = np.where(active, knee, 0.0) / self._scale[ki]
+        return a_ff
+
+    def step(
+        self, actions: np.ndarray
+    ) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray, dict[str, Any]]:
+        """Advance one policy step.
+
+        Args:
+            actions: Policy actions (N, 8).
+
+        Returns:
+            observations ``{"policy": (N, 31), "critic": (N, 120)}``, reward (N,), done (N,)
+            bool, and info with ``time_outs`` (N,) bool, ``reward_terms`` {name: (N,)},
+            ``nonfinite_resets`` (total so far).
+        """
+        from learning.rewards import compute_rewards, tracking_potentials
+
+        cfg, s = self.config, self.state
+        a_pi = np.clip(np.asarray(actions, dtype=float), -cfg.action_clip, cfg.action_clip)
+        a = cfg.k_fb * a_pi + self.k_ff * self.feedforward()
+        target = self._default_q + self._scale * a
+        s.last_last_actions[:] = s.last_actions
+        s.last_actions[:] = s.actions
+        s.actions[:] = a
+        qd_before = self.qvel[:, self._jv].copy()
+        wheel_speed = np.where(self._is_wheel, target - self._default_q, 0.0)
+        tau_sum = np.zeros((self.num_envs, 8))
+        force_sum = np.zeros((self.num_envs, 2, 3))
+        for _ in range(cfg.decimation):
+            q, qd = self.qpos[:, self._jq], self.qvel[:, self._jv]
+            tau = self._kp * (target - q) + self._kd * (wheel_speed - qd)
+            tau = np.clip(tau, -self._limit, self._limit)
+            self.ctrl[:, self._act] = tau
+            self.batch.step(nstep=1, stage=mujoco.mjtStage.mjSTAGE_VEL)
+            tau_sum += tau
+            force_sum += self._wheel_forces()
+        s.tau[:] = tau_sum / cfg.decimation
+        s.qdd[:] = (self.qvel[:, self._jv] - qd_before) / cfg.dt
+        s.leg_targets[:] = target[:, LEG_INDEX]
+        self.episode_step += 1
+        avg_force = force_sum / cfg.decimation
+        finite = np.all(np.isfinite(self.qpos), axis=1) & np.all(np.isfinite(self.qvel), axis=1)
+        self._read_state(avg_force)
+        force_xy = np.linalg.norm(s.wheel_force[:, :, :2], axis=2)
+        self.trigger.step(np.where(finite[:, None], force_xy, 0.0))
+        s.potential_prev[:] = s.potential
+        s.potential[:] = tracking_potentials(s)
+        reward, terms = compute_rewards(s, self.reward_config)
+        # Per-step rewards are weight x term x dt (legged_gym's convention, which the paper's
+        # coefficients come from), so episode returns do not depend on the control rate.
+        reward = reward * cfg.dt
+        terms = {name: value * cfg.dt for name, value in terms.items()}
+        s.air_time[s.wheel_contact] = 0.0
+        done, time_out = self._terminations(finite)
+        reward = np.where(finite, reward, 0.0)
+        self.nonfinite_resets += int((~finite).sum())
+        ids = np.flatnonzero(done)
+        if ids.size:
+            self._update_curriculum(ids[finite[ids]])
+            self._reset_envs(ids)
+        obs = self.observations(avg_force)
+        info = {
+            "time_outs": time_out,
+            "reward_terms": terms,
+            "nonfinite_resets": self.nonfinite_resets,
+        }
+        return obs, reward, done, info
+
+    def _wheel_forces(self) -> np.ndarray:
+        adr = self._wheel_sensor[:, None] + np.arange(3)[None, :]
+        return self.sensordata[:, adr]
+
+    def _read_state(self, avg_force: np.ndarray, ids: np.ndarray | None = None) -> None:
+        """Fill ``self.state`` from the live views: every env, or only the reset ``ids``."""
+        s, dt = self.state, self.config.dt
+        r = slice(None) if ids is None else ids
+        qpos, qvel = self.qpos[r], self.qvel[r]
+        quat = qpos[:, 3:7]
+        s.base_pos[r] = qpos[:, 0:3]
+        s.base_quat[r] = quat
+        s.base_lin_vel[r] = quat_rotate_inverse(quat, qvel[:, 0:3])
+        s.base_ang_vel[r] = qvel[:, 3:6]
+        down = np.broadcast_to(np.array([0.0, 0.0, -1.0]), qpos[:, 0:3].shape)
+        s.projected_gravity[r] = quat_rotate_inverse(quat, down)
+        s.base_height[r] = qpos[:, 2] - self._terrain_rows(qpos[:, 0], r)
+        s.q[r] = qpos[:, self._jq]
+        s.qd[r] = qvel[:, self._jv]
+        wheel_pos = self.xpos[r][:, self._wheel_body]
+        s.wheel_vel[r] = 0.0 if ids is not None else (wheel_pos - s.wheel_pos) / dt
+        s.wheel_pos[r] = wheel_pos
+        force = self._wheel_forces()[r]
+        s.wheel_force[r] = force
+        contact = np.linalg.norm(force, axis=2) > 1.0
+        if ids is None:
+            # air_time keeps the finished air phase on the touchdown step (the feet-air-time
+            # reward reads it); step() zeroes it after the rewards.
+            s.first_contact[:] = contact & (s.air_time > 0)
+            s.air_time[:] = np.where(contact, s.air_time, s.air_time + dt)
+        else:
+            s.first_contact[r], s.air_time[r] = False, 0.0
+        s.wheel_contact[r] = contact
+        under = self._terrain_rows(wheel_pos[:, :, 0], r)
+        s.wheel_clearance[r] = wheel_pos[:, :, 2] - self.spec.wheel_radius - under
+        body = self._body_sensor[:, None] + np.arange(3)[None, :]
+        s.penalised_contact[r] = np.linalg.norm(self.sensordata[r][:, body], axis=2)
+        s.commands[r] = self.commands[r]
+        s.lifting[r] = self.trigger.lifting[r]
+        s.lift_time[r] = self.trigger.lift_time[r]
+        s.lift_active[r] = self.trigger.any_contact_triggered[r]
+        s.k_ff = self.k_ff
+        targets = np.broadcast_to(self._default_q[HIP_KNEE_INDEX], (self.num_envs, 2, 2)).copy()
+        if self.config.use_instruction:
+            targets += self.feedforward()[:, HIP_KNEE_INDEX] * self._scale[HIP_KNEE_INDEX]
+        s.instruction_targets[r] = targets[r]
+        if ids is None:
+            self._avg_force = avg_force
+        else:
+            self._avg_force[r] = avg_force[r]
+
+    def _terrain_rows(self, x: np.ndarray, rows: slice | np.ndarray) -> np.ndarray:
+        """Terrain height under world x for the env rows ``rows`` [m]."""
+        return stairs_height(
+            x,
+            self.stair_start[rows],
+            self.stair_height[rows],
+            self.stair_tread[rows],
+            self.config.terrain.step_count,
+            self.stair_end[rows],
+        )
+
+    def _terminations(self, finite: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        cfg, s = self.config, self.state
+        tilted = s.projected_gravity[:, 2] > cfg.tilt_termination
+        self.tilt_steps = np.where(tilted, self.tilt_steps + 1, 0)
+        fell = self.tilt_steps * cfg.dt >= cfg.tilt_time
+        # Base and abad bodies (LimX's termination contacts): sensors 0, 1, 4.
+        hard = s.penalised_contact[:, [0, 1, 4]].max(axis=1) > cfg.contact_termination
+        low = s.base_height < cfg.min_base_height
+        time_out = self.episode_step >= cfg.max_episode_steps
+        done = fell | hard | low | time_out | ~finite
+        return done, time_out & ~(fell | hard | low)
+
+    # --- observations --------------------------------------------------------------------
+    def observations(self, avg_force: np.ndarray | None = None) -> dict[str, np.ndarray]:
+        """``{"policy": actor obs, "critic": privileged obs}`` for the current state."""
+        s = self.state
+        force = self._avg_force if avg_force is None else avg_force
+        px, py = scan_points(s)
+        del py  # staircases are uniform across their width
+        terms = raw_terms(s, force, self.terrain_height(px))
+        noise = self.config.observation_noise
+        return {
+            "policy": assemble(self.actor_layout, terms, self.rng if noise > 0 else None, noise),
+            "critic": assemble(self.critic_layout, terms),
+        }
+
+    def physics_only_step(self) -> None:
+        """One policy step of physics alone (same batch and controls): the benchmark baseline."""
+        self.batch.step(nstep=self.config.decimation, stage=mujoco.mjtStage.mjSTAGE_VEL)
+
+
+def make_env(
+    spec: RobotSpec,
+    config: EnvConfig | None = None,
+    instruction: str | Instruction = "optimized",
+    design_step_height: float = 0.15,
+) -> ClimbEnv:
+    """An env with instructions for both legs.
+
+    ``"optimized"`` is planned for ``design_step_height`` at the commands' mean speed;
+    ``"cosine"`` is the paper's; an ``Instruction`` for one leg is mirrored onto the other by the
+    legs' lift signs.
+    """
+    from controllers.instruction_builders import cosine_instruction
+    from controllers.lift_optimizer import LiftPlanner, LiftProblem
+    from models.leg import leg_from_spec
+
+    cfg = config or EnvConfig()
+    speed = float(np.mean(cfg.commands.vx))
+    instructions: dict[str, Instruction] = {}
+    for side in names.SIDES:
+        if instruction == "cosine":
+            leg = leg_from_spec(spec, side)
+            instructions[side] = cosine_instruction(
+                leg, step_height=design_step_height, speed=speed, robot=spec.name, side=side
+            )
+        elif instruction == "optimized":
+            planner = LiftPlanner.for_robot(spec, side)
+            result = planner.solve(LiftProblem(design_step_height, speed=speed))
+            if not result.success:
+                result = planner.solve(LiftProblem(design_step_height, speed=speed), warm=False)
+            instructions[side] = result.instruction
+        elif isinstance(instruction, Instruction):
+            instructions[side] = _for_side(instruction, spec, side)
+        else:
+            raise InvalidValueError("instruction", instruction, '"optimized", "cosine" or a file')
+    return ClimbEnv(spec, cfg, instructions)
+
+
+def _for_side(instruction: Instruction, spec: RobotSpec, side: str) -> Instruction:
+    """The same lift on ``side``: offsets scaled by the ratio of the legs' lift signs."""
+    import dataclasses
+
+    from models.leg import leg_from_spec
+
+    if instruction.leg == side:
+        return instruction
+    own = leg_from_spec(spec, instruction.leg).lift_signs()  # type: ignore[arg-type]
+    other = leg_from_spec(spec, side).lift_signs()  # type: ignore[arg-type]
+    sh, sk = other[0] * own[0], other[1] * own[1]
+    assert instruction.hip_target is not None and instruction.knee_target is not None
+    return dataclasses.replace(
+        instruction,
+        leg=side,
+        joints={k: names.joint_name(k, side) for k in ("hip", "knee", "wheel")},  # type: ignore[arg-type]
+        hip=sh * instruction.hip,
+        knee=sk * instruction.knee,
+        q_hip=sh * instruction.q_hip,
+        q_knee=sk * instruction.q_knee,
+        hip_target=sh * instruction.hip_target,
+        knee_target=sk * instruction.knee_target,
+    )

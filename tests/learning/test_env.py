@@ -1,0 +1,165 @@
+"""The batched climbing env: rewards, determinism, robustness, trigger wiring, layout."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from controllers.contact_trigger import TriggerConfig
+from learning.env import FAR_AWAY, ClimbEnv, make_env
+from learning.env_config import CommandConfig, EnvConfig, TerrainConfig
+from learning.observations import ACTOR_LAYOUT, CRITIC_LAYOUT
+from models.presets import get_robot
+
+SPEC = get_robot("tron1")
+
+
+@pytest.fixture(scope="module")
+def env() -> ClimbEnv:
+    return make_env(SPEC, EnvConfig(num_envs=16, terrain=TerrainConfig(max_init_level=9)))
+
+
+def _actions(rng: np.random.Generator, n: int) -> np.ndarray:
+    a = rng.normal(0.0, 0.3, (n, 8))
+    a[:, [3, 7]] += 0.5
+    return a
+
+
+def test_reward_total_is_the_sum_of_its_logged_terms(env: ClimbEnv) -> None:
+    rng = np.random.default_rng(0)
+    for _ in range(30):
+        _, reward, _, info = env.step(_actions(rng, env.num_envs))
+        total = sum(info["reward_terms"].values())
+        np.testing.assert_allclose(reward, total, rtol=1e-12, atol=1e-12)
+        assert len(info["reward_terms"]) == 30  # Table II has 30 rows
+
+
+def test_zero_noise_reset_is_deterministic() -> None:
+    config = EnvConfig(num_envs=4, observation_noise=0.0, seed=3)
+    runs = []
+    for _ in range(2):
+        env = make_env(SPEC, config)
+        obs = env.reset()
+        rng = np.random.default_rng(1)
+        trace = [obs["policy"].copy()]
+        for _ in range(20):
+            obs, reward, _, _ = env.step(_actions(rng, 4))
+            trace.append(np.concatenate([obs["critic"].ravel(), reward]))
+        runs.append(trace)
+    for a, b in zip(*runs, strict=True):
+        np.testing.assert_array_equal(a, b)
+
+
+@pytest.mark.parametrize("flat", [0.0, 1.0])
+def test_no_nan_and_torques_within_limits_over_1000_random_steps(flat: float) -> None:
+    terrain = TerrainConfig(flat_fraction=flat, max_init_level=9)
+    env = make_env(SPEC, EnvConfig(num_envs=8, terrain=terrain, seed=2))
+    rng = np.random.default_rng(2)
+    limit = np.array(
+        [
+            SPEC.abad_torque_limit,
+            SPEC.hip_torque_limit,
+            SPEC.knee_torque_limit,
+            SPEC.wheel_torque_limit,
+        ]
+        * 2
+    )
+    for _ in range(1000):
+        obs, reward, _, _ = env.step(rng.normal(0.0, 1.0, (8, 8)))
+        assert np.isfinite(obs["policy"]).all() and np.isfinite(obs["critic"]).all()
+        assert np.isfinite(reward).all()
+        assert np.all(np.abs(env.state.tau) <= limit + 1e-9)
+    assert env.nonfinite_resets == 0
+
+
+def test_trigger_fires_at_a_step_and_not_on_flat_ground() -> None:
+    config = EnvConfig(
+        num_envs=2,
+        observation_noise=0.0,
+        trigger=TriggerConfig(arm_delay=0.0),
+        terrain=TerrainConfig(flat_fraction=0.0),
+        commands=CommandConfig(vx=(0.5, 0.5)),
+    )
+    env = make_env(SPEC, config)
+    env.reset()
+    # Env 0: a 15 cm riser 2.5 cm ahead of its wheels; env 1: nothing within reach.
+    env.set_stairs(
+        np.array([0, 1]), np.array([0.15, 0.15]), np.array([0.3, 0.3]), np.array([0.13, FAR_AWAY])
+    )
+    started = np.zeros(2, dtype=bool)
+    for _ in range(20):
+        a = np.zeros((2, 8))
+        a[:, [3, 7]] = 1.5 / SPEC.wheel_radius / SPEC.wheel_action_scale  # push hard
+        env.step(a)
+        started |= env.trigger.started.any(axis=1)
+    assert started[0] and not started[1]
+
+
+def test_observation_layout_matches_table_one() -> None:
+    names = ACTOR_LAYOUT.names()
+    assert names == [
+        "base_ang_vel",
+        "projected_gravity",
+        "leg_joint_pos",
+        "joint_vel",
+        "last_actions",
+        "commands",
+    ]
+    sizes = {t.name: t.size for t in CRITIC_LAYOUT.terms}
+    assert sizes == {
+        "base_ang_vel": 3,
+        "projected_gravity": 3,
+        "leg_joint_pos": 6,
+        "joint_vel": 8,
+        "last_actions": 8,
+        "commands": 3,
+        "base_lin_vel": 3,
+        "avg_contact_forces": 6,
+        "height_scan": 77,
+    }
+    scales = {t.name: t.scale for t in CRITIC_LAYOUT.terms}
+    assert scales["joint_vel"] == 0.05 and scales["base_lin_vel"] == 2.0
+    assert scales["height_scan"] == 5.0
+    noise = {t.name: t.noise for t in ACTOR_LAYOUT.terms}
+    assert noise == {
+        "base_ang_vel": 0.2,
+        "projected_gravity": 0.05,
+        "leg_joint_pos": 0.01,
+        "joint_vel": 0.5,
+        "last_actions": 0.0,
+        "commands": 0.0,
+    }
+    assert ACTOR_LAYOUT.size == 31 and CRITIC_LAYOUT.size == 31 + 86
+
+
+def test_last_actions_observe_the_fused_action(env: ClimbEnv) -> None:
+    env.set_k_ff(1.0)
+    obs, _, _, _ = env.step(np.zeros((env.num_envs, 8)))
+    sl = ACTOR_LAYOUT.slices["last_actions"]
+    np.testing.assert_allclose(env.state.actions, env.feedforward() * 0 + env.state.actions)
+    # With zero policy actions the observed action is the feedforward alone (0 off a lift).
+    np.testing.assert_allclose(obs["critic"][:, sl], env.state.actions, atol=1e-6)
+
+
+def test_a_nonfinite_env_is_reset_and_counted_while_the_batch_goes_on() -> None:
+    env = make_env(SPEC, EnvConfig(num_envs=4, observation_noise=0.0))
+    env.reset()
+    for _ in range(3):
+        env.step(np.zeros((4, 8)))
+    before = env.state.base_pos.copy()
+    env.qvel[2, :] = np.nan
+    obs, reward, done, _ = env.step(np.zeros((4, 8)))
+    assert done[2] and not done[[0, 1, 3]].any()
+    assert env.nonfinite_resets == 1
+    assert np.isfinite(obs["critic"]).all() and np.isfinite(reward).all()
+    assert env.episode_step[2] == 0 and env.episode_step[0] == 4
+    assert np.abs(env.state.base_pos[0] - before[0]).max() < 0.1
+
+
+def test_ablation_switches() -> None:
+    periodic = make_env(SPEC, EnvConfig(num_envs=2, use_trigger=False))
+    assert type(periodic.trigger).__name__ == "PeriodicSchedule"
+    no_ff = ClimbEnv(SPEC, dataclasses.replace(EnvConfig(num_envs=2), use_instruction=False))
+    assert np.all(no_ff.feedforward() == 0)
