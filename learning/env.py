@@ -178,7 +178,7 @@ class ClimbEnv:
             ContactTrigger(n, cfg.trigger) if cfg.use_trigger else PeriodicSchedule(n, cfg.periodic)
         )
         self.k_ff = 1.0
-        self.reward_config = RewardConfig()
+        self.reward_config = RewardConfig().stage2() if cfg.stage2 else RewardConfig()
         self.level = np.minimum(
             self.rng.integers(0, terrain.max_init_level + 1, n), terrain.num_levels - 1
         )
@@ -417,7 +417,7 @@ class ClimbEnv:
         reward = np.where(finite, reward, 0.0)
         self.nonfinite_resets += int((~finite).sum())
         ids = np.flatnonzero(done)
-        if ids.size:
+        if ids.size and cfg.auto_reset:
             self._update_curriculum(ids[finite[ids]])
             self._reset_envs(ids)
         obs = self.observations(avg_force)

@@ -104,6 +104,9 @@ class EnvConfig:
         min_base_height: Terminate when the base is lower above the terrain [m].
         nthread: Physics threads (0: one per core).
         seed: Random seed of resets, commands and noise.
+        auto_reset: Reset finished envs inside ``step`` (False: the caller resets them, as a
+            Gymnasium env does).
+        stage2: The paper's Stage II: adds the "same foot x position" reward (-2.0).
     """
 
     num_envs: int = 256
@@ -125,6 +128,8 @@ class EnvConfig:
     min_base_height: float = 0.25
     nthread: int = 0
     seed: int = 0
+    auto_reset: bool = True
+    stage2: bool = False
 
     def __post_init__(self) -> None:
         if self.num_envs < 1:

@@ -163,3 +163,18 @@ def test_ablation_switches() -> None:
     assert type(periodic.trigger).__name__ == "PeriodicSchedule"
     no_ff = ClimbEnv(SPEC, dataclasses.replace(EnvConfig(num_envs=2), use_instruction=False))
     assert np.all(no_ff.feedforward() == 0)
+
+
+def test_gymnasium_id_passes_the_env_checker() -> None:
+    import gymnasium
+    from gymnasium.utils.env_checker import check_env
+
+    import learning  # noqa: F401 - registers the id
+
+    env = gymnasium.make("ctbc/Tron1Climb-v0", instruction="cosine")
+    check_env(env.unwrapped, skip_render_check=True)
+    obs, info = env.reset(seed=0)
+    assert obs.shape == (31,) and info["critic"].shape == (117,)
+    obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
+    assert np.isfinite(reward) and len(info["reward_terms"]) == 30
+    assert obs.dtype == np.float32 and isinstance(terminated, bool) and isinstance(truncated, bool)
