@@ -6,7 +6,7 @@ the batched env directly. ``import learning`` registers the id.
 
 from __future__ import annotations
 
-from typing import Any, ClassVar
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -22,7 +22,7 @@ class Tron1ClimbEnv(gym.Env):
     ``info`` carries the privileged (critic) observation and the reward terms.
     """
 
-    metadata: ClassVar[dict[str, Any]] = {"render_modes": []}
+    metadata = {"render_modes": []}  # noqa: RUF012 - Gymnasium's declared instance attribute
 
     def __init__(self, instruction: str = "optimized", robot: str = "tron1", **config: Any):
         """Build the env.
