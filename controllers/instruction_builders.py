@@ -26,7 +26,7 @@ from controllers.lift_optimizer import (
     leg_limits,
     standing_base_height,
 )
-from controllers.limit_projection import LimitProjector
+from controllers.limit_projection import LimitProjector, ProjectionResult
 from models.errors import InvalidValueError
 from models.leg import Leg
 
@@ -120,6 +120,30 @@ def _instruction(
     )
 
 
+def project_onto_leg(
+    reference: np.ndarray,
+    dt: float,
+    leg: Leg,
+    acceleration_limit: float,
+    projector: LimitProjector | None = None,
+) -> ProjectionResult:
+    """Closest hip/knee profile ``(N, 2)`` [rad] within the leg's limits, ends held in place.
+
+    Position, velocity and acceleration limits of the leg; start and end at the reference's
+    first and last knots, at rest.
+    """
+    return (projector or LimitProjector()).project(
+        reference,
+        dt,
+        position_lower=[leg.hip_range[0], leg.knee_range[0]],
+        position_upper=[leg.hip_range[1], leg.knee_range[1]],
+        velocity_limit=[leg.hip_velocity_limit, leg.knee_velocity_limit],
+        acceleration_limit=[acceleration_limit, acceleration_limit],
+        start=reference[0],
+        end=reference[-1],
+    )
+
+
 def cosine_instruction(
     leg: Leg,
     *,
@@ -197,16 +221,7 @@ def projected_cosine_instruction(
     offsets = cosine_hip_knee(t - dt, amp, period, hip_sign=sh, knee_sign=sk)
     q0 = np.array([leg.q_hip_reference, leg.q_knee_reference])
     reference = q0 + np.column_stack([offsets.hip, offsets.knee])
-    result = (projector or LimitProjector()).project(
-        reference,
-        dt,
-        position_lower=[leg.hip_range[0], leg.knee_range[0]],
-        position_upper=[leg.hip_range[1], leg.knee_range[1]],
-        velocity_limit=[leg.hip_velocity_limit, leg.knee_velocity_limit],
-        acceleration_limit=[acceleration_limit, acceleration_limit],
-        start=q0,
-        end=q0,
-    )
+    result = project_onto_leg(reference, dt, leg, acceleration_limit, projector)
     q = result.positions
     return _instruction(
         leg,
@@ -299,16 +314,7 @@ def safety_project(
     )
     # Rest at the ends in the projection's forward-difference sense: pad one knot each side.
     reference = np.vstack([q[:1], q, q[-1:]])
-    result = (projector or LimitProjector()).project(
-        reference,
-        dt,
-        position_lower=[leg.hip_range[0], leg.knee_range[0]],
-        position_upper=[leg.hip_range[1], leg.knee_range[1]],
-        velocity_limit=[leg.hip_velocity_limit, leg.knee_velocity_limit],
-        acceleration_limit=[acceleration_limit, acceleration_limit],
-        start=reference[0],
-        end=reference[-1],
-    )
+    result = project_onto_leg(reference, dt, leg, acceleration_limit, projector)
     projected = result.positions
     times = np.arange(n + 2) * dt
     step = instruction.step

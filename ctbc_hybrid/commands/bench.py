@@ -94,11 +94,7 @@ def run_profile_bench(args: argparse.Namespace) -> int:
         "targets_ms": {"cold": 50, "warm": 10},
         "machine": platform.machine(),
     }
-    text = json.dumps(report, indent=2)
-    print(text)
-    if args.json:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(text + "\n")
+    _emit(report, args.json)
     return 0
 
 
@@ -155,9 +151,14 @@ def run_env_bench(args: argparse.Namespace) -> int:
         "targets": {"ratio": 0.85, "env_steps_per_s_at_256": 25000},
         "machine": platform.machine(),
     }
+    _emit(report, args.json)
+    return 0
+
+
+def _emit(report: dict[str, Any], path: Path | None) -> None:
+    """Print the report as JSON and also write it to ``path`` when given."""
     text = json.dumps(report, indent=2)
     print(text)
-    if args.json:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(text + "\n")
-    return 0
+    if path is not None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(text + "\n")
