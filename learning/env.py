@@ -11,16 +11,13 @@ One policy step (``step(actions)``), all whole-batch numpy on live views, no per
    wheels' xy contact forces, rewards (:mod:`learning.rewards`), terminations;
 4. resets of finished envs (curriculum, commands, spawn) and the observations (Table I).
 
-Terrain: every sim holds the same ``step_count`` box geoms, compiled at the tallest size and
-re-placed per sim (``geom_pos``/``geom_size`` per-simulation fields), so a staircase costs a
-handful of geoms and each env has its own height and tread; flat-ground envs move theirs away.
-Terrain heights (height scan, wheel clearance, base height) come from the same numbers
-analytically, not from ray casts.
+Terrain: :class:`learning.terrain_batch.BatchTerrain`, a handful of box geoms per sim re-placed
+per simulation (stairs, slope, discrete obstacles or flat, on a curriculum of levels), with
+analytic heights for the height scan, wheel clearance and base height.
 """
 
 from __future__ import annotations
 
-import xml.etree.ElementTree as ET
 from typing import Any
 
 import mujoco
@@ -33,21 +30,13 @@ from learning.env_config import EnvConfig
 from learning.env_state import HIP_KNEE_INDEX, LEG_INDEX, WHEEL_INDEX, EnvState
 from learning.observations import ACTOR_LAYOUT, CRITIC_LAYOUT, assemble, raw_terms, scan_points
 from learning.rewards import RewardConfig, tracking_potentials
+from learning.terrain_batch import BatchTerrain
 from models import names
 from models.errors import InvalidValueError
 from models.kinematic_tree import default_joint_angles, standing_height
 from models.mjcf import build_mjcf
 from models.robot_spec import RobotSpec
 
-STAIR_PREFIX = "env_stair_"
-#: Stairs are compiled at this riser height so per-env sizes only shrink (broadphase bounds).
-MAX_STEP_HEIGHT = 0.30
-MAX_TREAD = 0.60
-MIN_TREAD = 0.10
-#: Range of first-riser positions a staircase may be placed at (ahead of the spawn) [m].
-START_RANGE = (0.0, 6.0)
-FAR_AWAY = 1000.0
-BOX_BOTTOM = -0.1
 #: Spawn height above the standing height [m] (a small drop onto the floor).
 SPAWN_DROP = 0.02
 
@@ -66,58 +55,6 @@ def quat_rotate_inverse(quat: np.ndarray, vec: np.ndarray) -> np.ndarray:
     u = quat[:, 1:]
     t = 2.0 * np.cross(u, vec)
     return vec - w * t + np.cross(u, t)
-
-
-def stairs_height(
-    x: np.ndarray,
-    start: np.ndarray,
-    height: np.ndarray,
-    tread: np.ndarray,
-    count: int,
-    end: np.ndarray,
-) -> np.ndarray:
-    """Surface height of per-env staircases at world x, broadcast over trailing axes.
-
-    Args:
-        x: (N, ...) positions [m].
-        start: (N,) first riser x [m].
-        height: (N,) riser height [m].
-        tread: (N,) tread [m].
-        count: Risers per staircase.
-        end: (N,) x where the top platform ends [m].
-    """
-    shape = (-1,) + (1,) * (x.ndim - 1)
-    s, h, w, e = (a.reshape(shape) for a in (start, height, tread, end))
-    level = np.clip(np.floor((x - s) / w) + 1.0, 0.0, count)
-    return np.where((x >= s) & (x <= e), level * h, 0.0)
-
-
-def _stair_geoms(count: int, platform: float, width: float) -> list[ET.Element]:
-    """Box k compiled over the whole region any staircase's box k may occupy.
-
-    MuJoCo's broadphase bounds (the world body's bounding volumes, each geom's bounding sphere)
-    come from the compiled sizes and positions; per-env placements must stay inside them, so
-    every box is compiled as the union of its possible placements (first riser in
-    ``START_RANGE``, tread up to ``MAX_TREAD``, riser up to ``MAX_STEP_HEIGHT``). An env whose
-    stairs are moved ``FAR_AWAY`` (outside the bounds) collides with none of them.
-    """
-    geoms = []
-    for k in range(count):
-        length = MAX_TREAD if k < count - 1 else platform
-        x0 = START_RANGE[0] + k * MIN_TREAD
-        x1 = START_RANGE[1] + k * MAX_TREAD + length
-        half_z = ((k + 1) * MAX_STEP_HEIGHT - BOX_BOTTOM) / 2
-        geoms.append(
-            ET.Element(
-                "geom",
-                name=f"{STAIR_PREFIX}{k}",
-                type="box",
-                size=f"{(x1 - x0) / 2} {width / 2} {half_z}",
-                pos=f"{(x0 + x1) / 2} 0 {half_z + BOX_BOTTOM}",
-                rgba="0.55 0.5 0.45 1",
-            )
-        )
-    return geoms
 
 
 class ClimbEnv:
@@ -161,12 +98,8 @@ class ClimbEnv:
             )
         self.instructions = instructions or {}
         terrain = cfg.terrain
-        xml = build_mjcf(
-            spec,
-            floor=True,
-            timestep=cfg.sim_dt,
-            world_geoms=_stair_geoms(terrain.step_count, terrain.platform_length, terrain.width),
-        )
+        self.terrain = BatchTerrain(terrain, n)
+        xml = build_mjcf(spec, floor=True, timestep=cfg.sim_dt, world_geoms=self.terrain.geoms())
         self.model = mujoco.MjModel.from_xml_string(xml)
         # A diverged sim must stay non-finite so this env resets and counts it, instead of
         # MuJoCo silently resetting it to qpos0 mid-episode.
@@ -179,13 +112,9 @@ class ClimbEnv:
         )
         self.k_ff = 1.0
         self.reward_config = RewardConfig().stage2() if cfg.stage2 else RewardConfig()
-        self.level = np.minimum(
+        self.terrain.level[:] = np.minimum(
             self.rng.integers(0, terrain.max_init_level + 1, n), terrain.num_levels - 1
         )
-        self.stair_start = np.full(n, FAR_AWAY)
-        self.stair_height = np.full(n, terrain.easiest[0])
-        self.stair_tread = np.full(n, terrain.easiest[1])
-        self.flat = np.zeros(n, dtype=bool)
         self.commands = np.zeros((n, 3))
         self.episode_step = np.zeros(n, dtype=np.int64)
         self.tilt_steps = np.zeros(n, dtype=np.int64)
@@ -214,10 +143,7 @@ class ClimbEnv:
         self._body_sensor = np.array(
             [m.sensor(names.body_contact_sensor(b)).adr[0] for b in names.PENALISED_BODIES]
         )
-        self._stair_geom = np.array(
-            [m.geom(f"{STAIR_PREFIX}{k}").id for k in range(self.config.terrain.step_count)]
-        )
-        self.geom_pos, self.geom_size = b.expand("geom_pos"), b.expand("geom_size")
+        self.terrain.bind(m, b)
         q0 = default_joint_angles(self.spec)
         self._default_q = np.array([q0[j] for j in names.JOINT_NAMES])
         spec = self.spec
@@ -234,69 +160,15 @@ class ClimbEnv:
 
     # --- terrain and resets --------------------------------------------------------------
     def set_stairs(
-        self,
-        ids: np.ndarray,
-        height: np.ndarray,
-        tread: np.ndarray,
-        start: np.ndarray,
+        self, ids: np.ndarray, height: np.ndarray, tread: np.ndarray, start: np.ndarray
     ) -> None:
-        """Place the staircases of envs ``ids`` (heights, treads, first-riser x, all (k,)) [m]."""
-        cfg = self.config.terrain
-        bad = (height <= 0) | (height > MAX_STEP_HEIGHT) | (tread < MIN_TREAD) | (tread > MAX_TREAD)
-        if np.any(bad):
-            raise InvalidValueError(
-                "step_height/tread",
-                (float(height.max()), float(tread.max())),
-                f"0 < h <= {MAX_STEP_HEIGHT} m and {MIN_TREAD} <= tread <= {MAX_TREAD} m",
-            )
-        placed = start != FAR_AWAY
-        if np.any(placed & ((start < START_RANGE[0]) | (start > START_RANGE[1]))):
-            raise InvalidValueError(
-                "start",
-                float(start[placed].max()),
-                f"{START_RANGE[0]}..{START_RANGE[1]} m ahead of the spawn",
-                "or FAR_AWAY for flat ground",
-            )
-        self.stair_height[ids], self.stair_tread[ids], self.stair_start[ids] = height, tread, start
-        for k, g in enumerate(self._stair_geom):
-            x0 = start + k * tread
-            length = tread if k < cfg.step_count - 1 else np.full_like(x0, cfg.platform_length)
-            top = (k + 1) * height
-            self.geom_pos[ids, g] = np.stack(
-                [x0 + length / 2, np.zeros_like(x0), (top + BOX_BOTTOM) / 2], axis=1
-            )
-            self.geom_size[ids, g] = np.stack(
-                [length / 2, np.full_like(x0, cfg.width / 2), (top - BOX_BOTTOM) / 2], axis=1
-            )
+        """Give envs ``ids`` explicit staircases (heights, treads, first-riser x, (k,)) [m]."""
+        self.terrain.set_stairs(np.asarray(ids), height, tread, start)
 
     @property
-    def stair_end(self) -> np.ndarray:
-        """Position x where each env's top platform ends (N,) [m]."""
-        cfg = self.config.terrain
-        return self.stair_start + (cfg.step_count - 1) * self.stair_tread + cfg.platform_length
-
-    @property
-    def top_edge(self) -> np.ndarray:
-        """Position x of each env's last riser (N,) [m]."""
-        return self.stair_start + (self.config.terrain.step_count - 1) * self.stair_tread
-
-    def terrain_height(self, x: np.ndarray) -> np.ndarray:
-        """Terrain height under world x for every env, x shaped (N, ...) [m]."""
-        return stairs_height(
-            x,
-            self.stair_start,
-            self.stair_height,
-            self.stair_tread,
-            self.config.terrain.step_count,
-            self.stair_end,
-        )
-
-    def _update_curriculum(self, ids: np.ndarray) -> None:
-        cfg = self.config.terrain
-        x = self.qpos[ids, 0]
-        up = (~self.flat[ids]) & (x > self.top_edge[ids] + cfg.promote_margin)
-        down = (~self.flat[ids]) & (x < self.stair_start[ids] + self.stair_tread[ids])
-        self.level[ids] = np.clip(self.level[ids] + up - down, 0, cfg.num_levels - 1)
+    def level(self) -> np.ndarray:
+        """Curriculum level of every env (N,)."""
+        return self.terrain.level
 
     def reset(self, ids: np.ndarray | None = None) -> dict[str, np.ndarray]:
         """Reset envs ``ids`` (all when None): terrain, commands, pose; returns observations."""
@@ -308,14 +180,7 @@ class ClimbEnv:
 
     def _reset_envs(self, ids: np.ndarray) -> None:
         cfg, rng, k = self.config, self.rng, ids.size
-        terrain = cfg.terrain
-        self.flat[ids] = rng.random(k) < terrain.flat_fraction
-        h, w = terrain.stairs_at(self.level[ids].astype(float))
-        start = rng.uniform(*terrain.start_x, k)
-        start = np.where(self.flat[ids], FAR_AWAY, start)
-        self.set_stairs(
-            ids, np.asarray(h, float) * np.ones(k), np.asarray(w, float) * np.ones(k), start
-        )
+        self.terrain.sample(ids, rng)
         c = cfg.commands
         self.commands[ids] = np.stack(
             [rng.uniform(*c.vx, k), rng.uniform(*c.vy, k), rng.uniform(*c.yaw_rate, k)], axis=1
@@ -418,7 +283,8 @@ class ClimbEnv:
         self.nonfinite_resets += int((~finite).sum())
         ids = np.flatnonzero(done)
         if ids.size and cfg.auto_reset:
-            self._update_curriculum(ids[finite[ids]])
+            ok = ids[finite[ids]]
+            self.terrain.update_levels(ok, self.qpos[ok, 0], cfg.terrain.promote_margin)
             self._reset_envs(ids)
         obs = self.observations(avg_force)
         info = {
@@ -444,7 +310,7 @@ class ClimbEnv:
         s.base_ang_vel[r] = qvel[:, 3:6]
         down = np.broadcast_to(np.array([0.0, 0.0, -1.0]), qpos[:, 0:3].shape)
         s.projected_gravity[r] = quat_rotate_inverse(quat, down)
-        s.base_height[r] = qpos[:, 2] - self._terrain_rows(qpos[:, 0], r)
+        s.base_height[r] = qpos[:, 2] - self.terrain.height_at(qpos[:, 0], qpos[:, 1], r)
         s.q[r] = qpos[:, self._jq]
         s.qd[r] = qvel[:, self._jv]
         wheel_pos = self.xpos[r][:, self._wheel_body]
@@ -461,7 +327,7 @@ class ClimbEnv:
         else:
             s.first_contact[r], s.air_time[r] = False, 0.0
         s.wheel_contact[r] = contact
-        under = self._terrain_rows(wheel_pos[:, :, 0], r)
+        under = self.terrain.height_at(wheel_pos[:, :, 0], wheel_pos[:, :, 1], r)
         s.wheel_clearance[r] = wheel_pos[:, :, 2] - self.spec.wheel_radius - under
         body = self._body_sensor[:, None] + np.arange(3)[None, :]
         s.penalised_contact[r] = np.linalg.norm(self.sensordata[r][:, body], axis=2)
@@ -478,17 +344,6 @@ class ClimbEnv:
             self._avg_force = avg_force
         else:
             self._avg_force[r] = avg_force[r]
-
-    def _terrain_rows(self, x: np.ndarray, rows: slice | np.ndarray) -> np.ndarray:
-        """Terrain height under world x for the env rows ``rows`` [m]."""
-        return stairs_height(
-            x,
-            self.stair_start[rows],
-            self.stair_height[rows],
-            self.stair_tread[rows],
-            self.config.terrain.step_count,
-            self.stair_end[rows],
-        )
 
     def _terminations(self, finite: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         cfg, s = self.config, self.state
@@ -508,8 +363,7 @@ class ClimbEnv:
         s = self.state
         force = self._avg_force if avg_force is None else avg_force
         px, py = scan_points(s)
-        del py  # staircases are uniform across their width
-        terms = raw_terms(s, force, self.terrain_height(px))
+        terms = raw_terms(s, force, self.terrain.height_at(px, py))
         noise = self.config.observation_noise
         return {
             "policy": assemble(self.actor_layout, terms, self.rng if noise > 0 else None, noise),

@@ -8,60 +8,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-import numpy as np
-
 from controllers.contact_trigger import PeriodicConfig, TriggerConfig
+from learning.terrain_batch import TerrainConfig
 from models.errors import InvalidValueError
-
-#: Paper, Sec. III-A "Terrains" / Fig. 6: stairs from 8 cm high, 50 cm wide to 20 cm, 28 cm.
-STAIRS_EASIEST = (0.08, 0.50)
-STAIRS_HARDEST = (0.20, 0.28)
-
-
-@dataclass(frozen=True)
-class TerrainConfig:
-    """Per-env staircases on a curriculum of difficulty levels.
-
-    Attributes:
-        num_levels: Difficulty rows (paper: 10); level l has d = l / (num_levels - 1).
-        step_count: Risers per staircase.
-        start_x: Range of the first riser's distance ahead of the spawn point [m].
-        platform_length: Top platform length [m].
-        width: Staircase width [m].
-        flat_fraction: Share of envs on flat ground (no staircase) [-].
-        max_init_level: Highest level an env starts at [-].
-        promote_margin: Passing the top edge by this much promotes the env [m] (the paper
-            protocol's success criterion, 0.3 m).
-        easiest: (step height, tread) at d = 0 [m].
-        hardest: (step height, tread) at d = 1 [m].
-    """
-
-    num_levels: int = 10
-    step_count: int = 5
-    start_x: tuple[float, float] = (1.0, 2.0)
-    platform_length: float = 3.0
-    width: float = 3.0
-    flat_fraction: float = 0.1
-    max_init_level: int = 0
-    promote_margin: float = 0.3
-    easiest: tuple[float, float] = STAIRS_EASIEST
-    hardest: tuple[float, float] = STAIRS_HARDEST
-
-    def __post_init__(self) -> None:
-        if self.num_levels < 1:
-            raise InvalidValueError("num_levels", self.num_levels, ">= 1")
-        if not 0 <= self.flat_fraction <= 1:
-            raise InvalidValueError("flat_fraction", self.flat_fraction, "0..1")
-        if self.step_count < 1:
-            raise InvalidValueError("step_count", self.step_count, ">= 1")
-
-    def stairs_at(self, level: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
-        """(step height, tread) [m] of levels (array or scalar), linear easiest -> hardest."""
-        level = np.asarray(level, dtype=float)
-        d = np.zeros_like(level) if self.num_levels == 1 else level / (self.num_levels - 1)
-        h = self.easiest[0] + d * (self.hardest[0] - self.easiest[0])
-        w = self.easiest[1] + d * (self.hardest[1] - self.easiest[1])
-        return h, w
 
 
 @dataclass(frozen=True)
@@ -94,7 +43,7 @@ class EnvConfig:
         use_trigger: Lift on contact (False: periodic lifting, the "w/o contact-trigger").
         trigger: Contact-trigger settings (paper: 30 N, 3 frames).
         periodic: Schedule used when ``use_trigger`` is False.
-        terrain: Staircases and curriculum.
+        terrain: Terrain kinds, geometry and curriculum.
         commands: Velocity commands.
         observation_noise: Scale of the Table I noise (0 disables) [-].
         tilt_termination: Terminate when projected gravity z exceeds this for

@@ -8,9 +8,10 @@ import numpy as np
 import pytest
 
 from controllers.contact_trigger import TriggerConfig
-from learning.env import FAR_AWAY, ClimbEnv, make_env
-from learning.env_config import CommandConfig, EnvConfig, TerrainConfig
+from learning.env import ClimbEnv, make_env
+from learning.env_config import CommandConfig, EnvConfig
 from learning.observations import ACTOR_LAYOUT, CRITIC_LAYOUT
+from learning.terrain_batch import FAR_AWAY, KINDS, TerrainConfig
 from models.presets import get_robot
 
 SPEC = get_robot("tron1")
@@ -52,9 +53,9 @@ def test_zero_noise_reset_is_deterministic() -> None:
         np.testing.assert_array_equal(a, b)
 
 
-@pytest.mark.parametrize("flat", [0.0, 1.0])
-def test_no_nan_and_torques_within_limits_over_1000_random_steps(flat: float) -> None:
-    terrain = TerrainConfig(flat_fraction=flat, max_init_level=9)
+@pytest.mark.parametrize("kind", KINDS)
+def test_no_nan_and_torques_within_limits_over_1000_random_steps(kind: str) -> None:
+    terrain = TerrainConfig.only(kind, max_init_level=9)
     env = make_env(SPEC, EnvConfig(num_envs=8, terrain=terrain, seed=2))
     rng = np.random.default_rng(2)
     limit = np.array(
@@ -79,7 +80,7 @@ def test_trigger_fires_at_a_step_and_not_on_flat_ground() -> None:
         num_envs=2,
         observation_noise=0.0,
         trigger=TriggerConfig(arm_delay=0.0),
-        terrain=TerrainConfig(flat_fraction=0.0),
+        terrain=TerrainConfig.only("stairs"),
         commands=CommandConfig(vx=(0.5, 0.5)),
     )
     env = make_env(SPEC, config)
