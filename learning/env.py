@@ -29,6 +29,7 @@ from controllers.instruction import Instruction
 from learning.env_config import EnvConfig
 from learning.env_state import HIP_KNEE_INDEX, LEG_INDEX, WHEEL_INDEX, EnvState
 from learning.observations import ACTOR_LAYOUT, CRITIC_LAYOUT, assemble, raw_terms, scan_points
+from learning.randomization import DomainRandomizer
 from learning.rewards import RewardConfig, tracking_potentials
 from learning.terrain_batch import BatchTerrain
 from models import names
@@ -107,6 +108,10 @@ class ClimbEnv:
         self.batch = mujoco.batch.Batch(self.model, n, nthread=cfg.nthread, persistent=True)
         self._bind()
         self.rng = np.random.default_rng(cfg.seed)
+        self.randomizer = DomainRandomizer(
+            cfg.randomization, self.model, self.batch, self.rng, cfg.sim_dt
+        )
+        self._previous_target = np.tile(self._default_q, (n, 1))
         self.trigger: ContactTrigger | PeriodicSchedule = (
             ContactTrigger(n, cfg.trigger) if cfg.use_trigger else PeriodicSchedule(n, cfg.periodic)
         )
@@ -181,6 +186,7 @@ class ClimbEnv:
     def _reset_envs(self, ids: np.ndarray) -> None:
         cfg, rng, k = self.config, self.rng, ids.size
         self.terrain.sample(ids, rng)
+        self.randomizer.sample(ids)
         c = cfg.commands
         self.commands[ids] = np.stack(
             [rng.uniform(*c.vx, k), rng.uniform(*c.vy, k), rng.uniform(*c.yaw_rate, k)], axis=1
@@ -195,6 +201,7 @@ class ClimbEnv:
         self.ctrl[ids] = 0.0
         self.batch.forward(ids, stage=mujoco.mjtStage.mjSTAGE_VEL)
         self.spawn_x[ids] = 0.0
+        self._previous_target[ids] = self._default_q
         self.episode_step[ids] = 0
         self.tilt_steps[ids] = 0
         self.trigger.reset(ids)
@@ -208,6 +215,11 @@ class ClimbEnv:
         s.potential[ids], s.potential_prev[ids] = potential, potential
 
     # --- stepping ------------------------------------------------------------------------
+    def seed(self, seed: int) -> None:
+        """Re-seed every random draw of the env (terrain, commands, noise, randomisation)."""
+        self.rng = np.random.default_rng(seed)
+        self.randomizer.rng = self.rng
+
     def set_k_ff(self, value: float) -> None:
         """Feedforward gain k_ff of the fused action (annealed by the runner)."""
         self.k_ff = float(value)
@@ -250,17 +262,25 @@ class ClimbEnv:
         s.last_actions[:] = s.actions
         s.actions[:] = a
         qd_before = self.qvel[:, self._jv].copy()
-        wheel_speed = np.where(self._is_wheel, target - self._default_q, 0.0)
+        dr = self.randomizer
+        dr.push(self.episode_step, cfg.dt)
+        kp, kd = dr.kp_factor * self._kp, dr.kd_factor * self._kd
         tau_sum = np.zeros((self.num_envs, 8))
         force_sum = np.zeros((self.num_envs, 2, 3))
-        for _ in range(cfg.decimation):
+        for substep in range(cfg.decimation):
+            # Step delay: the previous target until this env's latency has passed.
+            tgt = dr.delayed(substep, self._previous_target, target)
+            wheel_speed = np.where(self._is_wheel, tgt - self._default_q, 0.0)
             q, qd = self.qpos[:, self._jq], self.qvel[:, self._jv]
-            tau = self._kp * (target - q) + self._kd * (wheel_speed - qd)
+            # The default-pose offset acts like a calibration error the policy does not see.
+            leg_target = tgt + dr.default_offset
+            tau = dr.torque_factor * (kp * (leg_target - q) + kd * (wheel_speed - qd))
             tau = np.clip(tau, -self._limit, self._limit)
             self.ctrl[:, self._act] = tau
             self.batch.step(nstep=1, stage=mujoco.mjtStage.mjSTAGE_VEL)
             tau_sum += tau
             force_sum += self._wheel_forces()
+        self._previous_target = target
         s.tau[:] = tau_sum / cfg.decimation
         s.qdd[:] = (self.qvel[:, self._jv] - qd_before) / cfg.dt
         s.leg_targets[:] = target[:, LEG_INDEX]
@@ -365,8 +385,13 @@ class ClimbEnv:
         px, py = scan_points(s)
         terms = raw_terms(s, force, self.terrain.height_at(px, py))
         noise = self.config.observation_noise
+        # The actor reads a randomly tilted IMU (Table III "IMU offset"); the critic the truth.
+        actor_terms = dict(terms)
+        for name in ("base_ang_vel", "projected_gravity"):
+            actor_terms[name] = self.randomizer.imu(terms[name])
+        rng = self.rng if noise > 0 else None
         return {
-            "policy": assemble(self.actor_layout, terms, self.rng if noise > 0 else None, noise),
+            "policy": assemble(self.actor_layout, actor_terms, rng, noise),
             "critic": assemble(self.critic_layout, terms),
         }
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from controllers.contact_trigger import PeriodicConfig, TriggerConfig
+from learning.randomization import RandomizationConfig
 from learning.terrain_batch import TerrainConfig
 from models.errors import InvalidValueError
 
@@ -45,6 +46,7 @@ class EnvConfig:
         periodic: Schedule used when ``use_trigger`` is False.
         terrain: Terrain kinds, geometry and curriculum.
         commands: Velocity commands.
+        randomization: Domain randomisation, every row of the paper's Table III with on/off.
         observation_noise: Scale of the Table I noise (0 disables) [-].
         tilt_termination: Terminate when projected gravity z exceeds this for
             ``tilt_time`` (LimX: -0.1 for 0.5 s).
@@ -70,6 +72,7 @@ class EnvConfig:
     periodic: PeriodicConfig = field(default_factory=PeriodicConfig)
     terrain: TerrainConfig = field(default_factory=TerrainConfig)
     commands: CommandConfig = field(default_factory=CommandConfig)
+    randomization: RandomizationConfig = field(default_factory=RandomizationConfig)
     observation_noise: float = 1.0
     tilt_termination: float = -0.1
     tilt_time: float = 0.5

@@ -45,7 +45,7 @@ class Tron1ClimbEnv(gym.Env):
         """Start an episode (``seed`` re-seeds terrain, commands and noise)."""
         super().reset(seed=seed)
         if seed is not None:
-            self._env.rng = np.random.default_rng(seed)
+            self._env.seed(seed)
         obs = self._env.reset(np.array([0]))
         return obs["policy"][0], {"critic": obs["critic"][0]}
 

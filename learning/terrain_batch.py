@@ -329,33 +329,43 @@ class BatchTerrain:
     def height_at(
         self, x: np.ndarray, y: np.ndarray, rows: slice | np.ndarray = slice(None)
     ) -> np.ndarray:
-        """Terrain height at world (x, y) for env rows ``rows``; x, y shaped (k, ...) [m]."""
-        mix = self.mix
-        shape = (-1,) + (1,) * (x.ndim - 1)
+        """Terrain height at world (x, y) for env rows ``rows``; x, y shaped (k, ...) [m].
 
-        def col(a: np.ndarray) -> np.ndarray:
-            return a[rows].reshape(shape)
+        Each env's height comes from its own kind only (flat envs are 0).
+        """
+        env = np.arange(self.num_envs)[rows]
+        out = np.zeros(x.shape)
+        kind = self.kind[env]
+        for code, fn in ((0, self._stairs_z), (1, self._slope_z), (2, self._discrete_z)):
+            sel = np.flatnonzero(kind == code)
+            if sel.size:
+                out[sel] = fn(x[sel], y[sel], env[sel])
+        return out
 
-        start, kind = col(self.start), col(self.kind)
-        inside_y = np.abs(y) <= mix.width / 2
-        # Stairs
-        h, w = col(self.height), col(self.tread)
-        stair_end = start + (mix.step_count - 1) * w + mix.platform_length
+    def _stairs_z(self, x: np.ndarray, y: np.ndarray, env: np.ndarray) -> np.ndarray:
+        mix, shape = self.mix, (-1,) + (1,) * (x.ndim - 1)
+        start, h, w = (a[env].reshape(shape) for a in (self.start, self.height, self.tread))
+        end = start + (mix.step_count - 1) * w + mix.platform_length
         level = np.clip(np.floor((x - start) / w) + 1.0, 0.0, mix.step_count)
-        z_stairs = np.where((x >= start) & (x <= stair_end) & inside_y, level * h, 0.0)
-        # Slope
-        top = mix.ramp_length * col(self.grade)
+        on = (x >= start) & (x <= end) & (np.abs(y) <= mix.width / 2)
+        return np.where(on, level * h, 0.0)
+
+    def _slope_z(self, x: np.ndarray, y: np.ndarray, env: np.ndarray) -> np.ndarray:
+        mix, shape = self.mix, (-1,) + (1,) * (x.ndim - 1)
+        start, grade = self.start[env].reshape(shape), self.grade[env].reshape(shape)
+        top = mix.ramp_length * grade
         ramp = np.clip((x - start) / mix.ramp_length, 0.0, 1.0) * top
-        slope_end = start + mix.ramp_length + mix.platform_length
-        z_slope = np.where((x >= start) & (x <= slope_end) & inside_y, ramp, 0.0)
-        # Discrete boxes
-        boxes = self.boxes[rows]
+        end = start + mix.ramp_length + mix.platform_length
+        on = (x >= start) & (x <= end) & (np.abs(y) <= mix.width / 2)
+        return np.where(on, ramp, 0.0)
+
+    def _discrete_z(self, x: np.ndarray, y: np.ndarray, env: np.ndarray) -> np.ndarray:
+        boxes = self.boxes[env]
         bshape = (boxes.shape[0],) + (1,) * (x.ndim - 1) + (boxes.shape[1],)
         bx0, bx1, by0, by1, btop = (boxes[..., i].reshape(bshape) for i in range(5))
         xe, ye = x[..., None], y[..., None]
         hit = (xe >= bx0) & (xe <= bx1) & (ye >= by0) & (ye <= by1)
-        z_discrete = np.where(hit, btop, 0.0).max(axis=-1)
-        return np.select([kind == 0, kind == 1, kind == 2], [z_stairs, z_slope, z_discrete], 0.0)
+        return np.where(hit, btop, 0.0).max(axis=-1)
 
     def update_levels(self, ids: np.ndarray, x: np.ndarray, promote_margin: float) -> None:
         """Move envs ``ids`` up or down a level from where their episode ended (x, (k,)) [m].
