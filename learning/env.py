@@ -4,9 +4,10 @@ One policy step (``step(actions)``), all whole-batch numpy on live views, no per
 
 1. fused action ``a = k_fb a_pi + k_ff a_ff``: ``a_ff`` is the instruction's PD-target offset
    at each lifted leg's ``lift_time`` (hip and knee only), in action units (/ leg scale);
-2. ``decimation`` physics steps, each with the PD law on live state,
-   ``tau_leg = kp (q_default + s_leg a - q) - kd qd`` and ``tau_wheel = kd_w (s_wheel a - qd)``,
-   clipped to the torque limits (:mod:`mujoco.batch`, C threads, GIL released);
+2. ``decimation`` physics steps in one call (:mod:`mujoco.batch`, C threads, GIL released),
+   the PD law inside MuJoCo at every step as position / velocity servos,
+   ``tau_leg = kp (q_default + s_leg a - q) - kd qd``, ``tau_wheel = kd_w (s_wheel a - qd)``,
+   clamped to the torque limits, with per-env randomised gains and latency;
 3. the state (:class:`learning.env_state.EnvState`), the contact trigger's update from the
    wheels' xy contact forces, rewards (:mod:`learning.rewards`), terminations;
 4. resets of finished envs (curriculum, commands, spawn) and the observations (Table I).
@@ -27,8 +28,22 @@ import numpy as np
 from controllers.contact_trigger import ContactTrigger, PeriodicSchedule
 from controllers.instruction import Instruction
 from learning.env_config import EnvConfig
-from learning.env_state import HIP_KNEE_INDEX, LEG_INDEX, WHEEL_INDEX, EnvState
-from learning.observations import ACTOR_LAYOUT, CRITIC_LAYOUT, assemble, raw_terms, scan_points
+from learning.env_state import (
+    HIP_KNEE_INDEX,
+    LEG_INDEX,
+    WHEEL_INDEX,
+    EnvState,
+    quat_rotate_inverse,
+)
+from learning.observations import (
+    ACTOR_LAYOUT,
+    CRITIC_LAYOUT,
+    SCAN_X,
+    SCAN_Y,
+    assemble,
+    raw_terms,
+    scan_points,
+)
 from learning.randomization import DomainRandomizer
 from learning.rewards import RewardConfig, tracking_potentials
 from learning.terrain_batch import BatchTerrain
@@ -40,22 +55,6 @@ from models.robot_spec import RobotSpec
 
 #: Spawn height above the standing height [m] (a small drop onto the floor).
 SPAWN_DROP = 0.02
-
-
-def quat_rotate_inverse(quat: np.ndarray, vec: np.ndarray) -> np.ndarray:
-    """Rotate world vectors into the body frame: ``R(q)^T v`` for (w, x, y, z) quaternions.
-
-    Args:
-        quat: (N, 4) unit quaternions.
-        vec: (N, 3) vectors.
-
-    Returns:
-        (N, 3).
-    """
-    w = quat[:, :1]
-    u = quat[:, 1:]
-    t = 2.0 * np.cross(u, vec)
-    return vec - w * t + np.cross(u, t)
 
 
 class ClimbEnv:
@@ -100,7 +99,14 @@ class ClimbEnv:
         self.instructions = instructions or {}
         terrain = cfg.terrain
         self.terrain = BatchTerrain(terrain, n)
-        xml = build_mjcf(spec, floor=True, timestep=cfg.sim_dt, world_geoms=self.terrain.geoms())
+        xml = build_mjcf(
+            spec,
+            floor=True,
+            timestep=cfg.sim_dt,
+            world_geoms=self.terrain.geoms(),
+            actuators="pd",
+            max_delay=cfg.randomization.step_delay_range[1],
+        )
         self.model = mujoco.MjModel.from_xml_string(xml)
         # A diverged sim must stay non-finite so this env resets and counts it, instead of
         # MuJoCo silently resetting it to qpos0 mid-episode.
@@ -111,7 +117,7 @@ class ClimbEnv:
         self.randomizer = DomainRandomizer(
             cfg.randomization, self.model, self.batch, self.rng, cfg.sim_dt
         )
-        self._previous_target = np.tile(self._default_q, (n, 1))
+
         self.trigger: ContactTrigger | PeriodicSchedule = (
             ContactTrigger(n, cfg.trigger) if cfg.use_trigger else PeriodicSchedule(n, cfg.periodic)
         )
@@ -129,6 +135,7 @@ class ClimbEnv:
         self.state.default_q[:] = self._default_q
         self.state.wheel_radius[:] = spec.wheel_radius
         self._avg_force = np.zeros((n, 2, 3))
+        self._scan_heights = np.zeros((n, SCAN_X.size * SCAN_Y.size))
         self.reset()
 
     # --- model bindings ------------------------------------------------------------------
@@ -137,10 +144,11 @@ class ClimbEnv:
         self.qpos, self.qvel = b.bind("qpos"), b.bind("qvel")
         self.ctrl, self.sensordata = b.bind("ctrl"), b.bind("sensordata")
         self.xpos = b.bind("xpos")
+        self.actuator_force = b.bind("actuator_force")
         self._jq = np.array([m.joint(j).qposadr[0] for j in names.JOINT_NAMES])
         self._jv = np.array([m.joint(j).dofadr[0] for j in names.JOINT_NAMES])
         self._act = np.array([m.actuator(j).id for j in names.JOINT_NAMES])
-        self._limit = m.actuator_ctrlrange[self._act, 1].copy()
+        self._limit = m.actuator_forcerange[self._act, 1].copy()
         self._wheel_body = np.array([m.body(names.link_name("wheel", s)).id for s in names.SIDES])
         self._wheel_sensor = np.array(
             [m.sensor(names.wheel_contact_sensor(s)).adr[0] for s in names.SIDES]
@@ -149,6 +157,9 @@ class ClimbEnv:
             [m.sensor(names.body_contact_sensor(b)).adr[0] for b in names.PENALISED_BODIES]
         )
         self.terrain.bind(m, b)
+        self.gainprm = b.expand("actuator_gainprm")
+        self.biasprm = b.expand("actuator_biasprm")
+        self.delay = b.expand("actuator_delay")
         q0 = default_joint_angles(self.spec)
         self._default_q = np.array([q0[j] for j in names.JOINT_NAMES])
         spec = self.spec
@@ -159,8 +170,6 @@ class ClimbEnv:
             ]
         )
         self._is_wheel = np.isin(np.arange(8), WHEEL_INDEX)
-        self._kp = np.where(self._is_wheel, 0.0, spec.leg_kp)
-        self._kd = np.where(self._is_wheel, spec.wheel_kd, spec.leg_kd)
         self._standing = standing_height(spec)
 
     # --- terrain and resets --------------------------------------------------------------
@@ -187,6 +196,7 @@ class ClimbEnv:
         cfg, rng, k = self.config, self.rng, ids.size
         self.terrain.sample(ids, rng)
         self.randomizer.sample(ids)
+        self._apply_randomization(ids)
         c = cfg.commands
         self.commands[ids] = np.stack(
             [rng.uniform(*c.vx, k), rng.uniform(*c.vy, k), rng.uniform(*c.yaw_rate, k)], axis=1
@@ -201,7 +211,7 @@ class ClimbEnv:
         self.ctrl[ids] = 0.0
         self.batch.forward(ids, stage=mujoco.mjtStage.mjSTAGE_VEL)
         self.spawn_x[ids] = 0.0
-        self._previous_target[ids] = self._default_q
+
         self.episode_step[ids] = 0
         self.tilt_steps[ids] = 0
         self.trigger.reset(ids)
@@ -215,6 +225,24 @@ class ClimbEnv:
         s.potential[ids], s.potential_prev[ids] = potential, potential
 
     # --- stepping ------------------------------------------------------------------------
+    def _apply_randomization(self, ids: np.ndarray) -> None:
+        """Write envs ``ids``' randomised PD gains, motor strength and latency into the servos.
+
+        Leg servo: force = tf kpf kp (ctrl - q) - tf kdf kd qd; wheel servo: force =
+        tf kdf kd_w (ctrl - qd); tf, kpf, kdf the per-env torque, Kp and Kd factors; forces stay
+        clamped at the nominal limits; the delay is ``delay_steps`` physics steps.
+        """
+        dr, a = self.randomizer, self._act
+        tf, kpf, kdf = dr.torque_factor[ids], dr.kp_factor[ids], dr.kd_factor[ids]
+        spec = self.spec
+        kp = np.where(self._is_wheel, 0.0, spec.leg_kp) * kpf * tf
+        kd = np.where(self._is_wheel, spec.wheel_kd, spec.leg_kd) * kdf * tf
+        gain = np.where(self._is_wheel, kd, kp)
+        self.gainprm[ids[:, None], a[None, :], 0] = gain
+        self.biasprm[ids[:, None], a[None, :], 1] = -kp
+        self.biasprm[ids[:, None], a[None, :], 2] = -kd
+        self.delay[ids[:, None], a[None, :]] = dr.delay_steps[ids, None] * self.config.sim_dt
+
     def seed(self, seed: int) -> None:
         """Re-seed every random draw of the env (terrain, commands, noise, randomisation)."""
         self.rng = np.random.default_rng(seed)
@@ -264,28 +292,18 @@ class ClimbEnv:
         qd_before = self.qvel[:, self._jv].copy()
         dr = self.randomizer
         dr.push(self.episode_step, cfg.dt)
-        kp, kd = dr.kp_factor * self._kp, dr.kd_factor * self._kd
-        tau_sum = np.zeros((self.num_envs, 8))
-        force_sum = np.zeros((self.num_envs, 2, 3))
-        for substep in range(cfg.decimation):
-            # Step delay: the previous target until this env's latency has passed.
-            tgt = dr.delayed(substep, self._previous_target, target)
-            wheel_speed = np.where(self._is_wheel, tgt - self._default_q, 0.0)
-            q, qd = self.qpos[:, self._jq], self.qvel[:, self._jv]
-            # The default-pose offset acts like a calibration error the policy does not see.
-            leg_target = tgt + dr.default_offset
-            tau = dr.torque_factor * (kp * (leg_target - q) + kd * (wheel_speed - qd))
-            tau = np.clip(tau, -self._limit, self._limit)
-            self.ctrl[:, self._act] = tau
-            self.batch.step(nstep=1, stage=mujoco.mjtStage.mjSTAGE_VEL)
-            tau_sum += tau
-            force_sum += self._wheel_forces()
-        self._previous_target = target
-        s.tau[:] = tau_sum / cfg.decimation
+        # The PD law runs inside MuJoCo at every physics step (position / velocity servos with
+        # per-sim randomised gains and delays, see _apply_randomization); ctrl holds the targets.
+        # The default-pose offset acts like a calibration error the policy does not see.
+        self.ctrl[:, self._act] = np.where(
+            self._is_wheel, target - self._default_q, target + dr.default_offset
+        )
+        self.batch.step(nstep=cfg.decimation, stage=mujoco.mjtStage.mjSTAGE_VEL)
+        s.tau[:] = self.actuator_force[:, self._act]
         s.qdd[:] = (self.qvel[:, self._jv] - qd_before) / cfg.dt
         s.leg_targets[:] = target[:, LEG_INDEX]
         self.episode_step += 1
-        avg_force = force_sum / cfg.decimation
+        avg_force = self._wheel_forces()  # the last physics step's
         finite = np.all(np.isfinite(self.qpos), axis=1) & np.all(np.isfinite(self.qvel), axis=1)
         self._read_state(avg_force)
         force_xy = np.linalg.norm(s.wheel_force[:, :, :2], axis=2)
@@ -330,10 +348,16 @@ class ClimbEnv:
         s.base_ang_vel[r] = qvel[:, 3:6]
         down = np.broadcast_to(np.array([0.0, 0.0, -1.0]), qpos[:, 0:3].shape)
         s.projected_gravity[r] = quat_rotate_inverse(quat, down)
-        s.base_height[r] = qpos[:, 2] - self.terrain.height_at(qpos[:, 0], qpos[:, 1], r)
+        wheel_pos = self.xpos[r][:, self._wheel_body]
+        # One terrain query for the base, both wheels and the 77 scan points.
+        scan_x, scan_y = scan_points(qpos[:, 0:3], quat)
+        px = np.concatenate([qpos[:, 0:1], wheel_pos[:, :, 0], scan_x], axis=1)
+        py = np.concatenate([qpos[:, 1:2], wheel_pos[:, :, 1], scan_y], axis=1)
+        heights = self.terrain.height_at(px, py, r)
+        self._scan_heights[r] = heights[:, 3:]
+        s.base_height[r] = qpos[:, 2] - heights[:, 0]
         s.q[r] = qpos[:, self._jq]
         s.qd[r] = qvel[:, self._jv]
-        wheel_pos = self.xpos[r][:, self._wheel_body]
         s.wheel_vel[r] = 0.0 if ids is not None else (wheel_pos - s.wheel_pos) / dt
         s.wheel_pos[r] = wheel_pos
         force = self._wheel_forces()[r]
@@ -347,8 +371,7 @@ class ClimbEnv:
         else:
             s.first_contact[r], s.air_time[r] = False, 0.0
         s.wheel_contact[r] = contact
-        under = self.terrain.height_at(wheel_pos[:, :, 0], wheel_pos[:, :, 1], r)
-        s.wheel_clearance[r] = wheel_pos[:, :, 2] - self.spec.wheel_radius - under
+        s.wheel_clearance[r] = wheel_pos[:, :, 2] - self.spec.wheel_radius - heights[:, 1:3]
         body = self._body_sensor[:, None] + np.arange(3)[None, :]
         s.penalised_contact[r] = np.linalg.norm(self.sensordata[r][:, body], axis=2)
         s.commands[r] = self.commands[r]
@@ -382,8 +405,7 @@ class ClimbEnv:
         """``{"policy": actor obs, "critic": privileged obs}`` for the current state."""
         s = self.state
         force = self._avg_force if avg_force is None else avg_force
-        px, py = scan_points(s)
-        terms = raw_terms(s, force, self.terrain.height_at(px, py))
+        terms = raw_terms(s, force, self._scan_heights)
         noise = self.config.observation_noise
         # The actor reads a randomly tilted IMU (Table III "IMU offset"); the critic the truth.
         actor_terms = dict(terms)

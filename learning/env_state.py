@@ -20,6 +20,28 @@ WHEEL_INDEX = np.array([3, 7])
 HIP_KNEE_INDEX = np.array([[1, 2], [5, 6]])
 
 
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Cross product over the last axis of size 3 (np.cross is slow on small batches)."""
+    ax, ay, az = a[..., 0], a[..., 1], a[..., 2]
+    bx, by, bz = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx], axis=-1)
+
+
+def quat_rotate_inverse(quat: np.ndarray, vec: np.ndarray) -> np.ndarray:
+    """Rotate world vectors into the body frame, ``R(q)^T v``, for (w, x, y, z) quaternions.
+
+    Args:
+        quat: (..., 4) unit quaternions, broadcast against ``vec``.
+        vec: (..., 3) vectors.
+
+    Returns:
+        (..., 3).
+    """
+    w, u = quat[..., :1], quat[..., 1:]
+    t = 2.0 * _cross(u, vec)
+    return vec - w * t + _cross(u, t)
+
+
 @dataclass
 class EnvState:
     """Batch state after a policy step. Shapes are stated per field; units SI.

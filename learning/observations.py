@@ -81,15 +81,21 @@ ACTOR_LAYOUT = ObsLayout(ACTOR_TERMS)
 CRITIC_LAYOUT = ObsLayout(ACTOR_TERMS + PRIVILEGED_TERMS)
 
 
-def scan_points(state: EnvState) -> tuple[np.ndarray, np.ndarray]:
-    """World x, y of the 77 height-scan points per env, each (N, 77), rotated with base yaw."""
-    w, x, y, z = state.base_quat.T
+_GRID_X, _GRID_Y = (g.ravel()[None, :] for g in np.meshgrid(SCAN_X, SCAN_Y, indexing="ij"))
+
+
+def scan_points(base_pos: np.ndarray, base_quat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """World x, y of the 77 height-scan points per env, each (k, 77), turned with base yaw.
+
+    Args:
+        base_pos: (k, 3) base positions [m].
+        base_quat: (k, 4) base orientations (w, x, y, z).
+    """
+    w, x, y, z = base_quat.T
     yaw = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
-    gx, gy = np.meshgrid(SCAN_X, SCAN_Y, indexing="ij")
-    gx, gy = gx.ravel()[None, :], gy.ravel()[None, :]
     c, s = np.cos(yaw)[:, None], np.sin(yaw)[:, None]
-    px = state.base_pos[:, 0:1] + c * gx - s * gy
-    py = state.base_pos[:, 1:2] + s * gx + c * gy
+    px = base_pos[:, 0:1] + c * _GRID_X - s * _GRID_Y
+    py = base_pos[:, 1:2] + s * _GRID_X + c * _GRID_Y
     return px, py
 
 

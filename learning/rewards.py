@@ -27,7 +27,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from learning.env_state import HIP_KNEE_INDEX, LEG_INDEX, WHEEL_INDEX, EnvState
+from learning.env_state import (
+    HIP_KNEE_INDEX,
+    LEG_INDEX,
+    WHEEL_INDEX,
+    EnvState,
+    quat_rotate_inverse,
+)
 from models.errors import InvalidValueError
 from models.names import LEG_JOINT_KINDS, SIDES, side_range
 
@@ -177,9 +183,7 @@ def _pb(state: EnvState, axis: int) -> np.ndarray:
 def _wheels_in_base(state: EnvState) -> np.ndarray:
     """Wheel centres relative to the base origin in the base frame, (N, 2, 3) [m]."""
     v = state.wheel_pos - state.base_pos[:, None, :]
-    w, u = state.base_quat[:, None, :1], state.base_quat[:, None, 1:]
-    t = 2.0 * np.cross(u, v)
-    return v - w * t + np.cross(u, t)  # rotation by the conjugate quaternion
+    return quat_rotate_inverse(state.base_quat[:, None, :], v)
 
 
 def _sq_sum(x: np.ndarray) -> np.ndarray:

@@ -16,6 +16,7 @@ tread instead of one that wanders across its width.
 
 from __future__ import annotations
 
+import math
 import xml.etree.ElementTree as ET
 from collections.abc import Sequence
 
@@ -123,12 +124,23 @@ def _robot_body(worldbody: ET.Element, spec: RobotSpec, base_height: float) -> N
             _geom(el, geom)
 
 
-def _actuators_and_sensors(root: ET.Element, spec: RobotSpec) -> None:
+def _actuators_and_sensors(root: ET.Element, spec: RobotSpec, actuators: str, history: int) -> None:
     tree = {b.joint.name: b.joint for b in robot_tree(spec) if b.joint is not None}
     actuator = ET.SubElement(root, "actuator")
     for name in names.JOINT_NAMES:
-        limit = tree[name].torque_limit
-        ET.SubElement(actuator, "motor", name=name, joint=name, ctrlrange=_fmt((-limit, limit)))
+        limit = _fmt((-tree[name].torque_limit, tree[name].torque_limit))
+        if actuators == "motor":
+            ET.SubElement(actuator, "motor", name=name, joint=name, ctrlrange=limit)
+            continue
+        attrs = {"name": name, "joint": name, "forcerange": limit}
+        if history:
+            attrs["nsample"] = str(history)
+        if "wheel" in name:
+            attrs.update(kv=f"{spec.wheel_kd:.12g}")
+            ET.SubElement(actuator, "velocity", attrs)
+        else:
+            attrs.update(kp=f"{spec.leg_kp:.12g}", kv=f"{spec.leg_kd:.12g}")
+            ET.SubElement(actuator, "position", attrs)
     sensor = ET.SubElement(root, "sensor")
     ET.SubElement(sensor, "gyro", name=names.GYRO_SENSOR, site=names.IMU_SITE)
     ET.SubElement(
@@ -191,6 +203,8 @@ def build_mjcf(
     world_geoms: Sequence[ET.Element] = (),
     assets: Sequence[ET.Element] = (),
     base_height_offset: float = 0.0,
+    actuators: str = "motor",
+    max_delay: float = 0.0,
 ) -> str:
     """The robot's MJCF as a string.
 
@@ -201,7 +215,18 @@ def build_mjcf(
         world_geoms: Extra ``<geom>`` (or ``<body>``) elements for the worldbody, e.g. terrain.
         assets: Extra ``<asset>`` children (e.g. terrain height fields).
         base_height_offset: Added to the standing height of the initial base position [m].
+        actuators: ``"motor"``: torque motors (ctrl = torque, clipped to the limits; the caller
+            runs the PD law). ``"pd"``: the spec's PD law inside MuJoCo, at every physics step:
+            position servos on the legs (``kp``, ``kv`` = leg_kd; ctrl = target angle) and
+            velocity servos on the wheels (``kv`` = wheel_kd; ctrl = target speed), forces
+            clamped to the torque limits.
+        max_delay: Longest per-simulation actuator delay the model must hold history for [s]
+            (``"pd"`` only; the delay itself is set per simulation, ``actuator_delay``).
     """
+    if actuators not in ("motor", "pd"):
+        from models.errors import InvalidValueError
+
+        raise InvalidValueError("actuators", actuators, '"motor" or "pd"')
     root = ET.Element("mujoco", model=spec.name)
     ET.SubElement(root, "compiler", angle="radian", autolimits="true")
     option = ET.SubElement(root, "option", timestep=f"{timestep:.12g}", integrator="implicitfast")
@@ -219,7 +244,8 @@ def build_mjcf(
         worldbody.append(g)
     height = standing_height(spec) + base_height_offset
     _robot_body(worldbody, spec, height)
-    _actuators_and_sensors(root, spec)
+    history = math.ceil(max_delay / timestep) + 2 if actuators == "pd" and max_delay > 0 else 0
+    _actuators_and_sensors(root, spec, actuators, history)
     q = default_joint_angles(spec)
     keyframe = ET.SubElement(root, "keyframe")
     qpos = [0.0, 0.0, height, 1.0, 0.0, 0.0, 0.0] + [q[n] for n in _joint_order_in_tree(spec)]
