@@ -1,0 +1,129 @@
+"""``ctbc train``: PPO on the batched env, the paper's variants, resumable run directories."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from ctbc_hybrid.commands.common import add_robot_arguments, robot_from_args
+from models.errors import InvalidValueError
+
+if TYPE_CHECKING:
+    from learning.train import TrainConfig
+
+
+def register(commands: argparse._SubParsersAction) -> None:
+    """Add ``train``."""
+    parser = commands.add_parser(
+        "train",
+        help="train a contact-triggered policy (PPO, rsl-rl-lib) into a run directory",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    add_robot_arguments(parser)
+    parser.add_argument(
+        "--variant",
+        choices=["ctbc", "no-ff", "no-trigger", "none"],
+        default="ctbc",
+        help="the paper's ablations",
+    )
+    parser.add_argument(
+        "--instruction",
+        default="optimized",
+        help="optimized | cosine | FILE.json (one leg, mirrored to the other)",
+    )
+    parser.add_argument(
+        "--design-step",
+        type=float,
+        default=0.15,
+        help="step height the optimized instruction is planned for [m]",
+    )
+    parser.add_argument("--seed", type=int, default=1)
+    budget = parser.add_mutually_exclusive_group(required=True)
+    budget.add_argument("--iterations", type=int, help="PPO iterations to run")
+    budget.add_argument("--minutes", type=float, help="wall-clock budget [min]")
+    parser.add_argument("--envs", type=int, default=512, help="parallel simulations")
+    parser.add_argument(
+        "--k-ff",
+        dest="k_ff",
+        default="linear",
+        choices=["linear", "constant", "cosine", "exponential"],
+        help="k_ff schedule (linear: the paper's annealing; constant: residual)",
+    )
+    parser.add_argument("--anneal-iterations", type=int, default=2000, help="N_ann [iterations]")
+    parser.add_argument("--stage2", action="store_true", help="add the same-foot-x reward")
+    parser.add_argument("--out", type=Path, required=True, help="run directory")
+    parser.add_argument("--resume", action="store_true", help="continue the run in --out")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    parser.set_defaults(handler=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Build env and instructions (or reload them when resuming) and train."""
+    from controllers.instruction import Instruction
+    from learning.env import make_env
+    from learning.env_config import EnvConfig
+    from learning.train import CONFIG, TrainConfig, train
+
+    if args.envs < 1:
+        raise InvalidValueError("--envs", args.envs, ">= 1")
+    for name in ("iterations", "minutes"):
+        value = getattr(args, name)
+        if value is not None and value <= 0:
+            raise InvalidValueError(f"--{name}", value, "> 0")
+    spec = robot_from_args(args)
+    train_config = TrainConfig(
+        variant=args.variant,
+        seed=args.seed,
+        k_ff_schedule=args.k_ff,
+        anneal_iterations=args.anneal_iterations,
+    )
+    env_config = EnvConfig(num_envs=args.envs, seed=args.seed, stage2=args.stage2)
+    if args.resume:
+        # The exact configuration of the run, not the command line's.
+        from models.robot_spec import RobotSpec
+
+        record = json.loads((args.out / CONFIG).read_text())
+        spec = RobotSpec.from_dict(record["robot"])
+        train_config = _train_config_from(record["train"])
+        env_config = dataclasses.replace(
+            env_config,
+            num_envs=record["env"]["num_envs"],
+            seed=record["env"]["seed"],
+            stage2=record["env"]["stage2"],
+        )
+        instructions = {
+            side: Instruction.load(args.out / "instructions" / f"{side}.json")
+            for side in ("L", "R")
+        }
+    else:
+        source = args.instruction
+        if source not in ("optimized", "cosine"):
+            source = Instruction.load(Path(source))
+        env = make_env(spec, env_config, source, design_step_height=args.design_step)
+        instructions = env.instructions
+    summary = train(
+        spec,
+        env_config,
+        train_config,
+        instructions,
+        args.out,
+        iterations=args.iterations,
+        minutes=args.minutes,
+        resume=args.resume,
+        progress=not args.no_progress,
+    )
+    print(json.dumps(summary, indent=2))
+    return 0
+
+
+def _train_config_from(data: dict) -> TrainConfig:
+    from learning.train import TrainConfig
+
+    names = {f.name for f in dataclasses.fields(TrainConfig)}
+    values: dict[str, Any] = {
+        k: tuple(v) if isinstance(v, list) else v for k, v in data.items() if k in names
+    }
+    return TrainConfig(**values)

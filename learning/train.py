@@ -1,0 +1,290 @@
+"""Training: rsl-rl-lib's PPO (asymmetric actor-critic) on the batched env, resumable.
+
+A run directory holds everything needed to continue or reproduce it::
+
+    RUN_DIR/config.json        exact robot spec, env, training config and variant
+    RUN_DIR/instructions/      the lift instructions the env plays (L.json, R.json)
+    RUN_DIR/checkpoint.pt      latest weights + optimiser + iteration, written atomically
+    RUN_DIR/tb/                TensorBoard logs (rewards per term, terrain level, k_ff, losses)
+    RUN_DIR/console.log        rsl-rl's per-iteration console report
+
+Checkpoints hold tensors and plain numbers only and load with ``torch.load(weights_only=True)``
+(no unpickling of code). After a ``kill -9`` the run resumes from the last checkpoint, losing
+at most ``save_interval`` iterations.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import json
+import os
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import torch
+from rsl_rl.runners import OnPolicyRunner
+
+from controllers.instruction import Instruction
+from controllers.schedules import schedule_from_name
+from learning.env import ClimbEnv
+from learning.env_config import EnvConfig
+from learning.vec_env import RslVecEnv
+from models.errors import InvalidValueError
+from models.robot_spec import RobotSpec
+
+CHECKPOINT = "checkpoint.pt"
+CONFIG = "config.json"
+VARIANTS = ("ctbc", "no-ff", "no-trigger", "none")
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """PPO settings sized for a 2-core CPU.
+
+    FACTS.md: [128, 128] networks learned flat balance in minutes here; [512, 256, 128] makes
+    the update dominate.
+
+    Attributes:
+        variant: ``ctbc`` (trigger + instruction), ``no-ff``, ``no-trigger``, ``none``
+            (the paper's ablations).
+        num_steps_per_env: Rollout length per iteration.
+        actor_hidden: Actor MLP sizes.
+        critic_hidden: Critic MLP sizes.
+        init_std: Initial action noise std [action units].
+        learning_rate: Adam learning rate (adaptive by KL).
+        desired_kl: Target KL of the adaptive schedule.
+        num_learning_epochs: PPO epochs per iteration.
+        num_mini_batches: Minibatches per epoch.
+        entropy_coef: Entropy bonus.
+        gamma: Discount.
+        lam: GAE lambda.
+        k_ff_schedule: ``linear`` (the paper's annealing), ``constant`` (residual mode),
+            ``cosine``, ``exponential``.
+        k0: Initial k_ff.
+        anneal_iterations: N_ann of the paper's linear annealing [iterations].
+        save_interval: Iterations between checkpoints.
+        seed: Torch and env seed.
+    """
+
+    variant: str = "ctbc"
+    num_steps_per_env: int = 24
+    actor_hidden: tuple[int, ...] = (128, 128)
+    critic_hidden: tuple[int, ...] = (128, 128)
+    init_std: float = 1.0
+    learning_rate: float = 1e-3
+    desired_kl: float = 0.01
+    num_learning_epochs: int = 5
+    num_mini_batches: int = 4
+    entropy_coef: float = 0.01
+    gamma: float = 0.99
+    lam: float = 0.95
+    k_ff_schedule: str = "linear"
+    k0: float = 1.0
+    anneal_iterations: int = 2000
+    save_interval: int = 20
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if self.variant not in VARIANTS:
+            raise InvalidValueError("variant", self.variant, f"one of {', '.join(VARIANTS)}")
+        if self.save_interval < 1:
+            raise InvalidValueError("save_interval", self.save_interval, ">= 1")
+
+    def k_ff(self) -> Any:
+        """The k_ff schedule object."""
+        if self.k_ff_schedule == "constant":
+            return schedule_from_name("constant", k=self.k0)
+        if self.k_ff_schedule == "exponential":
+            return schedule_from_name(
+                "exponential", half_life_iterations=self.anneal_iterations / 4, k0=self.k0
+            )
+        return schedule_from_name(
+            self.k_ff_schedule, annealing_iterations=self.anneal_iterations, k0=self.k0
+        )
+
+    def rsl_rl(self) -> dict[str, Any]:
+        """The rsl-rl-lib 5.x training configuration (FACTS.md: separate actor/critic models)."""
+        return {
+            "num_steps_per_env": self.num_steps_per_env,
+            "save_interval": self.save_interval,
+            "obs_groups": {"actor": ["policy"], "critic": ["critic"]},
+            "actor": {
+                "class_name": "MLPModel",
+                "hidden_dims": list(self.actor_hidden),
+                "activation": "elu",
+                "obs_normalization": True,
+                "distribution_cfg": {
+                    "class_name": "GaussianDistribution",
+                    "init_std": self.init_std,
+                },
+            },
+            "critic": {
+                "class_name": "MLPModel",
+                "hidden_dims": list(self.critic_hidden),
+                "activation": "elu",
+                "obs_normalization": True,
+            },
+            "algorithm": {
+                "class_name": "PPO",
+                "learning_rate": self.learning_rate,
+                "schedule": "adaptive",
+                "desired_kl": self.desired_kl,
+                "num_learning_epochs": self.num_learning_epochs,
+                "num_mini_batches": self.num_mini_batches,
+                "entropy_coef": self.entropy_coef,
+                "gamma": self.gamma,
+                "lam": self.lam,
+                "clip_param": 0.2,
+                "value_loss_coef": 1.0,
+                "max_grad_norm": 1.0,
+            },
+            "logger": "tensorboard",
+            "check_for_nan": True,
+        }
+
+
+def variant_env_config(config: EnvConfig, variant: str) -> EnvConfig:
+    """The env switches of an ablation variant."""
+    return dataclasses.replace(
+        config,
+        use_instruction=variant in ("ctbc", "no-trigger"),
+        use_trigger=variant in ("ctbc", "no-ff"),
+        seed=config.seed,
+    )
+
+
+class _Runner(OnPolicyRunner):
+    """rsl-rl's runner with atomic, weights-only checkpoints in the run directory."""
+
+    run_dir: Path
+
+    def save(self, path: str, infos: dict | None = None) -> None:
+        del path, infos
+        save_checkpoint(self.run_dir / CHECKPOINT, self)
+
+
+def save_checkpoint(path: Path, runner: OnPolicyRunner) -> None:
+    """Write weights, optimiser state and iteration through a temporary file and a rename."""
+    state = runner.alg.save()
+    state["iter"] = int(runner.current_learning_iteration)
+    tmp = path.with_name(f".{path.name}.tmp")
+    torch.save(state, tmp)
+    os.replace(tmp, path)
+
+
+def load_checkpoint(path: Path) -> dict[str, Any]:
+    """Load a checkpoint as tensors and numbers only (``weights_only=True``).
+
+    Raises:
+        InvalidValueError: Missing or unreadable file.
+    """
+    if not path.is_file():
+        raise InvalidValueError("checkpoint", str(path), "an existing checkpoint file")
+    try:
+        return dict(torch.load(path, map_location="cpu", weights_only=True))
+    except Exception as exc:  # a truncated or foreign file
+        raise InvalidValueError("checkpoint", str(path), "a ctbc checkpoint", str(exc)) from None
+
+
+def _json_default(value: Any) -> Any:
+    if dataclasses.is_dataclass(value):
+        return dataclasses.asdict(value)  # type: ignore[arg-type]
+    if isinstance(value, tuple):
+        return list(value)
+    return str(value)
+
+
+def train(
+    spec: RobotSpec,
+    env_config: EnvConfig,
+    train_config: TrainConfig,
+    instructions: dict[str, Instruction],
+    run_dir: Path,
+    *,
+    iterations: int | None = None,
+    minutes: float | None = None,
+    resume: bool = False,
+    progress: bool = True,
+) -> dict[str, Any]:
+    """Train (or resume) a policy; returns a summary (iterations, samples, wall-clock).
+
+    Raises:
+        InvalidValueError: Neither or both of ``iterations``/``minutes``; an existing run
+            directory without ``resume``; a resume without a checkpoint.
+    """
+    if (iterations is None) == (minutes is None):
+        raise InvalidValueError("iterations/minutes", (iterations, minutes), "exactly one of them")
+    run_dir = Path(run_dir)
+    checkpoint = run_dir / CHECKPOINT
+    if resume:
+        if not checkpoint.is_file():
+            raise InvalidValueError("--resume", str(run_dir), "a run directory with a checkpoint")
+    elif run_dir.exists() and any(run_dir.iterdir()):
+        raise InvalidValueError(
+            "--out", str(run_dir), "a new or empty run directory", "pass --resume to continue it"
+        )
+    run_dir.mkdir(parents=True, exist_ok=True)
+    (run_dir / "instructions").mkdir(exist_ok=True)
+    if not resume:
+        for side, ins in instructions.items():
+            ins.save(run_dir / "instructions" / f"{side}.json")
+        record = {
+            "robot": spec.to_dict(),
+            "env": dataclasses.asdict(env_config),
+            "train": dataclasses.asdict(train_config),
+        }
+        (run_dir / CONFIG).write_text(json.dumps(record, indent=1, default=_json_default) + "\n")
+    torch.set_num_threads(1)
+    torch.manual_seed(train_config.seed)
+    env = ClimbEnv(spec, variant_env_config(env_config, train_config.variant), instructions)
+    start_iteration = 0
+    state = load_checkpoint(checkpoint) if resume else None
+    if state is not None:
+        start_iteration = int(state["iter"]) + 1
+    start = time.perf_counter()
+    done = 0
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        total = iterations if iterations is not None else None
+        bar = tqdm(total=total, unit="it", desc=f"train {train_config.variant}")
+    with (run_dir / "console.log").open("a") as log, contextlib.redirect_stdout(log):
+        vec = RslVecEnv(env, train_config.k_ff(), train_config.num_steps_per_env, start_iteration)
+        runner = _Runner(vec, train_config.rsl_rl(), log_dir=str(run_dir / "tb"), device="cpu")
+        runner.run_dir = run_dir
+        if state is not None:
+            runner.alg.load(state, None, strict=True)
+            runner.current_learning_iteration = start_iteration
+        while True:
+            elapsed = (time.perf_counter() - start) / 60
+            if iterations is not None and done >= iterations:
+                break
+            if minutes is not None and elapsed >= minutes:
+                break
+            chunk = train_config.save_interval
+            if iterations is not None:
+                chunk = min(chunk, iterations - done)
+            runner.learn(chunk)
+            runner.current_learning_iteration += 1
+            done += chunk
+            if bar is not None:
+                bar.update(chunk)
+                bar.set_postfix(level=f"{env.level.mean():.2f}", k_ff=f"{env.k_ff:.2f}")
+    if bar is not None:
+        bar.close()
+    wall = time.perf_counter() - start
+    samples = done * train_config.num_steps_per_env * env.num_envs
+    return {
+        "run_dir": str(run_dir),
+        "iterations": done,
+        "last_iteration": runner.current_learning_iteration - 1,
+        "samples": samples,
+        "wall_clock_s": round(wall, 1),
+        "samples_per_s": round(samples / max(wall, 1e-9), 1),
+        "terrain_level_mean": float(env.level.mean()),
+        "k_ff": env.k_ff,
+    }

@@ -1,0 +1,106 @@
+"""``RslVecEnv``: :class:`learning.env.ClimbEnv` behind rsl-rl-lib's ``VecEnv`` interface.
+
+Observation groups ``"policy"`` (actor, Table I) and ``"critic"`` (privileged) as TensorDicts on
+the CPU; ``extras["time_outs"]`` marks time-outs (PPO bootstraps them); ``extras["log"]``
+carries per-step means that rsl-rl writes to TensorBoard: every reward term, the terrain level,
+k_ff, lift events per env-second. k_ff follows its schedule by PPO iteration, counted from the
+env steps (``num_steps_per_env`` per iteration).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import torch
+from rsl_rl.env import VecEnv
+from tensordict import TensorDict
+
+from controllers.schedules import KffSchedule
+from learning.env import ClimbEnv
+
+
+class RslVecEnv(VecEnv):
+    """rsl-rl view of a ClimbEnv (numpy inside, torch at the boundary, one torch thread)."""
+
+    def __init__(
+        self,
+        env: ClimbEnv,
+        k_ff_schedule: KffSchedule,
+        num_steps_per_env: int,
+        start_iteration: int = 0,
+    ) -> None:
+        """Wrap ``env``.
+
+        Args:
+            env: The batched env.
+            k_ff_schedule: Feedforward gain by PPO iteration.
+            num_steps_per_env: Rollout length per iteration (to count iterations).
+            start_iteration: Iteration the count starts from (a resumed run).
+        """
+        self.env = env
+        self.num_envs = env.num_envs
+        self.num_actions = env.num_actions
+        self.max_episode_length = env.config.max_episode_steps
+        self.device = "cpu"
+        self.cfg = {"env": repr(env.config)}
+        self.k_ff_schedule = k_ff_schedule
+        self.num_steps_per_env = num_steps_per_env
+        self.steps = start_iteration * num_steps_per_env
+        self.env.set_k_ff(k_ff_schedule(start_iteration))
+        self._obs = self._to_tensordict(env.observations())
+
+    @property
+    def episode_length_buf(self) -> torch.Tensor:
+        """Current episode lengths (policy steps), (N,)."""
+        return torch.as_tensor(self.env.episode_step)
+
+    @episode_length_buf.setter
+    def episode_length_buf(self, value: torch.Tensor) -> None:
+        self.env.episode_step[:] = value.cpu().numpy()
+
+    @property
+    def iteration(self) -> int:
+        """PPO iteration the current rollout belongs to."""
+        return self.steps // self.num_steps_per_env
+
+    def _to_tensordict(self, obs: dict[str, np.ndarray]) -> TensorDict:
+        return TensorDict(
+            {k: torch.from_numpy(np.ascontiguousarray(v)) for k, v in obs.items()},
+            batch_size=[self.num_envs],
+        )
+
+    def get_observations(self) -> TensorDict:
+        """The latest observations."""
+        return self._obs
+
+    def step(
+        self, actions: torch.Tensor
+    ) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict[str, Any]]:
+        """One policy step; k_ff is updated at iteration boundaries."""
+        if self.steps % self.num_steps_per_env == 0:
+            self.env.set_k_ff(self.k_ff_schedule(self.iteration))
+        obs, reward, done, info = self.env.step(actions.detach().cpu().numpy())
+        self.steps += 1
+        self._obs = self._to_tensordict(obs)
+        dt = self.env.config.dt
+        log = {f"/reward/{k}": float(v.mean()) / dt for k, v in info["reward_terms"].items()}
+        log.update(
+            {
+                "/terrain/level": float(self.env.level.mean()),
+                "/curriculum/k_ff": self.env.k_ff,
+                "/trigger/lift_starts_per_env_s": float(self.env.trigger.started.sum())
+                / (self.num_envs * dt),
+                "/env/nonfinite_resets": float(info["nonfinite_resets"]),
+            }
+        )
+        extras = {
+            "time_outs": torch.from_numpy(info["time_outs"].astype(np.float32)),
+            "log": log,
+        }
+        return (
+            self._obs,
+            torch.from_numpy(reward.astype(np.float32)),
+            torch.from_numpy(done.astype(np.int64)),
+            extras,
+        )
