@@ -12,7 +12,7 @@ from collections.abc import Sequence
 from typing import NoReturn
 
 from ctbc_hybrid import __version__
-from ctbc_hybrid.commands import bench, demo, jig, model, profile, terrain, train
+from ctbc_hybrid.commands import bench, demo, evaluate, jig, model, profile, terrain, train
 from models.errors import CtbcError
 
 EXIT_USER_ERROR = 2
@@ -39,7 +39,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"ctbc-hybrid {__version__}")
     commands = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=OneLineParser)
     commands.required = True
-    for module in (model, profile, jig, terrain, train, demo, bench):
+    for module in (model, profile, jig, terrain, train, evaluate, demo, bench):
         module.register(commands)
     return parser
 

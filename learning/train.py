@@ -146,6 +146,15 @@ class TrainConfig:
         }
 
 
+def train_config_from_dict(data: dict[str, Any]) -> TrainConfig:
+    """A ``TrainConfig`` from its saved ``asdict`` form (lists back to tuples)."""
+    names = {f.name for f in dataclasses.fields(TrainConfig)}
+    values: dict[str, Any] = {
+        k: tuple(v) if isinstance(v, list) else v for k, v in data.items() if k in names
+    }
+    return TrainConfig(**values)
+
+
 def variant_env_config(config: EnvConfig, variant: str) -> EnvConfig:
     """The env switches of an ablation variant."""
     return dataclasses.replace(

@@ -6,13 +6,9 @@ import argparse
 import dataclasses
 import json
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
 
 from ctbc_hybrid.commands.common import add_robot_arguments, robot_from_args
 from models.errors import InvalidValueError
-
-if TYPE_CHECKING:
-    from learning.train import TrainConfig
 
 
 def register(commands: argparse._SubParsersAction) -> None:
@@ -65,7 +61,7 @@ def run(args: argparse.Namespace) -> int:
     from controllers.instruction import Instruction
     from learning.env import make_env
     from learning.env_config import EnvConfig
-    from learning.train import CONFIG, TrainConfig, train
+    from learning.train import CONFIG, TrainConfig, train, train_config_from_dict
 
     if args.envs < 1:
         raise InvalidValueError("--envs", args.envs, ">= 1")
@@ -87,7 +83,7 @@ def run(args: argparse.Namespace) -> int:
 
         record = json.loads((args.out / CONFIG).read_text())
         spec = RobotSpec.from_dict(record["robot"])
-        train_config = _train_config_from(record["train"])
+        train_config = train_config_from_dict(record["train"])
         env_config = dataclasses.replace(
             env_config,
             num_envs=record["env"]["num_envs"],
@@ -117,13 +113,3 @@ def run(args: argparse.Namespace) -> int:
     )
     print(json.dumps(summary, indent=2))
     return 0
-
-
-def _train_config_from(data: dict) -> TrainConfig:
-    from learning.train import TrainConfig
-
-    names = {f.name for f in dataclasses.fields(TrainConfig)}
-    values: dict[str, Any] = {
-        k: tuple(v) if isinstance(v, list) else v for k, v in data.items() if k in names
-    }
-    return TrainConfig(**values)

@@ -28,3 +28,41 @@ def test_train_writes_a_resumable_weights_only_checkpoint(tmp_path, capsys) -> N
     assert main(argv) == 2
     assert main([*argv[:2], "1", *argv[3:], "--resume"]) == 0
     assert load_checkpoint(run / CHECKPOINT)["iter"] == 2
+
+
+def test_wilson_interval_on_hand_computed_cases() -> None:
+    from learning.evaluation import wilson_interval
+
+    # 98/100: p = 0.98, z = 1.96: centre (0.98 + 0.019208) / 1.038416 = 0.962252,
+    # half = 1.96 sqrt(0.000196 + 0.00009604) / 1.038416 = 0.032254 -> [0.930, 0.9945].
+    lo, hi = wilson_interval(98, 100)
+    assert abs(lo - 0.92999) < 1e-4 and abs(hi - 0.99451) < 1e-4
+    assert wilson_interval(0, 10)[0] == 0.0 and wilson_interval(10, 10)[1] == 1.0
+
+
+def test_eval_runs_the_paper_protocol_on_a_run(tmp_path, capsys) -> None:
+    run = tmp_path / "run"
+    assert (
+        main(["train", "--iterations", "1", "--envs", "8", "--out", str(run), "--no-progress"]) == 0
+    )
+    capsys.readouterr()
+    out_json = tmp_path / "eval.json"
+    argv = [
+        "eval",
+        "--policy",
+        str(run),
+        "--heights",
+        "0.08,0.10",
+        "--envs",
+        "4",
+        "--json",
+        str(out_json),
+    ]
+    assert main(argv) == 0
+    table = capsys.readouterr().out
+    assert "8 cm" in table and "10 cm" in table
+    result = json.loads(out_json.read_text())
+    assert [r["envs"] for r in result["rows"]] == [4, 4]
+    assert result["protocol"]["name"] == "paper" and result["protocol"]["tread"] == 0.30
+    for row in result["rows"]:
+        assert 0 <= row["successes"] <= 4 and row["ci95"][0] <= row["rate"] <= row["ci95"][1]

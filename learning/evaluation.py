@@ -1,0 +1,225 @@
+"""The success-rate protocol ("paper", ARCHITECTURE.md) for a trained policy.
+
+Protocol ``paper``: 100 envs with domain randomisation on, a straight staircase of 5 steps of one
+height (8, 10, 12, 15, 18, 20, 22 cm), tread 0.30 m, command vx = 0.5 m/s; an env succeeds when
+its base passes the top edge by 0.3 m within 20 s without a termination (fall, base/abad
+contact, too low, non-finite). Results give the count, the rate and a 95 % Wilson interval. The
+controller is the one the run trained: its trigger and instruction settings and the k_ff its
+schedule had reached at the evaluated checkpoint (0 for a fully annealed policy).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from rsl_rl.models import MLPModel
+from tensordict import TensorDict
+
+from controllers.instruction import Instruction
+from learning.env import ClimbEnv
+from learning.env_config import CommandConfig, EnvConfig
+from learning.terrain_batch import TerrainConfig
+from learning.train import (
+    CHECKPOINT,
+    CONFIG,
+    TrainConfig,
+    load_checkpoint,
+    train_config_from_dict,
+    variant_env_config,
+)
+from models.errors import InvalidValueError
+from models.robot_spec import RobotSpec
+
+#: Step heights of the paper's success table [m] (paper, Table IV).
+PAPER_HEIGHTS = (0.08, 0.10, 0.12, 0.15, 0.18, 0.20, 0.22)
+#: The paper's CTBC success rates at those heights [%] (paper, Table IV).
+PAPER_CTBC_ROW = (100, 100, 100, 98, 96, 86, 70)
+
+
+@dataclass(frozen=True)
+class Protocol:
+    """A fixed evaluation protocol.
+
+    Attributes:
+        name: Protocol name recorded in results.
+        envs: Simulations per height.
+        step_count: Steps of the staircase.
+        tread: Tread depth [m].
+        speed: Commanded forward speed [m/s].
+        start_x: First riser distance ahead of the spawn [m].
+        pass_margin: Distance past the top edge that counts as success [m].
+        time_limit: Seconds per attempt [s].
+        randomization: Domain randomisation on.
+    """
+
+    name: str = "paper"
+    envs: int = 100
+    step_count: int = 5
+    tread: float = 0.30
+    speed: float = 0.5
+    start_x: float = 1.5
+    pass_margin: float = 0.3
+    time_limit: float = 20.0
+    randomization: bool = True
+
+
+def wilson_interval(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
+    """95 % Wilson score interval of a binomial rate."""
+    if n == 0:
+        return (0.0, 1.0)
+    p = successes / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return (max(0.0, centre - half), min(1.0, centre + half))
+
+
+@dataclass
+class LoadedPolicy:
+    """A trained run, ready to act: spec, configs, instructions, actor, k_ff in force."""
+
+    spec: RobotSpec
+    env_config: EnvConfig
+    train_config: TrainConfig
+    instructions: dict[str, Instruction]
+    actor: MLPModel
+    iteration: int
+    k_ff: float
+
+
+def load_policy(run_dir: str | Path) -> LoadedPolicy:
+    """Load a run directory's exact configuration and its latest checkpoint (weights only).
+
+    Raises:
+        InvalidValueError: Not a run directory.
+    """
+    run_dir = Path(run_dir)
+    if not (run_dir / CONFIG).is_file():
+        raise InvalidValueError("--policy", str(run_dir), "a run directory made by ctbc train")
+    record = json.loads((run_dir / CONFIG).read_text())
+    spec = RobotSpec.from_dict(record["robot"])
+    train_config = train_config_from_dict(record["train"])
+    env_config = EnvConfig(num_envs=1, stage2=bool(record["env"].get("stage2", False)))
+    instructions = {
+        side: Instruction.load(run_dir / "instructions" / f"{side}.json") for side in ("L", "R")
+    }
+    state = load_checkpoint(run_dir / CHECKPOINT)
+    env = ClimbEnv(spec, variant_env_config(env_config, train_config.variant), instructions)
+    obs = TensorDict(
+        {k: torch.from_numpy(v) for k, v in env.observations().items()}, batch_size=[1]
+    )
+    cfg = train_config.rsl_rl()["actor"]
+    actor = MLPModel(
+        obs,
+        {"actor": ["policy"], "critic": ["critic"]},
+        "actor",
+        env.num_actions,
+        hidden_dims=cfg["hidden_dims"],
+        activation=cfg["activation"],
+        obs_normalization=cfg["obs_normalization"],
+        distribution_cfg=cfg["distribution_cfg"],
+    )
+    actor.load_state_dict(state["actor_state_dict"])
+    actor.eval()
+    iteration = int(state["iter"])
+    return LoadedPolicy(
+        spec,
+        env_config,
+        train_config,
+        instructions,
+        actor,
+        iteration,
+        float(train_config.k_ff()(iteration)),
+    )
+
+
+def evaluate(
+    policy: LoadedPolicy,
+    heights: tuple[float, ...] = PAPER_HEIGHTS,
+    protocol: Protocol | None = None,
+    seed: int = 0,
+) -> dict[str, Any]:
+    """Run the protocol at every height; returns rows of successes, envs, rate and ci95."""
+    protocol = protocol or Protocol()
+    torch.set_num_threads(1)
+    from learning.randomization import RandomizationConfig
+
+    config = variant_env_config(
+        EnvConfig(
+            num_envs=protocol.envs,
+            auto_reset=False,
+            seed=seed,
+            episode_length_s=protocol.time_limit,
+            terrain=TerrainConfig.only("stairs", step_count=protocol.step_count),
+            commands=CommandConfig(vx=(protocol.speed, protocol.speed)),
+            randomization=RandomizationConfig()
+            if protocol.randomization
+            else RandomizationConfig.off(),
+        ),
+        policy.train_config.variant,
+    )
+    env = ClimbEnv(policy.spec, config, policy.instructions)
+    env.set_k_ff(policy.k_ff)
+    rows = []
+    n = protocol.envs
+    ids = np.arange(n)
+    for height in heights:
+        env.reset()
+        env.set_stairs(
+            ids, np.full(n, height), np.full(n, protocol.tread), np.full(n, protocol.start_x)
+        )
+        obs = env.observations()
+        success = np.zeros(n, dtype=bool)
+        failed = np.zeros(n, dtype=bool)
+        goal = env.terrain.top_edge + protocol.pass_margin
+        for _ in range(config.max_episode_steps):
+            with torch.inference_mode():
+                actions = policy.actor(
+                    TensorDict({k: torch.from_numpy(v) for k, v in obs.items()}, batch_size=[n])
+                ).numpy()
+            obs, _, done, info = env.step(actions)
+            active = ~(success | failed)
+            success |= active & (env.state.base_pos[:, 0] > goal)
+            failed |= active & done & ~info["time_outs"] & ~success
+            if not np.any(~(success | failed)):
+                break
+        k = int(success.sum())
+        lo, hi = wilson_interval(k, n)
+        rows.append(
+            {
+                "height_m": height,
+                "successes": k,
+                "envs": n,
+                "rate": k / n,
+                "ci95": [round(lo, 3), round(hi, 3)],
+            }
+        )
+    return {
+        "protocol": dataclasses.asdict(protocol),
+        "iteration": policy.iteration,
+        "k_ff": policy.k_ff,
+        "variant": policy.train_config.variant,
+        "rows": rows,
+    }
+
+
+def markdown_table(result: dict[str, Any], paper_row: tuple[int, ...] | None = None) -> str:
+    """Success table by height, with the paper's CTBC row beside it when given."""
+    heights = [r["height_m"] for r in result["rows"]]
+    head = "| | " + " | ".join(f"{100 * h:g} cm" for h in heights) + " |"
+    lines = [head, "|---" * (len(heights) + 1) + "|"]
+    ours = [f"{r['successes']}/{r['envs']} ({100 * r['rate']:.0f} %)" for r in result["rows"]]
+    lines.append(
+        f"| this policy ({result['variant']}, it {result['iteration']}) | "
+        + " | ".join(ours)
+        + " |"
+    )
+    if paper_row is not None:
+        lines.append("| paper, CTBC (%) | " + " | ".join(str(v) for v in paper_row) + " |")
+    return "\n".join(lines) + "\n"
