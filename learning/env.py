@@ -315,6 +315,11 @@ class ClimbEnv:
         # coefficients come from), so episode returns do not depend on the control rate.
         reward = reward * cfg.dt
         terms = {name: value * cfg.dt for name, value in terms.items()}
+        if cfg.only_positive_rewards:
+            # legged_gym's only_positive_rewards: while penalties outweigh the task terms,
+            # ending an episode early would pay; the lift to 0 is logged as its own term.
+            terms["clip_to_positive"] = np.maximum(0.0, -reward)
+            reward = reward + terms["clip_to_positive"]
         s.air_time[s.wheel_contact] = 0.0
         done, time_out = self._terminations(finite)
         reward = np.where(finite, reward, 0.0)

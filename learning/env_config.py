@@ -58,6 +58,10 @@ class EnvConfig:
         auto_reset: Reset finished envs inside ``step`` (False: the caller resets them, as a
             Gymnasium env does).
         stage2: The paper's Stage II: adds the "same foot x position" reward (-2.0).
+        only_positive_rewards: Clip each step's total reward at 0 (legged_gym's default, in
+            LimX's config too): with the paper's penalties outweighing the tracking terms early
+            in training, a falling robot would otherwise earn more than a standing one. The
+            clip is logged as the reward term ``clip_to_positive``.
     """
 
     num_envs: int = 256
@@ -81,6 +85,7 @@ class EnvConfig:
     nthread: int = 0
     seed: int = 0
     auto_reset: bool = True
+    only_positive_rewards: bool = True
     stage2: bool = False
 
     def __post_init__(self) -> None:

@@ -34,7 +34,8 @@ def test_reward_total_is_the_sum_of_its_logged_terms(env: ClimbEnv) -> None:
         _, reward, _, info = env.step(_actions(rng, env.num_envs))
         total = sum(info["reward_terms"].values())
         np.testing.assert_allclose(reward, total, rtol=1e-12, atol=1e-12)
-        assert len(info["reward_terms"]) == 30  # Table II has 30 rows
+        # Table II has 30 rows, plus the logged clip to a non-negative total.
+        assert len(info["reward_terms"]) == 31 and np.all(reward >= 0)
 
 
 def test_zero_noise_reset_is_deterministic() -> None:
@@ -177,5 +178,5 @@ def test_gymnasium_id_passes_the_env_checker() -> None:
     obs, info = env.reset(seed=0)
     assert obs.shape == (31,) and info["critic"].shape == (117,)
     obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
-    assert np.isfinite(reward) and len(info["reward_terms"]) == 30
+    assert np.isfinite(reward) and len(info["reward_terms"]) == 31
     assert obs.dtype == np.float32 and isinstance(terminated, bool) and isinstance(truncated, bool)
