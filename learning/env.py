@@ -129,7 +129,6 @@ class ClimbEnv:
         self.commands = np.zeros((n, 3))
         self.episode_step = np.zeros(n, dtype=np.int64)
         self.tilt_steps = np.zeros(n, dtype=np.int64)
-        self.spawn_x = np.zeros(n)
         self.nonfinite_resets = 0
         self.state = EnvState.zeros(n, cfg.dt)
         self.state.default_q[:] = self._default_q
@@ -148,7 +147,6 @@ class ClimbEnv:
         self._jq = np.array([m.joint(j).qposadr[0] for j in names.JOINT_NAMES])
         self._jv = np.array([m.joint(j).dofadr[0] for j in names.JOINT_NAMES])
         self._act = np.array([m.actuator(j).id for j in names.JOINT_NAMES])
-        self._limit = m.actuator_forcerange[self._act, 1].copy()
         self._wheel_body = np.array([m.body(names.link_name("wheel", s)).id for s in names.SIDES])
         self._wheel_sensor = np.array(
             [m.sensor(names.wheel_contact_sensor(s)).adr[0] for s in names.SIDES]
@@ -210,7 +208,6 @@ class ClimbEnv:
         self.qvel[ids] = 0.0
         self.ctrl[ids] = 0.0
         self.batch.forward(ids, stage=mujoco.mjtStage.mjSTAGE_VEL)
-        self.spawn_x[ids] = 0.0
 
         self.episode_step[ids] = 0
         self.tilt_steps[ids] = 0
