@@ -49,6 +49,16 @@ def register(commands: argparse._SubParsersAction) -> None:
     env.add_argument("--threads", type=int, default=0, help="physics threads (0: all cores)")
     env.add_argument("--json", type=Path, help="also write the result here")
     env.set_defaults(handler=run_env_bench)
+    train = sub.add_parser(
+        "train",
+        help="end-to-end PPO samples/s (collection + update) beside collection alone",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    add_robot_arguments(train)
+    train.add_argument("--envs", type=int, default=512)
+    train.add_argument("--iterations", type=int, default=10)
+    train.add_argument("--json", type=Path, help="also write the result here")
+    train.set_defaults(handler=run_train_bench)
 
 
 def run_profile_bench(args: argparse.Namespace) -> int:
@@ -162,3 +172,66 @@ def _emit(report: dict[str, Any], path: Path | None) -> None:
     if path is not None:
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(text + "\n")
+
+
+def run_train_bench(args: argparse.Namespace) -> int:
+    """Time PPO iterations end to end, and the same rollouts without the update."""
+    import tempfile
+    import time
+
+    import numpy as np
+    import torch
+
+    from learning.env import make_env
+    from learning.env_config import EnvConfig
+    from learning.train import TrainConfig, train
+
+    for name in ("envs", "iterations"):
+        if getattr(args, name) < 1:
+            raise InvalidValueError(f"--{name}", getattr(args, name), ">= 1")
+    spec = robot_from_args(args)
+    config = EnvConfig(num_envs=args.envs)
+    train_config = TrainConfig(save_interval=max(args.iterations, 1))
+    env = make_env(spec, config)
+    with tempfile.TemporaryDirectory() as tmp:
+        summary = train(
+            spec,
+            config,
+            train_config,
+            env.instructions,
+            Path(tmp) / "run",
+            iterations=args.iterations,
+            progress=False,
+        )
+    # Baseline: the same number of env steps with a same-sized MLP's inference, no update.
+    torch.set_num_threads(1)
+    actor = torch.nn.Sequential(
+        torch.nn.Linear(env.actor_layout.size, 128),
+        torch.nn.ELU(),
+        torch.nn.Linear(128, 128),
+        torch.nn.ELU(),
+        torch.nn.Linear(128, 8),
+    )
+    obs = env.reset()
+    steps = args.iterations * train_config.num_steps_per_env
+    start = time.perf_counter()
+    for _ in range(steps):
+        with torch.inference_mode():
+            actions = actor(torch.from_numpy(obs["policy"])).numpy()
+        obs, _, _, _ = env.step(np.asarray(actions, dtype=float))
+    collect = args.envs * steps / (time.perf_counter() - start)
+    report = {
+        "bench": "train",
+        "robot": spec.name,
+        "envs": args.envs,
+        "iterations": args.iterations,
+        "num_steps_per_env": train_config.num_steps_per_env,
+        "networks": [list(train_config.actor_hidden), list(train_config.critic_hidden)],
+        "train_samples_per_s": summary["samples_per_s"],
+        "collection_only_samples_per_s": round(collect, 1),
+        "ratio": round(summary["samples_per_s"] / collect, 3),
+        "targets": {"minimum_samples_per_s": 8000, "target_samples_per_s": 15000},
+        "machine": platform.machine(),
+    }
+    _emit(report, args.json)
+    return 0

@@ -164,3 +164,9 @@ def test_bench_profile_prints_timings_with_a_baseline(capsys) -> None:
     code, out, _ = run(capsys, "bench", "profile", "--repeats", "1")
     report = json.loads(out)
     assert code == 0 and report["cold_solve_ms"] > 0 and report["warm_over_cold"] > 0
+
+
+def test_bench_train_prints_samples_per_second_with_a_baseline(capsys) -> None:
+    code, out, _ = run(capsys, "bench", "train", "--envs", "16", "--iterations", "1")
+    report = json.loads(out[out.index("{") :])
+    assert code == 0 and report["train_samples_per_s"] > 0 and 0 < report["ratio"]
