@@ -21,6 +21,7 @@ from models.terrain_shapes import (
     check_finite,
     check_integer,
     check_positive,
+    feature_bounds,
 )
 
 
@@ -76,12 +77,7 @@ class RoughSlope:
     @property
     def bounds(self) -> tuple[float, float, float, float]:
         """Region worth plotting, ``(x_min, x_max, y_min, y_max)`` [m]."""
-        return (
-            self.start_x - 1.0,
-            self.end_x + 1.0,
-            -0.5 * self.width - 0.5,
-            0.5 * self.width + 0.5,
-        )
+        return feature_bounds(self.start_x, self.end_x, self.width)
 
     @cached_property
     def grid_shape(self) -> tuple[int, int]:

@@ -55,6 +55,11 @@ def in_width(y: FloatArray, width: float) -> NDArray[np.bool_]:
     return np.abs(y) <= 0.5 * width
 
 
+def feature_bounds(start_x: float, end_x: float, width: float) -> tuple[float, float, float, float]:
+    """Plot region of a feature along +x from ``start_x`` to ``end_x``, ``width`` wide [m]."""
+    return (start_x - 1.0, end_x + 1.0, -0.5 * width - 0.5, 0.5 * width + 0.5)
+
+
 @dataclass(frozen=True)
 class Flat:
     """Flat ground at z = 0 everywhere."""
@@ -120,12 +125,7 @@ class Slope:
     @property
     def bounds(self) -> tuple[float, float, float, float]:
         """Region worth plotting, ``(x_min, x_max, y_min, y_max)`` [m]."""
-        return (
-            self.start_x - 1.0,
-            self.end_x + 1.0,
-            -0.5 * self.width - 0.5,
-            0.5 * self.width + 0.5,
-        )
+        return feature_bounds(self.start_x, self.end_x, self.width)
 
     def height(self, x: ArrayLike, y: ArrayLike) -> FloatArray:
         """Surface height [m] at points ``(x, y)`` [m], broadcast together."""
@@ -189,12 +189,7 @@ class Stairs:
     @property
     def bounds(self) -> tuple[float, float, float, float]:
         """Region worth plotting, ``(x_min, x_max, y_min, y_max)`` [m]."""
-        return (
-            self.start_x - 1.0,
-            self.end_x + 1.0,
-            -0.5 * self.width - 0.5,
-            0.5 * self.width + 0.5,
-        )
+        return feature_bounds(self.start_x, self.end_x, self.width)
 
     def height(self, x: ArrayLike, y: ArrayLike) -> FloatArray:
         """Surface height [m] at points ``(x, y)`` [m], broadcast together."""
@@ -265,12 +260,7 @@ class OpenStairs:
     @property
     def bounds(self) -> tuple[float, float, float, float]:
         """Region worth plotting, ``(x_min, x_max, y_min, y_max)`` [m]."""
-        return (
-            self.start_x - 1.0,
-            self.end_x + 1.0,
-            -0.5 * self.width - 0.5,
-            0.5 * self.width + 0.5,
-        )
+        return feature_bounds(self.start_x, self.end_x, self.width)
 
     def height(self, x: ArrayLike, y: ArrayLike) -> FloatArray:
         """Surface height [m] at points ``(x, y)`` [m], broadcast together."""
