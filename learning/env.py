@@ -151,6 +151,9 @@ class ClimbEnv:
         self._wheel_sensor = np.array(
             [m.sensor(names.wheel_contact_sensor(s)).adr[0] for s in names.SIDES]
         )
+        self._normal_sensor = np.array(
+            [m.sensor(names.wheel_normal_sensor(s)).adr[0] for s in names.SIDES]
+        )
         self._body_sensor = np.array(
             [m.sensor(names.body_contact_sensor(b)).adr[0] for b in names.PENALISED_BODIES]
         )
@@ -303,7 +306,7 @@ class ClimbEnv:
         avg_force = self._wheel_forces()  # the last physics step's
         finite = np.all(np.isfinite(self.qpos), axis=1) & np.all(np.isfinite(self.qvel), axis=1)
         self._read_state(avg_force)
-        force_xy = np.linalg.norm(s.wheel_force[:, :, :2], axis=2)
+        force_xy = self.obstacle_force_xy()
         self.trigger.step(np.where(finite[:, None], force_xy, 0.0))
         s.potential_prev[:] = s.potential
         s.potential[:] = tracking_potentials(s)
@@ -333,6 +336,22 @@ class ClimbEnv:
             "nonfinite_resets": self.nonfinite_resets,
         }
         return obs, reward, done, info
+
+    def obstacle_force_xy(self) -> np.ndarray:
+        """Horizontal part of each wheel's normal contact forces (N, 2) [N], the trigger's input.
+
+        Sum over the wheel's contacts of ``f_normal |n_xy|``: a riser or an edge pushes the wheel
+        horizontally, the floor only vertically. The paper's "xy contact force" read as the net
+        force would include friction, and a balancing 22 kg wheeled pendulum pushes the floor
+        tangentially by tens of newtons: with it, 71 % of wheel frames of a trained policy on
+        flat ground exceeded 30 N (docs/EXPERIMENTS.md), so the rule could not tell a riser
+        from traction.
+        """
+        k = names.WHEEL_NORMAL_CONTACTS
+        adr = self._normal_sensor[:, None] + np.arange(6 * k)[None, :]
+        data = self.sensordata[:, adr].reshape(self.num_envs, 2, k, 6)
+        normal_force = np.abs(data[..., 0])
+        return (normal_force * np.hypot(data[..., 3], data[..., 4])).sum(axis=-1)
 
     def _wheel_forces(self) -> np.ndarray:
         adr = self._wheel_sensor[:, None] + np.arange(3)[None, :]

@@ -170,6 +170,16 @@ def _actuators_and_sensors(root: ET.Element, spec: RobotSpec, actuators: str, hi
             data="force",
             reduce="netforce",
         )
+    for side in names.SIDES:
+        ET.SubElement(
+            sensor,
+            "contact",
+            name=names.wheel_normal_sensor(side),
+            body2=names.link_name("wheel", side),
+            data="force normal",
+            reduce="maxforce",
+            num=str(names.WHEEL_NORMAL_CONTACTS),
+        )
 
 
 def _floor(root: ET.Element, worldbody: ET.Element) -> None:

@@ -94,6 +94,19 @@ def body_contact_sensor(body: str) -> str:
     return sensor_name("contact_force", body)
 
 
+#: Contacts per wheel reported by :func:`wheel_normal_sensor` (largest forces first).
+WHEEL_NORMAL_CONTACTS = 4
+
+
+def wheel_normal_sensor(side: Side) -> str:
+    """Name of a wheel's per-contact sensor (6 values per contact).
+
+    For the ``WHEEL_NORMAL_CONTACTS`` largest contacts: the force in the contact frame (normal
+    first) and the contact normal (world).
+    """
+    return sensor_name("contact_normals", link_name("wheel", side))
+
+
 def wheel_contact_sensor(side: Side) -> str:
     """Name of the net contact-force sensor of one wheel (3 values, world frame) [N]."""
     return sensor_name("contact_force", link_name("wheel", side))

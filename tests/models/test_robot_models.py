@@ -151,6 +151,7 @@ def test_sensors_are_present_and_wheel_force_is_the_world_on_the_wheel() -> None
         *(names.sensor_name("jointvel", j) for j in names.JOINT_NAMES),
         *(names.body_contact_sensor(b) for b in names.PENALISED_BODIES),
         *(names.wheel_contact_sensor(s) for s in names.SIDES),
+        *(names.wheel_normal_sensor(s) for s in names.SIDES),
     ]
     assert [m.sensor(i).name for i in range(m.nsensor)] == expected
     assert [m.actuator(i).name for i in range(m.nu)] == list(names.JOINT_NAMES)
