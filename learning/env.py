@@ -134,6 +134,7 @@ class ClimbEnv:
         self.state.default_q[:] = self._default_q
         self.state.wheel_radius[:] = spec.wheel_radius
         self._avg_force = np.zeros((n, 2, 3))
+        self._a_ff = np.zeros((n, 8))
         self._scan_heights = np.zeros((n, SCAN_X.size * SCAN_Y.size))
         self.reset()
 
@@ -215,6 +216,7 @@ class ClimbEnv:
         self.episode_step[ids] = 0
         self.tilt_steps[ids] = 0
         self.trigger.reset(ids)
+        self._a_ff[ids] = 0.0
         s = self.state
         for arr in (s.actions, s.last_actions, s.last_last_actions, s.qdd, s.tau):
             arr[ids] = 0.0
@@ -284,7 +286,8 @@ class ClimbEnv:
 
         cfg, s = self.config, self.state
         a_pi = np.clip(np.asarray(actions, dtype=float), -cfg.action_clip, cfg.action_clip)
-        a = cfg.k_fb * a_pi + self.k_ff * self.feedforward()
+        self._a_ff = self.feedforward()
+        a = cfg.k_fb * a_pi + self.k_ff * self._a_ff
         target = self._default_q + self._scale * a
         s.last_last_actions[:] = s.last_actions
         s.last_actions[:] = s.actions
@@ -402,7 +405,8 @@ class ClimbEnv:
         s.k_ff = self.k_ff
         targets = np.broadcast_to(self._default_q[HIP_KNEE_INDEX], (self.num_envs, 2, 2)).copy()
         if self.config.use_instruction:
-            targets += self.feedforward()[:, HIP_KNEE_INDEX] * self._scale[HIP_KNEE_INDEX]
+            # The feedforward this step's action used (reset envs have none).
+            targets += self._a_ff[:, HIP_KNEE_INDEX] * self._scale[HIP_KNEE_INDEX]
         s.instruction_targets[r] = targets[r]
         if ids is None:
             self._avg_force = avg_force

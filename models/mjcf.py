@@ -152,30 +152,19 @@ def _actuators_and_sensors(root: ET.Element, spec: RobotSpec, actuators: str, hi
         ET.SubElement(sensor, "jointpos", name=names.sensor_name("jointpos", name), joint=name)
     for name in names.JOINT_NAMES:
         ET.SubElement(sensor, "jointvel", name=names.sensor_name("jointvel", name), joint=name)
+
+    def contact(name: str, body: str, **attrs: str) -> None:
+        ET.SubElement(sensor, "contact", {"name": name, "body2": body, **attrs})
+
     for body in names.PENALISED_BODIES:
-        ET.SubElement(
-            sensor,
-            "contact",
-            name=names.body_contact_sensor(body),
-            body2=body,
-            data="force",
-            reduce="netforce",
-        )
-    for side in names.SIDES:
-        ET.SubElement(
-            sensor,
-            "contact",
-            name=names.wheel_contact_sensor(side),
-            body2=names.link_name("wheel", side),
-            data="force",
-            reduce="netforce",
-        )
-    for side in names.SIDES:
-        ET.SubElement(
-            sensor,
-            "contact",
-            name=names.wheel_normal_sensor(side),
-            body2=names.link_name("wheel", side),
+        contact(names.body_contact_sensor(body), body, data="force", reduce="netforce")
+    wheels = [(side, names.link_name("wheel", side)) for side in names.SIDES]
+    for side, wheel in wheels:
+        contact(names.wheel_contact_sensor(side), wheel, data="force", reduce="netforce")
+    for side, wheel in wheels:
+        contact(
+            names.wheel_normal_sensor(side),
+            wheel,
             data="force normal",
             reduce="maxforce",
             num=str(names.WHEEL_NORMAL_CONTACTS),
