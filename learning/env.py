@@ -45,7 +45,7 @@ from learning.observations import (
     scan_points,
 )
 from learning.randomization import DomainRandomizer
-from learning.rewards import RewardConfig, tracking_potentials
+from learning.rewards import tracking_potentials
 from learning.terrain_batch import BatchTerrain
 from models import names
 from models.errors import InvalidValueError
@@ -122,7 +122,8 @@ class ClimbEnv:
             ContactTrigger(n, cfg.trigger) if cfg.use_trigger else PeriodicSchedule(n, cfg.periodic)
         )
         self.k_ff = 1.0
-        self.reward_config = RewardConfig().stage2() if cfg.stage2 else RewardConfig()
+        self.reward_config = cfg.rewards.stage2() if cfg.stage2 else cfg.rewards
+        self.penalty_scale = cfg.penalty_scale
         self.terrain.level[:] = np.minimum(
             self.rng.integers(0, terrain.max_init_level + 1, n), terrain.num_levels - 1
         )
@@ -223,7 +224,7 @@ class ClimbEnv:
         s.air_time[ids] = 0.0
         self._read_state(np.zeros((self.num_envs, 2, 3)), ids)
         # The potential-based terms are 0 on the first step after a reset.
-        potential = tracking_potentials(s)[ids]
+        potential = tracking_potentials(s, self.reward_config.tracking_sharpness)[ids]
         s.potential[ids], s.potential_prev[ids] = potential, potential
 
     # --- stepping ------------------------------------------------------------------------
@@ -253,6 +254,12 @@ class ClimbEnv:
     def set_k_ff(self, value: float) -> None:
         """Feedforward gain k_ff of the fused action (annealed by the runner)."""
         self.k_ff = float(value)
+
+    def set_penalty_scale(self, value: float) -> None:
+        """Factor on the penalty terms (a penalty curriculum, raised by the trainer)."""
+        if not 0 <= value <= 1:
+            raise InvalidValueError("penalty_scale", value, "in [0, 1]")
+        self.penalty_scale = float(value)
 
     def feedforward(self) -> np.ndarray:
         """a_ff (N, 8) in action units from the trigger's current lifts."""
@@ -312,8 +319,8 @@ class ClimbEnv:
         force_xy = self.obstacle_force_xy()
         self.trigger.step(np.where(finite[:, None], force_xy, 0.0))
         s.potential_prev[:] = s.potential
-        s.potential[:] = tracking_potentials(s)
-        reward, terms = compute_rewards(s, self.reward_config)
+        s.potential[:] = tracking_potentials(s, self.reward_config.tracking_sharpness)
+        reward, terms = compute_rewards(s, self.reward_config, self.penalty_scale)
         # Per-step rewards are weight x term x dt (legged_gym's convention, which the paper's
         # coefficients come from), so episode returns do not depend on the control rate.
         reward = reward * cfg.dt

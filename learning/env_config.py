@@ -6,12 +6,17 @@ rest are stated choices.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
+from typing import Any, TypeVar, get_type_hints
 
 from controllers.contact_trigger import PeriodicConfig, TriggerConfig
 from learning.randomization import RandomizationConfig
+from learning.rewards import RewardConfig
 from learning.terrain_batch import TerrainConfig
 from models.errors import InvalidValueError
+
+_T = TypeVar("_T")
 
 
 @dataclass(frozen=True)
@@ -58,6 +63,9 @@ class EnvConfig:
         auto_reset: Reset finished envs inside ``step`` (False: the caller resets them, as a
             Gymnasium env does).
         stage2: The paper's Stage II: adds the "same foot x position" reward (-2.0).
+        rewards: Reward weights and formula parameters (default: the paper's Table II).
+        penalty_scale: Initial factor on the penalty terms (1: the paper's weights); a trainer
+            may raise it over iterations with ``ClimbEnv.set_penalty_scale``.
         only_positive_rewards: Clip each step's total reward at 0 (legged_gym's default, in
             LimX's config too): with the paper's penalties outweighing the tracking terms early
             in training, a falling robot would otherwise earn more than a standing one. The
@@ -87,6 +95,8 @@ class EnvConfig:
     auto_reset: bool = True
     only_positive_rewards: bool = True
     stage2: bool = False
+    rewards: RewardConfig = field(default_factory=RewardConfig)
+    penalty_scale: float = 1.0
 
     def __post_init__(self) -> None:
         if self.num_envs < 1:
@@ -95,6 +105,8 @@ class EnvConfig:
             raise InvalidValueError("decimation", self.decimation, ">= 1")
         if not self.sim_dt > 0:
             raise InvalidValueError("sim_dt", self.sim_dt, "> 0 s")
+        if not 0 <= self.penalty_scale <= 1:
+            raise InvalidValueError("penalty_scale", self.penalty_scale, "in [0, 1]")
 
     @property
     def dt(self) -> float:
@@ -105,3 +117,28 @@ class EnvConfig:
     def max_episode_steps(self) -> int:
         """Policy steps until the time-out."""
         return round(self.episode_length_s / self.dt)
+
+
+def dataclass_from_dict(cls: type[_T], data: dict[str, Any]) -> _T:
+    """Rebuild a (nested) frozen config dataclass from its ``dataclasses.asdict`` JSON form.
+
+    Lists become tuples, nested dataclass fields recurse, unknown keys are ignored and missing
+    keys keep their defaults (a run directory written before a field existed still loads).
+    """
+    hints = get_type_hints(cls)
+    values: dict[str, Any] = {}
+    for f in dataclasses.fields(cls):  # type: ignore[arg-type]
+        if f.name not in data:
+            continue
+        value, hint = data[f.name], hints[f.name]
+        if dataclasses.is_dataclass(hint) and isinstance(value, dict):
+            value = dataclass_from_dict(hint, value)  # type: ignore[arg-type]
+        elif isinstance(value, list):
+            value = tuple(tuple(v) if isinstance(v, list) else v for v in value)
+        values[f.name] = value
+    return cls(**values)
+
+
+def env_config_from_dict(data: dict[str, Any]) -> EnvConfig:
+    """The ``EnvConfig`` a run directory's ``config.json`` recorded under ``"env"``."""
+    return dataclass_from_dict(EnvConfig, data)

@@ -66,6 +66,9 @@ class RewardConfig:
     docstring on ``dt``).
 
     Attributes:
+        tracking_sharpness: The 20 of the velocity kernels exp(-20 e^2) and exp(-20 |e|)
+            (paper, Table II); legged_gym's exp(-e^2 / 0.25) is 4. A sharp kernel gives a robot
+            standing at a 0.65 m/s command exp(-8.5) = 2e-4: no gradient toward driving.
         nominal_foot_sigma_z: sigma_z of "nominal foot position" [m]; sqrt(0.005), LimX's
             wheel-foot config (their sigma is sigma^2).
         nominal_foot_sigma_v: sigma_v [command units]; sqrt(0.5), LimX's wheel-foot config.
@@ -120,6 +123,7 @@ class RewardConfig:
     feet_contact_forces: float = -5.0
     dof_pos_limits: float = -2.0
     # Formula parameters
+    tracking_sharpness: float = TRACKING_SHARPNESS
     nominal_foot_sigma_z: float = math.sqrt(0.005)
     nominal_foot_sigma_v: float = math.sqrt(0.5)
     nominal_foot_z: float | None = None
@@ -156,8 +160,11 @@ class RewardConfig:
         return dataclasses.replace(self, same_foot_x_position=STAGE2_SAME_FOOT_X)
 
 
-def tracking_potentials(state: EnvState) -> np.ndarray:
+def tracking_potentials(state: EnvState, sharpness: float = TRACKING_SHARPNESS) -> np.ndarray:
     """Potentials ``(phi_x, phi_y, phi_w)`` of the "pb" terms: the tracking kernels, (N, 3).
+
+    ``sharpness`` is the kernel's 20 in exp(-20 e^2) (paper, Table II; ``RewardConfig``'s
+    ``tracking_sharpness``).
 
     The env stores these in ``state.potential`` every step and the previous step's in
     ``state.potential_prev``; on reset it must set ``potential_prev = potential`` so the pb terms
@@ -165,8 +172,8 @@ def tracking_potentials(state: EnvState) -> np.ndarray:
     """
     velocity = np.column_stack([state.base_lin_vel[:, :2], state.base_ang_vel[:, 2]])
     err = state.commands - velocity
-    phi_xy = np.exp(-TRACKING_SHARPNESS * err[:, :2] ** 2)
-    phi_w = np.exp(-TRACKING_SHARPNESS * np.abs(err[:, 2]))
+    phi_xy = np.exp(-sharpness * err[:, :2] ** 2)
+    phi_w = np.exp(-sharpness * np.abs(err[:, 2]))
     return np.column_stack([phi_xy, phi_w])
 
 
@@ -286,11 +293,11 @@ RewardTerm = Callable[[EnvState, RewardConfig], np.ndarray]
 
 #: Table II, in its order: name -> unweighted term per env, (N,).
 REWARD_TERMS: dict[str, RewardTerm] = {
-    "lin_vel_tracking_x": lambda s, c: tracking_potentials(s)[:, 0],
-    "lin_vel_tracking_y": lambda s, c: tracking_potentials(s)[:, 1],
+    "lin_vel_tracking_x": lambda s, c: tracking_potentials(s, c.tracking_sharpness)[:, 0],
+    "lin_vel_tracking_y": lambda s, c: tracking_potentials(s, c.tracking_sharpness)[:, 1],
     "lin_vel_tracking_x_pb": lambda s, c: _pb(s, 0),
     "lin_vel_tracking_y_pb": lambda s, c: _pb(s, 1),
-    "ang_vel_tracking": lambda s, c: tracking_potentials(s)[:, 2],
+    "ang_vel_tracking": lambda s, c: tracking_potentials(s, c.tracking_sharpness)[:, 2],
     "ang_vel_tracking_pb": lambda s, c: _pb(s, 2),
     "tracking_target_pos": _tracking_target_pos,
     "feet_air_time": _feet_air_time,
@@ -327,7 +334,7 @@ LIFTING_TERMS: tuple[str, ...] = (
 
 
 def compute_rewards(
-    state: EnvState, config: RewardConfig
+    state: EnvState, config: RewardConfig, penalty_scale: float = 1.0
 ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
     """Weighted reward terms and their sum, not scaled by ``dt``.
 
@@ -335,6 +342,8 @@ def compute_rewards(
         state: The batch after a policy step, with ``potential``/``potential_prev`` filled
             (:func:`tracking_potentials`).
         config: Weights and formula parameters.
+        penalty_scale: Factor on every term with a negative weight (a penalty curriculum,
+            Hwangbo et al. 2019's "curriculum factor" on cost terms); 1 is the paper's table.
 
     Returns:
         ``(total, terms)``: the reward per env, (N,), and ``weight * term`` per name, (N,) each;
@@ -343,9 +352,11 @@ def compute_rewards(
     Raises:
         InvalidValueError: ``state.potential`` or ``potential_prev`` is not (N, 3).
     """
-    terms = {
-        name: getattr(config, name) * np.asarray(fn(state, config), dtype=float)
-        for name, fn in REWARD_TERMS.items()
-    }
+    terms = {}
+    for name, fn in REWARD_TERMS.items():
+        weight = getattr(config, name)
+        if weight < 0:
+            weight *= penalty_scale
+        terms[name] = weight * np.asarray(fn(state, config), dtype=float)
     total = sum(terms.values(), np.zeros(state.num_envs))
     return total, terms

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 from pathlib import Path
 
@@ -50,17 +49,49 @@ def register(commands: argparse._SubParsersAction) -> None:
     )
     parser.add_argument("--anneal-iterations", type=int, default=2000, help="N_ann [iterations]")
     parser.add_argument("--stage2", action="store_true", help="add the same-foot-x reward")
+    parser.add_argument(
+        "--terrain",
+        default="stairs=0.6,slope=0.15,discrete=0.15,flat=0.1",
+        help="terrain mix KIND=WEIGHT,... over stairs, slope, discrete, flat (or one KIND); "
+        "a flat-only first stage teaches driving before stairs",
+    )
     parser.add_argument("--out", type=Path, required=True, help="run directory")
     parser.add_argument("--resume", action="store_true", help="continue the run in --out")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     parser.set_defaults(handler=run)
 
 
+def terrain_weights(text: str) -> tuple[float, float, float, float]:
+    """``stairs=0.7,flat=0.3`` (or ``flat``) as weights in ``learning.terrain_batch.KINDS`` order.
+
+    Raises:
+        InvalidValueError: An unknown kind, a weight that is not a number >= 0, or all zero.
+    """
+    from learning.terrain_batch import KINDS
+
+    weights = dict.fromkeys(KINDS, 0.0)
+    for item in text.split(","):
+        kind, _, value = item.strip().partition("=")
+        if kind not in weights:
+            raise InvalidValueError("--terrain", kind, f"one of {', '.join(KINDS)}")
+        try:
+            weights[kind] = float(value) if value else 1.0
+        except ValueError:
+            raise InvalidValueError("--terrain", item, "KIND=WEIGHT with a number") from None
+        if not weights[kind] >= 0:
+            raise InvalidValueError("--terrain", item, "a weight >= 0")
+    if sum(weights.values()) <= 0:
+        raise InvalidValueError("--terrain", text, "at least one weight > 0")
+    w = tuple(weights[k] for k in KINDS)
+    return (w[0], w[1], w[2], w[3])
+
+
 def run(args: argparse.Namespace) -> int:
     """Build env and instructions (or reload them when resuming) and train."""
     from controllers.instruction import Instruction
     from learning.env import make_env
-    from learning.env_config import EnvConfig
+    from learning.env_config import EnvConfig, env_config_from_dict
+    from learning.terrain_batch import TerrainConfig
     from learning.train import CONFIG, TrainConfig, train, train_config_from_dict
 
     if args.envs < 1:
@@ -76,7 +107,12 @@ def run(args: argparse.Namespace) -> int:
         k_ff_schedule=args.k_ff,
         anneal_iterations=args.anneal_iterations,
     )
-    env_config = EnvConfig(num_envs=args.envs, seed=args.seed, stage2=args.stage2)
+    env_config = EnvConfig(
+        num_envs=args.envs,
+        seed=args.seed,
+        stage2=args.stage2,
+        terrain=TerrainConfig(weights=terrain_weights(args.terrain)),
+    )
     if args.resume:
         # The exact configuration of the run, not the command line's.
         from models.robot_spec import RobotSpec
@@ -84,12 +120,7 @@ def run(args: argparse.Namespace) -> int:
         record = json.loads((args.out / CONFIG).read_text())
         spec = RobotSpec.from_dict(record["robot"])
         train_config = train_config_from_dict(record["train"])
-        env_config = dataclasses.replace(
-            env_config,
-            num_envs=record["env"]["num_envs"],
-            seed=record["env"]["seed"],
-            stage2=record["env"]["stage2"],
-        )
+        env_config = env_config_from_dict(record["env"])
         instructions = {
             side: Instruction.load(args.out / "instructions" / f"{side}.json")
             for side in ("L", "R")

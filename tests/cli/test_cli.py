@@ -64,6 +64,8 @@ def test_export_refuses_to_overwrite_without_force(tmp_path, capsys) -> None:
         ),
         (["profile", "--step-height", "1.5", "--out", "x.json"], "highest feasible"),
         (["profile", "--out", "x.json"], "--step-height"),
+        (["train", "--terrain", "lava=1", "--iterations", "1", "--out", "r"], "--terrain='lava'"),
+        (["train", "--terrain", "flat=-1", "--iterations", "1", "--out", "r"], "weight >= 0"),
     ],
 )
 def test_bad_input_is_one_line_and_exit_2(tmp_path, argv, needle) -> None:

@@ -377,3 +377,24 @@ def test_dof_pos_limits_zero_inside_and_growing_outside():
     # Soft 0.95: the hip's soft upper limit sits 0.025 * range inside the hard one.
     margin = 0.025 * (TRON1_LEG_UPPER[1] - TRON1_LEG_LOWER[1])
     np.testing.assert_allclose(term("dof_pos_limits", state)[[0, 1]], [0.0, 0.1 + margin])
+
+
+def test_penalty_scale_scales_exactly_the_negative_weight_terms():
+    state = random_state(64, seed=11)
+    state.potential = tracking_potentials(state)
+    _, full = compute_rewards(state, CFG)
+    total, scaled = compute_rewards(state, CFG, penalty_scale=0.25)
+    for name, value in scaled.items():
+        factor = 0.25 if getattr(CFG, name) < 0 else 1.0
+        np.testing.assert_allclose(value, factor * full[name], err_msg=name)
+    np.testing.assert_allclose(total, sum(scaled.values()))
+    assert any(getattr(CFG, n) < 0 and np.any(full[n] != 0) for n in full)
+
+
+def test_tracking_sharpness_sets_the_kernel_of_terms_and_potentials():
+    state = zeros(1)
+    state.commands[0] = [0.5, 0.0, 0.0]
+    soft = RewardConfig(tracking_sharpness=4.0)
+    assert term("lin_vel_tracking_x", state, soft)[0] == pytest.approx(math.exp(-4 * 0.25))
+    assert term("lin_vel_tracking_x", state)[0] == pytest.approx(math.exp(-20 * 0.25))
+    assert tracking_potentials(state, 4.0)[0, 0] == pytest.approx(math.exp(-1.0))
