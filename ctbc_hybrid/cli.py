@@ -12,7 +12,17 @@ from collections.abc import Sequence
 from typing import NoReturn
 
 from ctbc_hybrid import __version__
-from ctbc_hybrid.commands import bench, demo, evaluate, jig, model, profile, terrain, train
+from ctbc_hybrid.commands import (
+    bench,
+    demo,
+    evaluate,
+    export,
+    jig,
+    model,
+    profile,
+    terrain,
+    train,
+)
 from models.errors import CtbcError
 
 EXIT_USER_ERROR = 2
@@ -39,7 +49,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"ctbc-hybrid {__version__}")
     commands = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=OneLineParser)
     commands.required = True
-    for module in (model, profile, jig, terrain, train, evaluate, demo, bench):
+    for module in (model, profile, jig, terrain, train, evaluate, export, demo, bench):
         module.register(commands)
     return parser
 

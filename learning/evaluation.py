@@ -5,7 +5,9 @@ height (8, 10, 12, 15, 18, 20, 22 cm), tread 0.30 m, command vx = 0.5 m/s; an en
 its base passes the top edge by 0.3 m within 20 s without a termination (fall, base/abad
 contact, too low, non-finite). Results give the count, the rate and a 95 % Wilson interval. The
 controller is the one the run trained: its trigger and instruction settings and the k_ff its
-schedule had reached at the evaluated checkpoint (0 for a fully annealed policy).
+schedule had reached at the evaluated checkpoint (0 for a fully annealed policy); a policy with a
+velocity estimator reads the same observation history as in training
+(:class:`learning.estimator.ObservationHistory`).
 """
 
 from __future__ import annotations
@@ -13,18 +15,21 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
 from rsl_rl.models import MLPModel
+from rsl_rl.utils import resolve_class
 from tensordict import TensorDict
 
 from controllers.instruction import Instruction
 from learning.env import ClimbEnv
 from learning.env_config import CommandConfig, EnvConfig
+from learning.estimator import ObservationHistory
+from learning.observations import ACTOR_LAYOUT, CRITIC_LAYOUT
 from learning.terrain_batch import TerrainConfig
 from learning.train import (
     CHECKPOINT,
@@ -82,7 +87,19 @@ def wilson_interval(successes: int, n: int, z: float = 1.96) -> tuple[float, flo
 
 @dataclass
 class LoadedPolicy:
-    """A trained run, ready to act: spec, configs, instructions, actor, k_ff in force."""
+    """A trained run, ready to act: spec, configs, instructions, actor, k_ff in force.
+
+    Attributes:
+        spec: The robot.
+        env_config: The env settings the run trained with that matter to acting (one env).
+        train_config: The run's training configuration.
+        instructions: ``{"L": ..., "R": ...}`` lift instructions of the run.
+        actor: The actor (an ``EstimatorActor`` when ``train_config.estimator``), in eval mode.
+        iteration: Iteration of the loaded checkpoint.
+        k_ff: Feedforward gain the schedule had reached at ``iteration``.
+        run_dir: The run directory.
+        record: The run's ``config.json`` (robot, env and train records as saved).
+    """
 
     spec: RobotSpec
     env_config: EnvConfig
@@ -91,6 +108,51 @@ class LoadedPolicy:
     actor: MLPModel
     iteration: int
     k_ff: float
+    run_dir: Path | None = None
+    record: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def history_length(self) -> int:
+        """Frames of observation history the actor reads (0 without estimator)."""
+        return self.train_config.actor_history_length
+
+    def new_history(self, num_envs: int) -> ObservationHistory:
+        """An observation window for ``num_envs`` envs, as the actor's training built it."""
+        return ObservationHistory(num_envs, self.history_length, ACTOR_LAYOUT.size)
+
+    def act(self, groups: dict[str, np.ndarray]) -> np.ndarray:
+        """Deterministic actions (N, 8) for observation groups (from :meth:`new_history`)."""
+        n = next(iter(groups.values())).shape[0]
+        obs = TensorDict({k: torch.from_numpy(v) for k, v in groups.items()}, batch_size=[n])
+        with torch.inference_mode():
+            return self.actor(obs).numpy()
+
+
+def resolve_policy(name_or_dir: str | Path) -> Path:
+    """The run directory a ``--policy`` value names.
+
+    Raises:
+        InvalidValueError: Not a run directory with a config and a checkpoint.
+    """
+    path = Path(name_or_dir)
+    if not (path / CONFIG).is_file() or not (path / CHECKPOINT).is_file():
+        raise InvalidValueError(
+            "--policy",
+            str(name_or_dir),
+            f"a run directory made by ctbc train ({CONFIG} and {CHECKPOINT})",
+        )
+    return path
+
+
+def template_observations(train_config: TrainConfig, num_envs: int = 1) -> TensorDict:
+    """Zero observation groups with the shapes the run's models were built from."""
+    zeros = {
+        "policy": np.zeros((num_envs, ACTOR_LAYOUT.size), dtype=np.float32),
+        "critic": np.zeros((num_envs, CRITIC_LAYOUT.size), dtype=np.float32),
+    }
+    history = ObservationHistory(num_envs, train_config.actor_history_length, ACTOR_LAYOUT.size)
+    groups = history.start(zeros, np.zeros((num_envs, 3)))
+    return TensorDict({k: torch.from_numpy(v) for k, v in groups.items()}, batch_size=[num_envs])
 
 
 def load_policy(run_dir: str | Path) -> LoadedPolicy:
@@ -99,9 +161,7 @@ def load_policy(run_dir: str | Path) -> LoadedPolicy:
     Raises:
         InvalidValueError: Not a run directory.
     """
-    run_dir = Path(run_dir)
-    if not (run_dir / CONFIG).is_file():
-        raise InvalidValueError("--policy", str(run_dir), "a run directory made by ctbc train")
+    run_dir = resolve_policy(run_dir)
     record = json.loads((run_dir / CONFIG).read_text())
     spec = RobotSpec.from_dict(record["robot"])
     train_config = train_config_from_dict(record["train"])
@@ -110,20 +170,14 @@ def load_policy(run_dir: str | Path) -> LoadedPolicy:
         side: Instruction.load(run_dir / "instructions" / f"{side}.json") for side in ("L", "R")
     }
     state = load_checkpoint(run_dir / CHECKPOINT)
-    env = ClimbEnv(spec, variant_env_config(env_config, train_config.variant), instructions)
-    obs = TensorDict(
-        {k: torch.from_numpy(v) for k, v in env.observations().items()}, batch_size=[1]
-    )
-    cfg = train_config.rsl_rl()["actor"]
-    actor = MLPModel(
-        obs,
-        {"actor": ["policy"], "critic": ["critic"]},
+    cfg = train_config.rsl_rl()
+    actor_class, actor_cfg = resolve_class(cfg["actor"])
+    actor = actor_class(
+        template_observations(train_config),
+        cfg["obs_groups"],
         "actor",
-        env.num_actions,
-        hidden_dims=cfg["hidden_dims"],
-        activation=cfg["activation"],
-        obs_normalization=cfg["obs_normalization"],
-        distribution_cfg=cfg["distribution_cfg"],
+        ClimbEnv.num_actions,
+        **actor_cfg,
     )
     actor.load_state_dict(state["actor_state_dict"])
     actor.eval()
@@ -136,6 +190,8 @@ def load_policy(run_dir: str | Path) -> LoadedPolicy:
         actor,
         iteration,
         float(train_config.k_ff()(iteration)),
+        run_dir,
+        record,
     )
 
 
@@ -166,6 +222,7 @@ def evaluate(
     )
     env = ClimbEnv(policy.spec, config, policy.instructions)
     env.set_k_ff(policy.k_ff)
+    history = policy.new_history(protocol.envs)
     rows = []
     n = protocol.envs
     ids = np.arange(n)
@@ -174,16 +231,14 @@ def evaluate(
         env.set_stairs(
             ids, np.full(n, height), np.full(n, protocol.tread), np.full(n, protocol.start_x)
         )
-        obs = env.observations()
+        groups = history.start(env.observations(), env.state.base_lin_vel)
         success = np.zeros(n, dtype=bool)
         failed = np.zeros(n, dtype=bool)
         goal = env.terrain.top_edge + protocol.pass_margin
         for _ in range(config.max_episode_steps):
-            with torch.inference_mode():
-                actions = policy.actor(
-                    TensorDict({k: torch.from_numpy(v) for k, v in obs.items()}, batch_size=[n])
-                ).numpy()
-            obs, _, done, info = env.step(actions)
+            obs, _, done, info = env.step(policy.act(groups))
+            # No auto-reset here: a finished env is only scored, never restarted.
+            groups = history.step(obs, env.state.base_lin_vel)
             active = ~(success | failed)
             success |= active & (env.state.base_pos[:, 0] > goal)
             failed |= active & done & ~info["time_outs"] & ~success

@@ -5,7 +5,8 @@ A run directory holds everything needed to continue or reproduce it::
     RUN_DIR/config.json        exact robot spec, env, training config and variant
     RUN_DIR/instructions/      the lift instructions the env plays (L.json, R.json)
     RUN_DIR/checkpoint.pt      latest weights + optimiser + iteration, written atomically
-    RUN_DIR/tb/                TensorBoard logs (rewards per term, terrain level, k_ff, losses)
+    RUN_DIR/tb/                TensorBoard logs (rewards per term, terrain level, k_ff, losses,
+                               the velocity estimator's MSE as Loss/estimator)
     RUN_DIR/console.log        rsl-rl's per-iteration console report
 
 Checkpoints hold tensors and plain numbers only and load with ``torch.load(weights_only=True)``
@@ -31,6 +32,7 @@ from controllers.instruction import Instruction
 from controllers.schedules import schedule_from_name
 from learning.env import ClimbEnv
 from learning.env_config import EnvConfig
+from learning.estimator import ESTIMATOR_SET, HISTORY_GROUP, TARGET_SET, VELOCITY_GROUP
 from learning.vec_env import RslVecEnv
 from models.errors import InvalidValueError
 from models.robot_spec import RobotSpec
@@ -67,6 +69,13 @@ class TrainConfig:
         anneal_iterations: N_ann of the paper's linear annealing [iterations].
         save_interval: Iterations between checkpoints.
         seed: Torch and env seed.
+        estimator: Concurrent velocity estimator (:mod:`learning.estimator`): the actor reads
+            its observations plus the estimated base velocity (False: observations only, as the
+            runs saved before the estimator existed).
+        history_length: Actor observations the estimator reads [frames] (the current one
+            included).
+        estimator_hidden: Estimator MLP sizes.
+        estimator_learning_rate: The estimator's own Adam learning rate.
     """
 
     variant: str = "ctbc"
@@ -86,12 +95,27 @@ class TrainConfig:
     anneal_iterations: int = 2000
     save_interval: int = 20
     seed: int = 0
+    estimator: bool = True
+    history_length: int = 5
+    estimator_hidden: tuple[int, ...] = (128, 64)
+    estimator_learning_rate: float = 1e-3
 
     def __post_init__(self) -> None:
         if self.variant not in VARIANTS:
             raise InvalidValueError("variant", self.variant, f"one of {', '.join(VARIANTS)}")
         if self.save_interval < 1:
             raise InvalidValueError("save_interval", self.save_interval, ">= 1")
+        if self.estimator and self.history_length < 1:
+            raise InvalidValueError("history_length", self.history_length, ">= 1 frame")
+        if self.estimator and not self.estimator_hidden:
+            raise InvalidValueError("estimator_hidden", self.estimator_hidden, "one size or more")
+        if self.estimator and not self.estimator_learning_rate > 0:
+            raise InvalidValueError("estimator_learning_rate", self.estimator_learning_rate, "> 0")
+
+    @property
+    def actor_history_length(self) -> int:
+        """Frames of history the actor needs (0 without estimator)."""
+        return self.history_length if self.estimator else 0
 
     def k_ff(self) -> Any:
         """The k_ff schedule object."""
@@ -106,7 +130,31 @@ class TrainConfig:
         )
 
     def rsl_rl(self) -> dict[str, Any]:
-        """The rsl-rl-lib 5.x training configuration (FACTS.md: separate actor/critic models)."""
+        """The rsl-rl-lib 5.x training configuration (FACTS.md: separate actor/critic models).
+
+        With the estimator, the actor is :class:`learning.estimator.EstimatorActor` and the
+        algorithm :class:`learning.estimator.EstimatorPPO` (rsl-rl resolves both by name), and
+        ``obs_groups`` names the estimator's input and target groups.
+        """
+        cfg = self._rsl_rl_base()
+        if self.estimator:
+            cfg["obs_groups"].update({ESTIMATOR_SET: [HISTORY_GROUP], TARGET_SET: [VELOCITY_GROUP]})
+            cfg["actor"].update(
+                {
+                    "class_name": "learning.estimator:EstimatorActor",
+                    "estimator_hidden_dims": list(self.estimator_hidden),
+                    "history_length": self.history_length,
+                }
+            )
+            cfg["algorithm"].update(
+                {
+                    "class_name": "learning.estimator:EstimatorPPO",
+                    "estimator_learning_rate": self.estimator_learning_rate,
+                }
+            )
+        return cfg
+
+    def _rsl_rl_base(self) -> dict[str, Any]:
         return {
             "num_steps_per_env": self.num_steps_per_env,
             "save_interval": self.save_interval,
@@ -147,11 +195,16 @@ class TrainConfig:
 
 
 def train_config_from_dict(data: dict[str, Any]) -> TrainConfig:
-    """A ``TrainConfig`` from its saved ``asdict`` form (lists back to tuples)."""
+    """A ``TrainConfig`` from its saved ``asdict`` form (lists back to tuples).
+
+    A record without ``estimator`` was saved before the estimator existed: its actor reads the
+    observations only (``estimator=False``).
+    """
     names = {f.name for f in dataclasses.fields(TrainConfig)}
     values: dict[str, Any] = {
         k: tuple(v) if isinstance(v, list) else v for k, v in data.items() if k in names
     }
+    values.setdefault("estimator", False)
     return TrainConfig(**values)
 
 
@@ -262,7 +315,13 @@ def train(
         total = iterations if iterations is not None else None
         bar = tqdm(total=total, unit="it", desc=f"train {train_config.variant}")
     with (run_dir / "console.log").open("a") as log, contextlib.redirect_stdout(log):
-        vec = RslVecEnv(env, train_config.k_ff(), train_config.num_steps_per_env, start_iteration)
+        vec = RslVecEnv(
+            env,
+            train_config.k_ff(),
+            train_config.num_steps_per_env,
+            start_iteration,
+            history_length=train_config.actor_history_length,
+        )
         runner = _Runner(vec, train_config.rsl_rl(), log_dir=str(run_dir / "tb"), device="cpu")
         runner.run_dir = run_dir
         if state is not None:

@@ -1,10 +1,13 @@
 """``RslVecEnv``: :class:`learning.env.ClimbEnv` behind rsl-rl-lib's ``VecEnv`` interface.
 
 Observation groups ``"policy"`` (actor, Table I) and ``"critic"`` (privileged) as TensorDicts on
-the CPU; ``extras["time_outs"]`` marks time-outs (PPO bootstraps them); ``extras["log"]``
-carries per-step means that rsl-rl writes to TensorBoard: every reward term, the terrain level,
-k_ff, lift events per env-second. k_ff follows its schedule by PPO iteration, counted from the
-env steps (``num_steps_per_env`` per iteration).
+the CPU, plus, with a history length H > 0, ``"history"`` (the last H actor observations, oldest
+first, (N, H * 31)) and ``"velocity"`` (the true base linear velocity in the base frame, (N, 3)
+[m/s], the estimator's target), built by :class:`learning.estimator.ObservationHistory`; an env
+reset in a step restarts its history from its first observation. ``extras["time_outs"]`` marks
+time-outs (PPO bootstraps them); ``extras["log"]`` carries per-step means that rsl-rl writes to
+TensorBoard: every reward term, the terrain level, k_ff, lift events per env-second. k_ff follows
+its schedule by PPO iteration, counted from the env steps (``num_steps_per_env`` per iteration).
 """
 
 from __future__ import annotations
@@ -18,6 +21,7 @@ from tensordict import TensorDict
 
 from controllers.schedules import KffSchedule
 from learning.env import ClimbEnv
+from learning.estimator import ObservationHistory
 
 
 class RslVecEnv(VecEnv):
@@ -29,6 +33,7 @@ class RslVecEnv(VecEnv):
         k_ff_schedule: KffSchedule,
         num_steps_per_env: int,
         start_iteration: int = 0,
+        history_length: int = 0,
     ) -> None:
         """Wrap ``env``.
 
@@ -37,6 +42,8 @@ class RslVecEnv(VecEnv):
             k_ff_schedule: Feedforward gain by PPO iteration.
             num_steps_per_env: Rollout length per iteration (to count iterations).
             start_iteration: Iteration the count starts from (a resumed run).
+            history_length: Actor observations kept for the estimator (0: no ``"history"`` and
+                ``"velocity"`` groups).
         """
         self.env = env
         self.num_envs = env.num_envs
@@ -48,7 +55,10 @@ class RslVecEnv(VecEnv):
         self.num_steps_per_env = num_steps_per_env
         self.steps = start_iteration * num_steps_per_env
         self.env.set_k_ff(k_ff_schedule(start_iteration))
-        self._obs = self._to_tensordict(env.observations())
+        self.history = ObservationHistory(env.num_envs, history_length, env.actor_layout.size)
+        self._obs = self._to_tensordict(
+            self.history.start(env.observations(), env.state.base_lin_vel)
+        )
 
     @property
     def episode_length_buf(self) -> torch.Tensor:
@@ -82,7 +92,8 @@ class RslVecEnv(VecEnv):
             self.env.set_k_ff(self.k_ff_schedule(self.iteration))
         obs, reward, done, info = self.env.step(actions.detach().cpu().numpy())
         self.steps += 1
-        self._obs = self._to_tensordict(obs)
+        reset = done if self.env.config.auto_reset else None
+        self._obs = self._to_tensordict(self.history.step(obs, self.env.state.base_lin_vel, reset))
         dt = self.env.config.dt
         log = {f"/reward/{k}": float(v.mean()) / dt for k, v in info["reward_terms"].items()}
         log.update(
