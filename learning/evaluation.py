@@ -27,7 +27,7 @@ from tensordict import TensorDict
 
 from controllers.instruction import Instruction
 from learning.env import ClimbEnv
-from learning.env_config import CommandConfig, EnvConfig
+from learning.env_config import CommandConfig, EnvConfig, env_config_from_dict
 from learning.estimator import ObservationHistory
 from learning.observations import ACTOR_LAYOUT, CRITIC_LAYOUT
 from learning.terrain_batch import TerrainConfig
@@ -165,7 +165,8 @@ def load_policy(run_dir: str | Path) -> LoadedPolicy:
     record = json.loads((run_dir / CONFIG).read_text())
     spec = RobotSpec.from_dict(record["robot"])
     train_config = train_config_from_dict(record["train"])
-    env_config = EnvConfig(num_envs=1, stage2=bool(record["env"].get("stage2", False)))
+    # The run's own env (rate, action clip, trigger, noise, ...), one env.
+    env_config = dataclasses.replace(env_config_from_dict(record["env"]), num_envs=1)
     instructions = {
         side: Instruction.load(run_dir / "instructions" / f"{side}.json") for side in ("L", "R")
     }
@@ -207,7 +208,8 @@ def evaluate(
     from learning.randomization import RandomizationConfig
 
     config = variant_env_config(
-        EnvConfig(
+        dataclasses.replace(
+            policy.env_config,
             num_envs=protocol.envs,
             auto_reset=False,
             seed=seed,

@@ -269,18 +269,27 @@ def train(
     iterations: int | None = None,
     minutes: float | None = None,
     resume: bool = False,
+    init_from: Path | None = None,
     progress: bool = True,
 ) -> dict[str, Any]:
     """Train (or resume) a policy; returns a summary (iterations, samples, wall-clock).
 
+    ``init_from`` starts a new run from another run's weights (actor with its estimator and
+    normalisers, critic, optimiser) at iteration 0, e.g. stairs after a flat-ground driving
+    stage; the source run is recorded in ``config.json`` and left untouched.
+
     Raises:
         InvalidValueError: Neither or both of ``iterations``/``minutes``; an existing run
-            directory without ``resume``; a resume without a checkpoint.
+            directory without ``resume``; a resume without a checkpoint; ``init_from`` with
+            ``resume``, or a source whose networks differ from this run's.
     """
     if (iterations is None) == (minutes is None):
         raise InvalidValueError("iterations/minutes", (iterations, minutes), "exactly one of them")
     run_dir = Path(run_dir)
     checkpoint = run_dir / CHECKPOINT
+    if init_from is not None and resume:
+        raise InvalidValueError("--init-from", str(init_from), "not with --resume")
+    source_state = load_checkpoint(Path(init_from) / CHECKPOINT) if init_from is not None else None
     if resume:
         if not checkpoint.is_file():
             raise InvalidValueError("--resume", str(run_dir), "a run directory with a checkpoint")
@@ -297,6 +306,7 @@ def train(
             "robot": spec.to_dict(),
             "env": dataclasses.asdict(env_config),
             "train": dataclasses.asdict(train_config),
+            "init_from": None if init_from is None else str(init_from),
         }
         (run_dir / CONFIG).write_text(json.dumps(record, indent=1, default=_json_default) + "\n")
     torch.set_num_threads(1)
@@ -327,6 +337,16 @@ def train(
         if state is not None:
             runner.alg.load(state, None, strict=True)
             runner.current_learning_iteration = start_iteration
+        elif source_state is not None:
+            try:
+                runner.alg.load(source_state, None, strict=True)
+            except (RuntimeError, KeyError) as exc:
+                raise InvalidValueError(
+                    "--init-from",
+                    str(init_from),
+                    "a run with the same networks (sizes, estimator) as this one",
+                    str(exc).splitlines()[0],
+                ) from None
         while True:
             elapsed = (time.perf_counter() - start) / 60
             if iterations is not None and done >= iterations:

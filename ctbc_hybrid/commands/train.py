@@ -57,6 +57,11 @@ def register(commands: argparse._SubParsersAction) -> None:
     )
     parser.add_argument("--out", type=Path, required=True, help="run directory")
     parser.add_argument("--resume", action="store_true", help="continue the run in --out")
+    parser.add_argument(
+        "--init-from",
+        type=Path,
+        help="start from another run's weights at iteration 0 (e.g. stairs after --terrain flat)",
+    )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     parser.set_defaults(handler=run)
 
@@ -140,6 +145,7 @@ def run(args: argparse.Namespace) -> int:
         iterations=args.iterations,
         minutes=args.minutes,
         resume=args.resume,
+        init_from=args.init_from,
         progress=not args.no_progress,
     )
     print(json.dumps(summary, indent=2))

@@ -66,3 +66,25 @@ def test_eval_runs_the_paper_protocol_on_a_run(tmp_path, capsys) -> None:
     assert result["protocol"]["name"] == "paper" and result["protocol"]["tread"] == 0.30
     for row in result["rows"]:
         assert 0 <= row["successes"] <= 4 and row["ci95"][0] <= row["rate"] <= row["ci95"][1]
+
+
+def test_init_from_starts_a_new_run_from_another_runs_weights(tmp_path, capsys) -> None:
+    flat = tmp_path / "flat"
+    common = ["--iterations", "1", "--envs", "8", "--no-progress"]
+    assert main(["train", "--terrain", "flat", *common, "--out", str(flat)]) == 0
+    stairs = tmp_path / "stairs"
+    argv = ["train", "--terrain", "stairs", *common, "--out", str(stairs)]
+    assert main([*argv, "--init-from", str(flat)]) == 0
+    capsys.readouterr()
+    source = load_checkpoint(flat / CHECKPOINT)
+    state = load_checkpoint(stairs / CHECKPOINT)
+    assert state["iter"] == 0  # a new run, counted from 0
+    # One PPO update moved the weights away from the source's, but by an update, not a re-init.
+    name = next(iter(source["actor_state_dict"]))
+    diff = (state["actor_state_dict"][name] - source["actor_state_dict"][name]).abs().max()
+    assert 0 < float(diff) < 0.1
+    config = json.loads((stairs / "config.json").read_text())
+    assert config["init_from"] == str(flat)
+    assert config["env"]["terrain"]["weights"] == [1.0, 0.0, 0.0, 0.0]
+    # A missing source is refused (exit 2) before anything is written.
+    assert main([*argv[:-1], str(tmp_path / "x"), "--init-from", str(tmp_path / "nope")]) == 2
