@@ -266,6 +266,98 @@ def evaluate(
     }
 
 
+TRACKING_SPEEDS = (0.3, 0.5, 0.8, 1.0)
+
+
+def evaluate_tracking(
+    policy: LoadedPolicy,
+    speeds: tuple[float, ...] = TRACKING_SPEEDS,
+    envs: int = 100,
+    seconds: float = 8.0,
+    settle: float = 2.0,
+    randomization: bool = True,
+    seed: int = 0,
+) -> dict[str, Any]:
+    """Velocity tracking on flat ground: per commanded forward speed, the base speed it holds.
+
+    Every env gets the same command from rest; after ``settle`` seconds the base velocity (base
+    frame) is averaged per env until ``seconds``. Rows: ``mean_vx`` (over envs that did not
+    fall), ``vx_std_over_envs``, ``mean_abs_error`` (|cmd - vx| per step), ``mean_abs_yaw_rate``,
+    ``falls`` (terminations that were not time-outs), ``lift_starts_per_env_s`` (false lifts:
+    there is no obstacle).
+    """
+    torch.set_num_threads(1)
+    from learning.randomization import RandomizationConfig
+
+    rows = []
+    for speed in speeds:
+        config = variant_env_config(
+            dataclasses.replace(
+                policy.env_config,
+                num_envs=envs,
+                auto_reset=False,
+                seed=seed,
+                episode_length_s=seconds + 1.0,
+                terrain=TerrainConfig.only("flat"),
+                commands=CommandConfig(vx=(speed, speed)),
+                randomization=RandomizationConfig() if randomization else RandomizationConfig.off(),
+            ),
+            policy.train_config.variant,
+        )
+        env = ClimbEnv(policy.spec, config, policy.instructions)
+        env.set_k_ff(policy.k_ff)
+        history = policy.new_history(envs)
+        env.reset()
+        groups = history.start(env.observations(), env.state.base_lin_vel)
+        fell = np.zeros(envs, dtype=bool)
+        vx, yaw, lifts = [], [], 0
+        for step in range(round(seconds / config.dt)):
+            obs, _, done, info = env.step(policy.act(groups))
+            groups = history.step(obs, env.state.base_lin_vel)
+            fell |= done & ~info["time_outs"]
+            lifts += int(env.trigger.started.sum())
+            if step * config.dt >= settle:
+                vx.append(env.state.base_lin_vel[:, 0].copy())
+                yaw.append(env.state.base_ang_vel[:, 2].copy())
+        v, w = np.array(vx)[:, ~fell], np.array(yaw)[:, ~fell]
+        rows.append(
+            {
+                "command_mps": speed,
+                "mean_vx": round(float(v.mean()), 4) if v.size else None,
+                "vx_std_over_envs": round(float(v.mean(0).std()), 4) if v.size else None,
+                "mean_abs_error": round(float(np.abs(speed - v).mean()), 4) if v.size else None,
+                "mean_abs_yaw_rate": round(float(np.abs(w).mean()), 4) if w.size else None,
+                "falls": int(fell.sum()),
+                "envs": envs,
+                "lift_starts_per_env_s": round(lifts / (envs * seconds), 4),
+            }
+        )
+    return {
+        "protocol": "tracking",
+        "iteration": policy.iteration,
+        "k_ff": policy.k_ff,
+        "variant": policy.train_config.variant,
+        "randomization": randomization,
+        "rows": rows,
+    }
+
+
+def tracking_table(result: dict[str, Any]) -> str:
+    """Markdown table of :func:`evaluate_tracking`."""
+    lines = [
+        "| command [m/s] | mean vx [m/s] | spread over envs | mean abs error | abs yaw rate "
+        "[rad/s] | falls | lifts per env-s |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for r in result["rows"]:
+        lines.append(
+            f"| {r['command_mps']:g} | {r['mean_vx']} | {r['vx_std_over_envs']} | "
+            f"{r['mean_abs_error']} | {r['mean_abs_yaw_rate']} | {r['falls']}/{r['envs']} | "
+            f"{r['lift_starts_per_env_s']} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
 def markdown_table(result: dict[str, Any], paper_row: tuple[int, ...] | None = None) -> str:
     """Success table by height, with the paper's CTBC row beside it when given."""
     heights = [r["height_m"] for r in result["rows"]]

@@ -17,7 +17,13 @@ def register(commands: argparse._SubParsersAction) -> None:
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
     parser.add_argument("--policy", type=Path, required=True, help="run directory (ctbc train)")
-    parser.add_argument("--protocol", choices=["paper"], default="paper")
+    parser.add_argument(
+        "--protocol",
+        choices=["paper", "tracking"],
+        default="paper",
+        help="paper: success by step height; tracking: held speed per command on flat ground",
+    )
+    parser.add_argument("--speeds", help="tracking: comma-separated commands [m/s]")
     parser.add_argument("--heights", help="comma-separated step heights [m] (default: 8-22 cm)")
     parser.add_argument("--envs", type=int, default=100)
     parser.add_argument("--seed", type=int, default=0)
@@ -47,10 +53,27 @@ def run(args: argparse.Namespace) -> int:
     if args.envs < 1:
         raise InvalidValueError("--envs", args.envs, ">= 1")
     policy = load_policy(args.policy)
+    if args.protocol == "tracking":
+        from learning.evaluation import TRACKING_SPEEDS, evaluate_tracking, tracking_table
+
+        speeds: tuple[float, ...] = TRACKING_SPEEDS
+        if args.speeds:
+            try:
+                speeds = tuple(float(v) for v in args.speeds.split(","))
+            except ValueError:
+                raise InvalidValueError("--speeds", args.speeds, "comma-separated m/s") from None
+        tracking = evaluate_tracking(policy, speeds, envs=args.envs, seed=args.seed)
+        print(tracking_table(tracking))
+        _write_json(args.json, tracking)
+        return 0
     result = evaluate(policy, heights, dataclasses.replace(Protocol(), envs=args.envs), args.seed)
     paper = PAPER_CTBC_ROW if heights == PAPER_HEIGHTS else None
     print(markdown_table(result, paper))
-    if args.json:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(result, indent=1) + "\n")
+    _write_json(args.json, result)
     return 0
+
+
+def _write_json(path: Path | None, result: dict) -> None:
+    if path:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(result, indent=1) + "\n")

@@ -1,0 +1,32 @@
+"""The flat-ground tracking protocol on the committed run 2 checkpoint (no training)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from ctbc_hybrid.cli import main
+from learning.evaluation import evaluate_tracking, load_policy
+
+RUN = Path(__file__).resolve().parents[2] / "checkpoints" / "tron1-ctbc-s1-normal"
+
+
+def test_tracking_rows_are_consistent() -> None:
+    policy = load_policy(RUN)
+    result = evaluate_tracking(policy, (0.3, 0.8), envs=6, seconds=1.5, settle=0.5)
+    assert [r["command_mps"] for r in result["rows"]] == [0.3, 0.8]
+    for row in result["rows"]:
+        assert 0 <= row["falls"] <= row["envs"] == 6
+        if row["mean_vx"] is not None:
+            # Jensen: the mean of |cmd - v| is at least |cmd - mean v|.
+            assert row["mean_abs_error"] >= abs(row["command_mps"] - row["mean_vx"]) - 1e-9
+            assert row["vx_std_over_envs"] >= 0 and row["mean_abs_yaw_rate"] >= 0
+
+
+def test_eval_cli_tracking_writes_json(tmp_path, capsys) -> None:
+    out = tmp_path / "t.json"
+    argv = ["eval", "--policy", str(RUN), "--protocol", "tracking", "--speeds", "0.5"]
+    assert main([*argv, "--envs", "3", "--json", str(out)]) == 0
+    assert "| 0.5 |" in capsys.readouterr().out
+    assert json.loads(out.read_text())["rows"][0]["envs"] == 3
+    assert main([*argv[:-1], "fast", "--envs", "3"]) == 2
