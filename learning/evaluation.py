@@ -129,19 +129,26 @@ class LoadedPolicy:
 
 
 def resolve_policy(name_or_dir: str | Path) -> Path:
-    """The run directory a ``--policy`` value names.
+    """The run directory a ``--policy`` value names: a run directory, else a shipped name.
 
     Raises:
         InvalidValueError: Not a run directory with a config and a checkpoint.
     """
+    from learning.policies import policy_dir, shipped_policies
+
     path = Path(name_or_dir)
-    if not (path / CONFIG).is_file() or not (path / CHECKPOINT).is_file():
-        raise InvalidValueError(
-            "--policy",
-            str(name_or_dir),
-            f"a run directory made by ctbc train ({CONFIG} and {CHECKPOINT})",
-        )
-    return path
+    if (path / CONFIG).is_file() and (path / CHECKPOINT).is_file():
+        return path
+    shipped = policy_dir(str(name_or_dir))
+    if shipped is not None:
+        return shipped
+    names = ", ".join(shipped_policies()) or "none"
+    raise InvalidValueError(
+        "--policy",
+        str(name_or_dir),
+        f"a run directory made by ctbc train ({CONFIG} and {CHECKPOINT}) or a shipped "
+        f"policy name ({names})",
+    )
 
 
 def template_observations(train_config: TrainConfig, num_envs: int = 1) -> TensorDict:

@@ -16,7 +16,9 @@ def register(commands: argparse._SubParsersAction) -> None:
         help="success rate by step height under a fixed protocol (paper: 100 envs, DR on)",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
-    parser.add_argument("--policy", type=Path, required=True, help="run directory (ctbc train)")
+    parser.add_argument(
+        "--policy", required=True, help="run directory (ctbc train) or shipped name (tron1)"
+    )
     parser.add_argument(
         "--protocol",
         choices=["paper", "tracking"],
