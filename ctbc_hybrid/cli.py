@@ -14,6 +14,7 @@ from typing import NoReturn
 from ctbc_hybrid import __version__
 from ctbc_hybrid.commands import (
     bench,
+    compare,
     demo,
     evaluate,
     export,
@@ -49,7 +50,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"ctbc-hybrid {__version__}")
     commands = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=OneLineParser)
     commands.required = True
-    for module in (model, profile, jig, terrain, train, evaluate, export, demo, bench):
+    for module in (model, profile, jig, terrain, train, evaluate, export, compare, demo, bench):
         module.register(commands)
     return parser
 

@@ -128,6 +128,7 @@ class ClimbEnv:
             self.rng.integers(0, terrain.max_init_level + 1, n), terrain.num_levels - 1
         )
         self.commands = np.zeros((n, 3))
+        self.heading = np.zeros(n)
         self.episode_step = np.zeros(n, dtype=np.int64)
         self.tilt_steps = np.zeros(n, dtype=np.int64)
         self.nonfinite_resets = 0
@@ -204,6 +205,8 @@ class ClimbEnv:
         self.commands[ids] = np.stack(
             [rng.uniform(*c.vx, k), rng.uniform(*c.vy, k), rng.uniform(*c.yaw_rate, k)], axis=1
         )
+        if c.heading is not None:
+            self.heading[ids] = rng.uniform(*c.heading, k)
         self.batch.reset(ids, stage=mujoco.mjtStage.mjSTAGE_NONE)
         qpos = np.zeros((k, self.model.nq))
         qpos[:, 2] = self._standing + SPAWN_DROP
@@ -405,6 +408,12 @@ class ClimbEnv:
         s.wheel_clearance[r] = wheel_pos[:, :, 2] - self.spec.wheel_radius - heights[:, 1:3]
         body = self._body_sensor[:, None] + np.arange(3)[None, :]
         s.penalised_contact[r] = np.linalg.norm(self.sensordata[r][:, body], axis=2)
+        c = self.config.commands
+        if c.heading is not None:
+            w, x, y, z = quat.T
+            yaw = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+            error = np.angle(np.exp(1j * (self.heading[r] - yaw)))  # wrapped to (-pi, pi]
+            self.commands[r, 2] = np.clip(c.heading_gain * error, *c.yaw_rate)
         s.commands[r] = self.commands[r]
         s.lifting[r] = self.trigger.lifting[r]
         s.lift_time[r] = self.trigger.lift_time[r]

@@ -26,12 +26,22 @@ class CommandConfig:
     Attributes:
         vx: Forward speed range [m/s].
         vy: Lateral speed range [m/s].
-        yaw_rate: Yaw-rate range [rad/s].
+        yaw_rate: Yaw-rate range [rad/s]; with ``heading`` set, the limits of the yaw-rate
+            command the heading error makes.
+        heading: Range of the world heading each env is sent toward [rad] (0: +x, the stairs),
+            or None for a fixed yaw-rate command. legged_gym's ``heading_command``: every step
+            the yaw-rate command is ``heading_gain * wrap(heading - yaw)`` clipped to
+            ``yaw_rate``. A fixed zero yaw rate in the base frame lets a policy turn around and
+            drive "forward" away from the stairs at no cost (measured: |yaw rate| 0.5 rad/s,
+            most envs ending behind their spawn).
+        heading_gain: [1/s].
     """
 
     vx: tuple[float, float] = (0.3, 1.0)
     vy: tuple[float, float] = (0.0, 0.0)
-    yaw_rate: tuple[float, float] = (0.0, 0.0)
+    yaw_rate: tuple[float, float] = (-1.0, 1.0)
+    heading: tuple[float, float] | None = (0.0, 0.0)
+    heading_gain: float = 0.5
 
 
 @dataclass(frozen=True)

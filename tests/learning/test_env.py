@@ -180,3 +180,23 @@ def test_gymnasium_id_passes_the_env_checker() -> None:
     obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
     assert np.isfinite(reward) and len(info["reward_terms"]) == 31
     assert obs.dtype == np.float32 and isinstance(terminated, bool) and isinstance(truncated, bool)
+
+
+def test_heading_command_steers_back_toward_the_stairs() -> None:
+    config = EnvConfig(num_envs=3, terrain=TerrainConfig.only("flat"), observation_noise=0.0)
+    env = make_env(SPEC, config)
+    env.reset()
+    yaw = np.array([0.5, -2.0, 3.0])  # rad; heading target 0 (+x)
+    env.qpos[:, 3:7] = np.stack(
+        [np.cos(yaw / 2), np.zeros(3), np.zeros(3), np.sin(yaw / 2)], axis=1
+    )
+    env.step(np.zeros((3, 8)))
+    # 0.5 * wrap(0 - yaw), clipped to the +-1 rad/s yaw-rate range; yaw moved a little in 20 ms.
+    expected = np.clip(-0.5 * yaw, -1.0, 1.0)
+    np.testing.assert_allclose(env.state.commands[:, 2], expected, atol=0.02)
+    no_heading = CommandConfig(heading=None, yaw_rate=(0.0, 0.0))
+    fixed = make_env(SPEC, dataclasses.replace(config, commands=no_heading))
+    fixed.reset()
+    fixed.qpos[:, 3:7] = env.qpos[:, 3:7]
+    fixed.step(np.zeros((3, 8)))
+    assert np.all(fixed.state.commands[:, 2] == 0.0)

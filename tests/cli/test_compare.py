@@ -1,0 +1,179 @@
+"""``ctbc compare``: tiny equal-budget comparisons through the real CLI.
+
+One instruction comparison (1 iteration, 8 envs, 4 eval envs, one height, one seed) is trained
+once for the module and shared; the tests after it only reuse it or fail fast.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from ctbc_hybrid.cli import main
+from ctbc_hybrid.compare import PAPER_ABLATION_ROWS, PAPER_TABLE_SOURCE, terrain_curve
+
+TINY = [
+    "--seeds",
+    "1",
+    "--iterations",
+    "1",
+    "--envs",
+    "8",
+    "--eval-envs",
+    "4",
+    "--heights",
+    "0.08",
+    "--no-progress",
+]
+
+
+def _run(capsys, *argv: str) -> tuple[int, str, str]:
+    code = main(list(argv))
+    captured = capsys.readouterr()
+    return code, captured.out, captured.err
+
+
+@pytest.fixture(scope="module")
+def instructions_dir(tmp_path_factory) -> tuple[Path, str]:
+    """A finished tiny ``compare instructions`` and the Markdown it printed."""
+    out = tmp_path_factory.mktemp("cmp")
+    stdout, stderr = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr):
+        code = main(["compare", "instructions", *TINY, "--out", str(out)])
+    assert code == 0, stderr.getvalue()
+    return out, stdout.getvalue()
+
+
+def test_outputs_have_a_row_per_run_and_height_and_a_point_per_iteration(
+    instructions_dir,
+) -> None:
+    out, stdout = instructions_dir
+    for ext in ("json", "md", "png"):
+        assert (out / f"compare_instructions.{ext}").is_file()
+    assert (out / "compare_instructions.png").stat().st_size > 5_000
+    report = json.loads((out / "compare_instructions.json").read_text())
+    assert [r["name"] for r in report["runs"]] == ["cosine-s1", "optimized-s1"]
+    for run in report["runs"]:
+        assert run["variant"] == "ctbc" and run["status"] == "trained"
+        assert run["iterations"] == 1 and run["samples"] == 1 * 24 * 8
+        assert run["wall_clock_s"] >= 0 and run["final_level"] is not None
+        assert [row["height_m"] for row in run["success"]] == [0.08]
+        for row in run["success"]:
+            assert row["envs"] == 4 and 0 <= row["successes"] <= row["envs"]
+        # The TensorBoard curve: one point per iteration, as read from the run's events.
+        assert run["curve"]["iteration"] == list(range(run["iterations"]))
+        assert terrain_curve(Path(run["run_dir"]) / "tb")[0] == run["curve"]["iteration"]
+        marker = json.loads((Path(run["run_dir"]) / "compare.json").read_text())
+        assert marker["finished"] and marker["budget"] == {"iterations": 1, "minutes": None}
+    for group in ("cosine", "optimized"):
+        summary = report["groups"][group]
+        assert len(summary["mean_success_rate"]) == 1 and 0 <= summary["mean_success_rate"][0] <= 1
+    assert set(report["jig"]["methods"]) == {"optimized", "cosine"}
+    markdown = (out / "compare_instructions.md").read_text()
+    assert markdown.strip() == stdout.strip()
+    assert "| cosine | " in markdown and "| optimized | " in markdown
+    assert "8 cm" in markdown and "highest cleared" in markdown
+
+
+def test_second_invocation_reuses_runs_and_refuses_overwrite_without_force(
+    instructions_dir, capsys
+) -> None:
+    out, _ = instructions_dir
+    outputs = [out / f"compare_instructions.{ext}" for ext in ("json", "md", "png")]
+    checkpoints = sorted((out / "runs").glob("*/checkpoint.pt"))
+    assert len(checkpoints) == 2
+    before = {p: p.stat().st_mtime_ns for p in outputs + checkpoints}
+    code, _, err = _run(capsys, "compare", "instructions", *TINY, "--out", str(out))
+    assert code == 2 and "--force" in err and len(err.strip().splitlines()) == 1
+    assert {p: p.stat().st_mtime_ns for p in outputs} == {p: before[p] for p in outputs}
+    code, stdout, err = _run(capsys, "compare", "instructions", *TINY, "--out", str(out), "--force")
+    assert code == 0 and "reusing the finished run" in err and "training" not in err
+    assert {p: p.stat().st_mtime_ns for p in checkpoints} == {p: before[p] for p in checkpoints}
+    report = json.loads(outputs[0].read_text())
+    assert [r["status"] for r in report["runs"]] == ["reused", "reused"]
+    assert "| optimized | " in stdout
+
+
+def test_a_run_made_with_other_settings_is_refused_before_training(
+    instructions_dir, capsys
+) -> None:
+    out, _ = instructions_dir
+    argv = [*TINY[:4], "--envs", "16", *TINY[6:]]
+    code, _, err = _run(capsys, "compare", "instructions", *argv, "--out", str(out), "--force")
+    assert code == 2 and "--envs 16 (it has 8)" in err and len(err.strip().splitlines()) == 1
+    assert "training" not in err
+    # A smaller budget than the finished runs' cannot be kept equal either.
+    argv = [*TINY[:2], "--minutes", "0.0001", *TINY[4:]]
+    code, _, err = _run(capsys, "compare", "instructions", *argv, "--out", str(out), "--force")
+    assert code == 2 and "--minutes" in err
+
+
+def test_ablations_print_the_paper_rows_and_resume_to_a_larger_budget(tmp_path, capsys) -> None:
+    out = tmp_path / "abl"
+    code, stdout, _ = _run(capsys, "compare", "ablations", *TINY, "--out", str(out))
+    assert code == 0
+    report = json.loads((out / "compare_ablations.json").read_text())
+    assert [r["variant"] for r in report["runs"]] == ["ctbc", "no-ff", "no-trigger", "none"]
+    assert report["paper"]["source"] == PAPER_TABLE_SOURCE
+    assert (out / "compare_ablations.png").is_file()
+    # The paper's row of each variant under ours, at the heights the paper has.
+    assert "| CTBC (ours) | " in stdout and "| CTBC (paper) | 100 |" in stdout
+    for label, variant in (("CTBC w/o feedforward", "no-ff"), ("CTBC w/o both", "none")):
+        assert f"| {label} (paper) | {PAPER_ABLATION_ROWS[variant][0]} |" in stdout
+    assert PAPER_TABLE_SOURCE in stdout
+    # An interrupted run (checkpoint, no marker) and finished ones all resume to 2 iterations.
+    (out / "runs" / "none-s1" / "compare.json").unlink()
+    argv = [*TINY[:3], "2", *TINY[4:]]
+    code, _, err = _run(capsys, "compare", "ablations", *argv, "--out", str(out), "--force")
+    assert code == 0 and err.count("resuming for 1 iteration") == 4
+    report = json.loads((out / "compare_ablations.json").read_text())
+    for run in report["runs"]:
+        assert run["status"] == "resumed" and run["iterations"] == 2
+        assert run["curve"]["iteration"] == [0, 1]
+
+
+def test_bad_seeds_exit_2_with_one_line_naming_the_option(tmp_path) -> None:
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "ctbc_hybrid.cli",
+            "compare",
+            "instructions",
+            "--seeds",
+            "a",
+            "--iterations",
+            "1",
+            "--out",
+            str(tmp_path / "x"),
+        ],
+        capture_output=True,
+        text=True,
+    )
+    lines = proc.stderr.strip().splitlines()
+    assert proc.returncode == 2 and len(lines) == 1 and "Traceback" not in proc.stderr
+    assert "--seeds" in lines[0] and not (tmp_path / "x").exists()
+
+
+@pytest.mark.parametrize(
+    ("option", "value", "needle"),
+    [
+        ("--seeds", "1,1", "distinct"),
+        ("--heights", "0.08,x", "--heights"),
+        ("--iterations", "0", "--iterations"),
+        ("--eval-envs", "0", "--eval-envs"),
+    ],
+)
+def test_bad_values_are_one_line_and_exit_2(tmp_path, capsys, option, value, needle) -> None:
+    argv = {"--seeds": "1", "--iterations": "1", "--out": str(tmp_path / "x")}
+    argv[option] = value
+    flat = [item for pair in argv.items() for item in pair]
+    code, _, err = _run(capsys, "compare", "instructions", *flat)
+    assert code == 2 and needle in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "x").exists()
