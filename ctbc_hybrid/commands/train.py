@@ -55,6 +55,14 @@ def register(commands: argparse._SubParsersAction) -> None:
         help="terrain mix KIND=WEIGHT,... over stairs, slope, discrete, flat (or one KIND); "
         "a flat-only first stage teaches driving before stairs",
     )
+    parser.add_argument(
+        "--no-estimator",
+        action="store_true",
+        help="actor on the observations alone (no velocity estimator)",
+    )
+    parser.add_argument(
+        "--history-length", type=int, default=5, help="estimator input [policy steps]"
+    )
     parser.add_argument("--out", type=Path, required=True, help="run directory")
     parser.add_argument("--resume", action="store_true", help="continue the run in --out")
     parser.add_argument(
@@ -111,6 +119,8 @@ def run(args: argparse.Namespace) -> int:
         seed=args.seed,
         k_ff_schedule=args.k_ff,
         anneal_iterations=args.anneal_iterations,
+        estimator=not args.no_estimator,
+        history_length=args.history_length,
     )
     env_config = EnvConfig(
         num_envs=args.envs,

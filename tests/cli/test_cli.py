@@ -66,6 +66,7 @@ def test_export_refuses_to_overwrite_without_force(tmp_path, capsys) -> None:
         (["profile", "--out", "x.json"], "--step-height"),
         (["train", "--terrain", "lava=1", "--iterations", "1", "--out", "r"], "--terrain='lava'"),
         (["train", "--terrain", "flat=-1", "--iterations", "1", "--out", "r"], "weight >= 0"),
+        (["train", "--history-length", "0", "--iterations", "1", "--out", "r"], "history_length"),
     ],
 )
 def test_bad_input_is_one_line_and_exit_2(tmp_path, argv, needle) -> None:
