@@ -20,6 +20,7 @@ from ctbc_hybrid.commands import (
     export,
     jig,
     model,
+    play,
     profile,
     terrain,
     train,
@@ -52,6 +53,7 @@ def build_parser() -> argparse.ArgumentParser:
     commands.required = True
     for module in (model, profile, jig, terrain, train, evaluate, export, compare, demo, bench):
         module.register(commands)
+    play.register(commands)
     return parser
 
 

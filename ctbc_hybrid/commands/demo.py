@@ -1,9 +1,14 @@
-"""``ctbc demo``: the main job on the embedded default (Tron1), end to end, in about a minute.
+"""``ctbc demo``: the main job on the embedded default (Tron1), end to end, in well under 3 minutes.
 
-What it runs today: builds Tron1 from its spec and checks Pinocchio against MuJoCo; generates the
-optimized lift instruction for a 15 cm step (cold and warm solve times) beside the paper's
-cosine; runs both on the MuJoCo jig when available; draws the profile and the curriculum grid.
-Policy training and evaluation join the demo when a trained policy ships with the package.
+Stages: builds Tron1 from its spec and checks Pinocchio against MuJoCo; generates the optimized
+lift instruction for a 15 cm step (cold and warm solve times) beside the paper's cosine; runs both
+on the MuJoCo jig when available; draws the profile and the curriculum grid. With a trained policy
+(the shipped ``tron1``, or ``--policy NAME|RUN_DIR``) it then evaluates it on the paper protocol
+over a reduced sweep (:data:`DEMO_HEIGHTS`, ``--eval-envs`` per height instead of the protocol's
+100), prints the success table beside the paper's row, writes ``demo_summary.png`` (the optimized
+profile; success vs height with Wilson 95 % intervals and the paper's row) and, where an OpenGL
+backend works, ``demo_climb.mp4`` of one 15 cm climb. Without a policy those stages are skipped
+with one printed line. ``demo.json`` records every result and the wall-clock of every stage.
 """
 
 from __future__ import annotations
@@ -15,16 +20,26 @@ import time
 from pathlib import Path
 from typing import Any
 
+from controllers.instruction import Instruction
 from controllers.instruction_builders import cosine_instruction
 from controllers.lift_optimizer import LiftPlanner, LiftProblem
 from ctbc_hybrid.commands.common import add_force_argument, check_writable
 from ctbc_hybrid.commands.profile import summary
 from models.checks import compare_models
-from models.leg import leg_from_spec
+from models.errors import InvalidValueError
+from models.leg import Leg, leg_from_spec
 from models.loaders import load_mujoco, load_pinocchio
 from models.presets import get_robot
 
 DEMO_STEP = 0.15
+#: Step heights of the demo's reduced evaluation sweep [m] (a subset of the paper's table).
+DEMO_HEIGHTS = (0.08, 0.12, 0.15)
+#: Envs per height of the reduced sweep (the paper protocol uses 100).
+DEMO_EVAL_ENVS = 20
+#: Longest simulated climb in the demo video [s] (a good climb takes about 7 s).
+DEMO_VIDEO_S = 10.0
+#: Shipped policy the demo evaluates when no --policy is given.
+DEMO_POLICY = "tron1"
 
 
 def register(commands: argparse._SubParsersAction) -> None:
@@ -35,28 +50,50 @@ def register(commands: argparse._SubParsersAction) -> None:
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
     parser.add_argument("--out", type=Path, default=Path("ctbc-demo"), help="output folder")
+    parser.add_argument(
+        "--policy",
+        help=f"policy to evaluate: run directory or shipped name (default: the shipped "
+        f"{DEMO_POLICY!r}, skipped when none ships)",
+    )
+    parser.add_argument(
+        "--eval-envs",
+        type=int,
+        default=DEMO_EVAL_ENVS,
+        help="envs per height of the reduced evaluation sweep (paper protocol: 100)",
+    )
+    parser.add_argument("--no-video", action="store_true", help="skip demo_climb.mp4")
     add_force_argument(parser)
     parser.set_defaults(handler=run_demo)
 
 
 def run_demo(args: argparse.Namespace) -> int:
-    """Run every stage, print a summary table, write ``OUT/demo.json`` and PNGs."""
+    """Run every stage, print a summary table, write ``OUT/demo.json``, PNGs and the MP4."""
     from ctbc_hybrid.profile_plot import plot_instructions
     from ctbc_hybrid.terrain_plot import plot_grid
     from models.terrain_grid import CurriculumGrid
 
+    if args.eval_envs < 1:
+        raise InvalidValueError("--eval-envs", args.eval_envs, ">= 1")
+    run_dir = _policy_dir(args.policy)
     out: Path = args.out
     files = {
         "report": out / "demo.json",
         "profile": out / "demo_profile.png",
         "grid": out / "demo_curriculum.png",
     }
+    if run_dir is not None:
+        files["summary"] = out / "demo_summary.png"
+        if not args.no_video:
+            files["video"] = out / "demo_climb.mp4"
     check_writable(list(files.values()), args.force)
     start = time.perf_counter()
+    stages: dict[str, float] = {}
+    clock = _Clock(stages)
     report: dict[str, Any] = {}
     spec = get_robot("tron1")
     check = compare_models(load_pinocchio(spec), load_mujoco(spec), samples=100)
     report["model"] = {"robot": spec.name, "total_mass_kg": spec.total_mass, **check}
+    clock.lap("model")
 
     leg = leg_from_spec(spec, "L")
     planner = LiftPlanner.for_robot(spec, "L")
@@ -71,6 +108,7 @@ def run_demo(args: argparse.Namespace) -> int:
         "cold_solve_ms": round(1000 * cold.solve_time_s, 1),
         "warm_solve_ms (h + 5 mm)": round(1000 * warm.solve_time_s, 1),
     }
+    clock.lap("instruction")
     try:
         from learning.jig import run_jig
     except ImportError:  # the jig lands with the instructions issue
@@ -80,12 +118,157 @@ def run_demo(args: argparse.Namespace) -> int:
             name: run_jig(spec, ins).to_dict()
             for name, ins in (("optimized", optimized), ("cosine", cosine))
         }
+    clock.lap("jig")
     plot_instructions([cosine, optimized], leg, files["profile"], title="Tron1, 15 cm step")
     plot_grid(CurriculumGrid(), files["grid"])
+    clock.lap("pictures")
+    if run_dir is None:
+        report["policy"] = f"no shipped policy {DEMO_POLICY!r}: evaluation and video skipped"
+    else:
+        _policy_stages(report, run_dir, args, files, optimized, leg, clock)
+    report["stages_s"] = stages
     report["wall_clock_s"] = round(time.perf_counter() - start, 2)
     files["report"].write_text(json.dumps(report, indent=2, default=str) + "\n")
     _print_summary(report, files)
     return 0
+
+
+class _Clock:
+    """Wall-clock per stage into ``stages`` [s]."""
+
+    def __init__(self, stages: dict[str, float]) -> None:
+        self.stages = stages
+        self.last = time.perf_counter()
+
+    def lap(self, name: str) -> None:
+        now = time.perf_counter()
+        self.stages[name] = round(now - self.last, 2)
+        self.last = now
+
+
+def _policy_dir(name: str | None) -> Path | None:
+    """The run directory to evaluate: ``--policy`` (must resolve), else the shipped default."""
+    from learning.evaluation import resolve_policy
+    from learning.policies import policy_dir
+
+    if name is not None:
+        return resolve_policy(name)
+    return policy_dir(DEMO_POLICY)
+
+
+def _policy_stages(
+    report: dict[str, Any],
+    run_dir: Path,
+    args: argparse.Namespace,
+    files: dict[str, Path],
+    optimized: Instruction,
+    leg: Leg,
+    clock: _Clock,
+) -> None:
+    """Load, evaluate on the reduced sweep, draw the summary, render the climb."""
+    from learning.evaluation import PAPER_CTBC_ROW, PAPER_HEIGHTS, Protocol, evaluate, load_policy
+
+    policy = load_policy(run_dir)
+    report["policy"] = {
+        "run_dir": str(run_dir),
+        "robot": policy.spec.name,
+        "variant": policy.train_config.variant,
+        "iteration": policy.iteration,
+        "k_ff": policy.k_ff,
+    }
+    clock.lap("policy_load")
+    protocol = dataclasses.replace(Protocol(), envs=args.eval_envs)
+    result = evaluate(policy, DEMO_HEIGHTS, protocol)
+    result["reduced_sweep"] = (
+        f"{args.eval_envs} envs per height at {len(DEMO_HEIGHTS)} heights (the paper protocol: "
+        f"100 envs at {len(PAPER_HEIGHTS)} heights)"
+    )
+    paper = {h: v for h, v in zip(PAPER_HEIGHTS, PAPER_CTBC_ROW, strict=True)}
+    result["paper_ctbc_percent"] = {f"{h:g}": paper.get(h) for h in DEMO_HEIGHTS}
+    report["evaluation"] = result
+    clock.lap("evaluation")
+    _plot_summary(files["summary"], optimized, leg, result, paper)
+    clock.lap("summary_png")
+    if "video" not in files:
+        report["video"] = {"skipped": "--no-video"}
+        return
+    from ctbc_hybrid.video import render_climb
+
+    try:
+        video = render_climb(policy, files["video"], DEMO_STEP, seconds=DEMO_VIDEO_S)
+    except Exception as exc:  # a broken GL driver or ffmpeg must not cost the demo's results
+        report["video"] = {"skipped": f"rendering failed: {type(exc).__name__}: {exc}"}
+    else:
+        report["video"] = video.to_dict() if video.path else {"skipped": video.reason}
+    clock.lap("video")
+
+
+def _plot_summary(
+    path: Path,
+    instruction: Instruction,
+    leg: Leg,
+    result: dict[str, Any],
+    paper: dict[float, int],
+) -> None:
+    """Left: the optimized lift over the step; right: success vs height beside the paper."""
+    import numpy as np
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    from ctbc_hybrid.profile_plot import SNAPSHOTS, _draw_leg, _step_patches
+
+    fig = Figure(figsize=(11.0, 4.6), constrained_layout=True)
+    FigureCanvasAgg(fig)
+    left, right = fig.subplots(1, 2, gridspec_kw={"width_ratios": [1.2, 1]})
+    ins = instruction
+    x_max = float(max(ins.wheel_x.max(), ins.base_x.max()) + 0.3)
+    x_min = float(min(ins.wheel_x.min(), ins.base_x.min()) - 0.3)
+    _step_patches(left, ins, x_max)
+    left.plot(ins.wheel_x, ins.wheel_z, color="tab:blue", lw=1, label="wheel centre")
+    left.plot(ins.base_x, ins.base_z, color="0.3", lw=1, ls="--", label="base")
+    for i, index in enumerate(np.linspace(0, len(ins.t) - 1, SNAPSHOTS).astype(int)):
+        f = i / (SNAPSHOTS - 1)
+        _draw_leg(left, leg, ins, int(index), (0.1 + 0.8 * f, 0.2, 0.9 - 0.8 * f))
+    left.set_xlim(x_min, x_max)
+    left.set_ylim(-0.05, float(ins.base_z.max()) + 0.1)
+    left.set_aspect("equal")
+    left.set_xlabel("x [m]")
+    left.set_ylabel("z [m]")
+    left.legend(fontsize=7, loc="upper left")
+    left.set_title(
+        f"optimized lift, {100 * ins.step.height:.0f} cm step, {ins.speed} m/s: clearance "
+        f"{100 * ins.min_clearance:.1f} cm, solved in {1000 * ins.solver.solve_time_s:.0f} ms",
+        fontsize=9,
+    )
+    rows = result["rows"]
+    heights = np.array([100 * r["height_m"] for r in rows])
+    rate = np.array([100 * r["rate"] for r in rows])
+    lo = np.array([100 * r["ci95"][0] for r in rows])
+    hi = np.array([100 * r["ci95"][1] for r in rows])
+    n = rows[0]["envs"] if rows else 0
+    right.errorbar(
+        heights,
+        rate,
+        yerr=[rate - lo, hi - rate],
+        fmt="o-",
+        capsize=4,
+        color="tab:blue",
+        label=f"this policy ({result['variant']}, it {result['iteration']}), "
+        f"{n} envs/height, Wilson 95 %",
+    )
+    known = [(100 * r["height_m"], paper[r["height_m"]]) for r in rows if r["height_m"] in paper]
+    if known:
+        px, py = zip(*known, strict=True)
+        right.plot(px, py, "s--", color="tab:red", label="paper, CTBC (100 envs)")
+    right.set_xlabel("step height [cm]")
+    right.set_ylabel("success [%]")
+    right.set_ylim(-5, 105)
+    right.set_xticks(heights)
+    right.grid(alpha=0.3)
+    right.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.14), ncols=1)
+    right.set_title("success vs step height (paper protocol, DR on, reduced sweep)", fontsize=9)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110, format="png")
 
 
 def _print_summary(report: dict[str, Any], files: dict[str, Path]) -> None:
@@ -117,5 +300,38 @@ def _print_summary(report: dict[str, Any], files: dict[str, Path]) -> None:
             )
     else:
         print(f"| jig | {jig} |")
-    print(f"| time | {report['wall_clock_s']} s |")
-    print("files: " + ", ".join(str(p) for p in files.values()))
+    policy = report["policy"]
+    if isinstance(policy, str):
+        print(f"| policy | {policy} |")
+    else:
+        result = report["evaluation"]
+        rates = ", ".join(
+            f"{100 * r['height_m']:g} cm {r['successes']}/{r['envs']}" for r in result["rows"]
+        )
+        print(
+            f"| policy {policy['run_dir']} | {policy['variant']}, iteration "
+            f"{policy['iteration']}, k_ff {policy['k_ff']:.3g}; success {rates} |"
+        )
+        video = report["video"]
+        if "skipped" in video:
+            print(f"| video | skipped: {video['skipped']} |")
+        else:
+            print(
+                f"| video, {100 * video['step_height']:g} cm | {video['frames']} frames at "
+                f"{video['fps']:g} fps ({video['backend']}), climb {video['outcome']} |"
+            )
+    stages = ", ".join(f"{name} {seconds} s" for name, seconds in report["stages_s"].items())
+    print(f"| time | {report['wall_clock_s']} s ({stages}) |")
+    if not isinstance(policy, str):
+        from learning.evaluation import markdown_table
+
+        result = report["evaluation"]
+        paper = tuple(result["paper_ctbc_percent"].values())
+        print()
+        print(
+            f"Success by step height, paper protocol (DR on, 0.5 m/s, 5 steps, tread 0.30 m), "
+            f"reduced sweep: {result['reduced_sweep']}:"
+        )
+        print(markdown_table(result, paper if None not in paper else None), end="")
+    written = [p for name, p in files.items() if name != "video" or "path" in report["video"]]
+    print("files: " + ", ".join(str(p) for p in written))

@@ -1,0 +1,162 @@
+"""``ctbc demo`` with a policy, the climb video and ``ctbc play``."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from PIL import Image
+
+from ctbc_hybrid.cli import main
+from ctbc_hybrid.commands import demo
+
+RUN = Path(__file__).resolve().parents[2] / "checkpoints" / "tron1-ctbc-s1-normal"
+
+
+@pytest.fixture(scope="module")
+def policy():
+    from learning.evaluation import load_policy
+
+    return load_policy(RUN)
+
+
+def gl_or_skip() -> None:
+    from ctbc_hybrid.video import find_gl_backend
+
+    backend, _, reason = find_gl_backend()
+    if backend is None:
+        pytest.skip(reason)
+
+
+def frame_count(path: Path) -> tuple[int, tuple[int, ...]]:
+    import imageio.v2 as imageio
+
+    with imageio.get_reader(path, format="FFMPEG") as reader:
+        frames = [frame.shape for frame in reader]
+    return len(frames), frames[0]
+
+
+def test_demo_evaluates_the_policy_and_writes_summary_and_video(
+    tmp_path, capsys, monkeypatch
+) -> None:
+    monkeypatch.setattr(demo, "DEMO_VIDEO_S", 0.1)  # 6 frames: the test checks the plumbing
+    argv = ["demo", "--out", str(tmp_path), "--policy", str(RUN), "--eval-envs", "2"]
+    assert main(argv) == 0
+    out = capsys.readouterr().out
+    assert "reduced sweep: 2 envs per height" in out and "| paper, CTBC (%) |" in out
+    report = json.loads((tmp_path / "demo.json").read_text())
+    rows = report["evaluation"]["rows"]
+    assert [r["height_m"] for r in rows] == list(demo.DEMO_HEIGHTS)
+    assert all(r["envs"] == 2 and 0 <= r["successes"] <= r["envs"] for r in rows)
+    assert report["policy"]["iteration"] > 0
+    for stage in ("model", "instruction", "jig", "pictures", "evaluation", "summary_png"):
+        assert report["stages_s"][stage] >= 0
+    with Image.open(tmp_path / "demo_summary.png") as image:
+        image.verify()
+        assert image.format == "PNG" and image.size[0] > image.size[1] > 200
+    video = report["video"]
+    if "skipped" in video:
+        assert not (tmp_path / "demo_climb.mp4").exists()
+        pytest.skip(f"video: {video['skipped']}")
+    assert video["frames"] == 6 and video["size"] == [640, 480]
+    assert frame_count(tmp_path / "demo_climb.mp4") == (6, (480, 640, 3))
+
+
+def test_demo_without_a_shipped_policy_says_so_and_skips(tmp_path, capsys, monkeypatch) -> None:
+    monkeypatch.setattr("learning.policies.policy_dir", lambda name, root=None: None)
+    assert main(["demo", "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert out.count("no shipped policy 'tron1'") == 1
+    report = json.loads((tmp_path / "demo.json").read_text())
+    assert "evaluation" not in report and not (tmp_path / "demo_summary.png").exists()
+
+
+def test_demo_rejects_a_bad_policy_before_running(tmp_path, capsys) -> None:
+    assert main(["demo", "--out", str(tmp_path), "--policy", str(tmp_path / "nope")]) == 2
+    assert "--policy" in capsys.readouterr().err
+    assert not (tmp_path / "demo.json").exists()
+
+
+def test_render_climb_writes_one_frame_per_policy_step(tmp_path, policy) -> None:
+    from ctbc_hybrid.video import render_climb
+
+    video = render_climb(policy, tmp_path / "climb.mp4", 0.12, seconds=0.3, size=(160, 120))
+    if video.path is None:
+        pytest.skip(video.reason)
+    assert video.fps == 50 and video.frames == 16 and video.outcome == "running"
+    assert frame_count(video.path) == (16, (120, 160, 3))
+    assert not list(tmp_path.glob(".*"))  # the temporary file was renamed
+
+
+def test_play_writes_a_video_headless(tmp_path, capsys) -> None:
+    gl_or_skip()
+    path = tmp_path / "play.mp4"
+    argv = ["play", "--policy", str(RUN), "--video", str(path), "--seconds", "0.1"]
+    assert main([*argv, "--width", "160", "--video-height", "120"]) == 0
+    assert json.loads(capsys.readouterr().out)["frames"] == 6
+    assert frame_count(path)[0] == 6
+    assert main([*argv, "--width", "160", "--video-height", "120"]) == 2  # exists, no --force
+
+
+def test_play_without_display_or_video_is_one_line_and_exit_2(tmp_path) -> None:
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
+    out = subprocess.run(
+        [sys.executable, "-m", "ctbc_hybrid.cli", "play", "--policy", str(RUN)],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+        env=env,
+    )
+    assert out.returncode == 2
+    lines = out.stderr.strip().splitlines()
+    assert len(lines) == 1 and "--video" in lines[0] and "DISPLAY" in lines[0]
+
+
+def test_render_climb_without_gl_returns_the_reason(tmp_path, policy, monkeypatch) -> None:
+    import ctbc_hybrid.video as video
+
+    monkeypatch.setattr(video, "find_gl_backend", lambda: (None, None, "no GL in this test"))
+    result = video.render_climb(policy, tmp_path / "climb.mp4")
+    assert result.path is None and result.reason == "no GL in this test"
+    assert not (tmp_path / "climb.mp4").exists()
+
+
+def test_view_climb_syncs_every_policy_step_and_restarts(policy, monkeypatch) -> None:
+    import contextlib
+
+    import mujoco.viewer
+
+    import ctbc_hybrid.video as video
+
+    class FakeViewer:
+        def __init__(self) -> None:
+            self.cam = mujoco.MjvCamera()
+            self.syncs = 0
+
+        def is_running(self) -> bool:
+            return self.syncs < 12
+
+        def lock(self):
+            return contextlib.nullcontext()
+
+        def sync(self) -> None:
+            self.syncs += 1
+
+        def __enter__(self):
+            return self
+
+        def __exit__(self, *exc) -> None:
+            pass
+
+    fake = FakeViewer()
+    monkeypatch.setattr(mujoco.viewer, "launch_passive", lambda model, data: fake)
+    monkeypatch.setattr(video, "TAIL_S", 0.0)
+    # 0.1 s attempts: the initial frame and 5 steps each, then a restart on the same env.
+    short = dataclasses.replace(video.WATCH_PROTOCOL, time_limit=0.1)
+    assert video.view_climb(policy, 0.12, protocol=short) == 2 and fake.syncs == 12
+    assert fake.cam.type == mujoco.mjtCamera.mjCAMERA_TRACKING
