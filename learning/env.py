@@ -45,7 +45,6 @@ from learning.observations import (
     scan_points,
 )
 from learning.randomization import DomainRandomizer
-from learning.rewards import tracking_potentials
 from learning.terrain_batch import BatchTerrain
 from models import names
 from models.errors import InvalidValueError
@@ -227,7 +226,7 @@ class ClimbEnv:
         s.air_time[ids] = 0.0
         self._read_state(np.zeros((self.num_envs, 2, 3)), ids)
         # The potential-based terms are 0 on the first step after a reset.
-        potential = tracking_potentials(s, self.reward_config.tracking_sharpness)[ids]
+        potential = self.reward_config.potentials(s)[ids]
         s.potential[ids], s.potential_prev[ids] = potential, potential
 
     # --- stepping ------------------------------------------------------------------------
@@ -292,7 +291,7 @@ class ClimbEnv:
             bool, and info with ``time_outs`` (N,) bool, ``reward_terms`` {name: (N,)},
             ``nonfinite_resets`` (total so far).
         """
-        from learning.rewards import compute_rewards, tracking_potentials
+        from learning.rewards import compute_rewards
 
         cfg, s = self.config, self.state
         a_pi = np.clip(np.asarray(actions, dtype=float), -cfg.action_clip, cfg.action_clip)
@@ -322,7 +321,7 @@ class ClimbEnv:
         force_xy = self.obstacle_force_xy()
         self.trigger.step(np.where(finite[:, None], force_xy, 0.0))
         s.potential_prev[:] = s.potential
-        s.potential[:] = tracking_potentials(s, self.reward_config.tracking_sharpness)
+        s.potential[:] = self.reward_config.potentials(s)
         reward, terms = compute_rewards(s, self.reward_config, self.penalty_scale)
         # Per-step rewards are weight x term x dt (legged_gym's convention, which the paper's
         # coefficients come from), so episode returns do not depend on the control rate.

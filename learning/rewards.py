@@ -69,6 +69,10 @@ class RewardConfig:
         tracking_sharpness: The 20 of the velocity kernels exp(-20 e^2) and exp(-20 |e|)
             (paper, Table II); legged_gym's exp(-e^2 / 0.25) is 4. A sharp kernel gives a robot
             standing at a 0.65 m/s command exp(-8.5) = 2e-4: no gradient toward driving.
+        yaw_tracking_sharpness: The 20 of the yaw-rate kernel exp(-20 |e|) (paper, Table II).
+            At 20 a robot yawing at 0.5 rad/s earns exp(-10) = 5e-5 whether it corrects or
+            not, so yaw control is never discovered on a CPU budget (measured: 0.5 rad/s mean
+            |yaw rate| after 10 min on flat ground); 4 gives 0.14 there and 0.67 at 0.1 rad/s.
         nominal_foot_sigma_z: sigma_z of "nominal foot position" [m]; sqrt(0.005), LimX's
             wheel-foot config (their sigma is sigma^2).
         nominal_foot_sigma_v: sigma_v [command units]; sqrt(0.5), LimX's wheel-foot config.
@@ -124,6 +128,7 @@ class RewardConfig:
     dof_pos_limits: float = -2.0
     # Formula parameters
     tracking_sharpness: float = TRACKING_SHARPNESS
+    yaw_tracking_sharpness: float = TRACKING_SHARPNESS
     nominal_foot_sigma_z: float = math.sqrt(0.005)
     nominal_foot_sigma_v: float = math.sqrt(0.5)
     nominal_foot_z: float | None = None
@@ -155,16 +160,24 @@ class RewardConfig:
         if not all(lo < hi for lo, hi in zip(self.leg_lower, self.leg_upper, strict=True)):
             raise InvalidValueError("leg_lower", self.leg_lower, "< leg_upper per joint", "swap")
 
+    def potentials(self, state: EnvState) -> np.ndarray:
+        """:func:`tracking_potentials` with this config's kernel sharpness."""
+        return tracking_potentials(state, self.tracking_sharpness, self.yaw_tracking_sharpness)
+
     def stage2(self) -> RewardConfig:
         """This config with the "same foot x position" weight of the paper's Stage II."""
         return dataclasses.replace(self, same_foot_x_position=STAGE2_SAME_FOOT_X)
 
 
-def tracking_potentials(state: EnvState, sharpness: float = TRACKING_SHARPNESS) -> np.ndarray:
+def tracking_potentials(
+    state: EnvState,
+    sharpness: float = TRACKING_SHARPNESS,
+    yaw_sharpness: float = TRACKING_SHARPNESS,
+) -> np.ndarray:
     """Potentials ``(phi_x, phi_y, phi_w)`` of the "pb" terms: the tracking kernels, (N, 3).
 
-    ``sharpness`` is the kernel's 20 in exp(-20 e^2) (paper, Table II; ``RewardConfig``'s
-    ``tracking_sharpness``).
+    ``sharpness`` is the 20 in exp(-20 e^2) and ``yaw_sharpness`` the 20 in exp(-20 |e|)
+    (paper, Table II; ``RewardConfig``'s ``tracking_sharpness``, ``yaw_tracking_sharpness``).
 
     The env stores these in ``state.potential`` every step and the previous step's in
     ``state.potential_prev``; on reset it must set ``potential_prev = potential`` so the pb terms
@@ -173,7 +186,7 @@ def tracking_potentials(state: EnvState, sharpness: float = TRACKING_SHARPNESS) 
     velocity = np.column_stack([state.base_lin_vel[:, :2], state.base_ang_vel[:, 2]])
     err = state.commands - velocity
     phi_xy = np.exp(-sharpness * err[:, :2] ** 2)
-    phi_w = np.exp(-sharpness * np.abs(err[:, 2]))
+    phi_w = np.exp(-yaw_sharpness * np.abs(err[:, 2]))
     return np.column_stack([phi_xy, phi_w])
 
 
@@ -293,11 +306,11 @@ RewardTerm = Callable[[EnvState, RewardConfig], np.ndarray]
 
 #: Table II, in its order: name -> unweighted term per env, (N,).
 REWARD_TERMS: dict[str, RewardTerm] = {
-    "lin_vel_tracking_x": lambda s, c: tracking_potentials(s, c.tracking_sharpness)[:, 0],
-    "lin_vel_tracking_y": lambda s, c: tracking_potentials(s, c.tracking_sharpness)[:, 1],
+    "lin_vel_tracking_x": lambda s, c: c.potentials(s)[:, 0],
+    "lin_vel_tracking_y": lambda s, c: c.potentials(s)[:, 1],
     "lin_vel_tracking_x_pb": lambda s, c: _pb(s, 0),
     "lin_vel_tracking_y_pb": lambda s, c: _pb(s, 1),
-    "ang_vel_tracking": lambda s, c: tracking_potentials(s, c.tracking_sharpness)[:, 2],
+    "ang_vel_tracking": lambda s, c: c.potentials(s)[:, 2],
     "ang_vel_tracking_pb": lambda s, c: _pb(s, 2),
     "tracking_target_pos": _tracking_target_pos,
     "feet_air_time": _feet_air_time,

@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 from pathlib import Path
+from typing import Any
 
 from ctbc_hybrid.commands.common import add_robot_arguments, robot_from_args
 from models.errors import InvalidValueError
@@ -56,6 +58,14 @@ def register(commands: argparse._SubParsersAction) -> None:
         "a flat-only first stage teaches driving before stairs",
     )
     parser.add_argument(
+        "--reward",
+        action="append",
+        default=[],
+        metavar="FIELD=VALUE",
+        help="override a RewardConfig weight or parameter (default: the paper's Table II), "
+        "e.g. --reward yaw_tracking_sharpness=4",
+    )
+    parser.add_argument(
         "--no-estimator",
         action="store_true",
         help="actor on the observations alone (no velocity estimator)",
@@ -99,6 +109,34 @@ def terrain_weights(text: str) -> tuple[float, float, float, float]:
     return (w[0], w[1], w[2], w[3])
 
 
+def reward_config(items: list[str]) -> Any:
+    """A ``RewardConfig`` with ``FIELD=VALUE`` overrides (numbers only).
+
+    Raises:
+        InvalidValueError: An unknown field (with the closest names) or a value that is not a
+            number.
+    """
+    import difflib
+
+    from learning.rewards import RewardConfig
+
+    numeric = {
+        f.name for f in dataclasses.fields(RewardConfig) if f.name not in ("leg_lower", "leg_upper")
+    }
+    values: dict[str, Any] = {}
+    for item in items:
+        name, _, value = item.partition("=")
+        if name not in numeric:
+            close = difflib.get_close_matches(name, sorted(numeric), n=3)
+            hint = f"did you mean {', '.join(close)}?" if close else "see learning/rewards.py"
+            raise InvalidValueError("--reward", name, "a RewardConfig field", hint)
+        try:
+            values[name] = float(value)
+        except ValueError:
+            raise InvalidValueError("--reward", item, "FIELD=NUMBER") from None
+    return RewardConfig(**values)
+
+
 def run(args: argparse.Namespace) -> int:
     """Build env and instructions (or reload them when resuming) and train."""
     from controllers.instruction import Instruction
@@ -127,6 +165,7 @@ def run(args: argparse.Namespace) -> int:
         seed=args.seed,
         stage2=args.stage2,
         terrain=TerrainConfig(weights=terrain_weights(args.terrain)),
+        rewards=reward_config(args.reward),
     )
     if args.resume:
         # The exact configuration of the run, not the command line's.

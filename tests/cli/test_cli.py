@@ -67,6 +67,8 @@ def test_export_refuses_to_overwrite_without_force(tmp_path, capsys) -> None:
         (["train", "--terrain", "lava=1", "--iterations", "1", "--out", "r"], "--terrain='lava'"),
         (["train", "--terrain", "flat=-1", "--iterations", "1", "--out", "r"], "weight >= 0"),
         (["train", "--history-length", "0", "--iterations", "1", "--out", "r"], "history_length"),
+        (["train", "--reward", "yaw_sharpness=4", "--iterations", "1", "--out", "r"], "did you"),
+        (["train", "--reward", "base_height=high", "--iterations", "1", "--out", "r"], "NUMBER"),
     ],
 )
 def test_bad_input_is_one_line_and_exit_2(tmp_path, argv, needle) -> None:

@@ -398,3 +398,8 @@ def test_tracking_sharpness_sets_the_kernel_of_terms_and_potentials():
     assert term("lin_vel_tracking_x", state, soft)[0] == pytest.approx(math.exp(-4 * 0.25))
     assert term("lin_vel_tracking_x", state)[0] == pytest.approx(math.exp(-20 * 0.25))
     assert tracking_potentials(state, 4.0)[0, 0] == pytest.approx(math.exp(-1.0))
+    state.commands[0] = [0.0, 0.0, 0.5]
+    yaw = RewardConfig(yaw_tracking_sharpness=4.0)
+    assert term("ang_vel_tracking", state, yaw)[0] == pytest.approx(math.exp(-2.0))
+    assert term("lin_vel_tracking_x", state, yaw)[0] == pytest.approx(1.0)
+    assert yaw.potentials(state)[0, 2] == pytest.approx(math.exp(-2.0))
