@@ -266,6 +266,8 @@ def evaluate(
         )
     return {
         "protocol": dataclasses.asdict(protocol),
+        "robot": policy.spec.name,
+        "trained_on": policy.record.get("robot", {}).get("name", policy.spec.name),
         "iteration": policy.iteration,
         "k_ff": policy.k_ff,
         "variant": policy.train_config.variant,
@@ -371,8 +373,11 @@ def markdown_table(result: dict[str, Any], paper_row: tuple[int, ...] | None = N
     head = "| | " + " | ".join(f"{100 * h:g} cm" for h in heights) + " |"
     lines = [head, "|---" * (len(heights) + 1) + "|"]
     ours = [f"{r['successes']}/{r['envs']} ({100 * r['rate']:.0f} %)" for r in result["rows"]]
+    on = ""
+    if result.get("robot") and result.get("robot") != result.get("trained_on"):
+        on = f", {result['trained_on']} policy on {result['robot']}"
     lines.append(
-        f"| this policy ({result['variant']}, it {result['iteration']}) | "
+        f"| this policy ({result['variant']}, it {result['iteration']}{on}) | "
         + " | ".join(ours)
         + " |"
     )

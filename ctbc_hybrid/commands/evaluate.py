@@ -26,6 +26,18 @@ def register(commands: argparse._SubParsersAction) -> None:
         help="paper: success by step height; tracking: held speed per command on flat ground",
     )
     parser.add_argument("--speeds", help="tracking: comma-separated commands [m/s]")
+    parser.add_argument(
+        "--robot",
+        help="evaluate on another robot preset (zero-shot transfer; default: the policy's own)",
+    )
+    parser.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="FIELD=VALUE",
+        help="override a RobotSpec field of the evaluated robot, e.g. --set wheel_radius=0.10",
+    )
     parser.add_argument("--heights", help="comma-separated step heights [m] (default: 8-22 cm)")
     parser.add_argument("--envs", type=int, default=100)
     parser.add_argument("--seed", type=int, default=0)
@@ -55,6 +67,17 @@ def run(args: argparse.Namespace) -> int:
     if args.envs < 1:
         raise InvalidValueError("--envs", args.envs, ">= 1")
     policy = load_policy(args.policy)
+    if args.robot or args.overrides:
+        from models.presets import robot_from_cli
+        from models.robot_spec import parse_overrides, validate
+
+        spec = (
+            robot_from_cli(args.robot, args.overrides)
+            if args.robot
+            else policy.spec.replace(**parse_overrides(args.overrides))
+        )
+        validate(spec)
+        policy = dataclasses.replace(policy, spec=spec)
     if args.protocol == "tracking":
         from learning.evaluation import TRACKING_SPEEDS, evaluate_tracking, tracking_table
 

@@ -30,3 +30,13 @@ def test_eval_cli_tracking_writes_json(tmp_path, capsys) -> None:
     assert "| 0.5 |" in capsys.readouterr().out
     assert json.loads(out.read_text())["rows"][0]["envs"] == 3
     assert main([*argv[:-1], "fast", "--envs", "3"]) == 2
+
+
+def test_eval_on_another_robot_is_labelled_zero_shot(tmp_path, capsys) -> None:
+    out = tmp_path / "r0.json"
+    argv = ["eval", "--policy", str(RUN), "--robot", "r0", "--heights", "0.05", "--envs", "2"]
+    assert main([*argv, "--json", str(out)]) == 0
+    assert "tron1 policy on r0" in capsys.readouterr().out
+    result = json.loads(out.read_text())
+    assert result["robot"] == "r0" and result["trained_on"] == "tron1"
+    assert main([*argv[:5], "--set", "wheel_radius=-1", "--envs", "2"]) == 2
