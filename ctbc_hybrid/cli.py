@@ -22,6 +22,7 @@ from ctbc_hybrid.commands import (
     model,
     play,
     profile,
+    results,
     terrain,
     train,
 )
@@ -54,6 +55,7 @@ def build_parser() -> argparse.ArgumentParser:
     for module in (model, profile, jig, terrain, train, evaluate, export, compare, demo, bench):
         module.register(commands)
     play.register(commands)
+    results.register(commands)
     return parser
 
 

@@ -1,0 +1,122 @@
+"""``ctbc results``: regenerate ``docs/RESULTS.md`` (every table and figure) in one command.
+
+``ctbc results --force`` re-evaluates the shipped ``tron1`` policy (paper protocol, tracking,
+zero-shot on r0), reruns the jig comparison for tron1 and r0, includes ``--compare DIR``
+folders, and writes ``docs/RESULTS.md``, ``docs/RESULTS.json`` and ``docs/results/*.png``.
+See :mod:`ctbc_hybrid.results`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import shlex
+import time
+from pathlib import Path
+
+from ctbc_hybrid.commands.common import add_force_argument, check_writable
+
+
+def register(commands: argparse._SubParsersAction) -> None:
+    """Add ``results``."""
+    from ctbc_hybrid import results
+
+    parser = commands.add_parser(
+        "results",
+        help="regenerate docs/RESULTS.md: every table and figure, with the command, date and "
+        "wall-clock of each and the machine",
+        description="Evaluate the shipped policy (paper protocol, velocity tracking, zero-shot "
+        "on other robots), compare the instructions on the jig, include ctbc compare folders, "
+        "and write one Markdown file (never edited by hand), its figures in a folder named "
+        "after it and a JSON file with every number. Small options (--envs 2 --heights 0.08 "
+        "--speeds 0.5 --jig-heights 0.08) make a quick smoke run.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    parser.add_argument(
+        "--policy",
+        help=f"run directory or shipped name; none: the shipped {results.DEFAULT_POLICY!r}, and "
+        "when none ships the policy sections say 'not available'",
+    )
+    parser.add_argument(
+        "--compare",
+        dest="compare_dirs",
+        type=Path,
+        nargs="+",
+        action="extend",
+        default=[],
+        metavar="DIR",
+        help="ctbc compare output folders to include (compare_instructions/ablations.md, .png)",
+    )
+    parser.add_argument("--envs", type=int, default=100, help="envs per height and per speed")
+    parser.add_argument(
+        "--heights", help="section 1: comma-separated step heights [m]; none: the paper's 8-22 cm"
+    )
+    parser.add_argument(
+        "--speeds", help="section 2: comma-separated commands [m/s]; none: 0.3,0.5,0.8,1.0"
+    )
+    parser.add_argument("--seed", type=int, default=0, help="seed of every evaluation")
+    parser.add_argument(
+        "--transfer-robots",
+        default=",".join(results.TRANSFER_ROBOTS),
+        help="section 3: comma-separated robot presets the policy is tried on zero-shot",
+    )
+    parser.add_argument(
+        "--transfer-heights",
+        default=",".join(str(h) for h in results.TRANSFER_HEIGHTS),
+        help="section 3: comma-separated step heights [m]",
+    )
+    parser.add_argument(
+        "--jig-robots",
+        default=",".join(results.JIG_ROBOTS),
+        help="section 4: comma-separated robot presets of the jig comparison",
+    )
+    parser.add_argument(
+        "--jig-heights",
+        default=results.JIG_HEIGHTS,
+        help="section 4: step heights LO:HI:STEP or one number [m] (as ctbc jig compare)",
+    )
+    parser.add_argument(
+        "--out",
+        type=Path,
+        default=results.DEFAULT_OUT,
+        help="Markdown file; OUT.json and the figures folder (docs/results/) go next to it",
+    )
+    add_force_argument(parser)
+    parser.set_defaults(handler=run)
+
+
+def _names(text: str) -> tuple[str, ...]:
+    return tuple(part.strip() for part in text.split(",") if part.strip())
+
+
+def run(args: argparse.Namespace) -> int:
+    """Validate, refuse existing outputs without --force, compute, write, print a summary."""
+    from ctbc_hybrid import results
+
+    settings = results.ResultsSettings(
+        policy=args.policy,
+        compare_dirs=tuple(args.compare_dirs),
+        envs=args.envs,
+        heights=results.parse_floats("--heights", args.heights, ()),
+        speeds=results.parse_floats("--speeds", args.speeds, ()),
+        seed=args.seed,
+        transfer_robots=_names(args.transfer_robots),
+        transfer_heights=results.parse_floats(
+            "--transfer-heights", args.transfer_heights, results.TRANSFER_HEIGHTS
+        ),
+        jig_robots=_names(args.jig_robots),
+        jig_heights=args.jig_heights,
+        out=args.out,
+        command="ctbc " + shlex.join(getattr(args, "argv", ["results"])),
+    )
+    start = time.perf_counter()
+    plan = results.plan(settings)
+    check_writable(list(plan.outputs.values()), args.force)
+    report = results.generate(plan)
+    for section in report["sections"].values():
+        state = "ok" if section["available"] else f"not available: {section['unavailable']}"
+        print(f"{section['title']}: {state} ({section['wall_clock_s']:g} s)")
+    print(
+        f"wrote {plan.settings.out}, {plan.json_path} and {len(report['figures'])} figures in "
+        f"{plan.figures_dir} ({time.perf_counter() - start:.1f} s)"
+    )
+    return 0

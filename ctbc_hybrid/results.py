@@ -1,0 +1,872 @@
+"""``docs/RESULTS.md``: every results table and figure of the project, made by one command.
+
+``ctbc results`` calls the same library functions as the commands that make each table alone
+and writes one Markdown file (never edited by hand), its figures in a folder next to it
+(``docs/RESULTS.md`` -> ``docs/results/*.png``) and ``RESULTS.json`` beside it with every number
+the tables show. Sections:
+
+1. the shipped policy under the paper protocol (:func:`learning.evaluation.evaluate`, as
+   ``ctbc eval``), with the policy's ``provenance.json`` when its folder has one;
+2. flat-ground velocity tracking (:func:`learning.evaluation.evaluate_tracking`, as
+   ``ctbc eval --protocol tracking``);
+3. zero-shot transfer: the same policy on other robot presets (as ``ctbc eval --robot``);
+4. the instruction methods on the jig per robot (as ``ctbc jig compare``);
+5. the tables and figures of finished ``ctbc compare`` folders (``--compare DIR``).
+
+Every part records the exact ``ctbc ...`` command that regenerates its table alone, its date
+and its wall-clock; the file's top gives the machine. A missing piece (no shipped policy, no
+``--compare``) becomes one ``not available: <reason>`` line under its heading.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import os
+import platform
+import re
+import shlex
+import shutil
+import sys
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Any
+
+from models.errors import InvalidValueError
+
+#: Shipped policy evaluated when no ``--policy`` is given.
+DEFAULT_POLICY = "tron1"
+#: Default output file.
+DEFAULT_OUT = Path("docs/RESULTS.md")
+#: Robots the policy is tried on zero-shot, and at which step heights [m].
+TRANSFER_ROBOTS = ("r0",)
+TRANSFER_HEIGHTS = (0.05, 0.075)
+#: Robots and step heights (``LO:HI:STEP``, as ``ctbc jig compare --heights``) of the jig.
+JIG_ROBOTS = ("tron1", "r0")
+JIG_HEIGHTS = "0.05:0.25:0.025"
+#: Settings of ``ctbc jig compare`` the jig section uses (its defaults).
+JIG_LEG, JIG_TREAD, JIG_SPEED, JIG_MARGIN = "L", 0.30, 0.5, 0.04
+#: ``ctbc compare`` outputs a compare folder may hold, in the order shown.
+COMPARE_KINDS = ("instructions", "ablations")
+
+#: Section ids and headings, in file order.
+SECTIONS = {
+    "policy": "1. Shipped policy, paper protocol",
+    "tracking": "2. Flat-ground velocity tracking",
+    "transfer": "3. Zero-shot on other robots",
+    "jig": "4. Instruction comparison on the jig",
+    "compare": "5. Training comparisons (ctbc compare)",
+}
+
+Log = Callable[[str], None]
+
+
+def _stderr(message: str) -> None:
+    print(message, file=sys.stderr, flush=True)
+
+
+def _now() -> str:
+    return datetime.now(timezone.utc).isoformat(timespec="seconds")
+
+
+def _ctbc(*parts: str) -> str:
+    """A ``ctbc`` command line, quoted for a POSIX shell."""
+    return "ctbc " + shlex.join(parts)
+
+
+def _join(values: Sequence[float]) -> str:
+    return ",".join(repr(float(v)) for v in values)
+
+
+# --- settings and plan ------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class ResultsSettings:
+    """What ``ctbc results`` computes and where it writes.
+
+    Attributes:
+        policy: ``--policy`` (run directory or shipped name); ``None``: the shipped
+            :data:`DEFAULT_POLICY` when it ships, else the policy sections are not available.
+        compare_dirs: ``ctbc compare`` folders to include.
+        envs: Protocol envs per height (and tracking envs per speed).
+        heights: Step heights of section 1 [m].
+        speeds: Commanded speeds of section 2 [m/s].
+        seed: Seed of every evaluation.
+        transfer_robots: Presets of section 3.
+        transfer_heights: Step heights of section 3 [m].
+        jig_robots: Presets of section 4.
+        jig_heights: Step heights of section 4, ``LO:HI:STEP`` or one number [m].
+        out: The Markdown file (figures go to ``out.parent / out.stem.lower()``).
+        command: The command line, recorded in the header.
+    """
+
+    policy: str | None = None
+    compare_dirs: tuple[Path, ...] = ()
+    envs: int = 100
+    heights: tuple[float, ...] = ()
+    speeds: tuple[float, ...] = ()
+    seed: int = 0
+    transfer_robots: tuple[str, ...] = TRANSFER_ROBOTS
+    transfer_heights: tuple[float, ...] = TRANSFER_HEIGHTS
+    jig_robots: tuple[str, ...] = JIG_ROBOTS
+    jig_heights: str = JIG_HEIGHTS
+    out: Path = DEFAULT_OUT
+    command: str = ""
+
+
+@dataclass
+class Plan:
+    """Validated settings: the loaded policy (or why not), the compare folders, the outputs.
+
+    Attributes:
+        settings: The settings.
+        heights: Section 1 heights [m] (the paper's when none given).
+        speeds: Section 2 speeds [m/s].
+        jig_heights: Section 4 heights [m].
+        policy: The loaded policy, or ``None``.
+        policy_arg: The ``--policy`` value the commands name.
+        policy_missing: Why there is no policy (when ``policy`` is ``None``).
+        compare: Per compare folder: ``(dir, slug)``; figures are ``<slug>-compare_<kind>.png``.
+        figures_dir: Folder of the figures.
+        outputs: Every file this plan writes.
+    """
+
+    settings: ResultsSettings
+    heights: tuple[float, ...]
+    speeds: tuple[float, ...]
+    jig_heights: list[float]
+    policy: Any = None
+    policy_arg: str = ""
+    policy_missing: str = ""
+    compare: list[tuple[Path, str]] = field(default_factory=list)
+    figures_dir: Path = Path()
+    outputs: dict[str, Path] = field(default_factory=dict)
+
+    @property
+    def json_path(self) -> Path:
+        """``RESULTS.json`` next to the Markdown."""
+        return self.settings.out.with_suffix(".json")
+
+
+def parse_floats(option: str, text: str | None, default: tuple[float, ...]) -> tuple[float, ...]:
+    """Comma-separated finite numbers, or ``default`` when ``text`` is ``None``.
+
+    Raises:
+        InvalidValueError: Not comma-separated finite numbers.
+    """
+    if text is None:
+        return default
+    try:
+        values = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        raise InvalidValueError(option, text, "comma-separated numbers") from None
+    if not all(math.isfinite(v) for v in values):
+        raise InvalidValueError(option, text, "finite numbers")
+    return values
+
+
+def _check_heights(option: str, heights: tuple[float, ...]) -> None:
+    if not heights or not all(0 < h < 1 for h in heights):
+        raise InvalidValueError(option, _join(heights), "step heights in (0, 1) m", "e.g. 0.08")
+
+
+def _compare_slug(path: Path, seen: set[str]) -> str:
+    slug = re.sub(r"[^A-Za-z0-9_.-]+", "-", path.resolve().name).strip("-.") or "compare"
+    base, k = slug, 2
+    while slug in seen:
+        slug, k = f"{base}-{k}", k + 1
+    seen.add(slug)
+    return slug
+
+
+def plan(settings: ResultsSettings) -> Plan:
+    """Validate everything cheap before any simulation: options, policy, compare folders.
+
+    Raises:
+        InvalidValueError: ``--envs`` < 1, bad heights or speeds, ``--out`` not a ``.md``
+            path, an unknown policy, a compare folder without ``ctbc compare`` outputs.
+        UnknownNameError: An unknown robot preset.
+    """
+    from ctbc_hybrid.commands.profile import parse_range
+    from learning.evaluation import PAPER_HEIGHTS, TRACKING_SPEEDS, load_policy
+    from learning.policies import policy_dir, shipped_policies
+    from models.presets import get_robot
+
+    if settings.envs < 1:
+        raise InvalidValueError("--envs", settings.envs, "an integer >= 1")
+    if settings.out.suffix != ".md":
+        raise InvalidValueError("--out", str(settings.out), "a Markdown path ending in .md")
+    heights = settings.heights or PAPER_HEIGHTS
+    _check_heights("--heights", heights)
+    _check_heights("--transfer-heights", settings.transfer_heights)
+    speeds = settings.speeds or TRACKING_SPEEDS
+    for robot in (*settings.transfer_robots, *settings.jig_robots):
+        get_robot(robot)
+    jig_heights = parse_range("--jig-heights", settings.jig_heights)
+    _check_heights("--jig-heights", tuple(jig_heights))
+    result = Plan(settings, tuple(heights), tuple(speeds), jig_heights)
+    if settings.policy is not None:
+        result.policy = load_policy(settings.policy)
+        result.policy_arg = settings.policy
+    elif policy_dir(DEFAULT_POLICY) is not None:
+        result.policy = load_policy(DEFAULT_POLICY)
+        result.policy_arg = DEFAULT_POLICY
+    else:
+        names = ", ".join(shipped_policies()) or "none"
+        result.policy_missing = (
+            f"no shipped policy {DEFAULT_POLICY!r} (shipped: {names}); "
+            "pass --policy RUN_DIR to evaluate a run"
+        )
+    seen: set[str] = set()
+    for directory in settings.compare_dirs:
+        directory = Path(directory)
+        if not directory.is_dir():
+            raise InvalidValueError("--compare", str(directory), "an existing ctbc compare folder")
+        if not any((directory / f"compare_{k}.md").is_file() for k in COMPARE_KINDS):
+            raise InvalidValueError(
+                "--compare",
+                str(directory),
+                "a folder with compare_instructions.md or compare_ablations.md",
+                "make one with `ctbc compare instructions|ablations ... --out DIR`",
+            )
+        result.compare.append((directory, _compare_slug(directory, seen)))
+    out = settings.out
+    result.figures_dir = out.parent / out.stem.lower()
+    outputs = {"markdown": out, "json": result.json_path}
+    if result.policy is not None:
+        outputs["policy_png"] = result.figures_dir / "policy_success.png"
+        outputs["tracking_png"] = result.figures_dir / "tracking.png"
+        if _transfer_robots(result):
+            outputs["transfer_png"] = result.figures_dir / "transfer_success.png"
+    for directory, slug in result.compare:
+        for kind in COMPARE_KINDS:
+            if (directory / f"compare_{kind}.md").is_file() and (
+                directory / f"compare_{kind}.png"
+            ).is_file():
+                outputs[f"{slug}-{kind}"] = result.figures_dir / f"{slug}-compare_{kind}.png"
+    result.outputs = outputs
+    return result
+
+
+def _transfer_robots(p: Plan) -> list[str]:
+    own = p.policy.spec.name if p.policy is not None else None
+    return [r for r in p.settings.transfer_robots if r != own]
+
+
+# --- parts and sections -----------------------------------------------------------------------
+
+
+@dataclass
+class Part:
+    """One table (and maybe a figure) with the command that regenerates it alone.
+
+    Attributes:
+        label: Sub-heading (empty: none).
+        command: ``ctbc ...`` that makes this table alone.
+        date: When it was computed (UTC, ISO 8601).
+        wall_clock_s: Seconds it took here.
+        markdown: The body (table, notes, figure link).
+        result: JSON-ready numbers behind the table.
+        unavailable: Why it is missing (then the body is that one line).
+        extra: More JSON (provenance, source files).
+    """
+
+    label: str = ""
+    command: str = ""
+    date: str = ""
+    wall_clock_s: float = 0.0
+    markdown: str = ""
+    result: Any = None
+    unavailable: str = ""
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready."""
+        return dataclasses.asdict(self)
+
+
+@dataclass
+class Section:
+    """A section of RESULTS.md: its parts, or why it is missing."""
+
+    id: str
+    title: str
+    parts: list[Part] = field(default_factory=list)
+    unavailable: str = ""
+    wall_clock_s: float = 0.0
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready."""
+        return {
+            "id": self.id,
+            "title": self.title,
+            "available": not self.unavailable,
+            "unavailable": self.unavailable,
+            "wall_clock_s": self.wall_clock_s,
+            "parts": [p.to_dict() for p in self.parts],
+        }
+
+
+class _Timer:
+    def __enter__(self) -> _Timer:
+        self.date = _now()
+        self.start = time.perf_counter()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.seconds = round(time.perf_counter() - self.start, 2)
+
+
+def _rel(path: Path, base: Path) -> str:
+    return os.path.relpath(path, base).replace(os.sep, "/")
+
+
+def _figure(alt: str, figure: Path, base: Path) -> str:
+    return (
+        f"Figure (drawn by `ctbc results` from the numbers above): ![{alt}]({_rel(figure, base)})\n"
+    )
+
+
+def _protocol_line(result: dict[str, Any], json_name: str) -> str:
+    p = result["protocol"]
+    return (
+        f"Protocol `{p['name']}`: {p['envs']} envs per height, DR "
+        f"{'on' if p['randomization'] else 'off'}, {p['step_count']} steps, tread "
+        f"{p['tread']:g} m, {p['speed']:g} m/s, pass the top edge by {p['pass_margin']:g} m within "
+        f"{p['time_limit']:g} s; seed {result.get('seed', 0)}. 95 % Wilson "
+        f"intervals in {json_name}."
+    )
+
+
+def read_provenance(run_dir: Path | None) -> tuple[dict[str, Any] | None, str]:
+    """``(provenance, "")`` from ``run_dir/provenance.json``, or ``(None, why not)``."""
+    if run_dir is None:
+        return None, "the policy has no run directory"
+    path = Path(run_dir) / "provenance.json"
+    if not path.is_file():
+        return None, f"{path} does not exist (only shipped policies have one)"
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, ValueError) as exc:
+        return None, f"{path} is not readable JSON ({exc})"
+    if not isinstance(data, dict):
+        return None, f"{path} is not a JSON object"
+    return data, ""
+
+
+def _provenance_fields(data: dict[str, Any], prefix: str = "", depth: int = 0) -> dict[str, list]:
+    """Fields whose key names a command, a wall-clock or env steps, found up to 2 levels deep."""
+    found: dict[str, list] = {"commands": [], "wall-clock": [], "env steps": []}
+    for key, value in data.items():
+        name = f"{prefix}{key}"
+        low = str(key).lower()
+        if "command" in low:
+            found["commands"].append((name, value))
+        elif "wall" in low:
+            found["wall-clock"].append((name, value))
+        elif low in ("samples", "env_steps", "steps", "total_steps") or low.endswith("env_steps"):
+            found["env steps"].append((name, value))
+        elif isinstance(value, dict) and depth < 1:
+            for kind, items in _provenance_fields(value, f"{name}.", depth + 1).items():
+                found[kind] += items
+    return found
+
+
+def provenance_markdown(data: dict[str, Any], source: str) -> str:
+    """The training commands, wall-clock and env steps of a provenance file, verbatim.
+
+    Values are printed exactly as the file has them (JSON); the whole file follows in a
+    collapsed block.
+    """
+    lines = [f"Provenance (`{source}`, values verbatim from the file):", ""]
+    found = _provenance_fields(data)
+    for kind, items in found.items():
+        if not items:
+            lines.append(f"- {kind}: not recorded in the file")
+        for name, value in items:
+            if (
+                kind == "commands"
+                and isinstance(value, list)
+                and all(isinstance(v, str) for v in value)
+            ):
+                lines.append(f"- {kind} (`{name}`):")
+                lines += [f"  - `{v}`" for v in value]
+            elif isinstance(value, str):
+                lines.append(f"- {kind} (`{name}`): `{value}`")
+            else:
+                lines.append(f"- {kind} (`{name}`): `{json.dumps(value)}`")
+    lines += [
+        "",
+        "<details><summary>provenance.json</summary>",
+        "",
+        "```json",
+        json.dumps(data, indent=1),
+        "```",
+        "",
+        "</details>",
+    ]
+    return "\n".join(lines) + "\n"
+
+
+def _policy_label(policy: Any) -> str:
+    return (
+        f"robot `{policy.spec.name}`, variant `{policy.train_config.variant}`, iteration "
+        f"{policy.iteration}, k_ff {policy.k_ff:.3f}, run directory `{policy.run_dir}`"
+    )
+
+
+def policy_section(p: Plan, log: Log = _stderr) -> Section:
+    """Section 1: the paper protocol on the policy's own robot, plus its provenance."""
+    from learning.evaluation import PAPER_CTBC_ROW, PAPER_HEIGHTS, Protocol, evaluate
+    from learning.evaluation import markdown_table as success_table
+
+    section = Section("policy", SECTIONS["policy"])
+    if p.policy is None:
+        section.unavailable = p.policy_missing
+        return section
+    s = p.settings
+    argv = ["eval", "--policy", p.policy_arg, "--envs", str(s.envs)]
+    if p.heights != PAPER_HEIGHTS:
+        argv += ["--heights", _join(p.heights)]
+    argv += ["--seed", str(s.seed)]
+    log(f"results: {section.title}: {len(p.heights)} heights x {s.envs} envs")
+    with _Timer() as timer:
+        protocol = dataclasses.replace(Protocol(), envs=s.envs)
+        result = evaluate(p.policy, p.heights, protocol, s.seed)
+        result["seed"] = s.seed
+    paper = PAPER_CTBC_ROW if p.heights == PAPER_HEIGHTS else None
+    figure = p.outputs["policy_png"]
+    plot_success([("this policy", result)], figure, f"{p.policy.spec.name}: success by height")
+    body = [
+        f"Policy `{p.policy_arg}`: {_policy_label(p.policy)}.",
+        "",
+        _protocol_line(result, p.json_path.name),
+        "",
+        success_table(result, paper),
+    ]
+    if paper is None:
+        body.append("The paper's row is shown only at the paper's heights (8-22 cm).\n")
+    body.append(_figure("success by height", figure, s.out.parent))
+    provenance, missing = read_provenance(p.policy.run_dir)
+    if provenance is None:
+        body.append(f"Provenance: not available: {missing}.\n")
+    else:
+        source = str(Path(p.policy.run_dir) / "provenance.json")
+        body.append(provenance_markdown(provenance, source))
+    part = Part(
+        command=_ctbc(*argv),
+        date=timer.date,
+        wall_clock_s=timer.seconds,
+        markdown="\n".join(body),
+        result=result,
+        extra={"provenance": provenance, "paper_row": list(paper) if paper else None},
+    )
+    section.parts.append(part)
+    return section
+
+
+def tracking_section(p: Plan, log: Log = _stderr) -> Section:
+    """Section 2: held speed per command on flat ground."""
+    from learning.evaluation import TRACKING_SPEEDS, evaluate_tracking, tracking_table
+
+    section = Section("tracking", SECTIONS["tracking"])
+    if p.policy is None:
+        section.unavailable = p.policy_missing
+        return section
+    s = p.settings
+    argv = ["eval", "--policy", p.policy_arg, "--protocol", "tracking", "--envs", str(s.envs)]
+    if p.speeds != TRACKING_SPEEDS:
+        argv += ["--speeds", _join(p.speeds)]
+    argv += ["--seed", str(s.seed)]
+    log(f"results: {section.title}: {len(p.speeds)} speeds x {s.envs} envs")
+    with _Timer() as timer:
+        result = evaluate_tracking(p.policy, p.speeds, envs=s.envs, seed=s.seed)
+    figure = p.outputs["tracking_png"]
+    plot_tracking(result, figure, f"{p.policy.spec.name}: velocity tracking on flat ground")
+    body = [
+        f"Policy `{p.policy_arg}` on flat ground, {s.envs} envs per command, DR "
+        f"{'on' if result['randomization'] else 'off'}, 8 s from rest, averaged after 2 s; "
+        "falls exclude an env from the speeds; lifts per env-s are false lifts (no obstacle).",
+        "",
+        tracking_table(result),
+        _figure("velocity tracking", figure, s.out.parent),
+    ]
+    section.parts.append(
+        Part(
+            command=_ctbc(*argv),
+            date=timer.date,
+            wall_clock_s=timer.seconds,
+            markdown="\n".join(body),
+            result=result,
+        )
+    )
+    return section
+
+
+def transfer_section(p: Plan, log: Log = _stderr) -> Section:
+    """Section 3: the same policy on other robot presets (as ``ctbc eval --robot``)."""
+    from learning.evaluation import Protocol, evaluate
+    from learning.evaluation import markdown_table as success_table
+    from models.presets import get_robot
+    from models.robot_spec import validate
+
+    section = Section("transfer", SECTIONS["transfer"])
+    if p.policy is None:
+        section.unavailable = p.policy_missing
+        return section
+    s = p.settings
+    own = p.policy.spec.name
+    if not s.transfer_robots:
+        section.unavailable = "no --transfer-robots given"
+        return section
+    results = []
+    for robot in s.transfer_robots:
+        if robot == own:
+            section.parts.append(
+                Part(label=robot, unavailable=f"the policy was trained on {robot}: not zero-shot")
+            )
+            continue
+        argv = ["eval", "--policy", p.policy_arg, "--robot", robot]
+        argv += ["--heights", _join(s.transfer_heights), "--envs", str(s.envs)]
+        argv += ["--seed", str(s.seed)]
+        log(f"results: {section.title}: {robot}, {len(s.transfer_heights)} heights")
+        with _Timer() as timer:
+            spec = get_robot(robot)
+            validate(spec)
+            policy = dataclasses.replace(p.policy, spec=spec)
+            result = evaluate(
+                policy, s.transfer_heights, dataclasses.replace(Protocol(), envs=s.envs), s.seed
+            )
+            result["seed"] = s.seed
+        results.append((f"{own} policy on {robot}", result))
+        body = [
+            f"The `{own}` policy `{p.policy_arg}` on `{robot}` without retraining "
+            f"(wheel radius {spec.wheel_radius} m vs {p.policy.spec.wheel_radius} m); "
+            f"{_protocol_line(result, p.json_path.name)}",
+            "",
+            success_table(result),
+        ]
+        section.parts.append(
+            Part(
+                label=robot,
+                command=_ctbc(*argv),
+                date=timer.date,
+                wall_clock_s=timer.seconds,
+                markdown="\n".join(body),
+                result=result,
+            )
+        )
+    if results:
+        figure = p.outputs["transfer_png"]
+        plot_success(
+            results,
+            figure,
+            f"{own} policy, zero-shot on other robots",
+            paper_label="paper, CTBC on Tron1 (reference)",
+        )
+        section.parts[-1].markdown += "\n" + _figure("zero-shot success", figure, s.out.parent)
+    return section
+
+
+def jig_section(p: Plan, log: Log = _stderr) -> Section:
+    """Section 4: ``ctbc jig compare`` per robot (optimized, cosine, projected cosine)."""
+    from ctbc_hybrid.commands import jig
+    from models.presets import get_robot
+
+    section = Section("jig", SECTIONS["jig"])
+    s = p.settings
+    if not s.jig_robots:
+        section.unavailable = "no --jig-robots given"
+        return section
+    for robot in s.jig_robots:
+        argv = ["jig", "compare", "--robot", robot, "--heights", s.jig_heights]
+        args = argparse.Namespace(
+            leg=JIG_LEG,
+            tread=JIG_TREAD,
+            speed=JIG_SPEED,
+            margin=JIG_MARGIN,
+            threshold=jig.JIG_TRIGGER_THRESHOLD,
+            argv=argv,
+        )
+        log(f"results: {section.title}: {robot}, {len(p.jig_heights)} heights")
+        with _Timer() as timer:
+            report = jig.compare(get_robot(robot), p.jig_heights, args)
+        body = [
+            "Each method's instruction alone, planned per height, played on the MuJoCo jig "
+            "(base driven, the leg lifts when its wheel's contact trigger fires).",
+            "",
+            jig.markdown(report),
+        ]
+        section.parts.append(
+            Part(
+                label=robot,
+                command=_ctbc(*argv),
+                date=timer.date,
+                wall_clock_s=timer.seconds,
+                markdown="\n".join(body),
+                result=report,
+            )
+        )
+    return section
+
+
+def _demote(markdown: str, levels: int = 2) -> str:
+    """Push every heading ``levels`` levels down (``## x`` -> ``#### x``)."""
+    return "\n".join(
+        "#" * levels + line if line.startswith("#") else line for line in markdown.splitlines()
+    )
+
+
+def compare_section(p: Plan, log: Log = _stderr) -> Section:
+    """Section 5: the Markdown and figures ``ctbc compare`` wrote into each ``--compare`` DIR."""
+    section = Section("compare", SECTIONS["compare"])
+    if not p.compare:
+        section.unavailable = (
+            "no --compare DIR given (make one with `ctbc compare instructions|ablations "
+            "... --out DIR`)"
+        )
+        return section
+    s = p.settings
+    for directory, slug in p.compare:
+        for kind in COMPARE_KINDS:
+            md = directory / f"compare_{kind}.md"
+            label = f"{directory}: {kind}"
+            if not md.is_file():
+                section.parts.append(Part(label=label, unavailable=f"{directory} has no {md.name}"))
+                continue
+            log(f"results: {section.title}: {md}")
+            with _Timer() as timer:
+                text = md.read_text()
+                report = _read_json(directory / f"compare_{kind}.json")
+                figure = p.outputs.get(f"{slug}-{kind}")
+                if figure is not None:
+                    figure.parent.mkdir(parents=True, exist_ok=True)
+                    tmp = figure.with_name(f".{figure.name}.tmp")
+                    shutil.copyfile(directory / f"compare_{kind}.png", tmp)
+                    tmp.replace(figure)
+            command = (report or {}).get("command") or ""
+            runs = (report or {}).get("runs", [])
+            train_s = sum(float(r.get("wall_clock_s") or 0) for r in runs)
+            note = (
+                f"From `{md}` as `ctbc compare` wrote it on {report.get('date', '?')}; training "
+                f"wall-clock {train_s:.0f} s summed over {len(runs)} runs (from "
+                f"compare_{kind}.json; reused runs count their original training)."
+                if report is not None
+                else f"From `{md}`; compare_{kind}.json is missing or unreadable: no command, "
+                "date or wall-clock recorded."
+            )
+            body = [note, "", _demote(text).rstrip() + "\n"]
+            if figure is not None:
+                body.append(
+                    f"Figure (copied from `{directory / f'compare_{kind}.png'}`, drawn by "
+                    f"that command): ![compare {kind}]({_rel(figure, s.out.parent)})\n"
+                )
+            else:
+                body.append(f"Figure: not available: {directory} has no compare_{kind}.png.\n")
+            section.parts.append(
+                Part(
+                    label=label,
+                    command=command or "not recorded",
+                    date=(report or {}).get("date", timer.date),
+                    wall_clock_s=timer.seconds,
+                    markdown="\n".join(body),
+                    result=report,
+                    extra={"source": str(md), "training_wall_clock_s": round(train_s, 1)},
+                )
+            )
+    return section
+
+
+def _read_json(path: Path) -> dict[str, Any] | None:
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+    return data if isinstance(data, dict) else None
+
+
+# --- machine, figures, document ---------------------------------------------------------------
+
+
+def machine_info() -> dict[str, Any]:
+    """Platform, Python, CPU model (``/proc/cpuinfo``), logical cores, torch and mujoco."""
+    import mujoco
+    import torch
+
+    cpu = ""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.lower().startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return {
+        "platform": platform.platform(),
+        "python": platform.python_version(),
+        "cpu": cpu or platform.processor() or "unknown",
+        "logical_cores": os.cpu_count(),
+        "torch": torch.__version__,
+        "mujoco": mujoco.__version__,
+    }
+
+
+def machine_line(info: dict[str, Any]) -> str:
+    """One line: ``Machine: <platform>, Python X, CPU <model> (N logical cores), ...``."""
+    return (
+        f"Machine: {info['platform']}, Python {info['python']}, CPU {info['cpu']} "
+        f"({info['logical_cores']} logical cores), torch {info['torch']}, "
+        f"mujoco {info['mujoco']}."
+    )
+
+
+def _save(fig: Any, path: Path) -> None:
+    import matplotlib.pyplot as plt
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.stem}.tmp{path.suffix}")
+    fig.tight_layout()
+    fig.savefig(tmp, dpi=110)
+    plt.close(fig)
+    tmp.replace(path)
+
+
+def plot_success(
+    results: list[tuple[str, dict[str, Any]]],
+    path: Path,
+    title: str,
+    paper_label: str = "paper, CTBC",
+) -> None:
+    """Success rate vs step height with 95 % Wilson intervals; the paper's CTBC row beside."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from learning.evaluation import PAPER_CTBC_ROW, PAPER_HEIGHTS
+
+    fig, ax = plt.subplots(figsize=(6.4, 3.8))
+    ax.plot([100 * h for h in PAPER_HEIGHTS], PAPER_CTBC_ROW, "k--", marker="x", label=paper_label)
+    for label, result in results:
+        heights = [100 * r["height_m"] for r in result["rows"]]
+        rate = [100 * r["rate"] for r in result["rows"]]
+        lo = [100 * (r["rate"] - r["ci95"][0]) for r in result["rows"]]
+        hi = [100 * (r["ci95"][1] - r["rate"]) for r in result["rows"]]
+        n = result["rows"][0]["envs"] if result["rows"] else 0
+        ax.errorbar(heights, rate, yerr=[lo, hi], marker="o", capsize=3, label=f"{label} (n={n})")
+    ax.set_xlabel("step height [cm]")
+    ax.set_ylabel("success rate [%]")
+    ax.set_ylim(-3, 105)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    ax.set_title(title)
+    _save(fig, path)
+
+
+def plot_tracking(result: dict[str, Any], path: Path, title: str) -> None:
+    """Held speed vs commanded speed (spread over envs as bars), the ideal line beside."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(5.2, 3.8))
+    rows = [r for r in result["rows"] if r["mean_vx"] is not None]
+    commands = [r["command_mps"] for r in result["rows"]]
+    span = [min([0.0, *commands]), max([0.0, *commands]) or 1.0]
+    ax.plot(span, span, "k--", lw=1, label="ideal")
+    ax.errorbar(
+        [r["command_mps"] for r in rows],
+        [r["mean_vx"] for r in rows],
+        yerr=[r["vx_std_over_envs"] for r in rows],
+        marker="o",
+        capsize=3,
+        label=f"mean vx (n={result['rows'][0]['envs'] if result['rows'] else 0}, bars: spread)",
+    )
+    ax.set_xlabel("commanded vx [m/s]")
+    ax.set_ylabel("held vx [m/s]")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    ax.set_title(title)
+    _save(fig, path)
+
+
+def _part_markdown(part: Part, heading: str) -> str:
+    lines = [f"### {part.label}", ""] if part.label and heading else []
+    if part.unavailable:
+        return "\n".join([*lines, f"not available: {part.unavailable}", ""])
+    lines += [
+        f"Command (this table alone): `{part.command}`  ",
+        f"Date: {part.date}; wall-clock: {part.wall_clock_s:g} s.",
+        "",
+        part.markdown.rstrip(),
+        "",
+    ]
+    return "\n".join(lines)
+
+
+def document(
+    sections: list[Section], info: dict[str, Any], command: str, date: str, wall_clock_s: float
+) -> str:
+    """The whole RESULTS.md."""
+    lines = [
+        "# Results",
+        "",
+        f"<!-- Generated by `{command}`. Do not edit by hand: rerun the command. -->",
+        "",
+        f"> Generated by `{command}` on {date} in {wall_clock_s:g} s. Do not edit this file by "
+        "hand: change the code and run the command again (`--force` to overwrite). Every "
+        "number below is also in the JSON file next to it.",
+        "",
+        machine_line(info),
+        "",
+        "Contents: " + ", ".join(s.title for s in sections) + ".",
+        "",
+    ]
+    for section in sections:
+        lines += [f"## {section.title}", ""]
+        if section.unavailable:
+            lines += [f"not available: {section.unavailable}", ""]
+            continue
+        for part in section.parts:
+            lines.append(_part_markdown(part, section.title))
+    return "\n".join(lines).rstrip() + "\n"
+
+
+def generate(p: Plan, log: Log = _stderr) -> dict[str, Any]:
+    """Compute every section, write the figures, RESULTS.md and RESULTS.json; return the JSON.
+
+    Call :func:`plan` first (and check its ``outputs`` are writable).
+    """
+    from ctbc_hybrid.commands.common import write_text_atomic
+
+    start, date = time.perf_counter(), _now()
+    info = machine_info()
+    sections = []
+    for make in (policy_section, tracking_section, transfer_section, jig_section, compare_section):
+        t0 = time.perf_counter()
+        section = make(p, log)
+        section.wall_clock_s = round(time.perf_counter() - t0, 2)
+        sections.append(section)
+    wall = round(time.perf_counter() - start, 1)
+    command = p.settings.command or "ctbc results"
+    text = document(sections, info, command, date, wall)
+    report = {
+        "generated_by": command,
+        "date": date,
+        "wall_clock_s": wall,
+        "machine": info,
+        "markdown": str(p.settings.out),
+        "figures": {k: str(v) for k, v in p.outputs.items() if v.suffix == ".png"},
+        "sections": {s.id: s.to_dict() for s in sections},
+    }
+    p.settings.out.parent.mkdir(parents=True, exist_ok=True)
+    write_text_atomic(p.json_path, json.dumps(report, indent=1, default=str) + "\n")
+    write_text_atomic(p.settings.out, text)
+    return report
