@@ -152,3 +152,52 @@ def dataclass_from_dict(cls: type[_T], data: dict[str, Any]) -> _T:
 def env_config_from_dict(data: dict[str, Any]) -> EnvConfig:
     """The ``EnvConfig`` a run directory's ``config.json`` recorded under ``"env"``."""
     return dataclass_from_dict(EnvConfig, data)
+
+
+def override_env_config(config: EnvConfig, assignments: list[str] | tuple[str, ...]) -> EnvConfig:
+    """``config`` with dotted ``FIELD=VALUE`` overrides, e.g. ``commands.vx=0.3,0.6``.
+
+    Values are numbers, comma-separated numbers (tuples), ``true``/``false`` or ``none``.
+
+    Raises:
+        InvalidValueError: An unknown field (naming the valid ones at that level) or a value
+            that does not parse.
+    """
+    data = dataclasses.asdict(config)
+    for item in assignments:
+        path, sep, text = item.partition("=")
+        if not sep:
+            raise InvalidValueError("--env", item, "FIELD=VALUE, e.g. commands.vx=0.3,0.6")
+        node: dict[str, Any] = data
+        keys = path.split(".")
+        for depth, key in enumerate(keys):
+            if not isinstance(node, dict) or key not in node:
+                valid = ", ".join(sorted(node)) if isinstance(node, dict) else "no sub-fields"
+                where = ".".join(keys[:depth]) or "EnvConfig"
+                raise InvalidValueError("--env", path, f"a field of {where}: {valid}")
+            if depth < len(keys) - 1:
+                node = node[key]
+        node[keys[-1]] = _parse_value(item, text)
+    try:
+        return env_config_from_dict(data)
+    except (TypeError, ValueError) as exc:
+        raise InvalidValueError(
+            "--env", list(assignments), "values of the fields' types", str(exc)
+        ) from None
+
+
+def _parse_value(item: str, text: str) -> Any:
+    lowered = text.strip().lower()
+    if lowered in ("true", "false"):
+        return lowered == "true"
+    if lowered == "none":
+        return None
+    try:
+        values = [float(v) for v in text.split(",")]
+    except ValueError:
+        raise InvalidValueError(
+            "--env", item, "numbers, comma-separated numbers, true/false or none"
+        ) from None
+    if "," in text:
+        return values
+    return int(values[0]) if values[0].is_integer() and "." not in text else values[0]

@@ -66,6 +66,15 @@ def register(commands: argparse._SubParsersAction) -> None:
         "e.g. --reward yaw_tracking_sharpness=4",
     )
     parser.add_argument(
+        "--env",
+        dest="env_overrides",
+        action="append",
+        default=[],
+        metavar="FIELD=VALUE",
+        help="override any EnvConfig field by its dotted path, e.g. --env commands.vx=0.3,0.6 "
+        "--env terrain.easiest=0.05,0.5",
+    )
+    parser.add_argument(
         "--no-estimator",
         action="store_true",
         help="actor on the observations alone (no velocity estimator)",
@@ -141,7 +150,7 @@ def run(args: argparse.Namespace) -> int:
     """Build env and instructions (or reload them when resuming) and train."""
     from controllers.instruction import Instruction
     from learning.env import make_env
-    from learning.env_config import EnvConfig, env_config_from_dict
+    from learning.env_config import EnvConfig, env_config_from_dict, override_env_config
     from learning.terrain_batch import TerrainConfig
     from learning.train import CONFIG, TrainConfig, train, train_config_from_dict
 
@@ -167,6 +176,7 @@ def run(args: argparse.Namespace) -> int:
         terrain=TerrainConfig(weights=terrain_weights(args.terrain)),
         rewards=reward_config(args.reward),
     )
+    env_config = override_env_config(env_config, args.env_overrides)
     if args.resume:
         # The exact configuration of the run, not the command line's.
         from models.robot_spec import RobotSpec

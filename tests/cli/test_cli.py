@@ -68,6 +68,7 @@ def test_export_refuses_to_overwrite_without_force(tmp_path, capsys) -> None:
         (["train", "--terrain", "flat=-1", "--iterations", "1", "--out", "r"], "weight >= 0"),
         (["train", "--history-length", "0", "--iterations", "1", "--out", "r"], "history_length"),
         (["train", "--reward", "yaw_sharpness=4", "--iterations", "1", "--out", "r"], "did you"),
+        (["train", "--env", "commands.vz=1", "--iterations", "1", "--out", "r"], "heading_gain"),
         (["train", "--reward", "base_height=high", "--iterations", "1", "--out", "r"], "NUMBER"),
     ],
 )

@@ -4,7 +4,12 @@ import json
 import pytest
 
 from controllers.contact_trigger import TriggerConfig
-from learning.env_config import CommandConfig, EnvConfig, env_config_from_dict
+from learning.env_config import (
+    CommandConfig,
+    EnvConfig,
+    env_config_from_dict,
+    override_env_config,
+)
 from learning.randomization import RandomizationConfig
 from learning.rewards import RewardConfig
 from learning.terrain_batch import TerrainConfig
@@ -34,3 +39,17 @@ def test_missing_keys_keep_defaults_and_unknown_keys_are_ignored():
 def test_penalty_scale_out_of_range_names_the_field():
     with pytest.raises(InvalidValueError, match="penalty_scale"):
         EnvConfig(penalty_scale=1.5)
+
+
+def test_dotted_overrides_reach_nested_fields_and_name_the_valid_ones():
+    config = override_env_config(
+        EnvConfig(),
+        ["commands.vx=0.3,0.6", "terrain.easiest=0.05,0.5", "rewards.base_height=-5", "k_fb=0.5"],
+    )
+    assert config.commands.vx == (0.3, 0.6) and config.terrain.easiest == (0.05, 0.5)
+    assert config.rewards.base_height == -5 and config.k_fb == 0.5
+    assert config.trigger == EnvConfig().trigger
+    with pytest.raises(InvalidValueError, match="heading_gain"):
+        override_env_config(EnvConfig(), ["commands.vz=1"])
+    with pytest.raises(InvalidValueError, match="comma-separated numbers"):
+        override_env_config(EnvConfig(), ["commands.vx=fast"])
