@@ -310,12 +310,21 @@ class ClimbEnv:
         self.ctrl[:, self._act] = np.where(
             self._is_wheel, target - self._default_q, target + dr.default_offset
         )
-        self.batch.step(nstep=cfg.decimation, stage=mujoco.mjtStage.mjSTAGE_VEL)
+        if cfg.average_contact_forces:
+            # One call per physics step so the wheel forces of every substep can be averaged
+            # (Table I's "avg contact forces"); each reading is that substep's mj_forward.
+            avg_force = np.zeros((self.num_envs, 2, 3))
+            for _ in range(cfg.decimation):
+                self.batch.step(nstep=1, stage=mujoco.mjtStage.mjSTAGE_VEL)
+                avg_force += self._wheel_forces()
+            avg_force /= cfg.decimation
+        else:
+            self.batch.step(nstep=cfg.decimation, stage=mujoco.mjtStage.mjSTAGE_VEL)
+            avg_force = self._wheel_forces()  # the last physics step's
         s.tau[:] = self.actuator_force[:, self._act]
         s.qdd[:] = (self.qvel[:, self._jv] - qd_before) / cfg.dt
         s.leg_targets[:] = target[:, LEG_INDEX]
         self.episode_step += 1
-        avg_force = self._wheel_forces()  # the last physics step's
         finite = np.all(np.isfinite(self.qpos), axis=1) & np.all(np.isfinite(self.qvel), axis=1)
         self._read_state(avg_force)
         force_xy = self.obstacle_force_xy()

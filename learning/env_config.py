@@ -74,6 +74,10 @@ class EnvConfig:
             Gymnasium env does).
         stage2: The paper's Stage II: adds the "same foot x position" reward (-2.0).
         rewards: Reward weights and formula parameters (default: the paper's Table II).
+        average_contact_forces: The critic's wheel contact forces are the mean over the
+            policy step's physics steps (paper, Table I "avg contact forces"; one physics call
+            per substep); False reads the last physics step's (one call per policy step,
+            faster).
         penalty_scale: Initial factor on the penalty terms (1: the paper's weights); a trainer
             may raise it over iterations with ``ClimbEnv.set_penalty_scale``.
         only_positive_rewards: Clip each step's total reward at 0 (legged_gym's default, in
@@ -107,6 +111,7 @@ class EnvConfig:
     stage2: bool = False
     rewards: RewardConfig = field(default_factory=RewardConfig)
     penalty_scale: float = 1.0
+    average_contact_forces: bool = True
 
     def __post_init__(self) -> None:
         if self.num_envs < 1:

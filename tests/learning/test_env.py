@@ -200,3 +200,26 @@ def test_heading_command_steers_back_toward_the_stairs() -> None:
     fixed.qpos[:, 3:7] = env.qpos[:, 3:7]
     fixed.step(np.zeros((3, 8)))
     assert np.all(fixed.state.commands[:, 2] == 0.0)
+
+
+def test_averaging_contact_forces_splits_the_physics_call_without_changing_the_physics() -> None:
+    base = EnvConfig(num_envs=4, terrain=TerrainConfig.only("stairs"), observation_noise=0.0)
+    envs = [
+        make_env(SPEC, dataclasses.replace(base, average_contact_forces=avg))
+        for avg in (True, False)
+    ]
+    rng = np.random.default_rng(2)
+    forces = {True: [], False: []}
+    for env in envs:
+        env.reset()
+    sl = CRITIC_LAYOUT.slices["avg_contact_forces"]
+    for _ in range(40):
+        a = _actions(rng, 4)
+        for env, avg in zip(envs, (True, False), strict=True):
+            obs, *_ = env.step(a)
+            forces[avg].append(obs["critic"][:, sl].copy())
+        np.testing.assert_array_equal(envs[0].qpos, envs[1].qpos)
+    avg, last = np.array(forces[True]), np.array(forces[False])
+    # Same motion, different reading: the mean over 4 substeps is not the last substep's.
+    assert np.abs(avg - last).max() > 1e-3
+    assert np.abs(avg.mean() - last.mean()) < 0.1 * (np.abs(last).mean() + 1e-9)
