@@ -348,7 +348,9 @@ class ClimbEnv:
         ids = np.flatnonzero(done)
         if ids.size and cfg.auto_reset:
             ok = ids[finite[ids]]
-            self.terrain.update_levels(ok, self.qpos[ok, 0], cfg.terrain.promote_margin)
+            self.terrain.update_levels(
+                ok, self.qpos[ok, 0], self.qpos[ok, 1], cfg.terrain.promote_margin
+            )
             self._reset_envs(ids)
         obs = self.observations(avg_force)
         info = {

@@ -76,8 +76,9 @@ class EnvConfig:
         rewards: Reward weights and formula parameters (default: the paper's Table II).
         average_contact_forces: The critic's wheel contact forces are the mean over the
             policy step's physics steps (paper, Table I "avg contact forces"; one physics call
-            per substep); False reads the last physics step's (one call per policy step,
-            faster).
+            per substep). Off by default: measured with ``ctbc bench env --envs 256`` on the
+            2-core machine, the four calls cut the env from 17.8k to 14.0k env steps/s (ratio
+            0.50 vs 0.73); the critic then reads the last physics step's forces.
         penalty_scale: Initial factor on the penalty terms (1: the paper's weights); a trainer
             may raise it over iterations with ``ClimbEnv.set_penalty_scale``.
         only_positive_rewards: Clip each step's total reward at 0 (legged_gym's default, in
@@ -111,7 +112,7 @@ class EnvConfig:
     stage2: bool = False
     rewards: RewardConfig = field(default_factory=RewardConfig)
     penalty_scale: float = 1.0
-    average_contact_forces: bool = True
+    average_contact_forces: bool = False
 
     def __post_init__(self) -> None:
         if self.num_envs < 1:

@@ -243,13 +243,13 @@ def evaluate(
         groups = history.start(env.observations(), env.state.base_lin_vel)
         success = np.zeros(n, dtype=bool)
         failed = np.zeros(n, dtype=bool)
-        goal = env.terrain.top_edge + protocol.pass_margin
         for _ in range(config.max_episode_steps):
             obs, _, done, info = env.step(policy.act(groups))
             # No auto-reset here: a finished env is only scored, never restarted.
             groups = history.step(obs, env.state.base_lin_vel)
             active = ~(success | failed)
-            success |= active & (env.state.base_pos[:, 0] > goal)
+            pos = env.state.base_pos
+            success |= active & env.terrain.passed(ids, pos[:, 0], pos[:, 1], protocol.pass_margin)
             failed |= active & done & ~info["time_outs"] & ~success
             if not np.any(~(success | failed)):
                 break

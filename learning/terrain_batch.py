@@ -367,14 +367,26 @@ class BatchTerrain:
         hit = (xe >= bx0) & (xe <= bx1) & (ye >= by0) & (ye <= by1)
         return np.where(hit, btop, 0.0).max(axis=-1)
 
-    def update_levels(self, ids: np.ndarray, x: np.ndarray, promote_margin: float) -> None:
-        """Move envs ``ids`` up or down a level from where their episode ended (x, (k,)) [m].
+    def passed(self, ids: np.ndarray, x: np.ndarray, y: np.ndarray, margin: float) -> np.ndarray:
+        """Whether bases at (x, y) [m] of envs ``ids`` went over their feature's end by ``margin``.
 
-        Promote when the base passed the feature's end by ``promote_margin``; demote when it did
-        not get a tread / half a ramp / 1.5 m into it; flat envs keep their level.
+        Over, not around: the base must also be within the feature's width (|y| <= width / 2).
+        Without that, policies that drifted sideways past a 3 m wide staircase counted as
+        climbing it (measured: every "success" of a policy at 15 cm was at |y| = 3-9 m).
+        """
+        return (x > self.top_edge[ids] + margin) & (np.abs(y) <= self.mix.width / 2)
+
+    def update_levels(
+        self, ids: np.ndarray, x: np.ndarray, y: np.ndarray, promote_margin: float
+    ) -> None:
+        """Move envs ``ids`` up or down a level from where their episode ended (x, y, (k,)) [m].
+
+        Promote when the base went over the feature's end by ``promote_margin``
+        (:meth:`passed`); demote when it did not get a tread / half a ramp / 1.5 m into it; flat
+        envs keep their level.
         """
         kind, start = self.kind[ids], self.start[ids]
-        passed = x > self.top_edge[ids] + promote_margin
+        passed = self.passed(ids, x, y, promote_margin)
         shallow = np.select(
             [kind == 0, kind == 1, kind == 2],
             [start + self.tread[ids], start + self.mix.ramp_length / 2, np.full_like(x, 1.5)],

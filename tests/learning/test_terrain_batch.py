@@ -81,5 +81,17 @@ def test_curriculum_promotes_past_the_top_and_demotes_short_of_the_first_tread()
     terrain.sample(np.arange(N), np.random.default_rng(2))
     ids = np.arange(N)
     x = np.where(ids < 4, terrain.top_edge + 0.31, terrain.start - 0.5)
-    terrain.update_levels(ids, x, promote_margin=0.3)
+    terrain.update_levels(ids, x, np.zeros(N), promote_margin=0.3)
     np.testing.assert_array_equal(terrain.level, [6, 6, 6, 6, 4, 4, 4, 4])
+
+
+def test_driving_around_the_stairs_is_not_passing_them() -> None:
+    terrain, _, _ = _build(TerrainConfig.only("stairs"))
+    terrain.level[:] = 5
+    terrain.sample(np.arange(N), np.random.default_rng(2))
+    ids = np.arange(N)
+    x = terrain.top_edge + 0.31
+    y = np.where(ids < 4, 0.0, terrain.mix.width / 2 + 0.5)  # beside the 3 m wide staircase
+    np.testing.assert_array_equal(terrain.passed(ids, x, y, 0.3), ids < 4)
+    terrain.update_levels(ids, x, y, promote_margin=0.3)
+    np.testing.assert_array_equal(terrain.level, [6, 6, 6, 6, 5, 5, 5, 5])
