@@ -32,3 +32,16 @@ def test_resolve_policy_names_the_field_and_the_shipped_names(tmp_path) -> None:
     assert resolve_policy(RUN) == RUN
     with pytest.raises(InvalidValueError, match=r"--policy.*shipped policy name"):
         resolve_policy(tmp_path / "missing")
+
+
+def test_the_shipped_flat_policy_is_found_by_name_and_acts(capsys) -> None:
+    from ctbc_hybrid.cli import main
+    from learning.policies import POLICY_ROOT
+
+    assert "tron1-flat" in shipped_policies()
+    assert resolve_policy("tron1-flat") == POLICY_ROOT / "tron1-flat"
+    provenance = json.loads((POLICY_ROOT / "tron1-flat" / "provenance.json").read_text())
+    assert provenance["commands"] and provenance["env_steps"] > 0
+    argv = ["eval", "--policy", "tron1-flat", "--protocol", "tracking", "--speeds", "0.5"]
+    assert main([*argv, "--envs", "2"]) == 0
+    assert "| 0.5 |" in capsys.readouterr().out
