@@ -39,11 +39,7 @@ import mujoco
 import numpy as np
 
 from learning.env import ClimbEnv
-from learning.env_config import CommandConfig
-from learning.evaluation import LoadedPolicy, Protocol
-from learning.randomization import RandomizationConfig
-from learning.terrain_batch import TerrainConfig
-from learning.train import variant_env_config
+from learning.evaluation import LoadedPolicy, Protocol, protocol_env_config
 from models import names
 from models.errors import InvalidValueError
 
@@ -106,22 +102,7 @@ def climb_env(
     Raises:
         InvalidValueError: A step height the terrain cannot hold.
     """
-    config = variant_env_config(
-        dataclasses.replace(
-            policy.env_config,
-            num_envs=protocol.envs,
-            auto_reset=False,
-            seed=seed,
-            nthread=1,
-            episode_length_s=protocol.time_limit,
-            terrain=TerrainConfig.only("stairs", step_count=protocol.step_count),
-            commands=CommandConfig(vx=(protocol.speed, protocol.speed)),
-            randomization=RandomizationConfig()
-            if protocol.randomization
-            else RandomizationConfig.off(),
-        ),
-        policy.train_config.variant,
-    )
+    config = dataclasses.replace(protocol_env_config(policy, protocol, seed), nthread=1)
     env = ClimbEnv(policy.spec, config, policy.instructions)
     env.set_k_ff(policy.k_ff)
     restart(env, step_height, protocol)

@@ -203,18 +203,11 @@ def load_policy(run_dir: str | Path) -> LoadedPolicy:
     )
 
 
-def evaluate(
-    policy: LoadedPolicy,
-    heights: tuple[float, ...] = PAPER_HEIGHTS,
-    protocol: Protocol | None = None,
-    seed: int = 0,
-) -> dict[str, Any]:
-    """Run the protocol at every height; returns rows of successes, envs, rate and ci95."""
-    protocol = protocol or Protocol()
-    torch.set_num_threads(1)
+def protocol_env_config(policy: LoadedPolicy, protocol: Protocol, seed: int = 0) -> EnvConfig:
+    """The run's own env set up for ``protocol``: its staircase, speed, time limit and DR."""
     from learning.randomization import RandomizationConfig
 
-    config = variant_env_config(
+    return variant_env_config(
         dataclasses.replace(
             policy.env_config,
             num_envs=protocol.envs,
@@ -229,6 +222,18 @@ def evaluate(
         ),
         policy.train_config.variant,
     )
+
+
+def evaluate(
+    policy: LoadedPolicy,
+    heights: tuple[float, ...] = PAPER_HEIGHTS,
+    protocol: Protocol | None = None,
+    seed: int = 0,
+) -> dict[str, Any]:
+    """Run the protocol at every height; returns rows of successes, envs, rate and ci95."""
+    protocol = protocol or Protocol()
+    torch.set_num_threads(1)
+    config = protocol_env_config(policy, protocol, seed)
     env = ClimbEnv(policy.spec, config, policy.instructions)
     env.set_k_ff(policy.k_ff)
     history = policy.new_history(protocol.envs)

@@ -10,11 +10,11 @@ from models.presets import PRESETS, robot_from_cli
 from models.robot_spec import RobotSpec
 
 
-def add_robot_arguments(parser: argparse.ArgumentParser) -> None:
+def add_robot_arguments(
+    parser: argparse.ArgumentParser, default: str | None = "tron1", what: str = "robot preset"
+) -> None:
     """``--robot NAME`` and repeatable ``--set FIELD=VALUE``."""
-    parser.add_argument(
-        "--robot", default="tron1", help=f"robot preset, one of: {', '.join(PRESETS)}"
-    )
+    parser.add_argument("--robot", default=default, help=f"{what}, one of: {', '.join(PRESETS)}")
     parser.add_argument(
         "--set",
         dest="overrides",

@@ -6,6 +6,7 @@ import argparse
 import json
 from pathlib import Path
 
+from ctbc_hybrid.commands.common import add_robot_arguments
 from models.errors import InvalidValueError
 
 
@@ -26,17 +27,8 @@ def register(commands: argparse._SubParsersAction) -> None:
         help="paper: success by step height; tracking: held speed per command on flat ground",
     )
     parser.add_argument("--speeds", help="tracking: comma-separated commands [m/s]")
-    parser.add_argument(
-        "--robot",
-        help="evaluate on another robot preset (zero-shot transfer; default: the policy's own)",
-    )
-    parser.add_argument(
-        "--set",
-        dest="overrides",
-        action="append",
-        default=[],
-        metavar="FIELD=VALUE",
-        help="override a RobotSpec field of the evaluated robot, e.g. --set wheel_radius=0.10",
+    add_robot_arguments(
+        parser, default=None, what="evaluate on another robot (zero-shot; default: the policy's)"
     )
     parser.add_argument("--heights", help="comma-separated step heights [m] (default: 8-22 cm)")
     parser.add_argument("--envs", type=int, default=100)
@@ -58,12 +50,7 @@ def run(args: argparse.Namespace) -> int:
         markdown_table,
     )
 
-    heights: tuple[float, ...] = PAPER_HEIGHTS
-    if args.heights:
-        try:
-            heights = tuple(float(h) for h in args.heights.split(","))
-        except ValueError:
-            raise InvalidValueError("--heights", args.heights, "comma-separated metres") from None
+    heights = _floats(args.heights, "--heights", "metres") if args.heights else PAPER_HEIGHTS
     if args.envs < 1:
         raise InvalidValueError("--envs", args.envs, ">= 1")
     policy = load_policy(args.policy)
@@ -81,12 +68,7 @@ def run(args: argparse.Namespace) -> int:
     if args.protocol == "tracking":
         from learning.evaluation import TRACKING_SPEEDS, evaluate_tracking, tracking_table
 
-        speeds: tuple[float, ...] = TRACKING_SPEEDS
-        if args.speeds:
-            try:
-                speeds = tuple(float(v) for v in args.speeds.split(","))
-            except ValueError:
-                raise InvalidValueError("--speeds", args.speeds, "comma-separated m/s") from None
+        speeds = _floats(args.speeds, "--speeds", "m/s") if args.speeds else TRACKING_SPEEDS
         tracking = evaluate_tracking(policy, speeds, envs=args.envs, seed=args.seed)
         print(tracking_table(tracking))
         _write_json(args.json, tracking)
@@ -96,6 +78,13 @@ def run(args: argparse.Namespace) -> int:
     print(markdown_table(result, paper))
     _write_json(args.json, result)
     return 0
+
+
+def _floats(text: str, option: str, unit: str) -> tuple[float, ...]:
+    try:
+        return tuple(float(v) for v in text.split(","))
+    except ValueError:
+        raise InvalidValueError(option, text, f"comma-separated {unit}") from None
 
 
 def _write_json(path: Path | None, result: dict) -> None:
