@@ -187,6 +187,15 @@ class LiftTimeline:
         return _view(self._lift_time)
 
     @property
+    def time_since_start(self) -> NDArray[np.float64]:
+        """``(num_envs, 2)``: time since the leg's lift started [s], while busy.
+
+        Busy: lifting or within the refractory time after the lift; :data:`NOT_LIFTING`
+        otherwise.
+        """
+        return np.where(self._phase >= 0, self._phase * self.dt, NOT_LIFTING)
+
+    @property
     def started(self) -> NDArray[np.bool_]:
         """``(num_envs, 2)``: a lift of the leg started this step."""
         return _view(self._started)
@@ -228,15 +237,20 @@ class ContactTrigger(LiftTimeline):
         self._frames_on[ids] = 0
         self._follow_due[ids] = -1
 
-    def step(self, force_xy: ArrayLike) -> None:
+    def step(self, force_xy: ArrayLike, forced: ArrayLike | None = None) -> None:
         """Push one frame of forces and start the lifts the rules call for.
 
         Args:
             force_xy: ``(num_envs, 2)`` horizontal contact-force magnitude per wheel [N] (NaN
                 counts as not over threshold).
+            forced: Optional ``(num_envs, 2)`` bool: legs that count as stably in contact this
+                step whatever their force (a training aid: the env's practice lifts on open
+                ground). They still obey rule 2's idle, armed and support conditions and rule
+                3's one-lift-per-step choice (a forced leg competes with force 0 when its force
+                is below threshold), and they schedule a follow like any contact trigger.
 
         Raises:
-            InvalidValueError: ``force_xy`` of the wrong shape.
+            InvalidValueError: ``force_xy`` or ``forced`` of the wrong shape.
         """
         f = np.asarray(force_xy, dtype=float)
         n = self.num_envs
@@ -249,7 +263,12 @@ class ContactTrigger(LiftTimeline):
         self._stable[...] = self._frames_on >= c.window
         idle = self._phase < 0
         armed = (self._k >= self._arm_steps)[:, None]
-        candidate = self._stable & idle & armed & ~self._lifting_now()[:, ::-1]
+        stable = self._stable
+        if forced is not None:
+            forced = np.asarray(forced, dtype=bool)
+            _check("forced", f"shape {forced.shape}", forced.shape == (n, 2), f"shape ({n}, 2)")
+            stable = stable | forced
+        candidate = stable & idle & armed & ~self._lifting_now()[:, ::-1]
         right_wins = f[:, 1] > f[:, 0]
         loser = np.stack([right_wins, ~right_wins], axis=1)
         trigger = candidate & ~(candidate.all(axis=1, keepdims=True) & loser)
@@ -277,8 +296,8 @@ class PeriodicSchedule(LiftTimeline):
         self._first_step = max(1, _steps("arm_delay", c.arm_delay, c.dt))
         self._period_steps = _steps("period", c.period, c.dt, minimum=1)
 
-    def step(self, force_xy: ArrayLike | None = None) -> None:
-        """Advance one policy step; ``force_xy`` is accepted for interface parity and ignored."""
+    def step(self, force_xy: ArrayLike | None = None, forced: ArrayLike | None = None) -> None:
+        """Advance one policy step; ``force_xy`` and ``forced`` are ignored (interface parity)."""
         self._advance()
         k = self._k - self._first_step
         due = (k >= 0) & (k % self._period_steps == 0)

@@ -268,15 +268,30 @@ class ClimbEnv:
         a_ff = np.zeros((self.num_envs, 8))
         if not self.config.use_instruction:
             return a_ff
-        lift_time, lifting = self.trigger.lift_time, self.trigger.lifting
+        release = self.config.instruction_release
+        if release > 0:
+            # Played to the lift's end, then the end offset ramps to 0 over ``release``.
+            time = self.trigger.time_since_start
+            fade = 1.0 - (time - self.trigger.config.lift_duration) / release
+            weight = np.where(time >= 0, np.clip(fade, 0.0, 1.0), 0.0)
+        else:
+            time, weight = self.trigger.lift_time, self.trigger.lifting.astype(float)
         for side_index, side in enumerate(names.SIDES):
-            ins = self.instructions[side]
-            hip, knee = ins.targets_at(lift_time[:, side_index])
-            active = lifting[:, side_index]
+            hip, knee = self.instructions[side].targets_at(time[:, side_index])
             hi, ki = HIP_KNEE_INDEX[side_index]
-            a_ff[:, hi] = np.where(active, hip, 0.0) / self._scale[hi]
-            a_ff[:, ki] = np.where(active, knee, 0.0) / self._scale[ki]
+            a_ff[:, hi] = weight[:, side_index] * hip / self._scale[hi]
+            a_ff[:, ki] = weight[:, side_index] * knee / self._scale[ki]
         return a_ff
+
+    def _practice_lifts(self) -> np.ndarray | None:
+        """Legs forced to lift this step (``EnvConfig.practice_lift_rate``), or None."""
+        rate = self.config.practice_lift_rate
+        if rate <= 0 or not self.config.use_trigger:
+            return None
+        n = self.num_envs
+        due = (self.rng.random(n) < rate * self.config.dt) & ~self.trigger.lifting.any(axis=1)
+        leg = self.rng.integers(0, 2, n)
+        return due[:, None] & (np.arange(2) == leg[:, None])
 
     def step(
         self, actions: np.ndarray
@@ -328,7 +343,7 @@ class ClimbEnv:
         finite = np.all(np.isfinite(self.qpos), axis=1) & np.all(np.isfinite(self.qvel), axis=1)
         self._read_state(avg_force)
         force_xy = self.obstacle_force_xy()
-        self.trigger.step(np.where(finite[:, None], force_xy, 0.0))
+        self.trigger.step(np.where(finite[:, None], force_xy, 0.0), self._practice_lifts())
         s.potential_prev[:] = s.potential
         s.potential[:] = self.reward_config.potentials(s)
         reward, terms = compute_rewards(s, self.reward_config, self.penalty_scale)

@@ -79,6 +79,22 @@ class EnvConfig:
             per substep). Off by default: measured with ``ctbc bench env --envs 256`` on the
             2-core machine, the four calls cut the env from 17.8k to 14.0k env steps/s (ratio
             0.50 vs 0.73); the critic then reads the last physics step's forces.
+        instruction_release: Time over which a finished lift's last instruction offset is
+            released linearly to 0 [s], within the trigger's ``refractory``. 0 (the default,
+            and the paper's cosine, which ends at 0 anyway): the offset ends with the lift. An
+            optimized instruction ends with the wheel on the tread and the leg folded by the
+            step height (``controllers.lift_optimizer``); released at once, the leg's PD
+            target jumps by that fold (0.65 rad at the hip for a 15 cm design step) in one
+            policy step.
+        practice_lift_rate: Practice lifts, a training aid that is not the paper's [1/s]:
+            each policy step, an env with no lift under way (and an armed trigger) starts a
+            lift of a random leg with probability ``practice_lift_rate * dt``, as if that wheel
+            were in stable contact (``ContactTrigger.step``'s ``forced``; the other leg follows
+            by the trigger's rules). On open ground the policy then learns to drive on one
+            wheel while the instruction lifts the other, the skill a riser calls for; without
+            it, measured with the flat-ground policy of ``checkpoints/tron1-y-s0``, every lift
+            made the robot fall (20/20 robots roll over 2 cm steps with the instruction off,
+            0-10/20 with it on). 0 disables; never active in evaluation protocols.
         penalty_scale: Initial factor on the penalty terms (1: the paper's weights); a trainer
             may raise it over iterations with ``ClimbEnv.set_penalty_scale``.
         only_positive_rewards: Clip each step's total reward at 0 (legged_gym's default, in
@@ -113,6 +129,8 @@ class EnvConfig:
     rewards: RewardConfig = field(default_factory=RewardConfig)
     penalty_scale: float = 1.0
     average_contact_forces: bool = False
+    practice_lift_rate: float = 0.0
+    instruction_release: float = 0.0
 
     def __post_init__(self) -> None:
         if self.num_envs < 1:
@@ -121,6 +139,17 @@ class EnvConfig:
             raise InvalidValueError("decimation", self.decimation, ">= 1")
         if not self.sim_dt > 0:
             raise InvalidValueError("sim_dt", self.sim_dt, "> 0 s")
+        if not 0 <= self.instruction_release <= self.trigger.refractory:
+            raise InvalidValueError(
+                "instruction_release",
+                self.instruction_release,
+                f"in [0, trigger.refractory = {self.trigger.refractory:g}] s",
+                "raise trigger.refractory with it",
+            )
+        if not 0 <= self.practice_lift_rate < 1 / self.dt:
+            raise InvalidValueError(
+                "practice_lift_rate", self.practice_lift_rate, f"in [0, {1 / self.dt:g}) 1/s"
+            )
         if not 0 <= self.penalty_scale <= 1:
             raise InvalidValueError("penalty_scale", self.penalty_scale, "in [0, 1]")
 

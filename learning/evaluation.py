@@ -34,8 +34,10 @@ from learning.terrain_batch import TerrainConfig
 from learning.train import (
     CHECKPOINT,
     CONFIG,
+    SNAPSHOTS,
     TrainConfig,
     load_checkpoint,
+    snapshot_path,
     train_config_from_dict,
     variant_env_config,
 )
@@ -162,13 +164,24 @@ def template_observations(train_config: TrainConfig, num_envs: int = 1) -> Tenso
     return TensorDict({k: torch.from_numpy(v) for k, v in groups.items()}, batch_size=[num_envs])
 
 
-def load_policy(run_dir: str | Path) -> LoadedPolicy:
+def load_policy(run_dir: str | Path, iteration: int | None = None) -> LoadedPolicy:
     """Load a run directory's exact configuration and its latest checkpoint (weights only).
 
+    ``iteration`` picks a kept snapshot (``RUN_DIR/snapshots``) instead of the latest.
+
     Raises:
-        InvalidValueError: Not a run directory.
+        InvalidValueError: Not a run directory, or no snapshot of ``iteration``.
     """
     run_dir = resolve_policy(run_dir)
+    checkpoint = run_dir / CHECKPOINT
+    if iteration is not None:
+        checkpoint = snapshot_path(run_dir, iteration)
+        if not checkpoint.is_file():
+            found = run_dir.glob(f"{SNAPSHOTS}/model_*.pt")
+            kept = sorted(int(f.stem.split("_")[1]) for f in found)
+            raise InvalidValueError(
+                "--iteration", iteration, f"a kept snapshot of {run_dir}: {kept or 'none kept'}"
+            )
     record = json.loads((run_dir / CONFIG).read_text())
     spec = RobotSpec.from_dict(record["robot"])
     train_config = train_config_from_dict(record["train"])
@@ -177,7 +190,7 @@ def load_policy(run_dir: str | Path) -> LoadedPolicy:
     instructions = {
         side: Instruction.load(run_dir / "instructions" / f"{side}.json") for side in ("L", "R")
     }
-    state = load_checkpoint(run_dir / CHECKPOINT)
+    state = load_checkpoint(checkpoint)
     cfg = train_config.rsl_rl()
     actor_class, actor_cfg = resolve_class(cfg["actor"])
     actor = actor_class(
@@ -214,6 +227,7 @@ def protocol_env_config(policy: LoadedPolicy, protocol: Protocol, seed: int = 0)
             auto_reset=False,
             seed=seed,
             episode_length_s=protocol.time_limit,
+            practice_lift_rate=0.0,
             terrain=TerrainConfig.only("stairs", step_count=protocol.step_count),
             commands=CommandConfig(vx=(protocol.speed, protocol.speed)),
             randomization=RandomizationConfig()
@@ -312,6 +326,7 @@ def evaluate_tracking(
                 auto_reset=False,
                 seed=seed,
                 episode_length_s=seconds + 1.0,
+                practice_lift_rate=0.0,
                 terrain=TerrainConfig.only("flat"),
                 commands=CommandConfig(vx=(speed, speed)),
                 randomization=RandomizationConfig() if randomization else RandomizationConfig.off(),

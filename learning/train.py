@@ -5,6 +5,8 @@ A run directory holds everything needed to continue or reproduce it::
     RUN_DIR/config.json        exact robot spec, env, training config and variant
     RUN_DIR/instructions/      the lift instructions the env plays (L.json, R.json)
     RUN_DIR/checkpoint.pt      latest weights + optimiser + iteration, written atomically
+    RUN_DIR/snapshots/         model_ITER.pt every ``snapshot_interval`` iterations (the
+                               curriculum can fall again; ``ctbc eval --iteration ITER``)
     RUN_DIR/tb/                TensorBoard logs (rewards per term, terrain level, k_ff, losses,
                                the velocity estimator's MSE as Loss/estimator)
     RUN_DIR/console.log        rsl-rl's per-iteration console report
@@ -38,6 +40,14 @@ from models.errors import InvalidValueError
 from models.robot_spec import RobotSpec
 
 CHECKPOINT = "checkpoint.pt"
+SNAPSHOTS = "snapshots"
+
+
+def snapshot_path(run_dir: Path, iteration: int) -> Path:
+    """Where the snapshot of ``iteration`` is kept."""
+    return run_dir / SNAPSHOTS / f"model_{iteration:06d}.pt"
+
+
 CONFIG = "config.json"
 VARIANTS = ("ctbc", "no-ff", "no-trigger", "none")
 
@@ -68,6 +78,8 @@ class TrainConfig:
         k0: Initial k_ff.
         anneal_iterations: N_ann of the paper's linear annealing [iterations].
         save_interval: Iterations between checkpoints.
+        snapshot_interval: Iterations between kept snapshots (0: none); a multiple of
+            ``save_interval``.
         seed: Torch and env seed.
         estimator: Concurrent velocity estimator (:mod:`learning.estimator`): the actor reads
             its observations plus the estimated base velocity (False: observations only, as the
@@ -94,6 +106,7 @@ class TrainConfig:
     k0: float = 1.0
     anneal_iterations: int = 2000
     save_interval: int = 20
+    snapshot_interval: int = 100
     seed: int = 0
     estimator: bool = True
     history_length: int = 5
@@ -105,6 +118,12 @@ class TrainConfig:
             raise InvalidValueError("variant", self.variant, f"one of {', '.join(VARIANTS)}")
         if self.save_interval < 1:
             raise InvalidValueError("save_interval", self.save_interval, ">= 1")
+        if self.snapshot_interval < 0 or self.snapshot_interval % self.save_interval:
+            raise InvalidValueError(
+                "snapshot_interval",
+                self.snapshot_interval,
+                f"0 or a multiple of save_interval ({self.save_interval})",
+            )
         if self.estimator and self.history_length < 1:
             raise InvalidValueError("history_length", self.history_length, ">= 1 frame")
         if self.estimator and not self.estimator_hidden:
@@ -222,10 +241,16 @@ class _Runner(OnPolicyRunner):
     """rsl-rl's runner with atomic, weights-only checkpoints in the run directory."""
 
     run_dir: Path
+    snapshot_interval: int = 0
 
     def save(self, path: str, infos: dict | None = None) -> None:
         del path, infos
         save_checkpoint(self.run_dir / CHECKPOINT, self)
+        iteration = int(self.current_learning_iteration)
+        if self.snapshot_interval and iteration > 0 and iteration % self.snapshot_interval == 0:
+            target = snapshot_path(self.run_dir, iteration)
+            target.parent.mkdir(exist_ok=True)
+            save_checkpoint(target, self)
 
 
 def save_checkpoint(path: Path, runner: OnPolicyRunner) -> None:
@@ -334,6 +359,7 @@ def train(
         )
         runner = _Runner(vec, train_config.rsl_rl(), log_dir=str(run_dir / "tb"), device="cpu")
         runner.run_dir = run_dir
+        runner.snapshot_interval = train_config.snapshot_interval
         if state is not None:
             runner.alg.load(state, None, strict=True)
             runner.current_learning_iteration = start_iteration

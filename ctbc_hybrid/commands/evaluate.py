@@ -31,6 +31,9 @@ def register(commands: argparse._SubParsersAction) -> None:
         parser, default=None, what="evaluate on another robot (zero-shot; default: the policy's)"
     )
     parser.add_argument("--heights", help="comma-separated step heights [m] (default: 8-22 cm)")
+    parser.add_argument(
+        "--iteration", type=int, help="a kept snapshot of the run (default: its latest checkpoint)"
+    )
     parser.add_argument("--envs", type=int, default=100)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--json", type=Path, help="write the result here")
@@ -53,7 +56,7 @@ def run(args: argparse.Namespace) -> int:
     heights = _floats(args.heights, "--heights", "metres") if args.heights else PAPER_HEIGHTS
     if args.envs < 1:
         raise InvalidValueError("--envs", args.envs, ">= 1")
-    policy = load_policy(args.policy)
+    policy = load_policy(args.policy, args.iteration)
     if args.robot or args.overrides:
         from models.presets import robot_from_cli
         from models.robot_spec import parse_overrides, validate

@@ -305,3 +305,32 @@ def test_vectorised_equals_one_env_at_a_time(cfg):
         assert trig.trigger_count.tolist() == [r.count for r in refs]
         np.testing.assert_array_equal(trig.any_contact_triggered, trig.lifting.any(axis=1))
     assert trig.trigger_count.sum() > 100  # the sequences exercised the rules
+
+
+def test_forced_leg_lifts_without_force_and_obeys_support_and_arming():
+    trig = ContactTrigger(2, TriggerConfig(arm_delay=0.04, follow_delay=None))
+    none = np.zeros((2, 2), bool)
+    left = np.array([[True, False], [False, False]])
+    trig.step(np.zeros((2, 2)), left)  # step 1: not armed yet (arms at step 2)
+    assert not trig.started.any()
+    trig.step(np.zeros((2, 2)), left)
+    assert trig.started[0].tolist() == [True, False] and not trig.started[1].any()
+    # While the left leg lifts, a forced right leg waits: the other leg keeps support.
+    trig.step(np.zeros((2, 2)), np.array([[False, True], [False, False]]))
+    assert not trig.started.any() and trig.lifting[0, 0]
+    trig.step(np.zeros((2, 2)), none)
+    assert trig.trigger_count.tolist() == [1, 0]
+
+
+def test_forced_and_real_contact_pick_one_leg_by_force():
+    trig = ContactTrigger(1, NO_ARM)
+    for _ in range(2):
+        trig.step(np.array([[OFF, ON]]))
+    trig.step(np.array([[OFF, ON]]), np.array([[True, False]]))
+    # Both candidates: the stable right wheel pushes harder than the forced left (force 0).
+    assert trig.started[0].tolist() == [False, True]
+
+
+def test_forced_of_wrong_shape_raises():
+    with pytest.raises(InvalidValueError, match="forced"):
+        ContactTrigger(2, NO_ARM).step(np.zeros((2, 2)), np.zeros((1, 2), bool))

@@ -223,3 +223,66 @@ def test_averaging_contact_forces_splits_the_physics_call_without_changing_the_p
     # Same motion, different reading: the mean over 4 substeps is not the last substep's.
     assert np.abs(avg - last).max() > 1e-3
     assert np.abs(avg.mean() - last.mean()) < 0.1 * (np.abs(last).mean() + 1e-9)
+
+
+def test_practice_lifts_fire_on_open_ground_at_about_their_rate() -> None:
+    rate, n, steps = 2.0, 64, 100
+    config = EnvConfig(
+        num_envs=n,
+        practice_lift_rate=rate,
+        trigger=TriggerConfig(arm_delay=0.0, follow_delay=None),
+        terrain=TerrainConfig.only("flat"),
+    )
+    env = make_env(SPEC, config)
+    env.reset()
+    lifting_steps = starts = eligible = 0
+    for _ in range(steps):
+        eligible += int((~env.trigger.lifting.any(axis=1)).sum())
+        env.step(np.zeros((n, 8)))
+        assert not env.trigger.lifting.all(axis=1).any()  # never both legs: one keeps support
+        lifting_steps += int(env.trigger.lifting.any(axis=1).sum())
+        starts += int(env.trigger.started.sum())  # counts survive the resets of fallen envs
+    # A draw happens only in env-steps with no lift under way; a draw that picks a leg in its
+    # refractory time (0.2 s after its lift) is lost, so starts fall a little short of this.
+    expected = rate * config.dt * eligible
+    assert 0.6 * expected < starts <= 1.2 * expected
+    assert lifting_steps > 0
+    off = make_env(SPEC, dataclasses.replace(config, practice_lift_rate=0.0))
+    off.reset()
+    for _ in range(steps):
+        off.step(np.zeros((n, 8)))
+        assert not off.trigger.started.any()
+
+
+def test_bad_practice_rate_names_the_field() -> None:
+    with pytest.raises(Exception, match="practice_lift_rate"):
+        EnvConfig(practice_lift_rate=-1.0)
+
+
+def test_instruction_release_ramps_the_end_offset_to_zero() -> None:
+    trigger = TriggerConfig(arm_delay=0.0, follow_delay=None, refractory=0.2)
+    offsets = {}
+    for release in (0.0, 0.2):
+        env = make_env(SPEC, EnvConfig(num_envs=1, trigger=trigger, instruction_release=release))
+        env.reset()
+        hip = []
+        for k in range(60):
+            forced = np.array([[k == 0, False]])
+            env.trigger.step(np.zeros((1, 2)), forced)
+            hip.append(env.feedforward()[0, 1])  # left hip [action units]
+        offsets[release] = np.array(hip)
+    lift = round(trigger.lift_duration / 0.02)  # 30 steps
+    end = env.instructions["L"].targets_at(trigger.lift_duration)[0] / SPEC.leg_action_scale
+    assert abs(end) > 1.0  # the optimized 15 cm lift ends with the leg folded
+    # Identical while lifting; without release the offset drops to 0 in one step ...
+    np.testing.assert_allclose(offsets[0.0][:lift], offsets[0.2][:lift])
+    assert offsets[0.0][lift] == 0.0
+    # ... with it, it falls linearly over 10 steps (0.2 s), then stays 0.
+    ramp = offsets[0.2][lift : lift + 11]
+    np.testing.assert_allclose(ramp, end * (1 - np.arange(11) / 10), atol=1e-9)
+    assert np.all(offsets[0.2][lift + 10 :] == 0.0)
+
+
+def test_release_longer_than_the_refractory_time_is_refused() -> None:
+    with pytest.raises(Exception, match="instruction_release"):
+        EnvConfig(instruction_release=0.5)

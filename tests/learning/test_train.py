@@ -88,3 +88,30 @@ def test_init_from_starts_a_new_run_from_another_runs_weights(tmp_path, capsys) 
     assert config["env"]["terrain"]["weights"] == [1.0, 0.0, 0.0, 0.0]
     # A missing source is refused (exit 2) before anything is written.
     assert main([*argv[:-1], str(tmp_path / "x"), "--init-from", str(tmp_path / "nope")]) == 2
+
+
+def test_snapshots_are_kept_and_evaluation_loads_one(tmp_path) -> None:
+    import pytest
+
+    from learning.env import make_env
+    from learning.env_config import EnvConfig
+    from learning.evaluation import load_policy
+    from learning.terrain_batch import TerrainConfig
+    from learning.train import TrainConfig, snapshot_path, train
+    from models.errors import InvalidValueError
+    from models.presets import get_robot
+
+    spec = get_robot("tron1")
+    env_config = EnvConfig(num_envs=8, terrain=TerrainConfig.only("flat"))
+    instructions = make_env(spec, env_config, "cosine").instructions
+    config = TrainConfig(num_steps_per_env=4, save_interval=1, snapshot_interval=2)
+    run = tmp_path / "run"
+    train(spec, env_config, config, instructions, run, iterations=5, progress=False)
+    kept = sorted(p.name for p in (run / "snapshots").iterdir())
+    assert kept == ["model_000002.pt", "model_000004.pt"]
+    assert load_checkpoint(snapshot_path(run, 2))["iter"] == 2
+    assert load_policy(run, 2).iteration == 2 and load_policy(run).iteration == 4
+    with pytest.raises(InvalidValueError, match=r"\[2, 4\]"):
+        load_policy(run, 3)
+    with pytest.raises(InvalidValueError, match="snapshot_interval"):
+        TrainConfig(save_interval=20, snapshot_interval=30)
