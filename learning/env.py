@@ -306,7 +306,7 @@ class ClimbEnv:
             bool, and info with ``time_outs`` (N,) bool, ``reward_terms`` {name: (N,)},
             ``nonfinite_resets`` (total so far).
         """
-        from learning.rewards import compute_rewards
+        from learning.rewards import SHAPING_TERMS, compute_rewards
 
         cfg, s = self.config, self.state
         a_pi = np.clip(np.asarray(actions, dtype=float), -cfg.action_clip, cfg.action_clip)
@@ -353,8 +353,12 @@ class ClimbEnv:
         terms = {name: value * cfg.dt for name, value in terms.items()}
         if cfg.only_positive_rewards:
             # legged_gym's only_positive_rewards: while penalties outweigh the task terms,
-            # ending an episode early would pay; the lift to 0 is logged as its own term.
-            terms["clip_to_positive"] = np.maximum(0.0, -reward)
+            # ending an episode early would pay; the lift to 0 is logged as its own term. The
+            # potential-based terms stay outside the clip (rewards.SHAPING_TERMS): clipped,
+            # their negative half was cut off and shaking paid (measured: the clip added
+            # +39/s against ~2/s of tracking for a policy whose pitch rate swung +-5 rad/s).
+            shaping = sum((terms[name] for name in SHAPING_TERMS if name in terms), 0.0)
+            terms["clip_to_positive"] = np.maximum(0.0, shaping - reward)
             reward = reward + terms["clip_to_positive"]
         s.air_time[s.wheel_contact] = 0.0
         done, time_out = self._terminations(finite)

@@ -100,7 +100,11 @@ class EnvConfig:
         only_positive_rewards: Clip each step's total reward at 0 (legged_gym's default, in
             LimX's config too): with the paper's penalties outweighing the tracking terms early
             in training, a falling robot would otherwise earn more than a standing one. The
-            clip is logged as the reward term ``clip_to_positive``.
+            clip is logged as the reward term ``clip_to_positive``. The potential-based
+            terms (``learning.rewards.SHAPING_TERMS``) are added after the clip: clipped with
+            the rest, their negative steps were cut off and a shaking base earned +39/s
+            against ~2/s of tracking (measured on the session-2 policies, which vibrated
+            at 12.5 Hz with pitch rates of +-5 rad/s).
     """
 
     num_envs: int = 256

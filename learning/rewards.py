@@ -190,6 +190,14 @@ def tracking_potentials(
     return np.column_stack([phi_xy, phi_w])
 
 
+#: The potential-based ("pb") terms: weight x (phi_t - phi_{t-1}) / dt, a shaping whose
+#: per-step reward (x dt) sums over an episode to weight x (phi_end - phi_start). The env keeps
+#: them outside its only-positive clip (``EnvConfig.only_positive_rewards``): inside it, the
+#: clip cuts off their negative steps and a policy that shakes its base earns the rectified
+#: differences.
+SHAPING_TERMS = ("lin_vel_tracking_x_pb", "lin_vel_tracking_y_pb", "ang_vel_tracking_pb")
+
+
 def _pb(state: EnvState, axis: int) -> np.ndarray:
     n = state.num_envs
     for name in ("potential", "potential_prev"):

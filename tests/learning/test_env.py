@@ -11,6 +11,7 @@ from controllers.contact_trigger import TriggerConfig
 from learning.env import ClimbEnv, make_env
 from learning.env_config import CommandConfig, EnvConfig
 from learning.observations import ACTOR_LAYOUT, CRITIC_LAYOUT
+from learning.rewards import SHAPING_TERMS
 from learning.terrain_batch import FAR_AWAY, KINDS, TerrainConfig
 from models.presets import get_robot
 
@@ -34,8 +35,32 @@ def test_reward_total_is_the_sum_of_its_logged_terms(env: ClimbEnv) -> None:
         _, reward, _, info = env.step(_actions(rng, env.num_envs))
         total = sum(info["reward_terms"].values())
         np.testing.assert_allclose(reward, total, rtol=1e-12, atol=1e-12)
-        # Table II has 30 rows, plus the logged clip to a non-negative total.
-        assert len(info["reward_terms"]) == 31 and np.all(reward >= 0)
+        # Table II has 30 rows, plus the logged clip to a non-negative total of the terms that
+        # are not potential-based shaping (those are added after the clip).
+        assert len(info["reward_terms"]) == 31
+        shaping = sum(info["reward_terms"][name] for name in SHAPING_TERMS)
+        assert np.all(reward - shaping >= -1e-12)
+
+
+def test_shaking_earns_nothing_from_the_clip() -> None:
+    # A base velocity that alternates every step makes the pb terms swing +-; outside the clip
+    # they sum to the telescoped difference, so the clip adds only what the other terms lack.
+    n = 4
+    env = make_env(SPEC, EnvConfig(num_envs=n, observation_noise=0.0))
+    env.reset()
+    shaping = 0.0
+    for k in range(40):
+        env.qvel[:, 0] = 0.8 if k % 2 else 0.0  # world-frame base vx, shaking
+        _, reward, _, info = env.step(np.zeros((n, 8)))
+        terms = info["reward_terms"]
+        np.testing.assert_allclose(reward, sum(terms.values()), atol=1e-12)
+        others = sum(
+            v for name, v in terms.items() if name not in (*SHAPING_TERMS, "clip_to_positive")
+        )
+        np.testing.assert_allclose(terms["clip_to_positive"], np.maximum(0.0, -others))
+        shaping += float(sum(terms[name] for name in SHAPING_TERMS).mean())
+    # The pb terms telescope: their sum is bounded by the kernels' range (weights 1 + 0.8 + 0.5).
+    assert abs(shaping) <= 2.3 + 1e-9
 
 
 def test_zero_noise_reset_is_deterministic() -> None:
