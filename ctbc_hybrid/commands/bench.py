@@ -129,10 +129,14 @@ def run_env_bench(args: argparse.Namespace) -> int:
     actions[:, :, [3, 7]] += 0.5
     for i in range(5):  # warm-up
         env.step(actions[i])
+    recorder = PhysicsRecorder(env.batch)
+    env.batch = recorder
     start = time.perf_counter()
     for i in range(args.steps):
         env.step(actions[i])
     env_time = time.perf_counter() - start
+    env.batch = recorder.batch
+    replay_time = recorder.replay()
     start = time.perf_counter()
     for _ in range(args.steps):
         env.physics_only_step()
@@ -145,6 +149,7 @@ def run_env_bench(args: argparse.Namespace) -> int:
         mujoco.mj_step(env.model, single)
     single_time = time.perf_counter() - start
     env_sps = args.envs * args.steps / env_time
+    replay_sps = recorder.physics_steps / replay_time
     raw_sps = args.envs * args.steps * config.decimation / raw_time
     report = {
         "bench": "env",
@@ -154,15 +159,66 @@ def run_env_bench(args: argparse.Namespace) -> int:
         "threads": env.batch.nthread,
         "decimation": config.decimation,
         "env_steps_per_s": round(env_sps, 1),
-        "raw_physics_steps_per_s": round(raw_sps, 1),
+        "raw_physics_steps_per_s": round(replay_sps, 1),
+        "raw_physics_baseline": "the env's own physics calls replayed from their recorded states",
+        "free_run_physics_steps_per_s": round(raw_sps, 1),
         "single_sim_steps_per_s": round(n_single / single_time, 1),
-        "ratio": round(env_sps * config.decimation / raw_sps, 3),
+        "ratio": round(env_sps * config.decimation / replay_sps, 3),
+        "free_run_ratio": round(env_sps * config.decimation / raw_sps, 3),
         "nonfinite_resets": env.nonfinite_resets,
         "targets": {"ratio": 0.85, "env_steps_per_s_at_256": 25000},
         "machine": platform.machine(),
     }
     _emit(report, args.json)
     return 0
+
+
+class PhysicsRecorder:
+    """Stands in for the env's ``mujoco.batch.Batch`` and records each physics call's state.
+
+    The same calls can then be replayed as physics alone. Why replay, not a free run: MuJoCo's
+    solver stops when it converges, so the cost of a physics step depends on the state (robots
+    driving into stairs under random actions may cost more than robots lying still after the
+    env's last step). Replaying the env's own calls from their recorded ``qpos``, ``qvel``,
+    ``ctrl``, ``history`` (the actuators' delay buffers), ``qacc_warmstart`` and
+    ``qfrc_applied`` makes the baseline the same physics work (a test checks the replayed
+    state is bitwise the original's); only the batch's ``step`` calls are timed.
+    """
+
+    FIELDS = ("qpos", "qvel", "ctrl", "history", "qacc_warmstart", "qfrc_applied")
+
+    def __init__(self, batch: Any) -> None:
+        self.batch = batch
+        self._views = {name: batch.bind(name) for name in self.FIELDS}
+        self._calls: list[tuple[dict[str, Any], dict[str, Any]]] = []
+        self.physics_steps = 0
+
+    def step(self, **kwargs: Any) -> Any:
+        """Record the state, then step the real batch."""
+        self._calls.append(({k: v.copy() for k, v in self._views.items()}, kwargs))
+        self.physics_steps += kwargs.get("nstep", 1) * self.batch.nsim
+        return self.batch.step(**kwargs)
+
+    def replay(self) -> float:
+        """Replay every recorded call from its state; returns the seconds spent in ``step``."""
+        import time
+
+        import mujoco
+
+        total = 0.0
+        for state, kwargs in self._calls:
+            for name, value in state.items():
+                self._views[name][...] = value
+            # A persistent batch starts a step from the stages the last call computed; make
+            # them those of the written state (untimed, as the env's own call had them).
+            self.batch.forward(stage=mujoco.mjtStage.mjSTAGE_VEL)
+            start = time.perf_counter()
+            self.batch.step(**kwargs)
+            total += time.perf_counter() - start
+        return total
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.batch, name)
 
 
 def _emit(report: dict[str, Any], path: Path | None) -> None:

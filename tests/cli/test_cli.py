@@ -176,3 +176,34 @@ def test_bench_train_prints_samples_per_second_with_a_baseline(capsys) -> None:
     code, out, _ = run(capsys, "bench", "train", "--envs", "16", "--iterations", "1")
     report = json.loads(out[out.index("{") :])
     assert code == 0 and report["train_samples_per_s"] > 0 and 0 < report["ratio"]
+
+
+def test_bench_env_replays_the_envs_own_physics_as_its_baseline(capsys) -> None:
+    code, out, _ = run(capsys, "bench", "env", "--envs", "8", "--steps", "5", "--threads", "1")
+    report = json.loads(out)
+    assert code == 0 and report["threads"] == 1 and report["decimation"] == 4
+    expected = report["env_steps_per_s"] * 4 / report["raw_physics_steps_per_s"]
+    assert abs(report["ratio"] - expected) < 2e-3
+    # The env step contains the same physics plus more, so it cannot be much faster.
+    assert 0 < report["ratio"] < 1.5 and report["free_run_physics_steps_per_s"] > 0
+
+
+def test_physics_recorder_replays_a_call_to_the_same_state() -> None:
+    import numpy as np
+
+    from ctbc_hybrid.commands.bench import PhysicsRecorder
+    from learning.env import make_env
+    from learning.env_config import EnvConfig
+    from models.presets import get_robot
+
+    env = make_env(get_robot("tron1"), EnvConfig(num_envs=3, nthread=1))
+    recorder = PhysicsRecorder(env.batch)
+    env.batch = recorder
+    env.step(np.full((3, 8), 0.3))
+    after = env.qpos.copy(), env.qvel.copy()
+    env.step(np.zeros((3, 8)))  # moves on
+    env.batch = recorder.batch
+    recorder._calls = recorder._calls[:1]
+    recorder.replay()
+    np.testing.assert_array_equal(env.qpos, after[0])
+    np.testing.assert_array_equal(env.qvel, after[1])
