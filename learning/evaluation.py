@@ -101,6 +101,8 @@ class LoadedPolicy:
         k_ff: Feedforward gain the schedule had reached at ``iteration``.
         run_dir: The run directory.
         record: The run's ``config.json`` (robot, env and train records as saved).
+        train_seconds: Training wall-clock when the checkpoint was written [s] (None for
+            checkpoints saved before it was recorded).
     """
 
     spec: RobotSpec
@@ -112,6 +114,7 @@ class LoadedPolicy:
     k_ff: float
     run_dir: Path | None = None
     record: dict[str, Any] = field(default_factory=dict)
+    train_seconds: float | None = None
 
     @property
     def history_length(self) -> int:
@@ -177,8 +180,7 @@ def load_policy(run_dir: str | Path, iteration: int | None = None) -> LoadedPoli
     if iteration is not None:
         checkpoint = snapshot_path(run_dir, iteration)
         if not checkpoint.is_file():
-            found = run_dir.glob(f"{SNAPSHOTS}/model_*.pt")
-            kept = sorted(int(f.stem.split("_")[1]) for f in found)
+            kept = kept_snapshots(run_dir)
             raise InvalidValueError(
                 "--iteration", iteration, f"a kept snapshot of {run_dir}: {kept or 'none kept'}"
             )
@@ -203,6 +205,7 @@ def load_policy(run_dir: str | Path, iteration: int | None = None) -> LoadedPoli
     actor.load_state_dict(state["actor_state_dict"])
     actor.eval()
     iteration = int(state["iter"])
+    seconds = state.get("train_seconds")
     return LoadedPolicy(
         spec,
         env_config,
@@ -213,7 +216,14 @@ def load_policy(run_dir: str | Path, iteration: int | None = None) -> LoadedPoli
         float(train_config.k_ff()(iteration)),
         run_dir,
         record,
+        None if seconds is None else float(seconds),
     )
+
+
+def kept_snapshots(run_dir: str | Path) -> list[int]:
+    """Iterations of the snapshots a run kept (``RUN_DIR/snapshots``), ascending."""
+    found = Path(run_dir).glob(f"{SNAPSHOTS}/model_*.pt")
+    return sorted(int(f.stem.split("_")[1]) for f in found)
 
 
 def protocol_env_config(policy: LoadedPolicy, protocol: Protocol, seed: int = 0) -> EnvConfig:

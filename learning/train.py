@@ -242,6 +242,13 @@ class _Runner(OnPolicyRunner):
 
     run_dir: Path
     snapshot_interval: int = 0
+    #: Training seconds before this process (a resumed run's) and this process's start.
+    seconds_before: float = 0.0
+    started: float = 0.0
+
+    def train_seconds(self) -> float:
+        """Wall-clock of training so far, over every process that trained this run [s]."""
+        return self.seconds_before + time.perf_counter() - self.started
 
     def save(self, path: str, infos: dict | None = None) -> None:
         del path, infos
@@ -257,6 +264,8 @@ def save_checkpoint(path: Path, runner: OnPolicyRunner) -> None:
     """Write weights, optimiser state and iteration through a temporary file and a rename."""
     state = runner.alg.save()
     state["iter"] = int(runner.current_learning_iteration)
+    if isinstance(runner, _Runner):
+        state["train_seconds"] = float(runner.train_seconds())
     tmp = path.with_name(f".{path.name}.tmp")
     torch.save(state, tmp)
     os.replace(tmp, path)
@@ -360,6 +369,9 @@ def train(
         runner = _Runner(vec, train_config.rsl_rl(), log_dir=str(run_dir / "tb"), device="cpu")
         runner.run_dir = run_dir
         runner.snapshot_interval = train_config.snapshot_interval
+        runner.started = time.perf_counter()
+        if state is not None:
+            runner.seconds_before = float(state.get("train_seconds", 0.0))
         if state is not None:
             runner.alg.load(state, None, strict=True)
             runner.current_learning_iteration = start_iteration

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 from pathlib import Path
+from typing import Any
 
 from ctbc_hybrid.commands.common import add_robot_arguments
 from models.errors import InvalidValueError
@@ -31,8 +32,15 @@ def register(commands: argparse._SubParsersAction) -> None:
         parser, default=None, what="evaluate on another robot (zero-shot; default: the policy's)"
     )
     parser.add_argument("--heights", help="comma-separated step heights [m] (default: 8-22 cm)")
-    parser.add_argument(
+    snapshot = parser.add_mutually_exclusive_group()
+    snapshot.add_argument(
         "--iteration", type=int, help="a kept snapshot of the run (default: its latest checkpoint)"
+    )
+    snapshot.add_argument(
+        "--snapshots",
+        action="store_true",
+        help="every kept snapshot and the latest checkpoint: success by iteration and "
+        "training wall-clock (when each height first passes 90 %%)",
     )
     parser.add_argument("--envs", type=int, default=100)
     parser.add_argument("--seed", type=int, default=0)
@@ -76,7 +84,10 @@ def run(args: argparse.Namespace) -> int:
         print(tracking_table(tracking))
         _write_json(args.json, tracking)
         return 0
-    result = evaluate(policy, heights, dataclasses.replace(Protocol(), envs=args.envs), args.seed)
+    protocol = dataclasses.replace(Protocol(), envs=args.envs)
+    if args.snapshots:
+        return _run_snapshots(args, policy, heights, protocol)
+    result = evaluate(policy, heights, protocol, args.seed)
     paper = PAPER_CTBC_ROW if heights == PAPER_HEIGHTS else None
     print(markdown_table(result, paper))
     _write_json(args.json, result)
@@ -94,3 +105,44 @@ def _write_json(path: Path | None, result: dict) -> None:
     if path:
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(json.dumps(result, indent=1) + "\n")
+
+
+def _run_snapshots(args: argparse.Namespace, latest: Any, heights: Any, protocol: Any) -> int:
+    """Evaluate every kept snapshot of a run and its latest checkpoint; print one table."""
+    import dataclasses
+
+    from learning.evaluation import evaluate, kept_snapshots, load_policy
+
+    if latest.run_dir is None or not kept_snapshots(latest.run_dir):
+        raise InvalidValueError(
+            "--snapshots", args.policy, "a run directory with kept snapshots (RUN/snapshots/)"
+        )
+    results = []
+    iterations = [i for i in kept_snapshots(latest.run_dir) if i != latest.iteration]
+    for iteration in [*iterations, None]:
+        policy = latest if iteration is None else load_policy(latest.run_dir, iteration)
+        policy = dataclasses.replace(policy, spec=latest.spec)
+        result = evaluate(policy, heights, protocol, args.seed)
+        result["train_seconds"] = policy.train_seconds
+        results.append(result)
+    head = " | ".join(f"{100 * h:g} cm" for h in heights)
+    lines = [f"| iteration | training [min] | {head} |", "|---" * (len(heights) + 2) + "|"]
+    for result in results:
+        seconds = result["train_seconds"]
+        minutes = "-" if seconds is None else f"{seconds / 60:.1f}"
+        cells = " | ".join(f"{row['successes']}/{row['envs']}" for row in result["rows"])
+        lines.append(f"| {result['iteration']} | {minutes} | {cells} |")
+    first = []
+    for k, height in enumerate(heights):
+        passing = [r for r in results if r["rows"][k]["rate"] >= 0.9]
+        when = "not reached"
+        if passing:
+            r = passing[0]
+            when = f"iteration {r['iteration']}"
+            if r["train_seconds"] is not None:
+                when += f", {r['train_seconds'] / 60:.1f} min"
+        first.append(f"{100 * height:g} cm: {when}")
+    print("\n".join(lines))
+    print("first >= 90 %: " + "; ".join(first))
+    _write_json(args.json, {"snapshots": results})
+    return 0

@@ -115,3 +115,13 @@ def test_snapshots_are_kept_and_evaluation_loads_one(tmp_path) -> None:
         load_policy(run, 3)
     with pytest.raises(InvalidValueError, match="snapshot_interval"):
         TrainConfig(save_interval=20, snapshot_interval=30)
+    # Training wall-clock travels with each checkpoint and grows with the iteration.
+    seconds = [load_policy(run, 2).train_seconds, load_policy(run).train_seconds]
+    assert seconds[0] is not None and 0 < seconds[0] < seconds[1]
+    # ctbc eval --snapshots: one row per kept snapshot and the latest checkpoint.
+    out = tmp_path / "snap.json"
+    argv = ["eval", "--policy", str(run), "--snapshots", "--heights", "0.08", "--envs", "2"]
+    assert main([*argv, "--json", str(out)]) == 0
+    rows = json.loads(out.read_text())["snapshots"]
+    assert [r["iteration"] for r in rows] == [2, 4]
+    assert all(r["rows"][0]["envs"] == 2 and r["train_seconds"] > 0 for r in rows)
