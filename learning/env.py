@@ -45,7 +45,7 @@ from learning.observations import (
     scan_points,
 )
 from learning.randomization import DomainRandomizer
-from learning.terrain_batch import BatchTerrain
+from learning.terrain_batch import HOLE_WIDTH, OPEN_GAP, OPEN_THICKNESS, BatchTerrain
 from models import names
 from models.errors import InvalidValueError
 from models.kinematic_tree import default_joint_angles, standing_height
@@ -181,6 +181,30 @@ class ClimbEnv:
     ) -> None:
         """Give envs ``ids`` explicit staircases (heights, treads, first-riser x, (k,)) [m]."""
         self.terrain.set_stairs(np.asarray(ids), height, tread, start)
+
+    def set_open_stairs(
+        self,
+        ids: np.ndarray,
+        height: np.ndarray,
+        tread: np.ndarray,
+        start: np.ndarray,
+        gap: np.ndarray | float = OPEN_GAP,
+        thickness: np.ndarray | float = OPEN_THICKNESS,
+    ) -> None:
+        """Give envs ``ids`` open-gap stairs (:meth:`BatchTerrain.set_open_stairs`).
+
+        Rises, slab front to front, first-slab x (k,); gaps, slab thicknesses (k,) or one [m].
+        """
+        self.terrain.set_open_stairs(np.asarray(ids), height, tread, start, gap, thickness)
+
+    def set_hole(
+        self, ids: np.ndarray, depth: np.ndarray | float, width: np.ndarray | float = HOLE_WIDTH
+    ) -> None:
+        """Put envs ``ids`` in a square pit around their spawn (:meth:`BatchTerrain.set_hole`).
+
+        Pit depths and sides, (k,) or one value [m].
+        """
+        self.terrain.set_hole(np.asarray(ids), depth, width)
 
     @property
     def level(self) -> np.ndarray:

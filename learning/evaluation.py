@@ -8,6 +8,13 @@ controller is the one the run trained: its trigger and instruction settings and 
 schedule had reached at the evaluated checkpoint (0 for a fully annealed policy); a policy with a
 velocity estimator reads the same observation history as in training
 (:class:`learning.estimator.ObservationHistory`).
+
+``Protocol.terrain`` picks what each height is evaluated on (``TERRAINS``): ``stairs`` (the
+above), ``open-stairs`` (the paper's open-gap stairs: the same steps, treads and start as slabs
+4 cm thick with 5 cm open gaps, :meth:`learning.terrain_batch.BatchTerrain.set_open_stairs`) or
+``hole`` (the paper's 10 cm hole escape: every env spawns in a 1 m square pit, the heights are
+its depths (default ``HOLE_DEPTHS``), and an env succeeds when its base passes the pit's far edge
+by ``pass_margin`` within the pit's width, :meth:`learning.terrain_batch.BatchTerrain.set_hole`).
 """
 
 from __future__ import annotations
@@ -30,7 +37,7 @@ from learning.env import ClimbEnv
 from learning.env_config import CommandConfig, EnvConfig, env_config_from_dict
 from learning.estimator import ObservationHistory
 from learning.observations import ACTOR_LAYOUT, CRITIC_LAYOUT
-from learning.terrain_batch import TerrainConfig
+from learning.terrain_batch import HOLE_DEPTH, TerrainConfig
 from learning.train import (
     CHECKPOINT,
     CONFIG,
@@ -41,13 +48,17 @@ from learning.train import (
     train_config_from_dict,
     variant_env_config,
 )
-from models.errors import InvalidValueError
+from models.errors import InvalidValueError, UnknownNameError
 from models.robot_spec import RobotSpec
 
 #: Step heights of the paper's success table [m] (paper, Table IV).
 PAPER_HEIGHTS = (0.08, 0.10, 0.12, 0.15, 0.18, 0.20, 0.22)
 #: The paper's CTBC success rates at those heights [%] (paper, Table IV).
 PAPER_CTBC_ROW = (100, 100, 100, 98, 96, 86, 70)
+#: Terrains of the success protocol (``Protocol.terrain``).
+TERRAINS = ("stairs", "open-stairs", "hole")
+#: Pit depths of the hole protocol by default [m] (paper: a 10 cm hole; ``Hole.depth``).
+HOLE_DEPTHS = (HOLE_DEPTH,)
 
 
 @dataclass(frozen=True)
@@ -58,12 +69,15 @@ class Protocol:
         name: Protocol name recorded in results.
         envs: Simulations per height.
         step_count: Steps of the staircase.
-        tread: Tread depth [m].
+        tread: Tread depth [m] (open stairs: slab front to slab front).
         speed: Commanded forward speed [m/s].
         start_x: First riser distance ahead of the spawn [m].
-        pass_margin: Distance past the top edge that counts as success [m].
+        pass_margin: Distance past the top edge (hole: the pit's far edge) that counts as
+            success [m].
         time_limit: Seconds per attempt [s].
         randomization: Domain randomisation on.
+        terrain: What each height is evaluated on, one of ``TERRAINS`` (``"hole"``: the
+            heights are pit depths; ``step_count``, ``tread`` and ``start_x`` do not apply).
     """
 
     name: str = "paper"
@@ -75,6 +89,11 @@ class Protocol:
     pass_margin: float = 0.3
     time_limit: float = 20.0
     randomization: bool = True
+    terrain: str = "stairs"
+
+    def __post_init__(self) -> None:
+        if self.terrain not in TERRAINS:
+            raise UnknownNameError("protocol terrain", self.terrain, TERRAINS)
 
 
 def wilson_interval(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
@@ -248,14 +267,37 @@ def protocol_env_config(policy: LoadedPolicy, protocol: Protocol, seed: int = 0)
     )
 
 
+def place_terrain(env: ClimbEnv, protocol: Protocol, height: float) -> None:
+    """Put every env of ``env`` on the protocol's terrain at ``height`` (hole: depth) [m]."""
+    n = env.num_envs
+    ids = np.arange(n)
+    if protocol.terrain == "hole":
+        env.set_hole(ids, np.full(n, height))
+    elif protocol.terrain == "open-stairs":
+        env.set_open_stairs(
+            ids, np.full(n, height), np.full(n, protocol.tread), np.full(n, protocol.start_x)
+        )
+    else:
+        env.set_stairs(
+            ids, np.full(n, height), np.full(n, protocol.tread), np.full(n, protocol.start_x)
+        )
+
+
 def evaluate(
     policy: LoadedPolicy,
-    heights: tuple[float, ...] = PAPER_HEIGHTS,
+    heights: tuple[float, ...] | None = None,
     protocol: Protocol | None = None,
     seed: int = 0,
 ) -> dict[str, Any]:
-    """Run the protocol at every height; returns rows of successes, envs, rate and ci95."""
+    """Run the protocol at every height; returns rows of successes, envs, rate and ci95.
+
+    ``heights`` [m] default to ``PAPER_HEIGHTS`` (``HOLE_DEPTHS`` on the hole, where they are
+    pit depths; rows keep the key ``height_m``). The result's ``protocol`` records every
+    protocol field, its name and terrain included.
+    """
     protocol = protocol or Protocol()
+    if heights is None:
+        heights = HOLE_DEPTHS if protocol.terrain == "hole" else PAPER_HEIGHTS
     torch.set_num_threads(1)
     config = protocol_env_config(policy, protocol, seed)
     env = ClimbEnv(policy.spec, config, policy.instructions)
@@ -266,9 +308,7 @@ def evaluate(
     ids = np.arange(n)
     for height in heights:
         env.reset()
-        env.set_stairs(
-            ids, np.full(n, height), np.full(n, protocol.tread), np.full(n, protocol.start_x)
-        )
+        place_terrain(env, protocol, height)
         groups = history.start(env.observations(), env.state.base_lin_vel)
         success = np.zeros(n, dtype=bool)
         failed = np.zeros(n, dtype=bool)
@@ -400,7 +440,10 @@ def tracking_table(result: dict[str, Any]) -> str:
 def markdown_table(result: dict[str, Any], paper_row: tuple[int, ...] | None = None) -> str:
     """Success table by height, with the paper's CTBC row beside it when given."""
     heights = [r["height_m"] for r in result["rows"]]
-    head = "| | " + " | ".join(f"{100 * h:g} cm" for h in heights) + " |"
+    protocol = result.get("protocol")
+    terrain = protocol.get("terrain", "stairs") if isinstance(protocol, dict) else "stairs"
+    corner = {"stairs": " |", "hole": " hole depth |"}.get(terrain, f" {terrain} |")
+    head = f"|{corner} " + " | ".join(f"{100 * h:g} cm" for h in heights) + " |"
     lines = [head, "|---" * (len(heights) + 1) + "|"]
     ours = [f"{r['successes']}/{r['envs']} ({100 * r['rate']:.0f} %)" for r in result["rows"]]
     on = ""

@@ -16,6 +16,23 @@ per env yet, their share goes to the smooth slope):
 - ``slope``: a ramp of grade ``0.4 d`` (legged_gym's slope range) up to a platform;
 - ``discrete``: boxes 5 + 15 d cm high, 0.4-1.0 m wide, scattered ahead (legged_gym-like);
 - ``flat``: nothing.
+
+Two evaluation-only kinds (``EVAL_KINDS``) reuse those geoms; they are never drawn by
+:meth:`BatchTerrain.sample` (not in the training mix) and are placed by their setters, until the
+env's next reset draws a training kind again:
+
+- ``open-stairs`` (:meth:`BatchTerrain.set_open_stairs`): the paper's open-gap stairs,
+  :class:`models.terrain_shapes.OpenStairs` on the stair boxes: slab ``k`` is ``thickness``
+  thick (default 4 cm) with its top at ``(k + 1) h`` and its front at ``start + k tread``
+  (``tread`` is ``OpenStairs.going``), and ``tread - gap`` deep (default gap 5 cm: 0.25 m slabs
+  at the protocol's 0.30 m, OpenStairs' defaults); the top landing is the stairs'
+  ``platform_length`` deep (OpenStairs' own default is 1 m). Nothing below or between the
+  slabs: from above, the gaps show the floor.
+- ``hole`` (:meth:`BatchTerrain.set_hole`): the paper's hole escape,
+  :class:`models.terrain_shapes.Hole` (a square pit, default 1 m wide and 0.10 m deep) centred
+  on the spawn point. The pit floor is the world floor (z = 0, where every env spawns), the
+  ground around it four obstacle boxes ``depth`` high forming a ``HOLE_OUTER_WIDTH`` square:
+  ``Hole(depth, width, HOLE_OUTER_WIDTH)`` shifted up by ``depth``.
 """
 
 from __future__ import annotations
@@ -27,8 +44,14 @@ import mujoco
 import numpy as np
 
 from models.errors import InvalidValueError
+from models.terrain_shapes import Hole, OpenStairs
 
 KINDS = ("stairs", "slope", "discrete", "flat")
+#: Evaluation-only kinds, placed by their setters; their codes in ``BatchTerrain.kind`` follow
+#: ``KINDS`` (4, 5).
+EVAL_KINDS = ("open-stairs", "hole")
+ALL_KINDS = KINDS + EVAL_KINDS
+STAIRS, SLOPE, DISCRETE, FLAT, OPEN_STAIRS, HOLE = range(len(ALL_KINDS))
 PREFIX = "env_terrain_"
 FAR_AWAY = 1000.0
 BOX_BOTTOM = -0.1
@@ -40,6 +63,19 @@ MAX_RAMP_LENGTH, MAX_GRADE = 3.0, 0.6
 OBSTACLE_AREA = (0.8, 6.0, -1.5, 1.5)
 OBSTACLE_SIZE = (0.4, 1.0)
 MAX_OBSTACLE_HEIGHT = 0.4
+_OPEN, _HOLE = OpenStairs(), Hole()
+#: Open stairs' slab thickness [m] (``OpenStairs.thickness``, 0.04 m).
+OPEN_THICKNESS = _OPEN.thickness
+#: Open stairs' gap from a slab's back to the next slab's front [m] (``OpenStairs.going -
+#: OpenStairs.tread_depth``, 0.30 - 0.25 = 0.05 m).
+OPEN_GAP = _OPEN.going - _OPEN.tread_depth
+#: Default pit depth [m] and side [m] of the hole (``Hole.depth``, ``Hole.width``: 0.10, 1.0).
+HOLE_DEPTH, HOLE_WIDTH = _HOLE.depth, _HOLE.width
+#: Side of the square of ground around the pit [m]: the obstacle boxes' compiled y extent, the
+#: largest square their compiled sizes hold (``Hole.outer_width`` defaults to 20 m).
+HOLE_OUTER_WIDTH = OBSTACLE_AREA[3] - OBSTACLE_AREA[2]
+#: Obstacle boxes a hole uses for its ground (ahead, behind, left, right of the pit).
+HOLE_BOXES = 4
 
 
 @dataclass(frozen=True)
@@ -123,7 +159,14 @@ def _box(name: str, x: tuple[float, float], half_y: float, top: float) -> ET.Ele
 
 @dataclass
 class BatchTerrain:
-    """Per-env terrain parameters and the geoms that realise them (see the module docstring)."""
+    """Per-env terrain parameters and the geoms that realise them (see the module docstring).
+
+    Per-env arrays (N,): ``kind`` (index into ``ALL_KINDS``), ``level``, ``start`` (first riser /
+    ramp / first slab x; the hole's far edge) [m], ``height`` (riser, slab rise, or pit depth)
+    [m], ``tread`` (riser to riser; slab front to front) [m], ``grade``, ``gap`` and
+    ``thickness`` (open stairs) [m], ``hole_width`` [m]; ``boxes`` (N, obstacle_count, 5) holds
+    the obstacle boxes (discrete obstacles, the hole's ground) as x0, x1, y0, y1, top [m].
+    """
 
     mix: TerrainConfig
     num_envs: int
@@ -138,6 +181,9 @@ class BatchTerrain:
         self.height = np.full(n, self.mix.easiest[0])
         self.tread = np.full(n, self.mix.easiest[1])
         self.grade = np.zeros(n)
+        self.gap = np.full(n, OPEN_GAP)
+        self.thickness = np.full(n, OPEN_THICKNESS)
+        self.hole_width = np.full(n, HOLE_WIDTH)
         self.boxes = np.zeros((n, self.mix.obstacle_count, 5))  # x0, x1, y0, y1, top
         self.boxes[:, :, :2] = FAR_AWAY
 
@@ -179,13 +225,11 @@ class BatchTerrain:
         self.geom_size = batch.expand("geom_size")
         self.geom_quat = batch.expand("geom_quat")
 
-    def _place_box(self, ids: np.ndarray, geom: int, x0, x1, y0, y1, top) -> None:
-        self.geom_pos[ids, geom] = np.stack(
-            [(x0 + x1) / 2, (y0 + y1) / 2, (top + BOX_BOTTOM) / 2], 1
-        )
-        self.geom_size[ids, geom] = np.stack(
-            [(x1 - x0) / 2, (y1 - y0) / 2, (top - BOX_BOTTOM) / 2], 1
-        )
+    def _place_box(
+        self, ids: np.ndarray, geom: int, x0, x1, y0, y1, top, bottom=BOX_BOTTOM
+    ) -> None:
+        self.geom_pos[ids, geom] = np.stack([(x0 + x1) / 2, (y0 + y1) / 2, (top + bottom) / 2], 1)
+        self.geom_size[ids, geom] = np.stack([(x1 - x0) / 2, (y1 - y0) / 2, (top - bottom) / 2], 1)
         self.geom_quat[ids, geom] = [1.0, 0.0, 0.0, 0.0]
 
     def _hide(self, ids: np.ndarray, geoms: list[int]) -> None:
@@ -288,21 +332,7 @@ class BatchTerrain:
         self, ids: np.ndarray, height: np.ndarray, tread: np.ndarray, start: np.ndarray
     ) -> None:
         """Put explicit staircases in envs ``ids`` (for evaluation protocols) [m]."""
-        bad = (height <= 0) | (height > MAX_STEP_HEIGHT) | (tread < MIN_TREAD) | (tread > MAX_TREAD)
-        if np.any(bad):
-            raise InvalidValueError(
-                "step_height/tread",
-                (float(height.max()), float(tread.max())),
-                f"0 < h <= {MAX_STEP_HEIGHT} m and {MIN_TREAD} <= tread <= {MAX_TREAD} m",
-            )
-        placed = start != FAR_AWAY
-        if np.any(placed & ((start < START_RANGE[0]) | (start > START_RANGE[1]))):
-            raise InvalidValueError(
-                "start",
-                float(start[placed].max()),
-                f"{START_RANGE[0]}..{START_RANGE[1]} m ahead",
-                "or FAR_AWAY for flat ground",
-            )
+        _check_staircase(height, tread, start)
         self.kind[ids] = KINDS.index("stairs")
         rng = np.random.default_rng(0)
         self.place(ids, rng)  # hides the other kinds
@@ -313,16 +343,113 @@ class BatchTerrain:
             length = tread if j < mix.step_count - 1 else np.full(ids.size, mix.platform_length)
             self._place_box(ids, g, x0, x0 + length, -half_w, half_w, (j + 1) * height)
 
+    def set_open_stairs(
+        self,
+        ids: np.ndarray,
+        height: np.ndarray,
+        tread: np.ndarray,
+        start: np.ndarray,
+        gap: np.ndarray | float = OPEN_GAP,
+        thickness: np.ndarray | float = OPEN_THICKNESS,
+    ) -> None:
+        """Put open-gap stairs in envs ``ids`` (evaluation only; see the module docstring).
+
+        Args:
+            ids: Envs (k,).
+            height: Rise from one slab top to the next (k,) [m].
+            tread: Slab front to slab front (k,) [m] (``OpenStairs.going``).
+            start: First slab's front edge x (k,) [m], or ``FAR_AWAY``.
+            gap: Open gap between a slab's back and the next slab's front, (k,) or one value
+                [m]; the slabs are ``tread - gap`` deep (``OpenStairs.tread_depth``).
+            thickness: Slab thickness, (k,) or one value [m] (``OpenStairs.thickness``).
+
+        Raises:
+            InvalidValueError: Height or tread outside the stair geoms' range, start out of
+                range, ``gap`` not in [0, tread), ``thickness`` not in (0, height].
+        """
+        ids = np.asarray(ids)
+        height, tread, start = (np.asarray(a, float) for a in (height, tread, start))
+        gap = np.broadcast_to(np.asarray(gap, float), ids.shape)
+        thickness = np.broadcast_to(np.asarray(thickness, float), ids.shape)
+        _check_staircase(height, tread, start)
+        if np.any((gap < 0) | (gap >= tread)):
+            raise InvalidValueError(
+                "gap", float(gap.max()), "0 <= gap < tread m", "the slabs are tread - gap deep"
+            )
+        if np.any((thickness <= 0) | (thickness > height)):
+            raise InvalidValueError(
+                "thickness", float(thickness.max()), "0 < thickness <= step height m"
+            )
+        self.kind[ids] = OPEN_STAIRS
+        self.place(ids, np.random.default_rng(0))  # hides the other kinds' geoms
+        self.height[ids], self.tread[ids], self.start[ids] = height, tread, start
+        self.gap[ids], self.thickness[ids] = gap, thickness
+        mix, half_w = self.mix, np.full(ids.size, self.mix.width / 2)
+        last = mix.step_count - 1
+        for j, g in enumerate(self._stairs):
+            x0 = start + j * tread
+            length = tread - gap if j < last else np.full(ids.size, mix.platform_length)
+            top = (j + 1) * height
+            self._place_box(ids, g, x0, x0 + length, -half_w, half_w, top, top - thickness)
+
+    def set_hole(
+        self, ids: np.ndarray, depth: np.ndarray | float, width: np.ndarray | float = HOLE_WIDTH
+    ) -> None:
+        """Put envs ``ids`` in a square pit centred on their spawn point (evaluation only).
+
+        The pit floor is the world floor; the ground around it is raised by ``depth`` over a
+        ``HOLE_OUTER_WIDTH`` square (see the module docstring).
+
+        Args:
+            ids: Envs (k,).
+            depth: Pit depth, (k,) or one value [m] (paper: 0.10 m).
+            width: Side of the square pit, (k,) or one value [m] (``Hole.width``, 1 m).
+
+        Raises:
+            InvalidValueError: ``depth`` not in (0, MAX_OBSTACLE_HEIGHT], ``width`` not in
+                (0, HOLE_OUTER_WIDTH), or fewer than ``HOLE_BOXES`` obstacle boxes.
+        """
+        ids = np.asarray(ids)
+        depth = np.broadcast_to(np.asarray(depth, float), ids.shape)
+        width = np.broadcast_to(np.asarray(width, float), ids.shape)
+        if self.mix.obstacle_count < HOLE_BOXES:
+            raise InvalidValueError(
+                "obstacle_count",
+                self.mix.obstacle_count,
+                f">= {HOLE_BOXES} for a hole",
+                "the ground around the pit is made of obstacle boxes",
+            )
+        if np.any((depth <= 0) | (depth > MAX_OBSTACLE_HEIGHT)):
+            raise InvalidValueError(
+                "depth", float(depth.max()), f"0 < depth <= {MAX_OBSTACLE_HEIGHT} m"
+            )
+        if np.any((width <= 0) | (width >= HOLE_OUTER_WIDTH)):
+            raise InvalidValueError(
+                "width", float(width.max()), f"0 < width < {HOLE_OUTER_WIDTH} m (the ground around)"
+            )
+        self.kind[ids] = HOLE
+        self.place(ids, np.random.default_rng(0))  # hides every geom, clears the boxes
+        a, b = width / 2, np.full(ids.size, HOLE_OUTER_WIDTH / 2)
+        self.height[ids], self.hole_width[ids], self.start[ids] = depth, width, a
+        ring = [(a, b, -b, b), (-b, -a, -b, b), (-a, a, a, b), (-a, a, -b, -a)]
+        for j, (x0, x1, y0, y1) in enumerate(ring):
+            self.boxes[ids, j] = np.stack([x0, x1, y0, y1, depth], axis=1)
+            self._place_box(ids, self._obstacles[j], x0, x1, y0, y1, depth)
+
     # --- queries -------------------------------------------------------------------------
     @property
     def top_edge(self) -> np.ndarray:
-        """End of each env's feature: last riser / ramp top / obstacle field end, x (N,) [m]."""
+        """End of each env's feature, x (N,) [m].
+
+        The last riser / ramp top / obstacle field end; open stairs: the top landing's front
+        edge; hole: the pit's far edge.
+        """
         stairs = self.start + (self.mix.step_count - 1) * self.tread
         ramp = self.start + self.mix.ramp_length
         kind = self.kind
         return np.select(
-            [kind == 0, kind == 1, kind == 2],
-            [stairs, ramp, np.full_like(ramp, OBSTACLE_AREA[1])],
+            [kind == 0, kind == 1, kind == 2, kind == OPEN_STAIRS, kind == HOLE],
+            [stairs, ramp, np.full_like(ramp, OBSTACLE_AREA[1]), stairs, self.hole_width / 2],
             FAR_AWAY,
         )
 
@@ -336,7 +463,13 @@ class BatchTerrain:
         env = np.arange(self.num_envs)[rows]
         out = np.zeros(x.shape)
         kind = self.kind[env]
-        for code, fn in ((0, self._stairs_z), (1, self._slope_z), (2, self._discrete_z)):
+        for code, fn in (
+            (0, self._stairs_z),
+            (1, self._slope_z),
+            (2, self._discrete_z),
+            (OPEN_STAIRS, self._open_stairs_z),
+            (HOLE, self._discrete_z),  # the hole's ground is obstacle boxes
+        ):
             sel = np.flatnonzero(kind == code)
             if sel.size:
                 out[sel] = fn(x[sel], y[sel], env[sel])
@@ -349,6 +482,19 @@ class BatchTerrain:
         level = np.clip(np.floor((x - start) / w) + 1.0, 0.0, mix.step_count)
         on = (x >= start) & (x <= end) & (np.abs(y) <= mix.width / 2)
         return np.where(on, level * h, 0.0)
+
+    def _open_stairs_z(self, x: np.ndarray, y: np.ndarray, env: np.ndarray) -> np.ndarray:
+        """Slab tops seen from above (``OpenStairs.height``): the floor (0) in the gaps."""
+        mix, shape = self.mix, (-1,) + (1,) * (x.ndim - 1)
+        start, h, w, gap = (
+            a[env].reshape(shape) for a in (self.start, self.height, self.tread, self.gap)
+        )
+        last = mix.step_count - 1
+        k = np.floor((x - start) / w)  # the slab whose front is at or behind x
+        kc = np.clip(k, 0.0, last)
+        back = start + kc * w + np.where(kc == last, mix.platform_length, w - gap)
+        on = (k >= 0) & (x <= back) & (np.abs(y) <= mix.width / 2)
+        return np.where(on, (kc + 1.0) * h, 0.0)
 
     def _slope_z(self, x: np.ndarray, y: np.ndarray, env: np.ndarray) -> np.ndarray:
         mix, shape = self.mix, (-1,) + (1,) * (x.ndim - 1)
@@ -370,11 +516,13 @@ class BatchTerrain:
     def passed(self, ids: np.ndarray, x: np.ndarray, y: np.ndarray, margin: float) -> np.ndarray:
         """Whether bases at (x, y) [m] of envs ``ids`` went over their feature's end by ``margin``.
 
-        Over, not around: the base must also be within the feature's width (|y| <= width / 2).
-        Without that, policies that drifted sideways past a 3 m wide staircase counted as
-        climbing it (measured: every "success" of a policy at 15 cm was at |y| = 3-9 m).
+        Over, not around: the base must also be within the feature's width (|y| <= width / 2;
+        for a hole the pit's width: out over its far edge). Without that, policies that drifted
+        sideways past a 3 m wide staircase counted as climbing it (measured: every "success" of
+        a policy at 15 cm was at |y| = 3-9 m).
         """
-        return (x > self.top_edge[ids] + margin) & (np.abs(y) <= self.mix.width / 2)
+        half = np.where(self.kind[ids] == HOLE, self.hole_width[ids] / 2, self.mix.width / 2)
+        return (x > self.top_edge[ids] + margin) & (np.abs(y) <= half)
 
     def update_levels(
         self, ids: np.ndarray, x: np.ndarray, y: np.ndarray, promote_margin: float
@@ -383,7 +531,7 @@ class BatchTerrain:
 
         Promote when the base went over the feature's end by ``promote_margin``
         (:meth:`passed`); demote when it did not get a tread / half a ramp / 1.5 m into it; flat
-        envs keep their level.
+        envs and the evaluation-only kinds keep their level.
         """
         kind, start = self.kind[ids], self.start[ids]
         passed = self.passed(ids, x, y, promote_margin)
@@ -392,6 +540,26 @@ class BatchTerrain:
             [start + self.tread[ids], start + self.mix.ramp_length / 2, np.full_like(x, 1.5)],
             -np.inf,
         )
-        up = passed & (kind != KINDS.index("flat"))
-        down = (x < shallow) & (kind != KINDS.index("flat"))
+        learns = (kind != KINDS.index("flat")) & (kind < len(KINDS))
+        up = passed & learns
+        down = (x < shallow) & learns
         self.level[ids] = np.clip(self.level[ids] + up - down, 0, self.mix.num_levels - 1)
+
+
+def _check_staircase(height: np.ndarray, tread: np.ndarray, start: np.ndarray) -> None:
+    """Raise unless riser / tread [m] fit the stair geoms and ``start`` is in ``START_RANGE``."""
+    bad = (height <= 0) | (height > MAX_STEP_HEIGHT) | (tread < MIN_TREAD) | (tread > MAX_TREAD)
+    if np.any(bad):
+        raise InvalidValueError(
+            "step_height/tread",
+            (float(height.max()), float(tread.max())),
+            f"0 < h <= {MAX_STEP_HEIGHT} m and {MIN_TREAD} <= tread <= {MAX_TREAD} m",
+        )
+    placed = start != FAR_AWAY
+    if np.any(placed & ((start < START_RANGE[0]) | (start > START_RANGE[1]))):
+        raise InvalidValueError(
+            "start",
+            float(start[placed].max()),
+            f"{START_RANGE[0]}..{START_RANGE[1]} m ahead",
+            "or FAR_AWAY for flat ground",
+        )

@@ -10,6 +10,9 @@ from typing import Any
 from ctbc_hybrid.commands.common import add_robot_arguments
 from models.errors import InvalidValueError
 
+#: ``--terrain`` values (``learning.evaluation.TERRAINS``, kept here so ``--help`` needs no torch).
+TERRAINS = ("stairs", "open-stairs", "hole")
+
 
 def register(commands: argparse._SubParsersAction) -> None:
     """Add ``eval``."""
@@ -31,7 +34,19 @@ def register(commands: argparse._SubParsersAction) -> None:
     add_robot_arguments(
         parser, default=None, what="evaluate on another robot (zero-shot; default: the policy's)"
     )
-    parser.add_argument("--heights", help="comma-separated step heights [m] (default: 8-22 cm)")
+    parser.add_argument(
+        "--terrain",
+        choices=TERRAINS,
+        default="stairs",
+        help="paper protocol's terrain: stairs; open-stairs (the paper's open-gap stairs: the same "
+        "steps as 4 cm slabs with 5 cm open gaps); hole (the paper's hole escape: spawn in a 1 m "
+        "square pit, --heights are its depths, pass its far edge by 0.3 m)",
+    )
+    parser.add_argument(
+        "--heights",
+        help="comma-separated step heights [m] (default: 8-22 cm; --terrain hole: pit depths, "
+        "default 0.10)",
+    )
     snapshot = parser.add_mutually_exclusive_group()
     snapshot.add_argument(
         "--iteration", type=int, help="a kept snapshot of the run (default: its latest checkpoint)"
@@ -53,6 +68,7 @@ def run(args: argparse.Namespace) -> int:
     import dataclasses
 
     from learning.evaluation import (
+        HOLE_DEPTHS,
         PAPER_CTBC_ROW,
         PAPER_HEIGHTS,
         Protocol,
@@ -61,7 +77,15 @@ def run(args: argparse.Namespace) -> int:
         markdown_table,
     )
 
-    heights = _floats(args.heights, "--heights", "metres") if args.heights else PAPER_HEIGHTS
+    default_heights = HOLE_DEPTHS if args.terrain == "hole" else PAPER_HEIGHTS
+    heights = _floats(args.heights, "--heights", "metres") if args.heights else default_heights
+    if args.protocol == "tracking" and args.terrain != "stairs":
+        raise InvalidValueError(
+            "--terrain",
+            args.terrain,
+            "stairs (the default) with --protocol tracking",
+            "tracking runs on flat ground; drop --terrain or use --protocol paper",
+        )
     if args.envs < 1:
         raise InvalidValueError("--envs", args.envs, ">= 1")
     policy = load_policy(args.policy, args.iteration)
@@ -84,11 +108,11 @@ def run(args: argparse.Namespace) -> int:
         print(tracking_table(tracking))
         _write_json(args.json, tracking)
         return 0
-    protocol = dataclasses.replace(Protocol(), envs=args.envs)
+    protocol = dataclasses.replace(Protocol(), envs=args.envs, terrain=args.terrain)
     if args.snapshots:
         return _run_snapshots(args, policy, heights, protocol)
     result = evaluate(policy, heights, protocol, args.seed)
-    paper = PAPER_CTBC_ROW if heights == PAPER_HEIGHTS else None
+    paper = PAPER_CTBC_ROW if heights == PAPER_HEIGHTS and args.terrain == "stairs" else None
     print(markdown_table(result, paper))
     _write_json(args.json, result)
     return 0

@@ -7,11 +7,20 @@ import mujoco.batch
 import numpy as np
 import pytest
 
-from learning.terrain_batch import KINDS, BatchTerrain, TerrainConfig
+from learning.terrain_batch import (
+    FAR_AWAY,
+    HOLE_BOXES,
+    HOLE_OUTER_WIDTH,
+    KINDS,
+    BatchTerrain,
+    TerrainConfig,
+)
+from models.errors import InvalidValueError
 from models.mjcf import build_mjcf
 from models.presets import get_robot
 
 N = 8
+SPEC = get_robot("tron1")
 
 
 def _build(config: TerrainConfig) -> tuple[BatchTerrain, mujoco.batch.Batch, mujoco.MjModel]:
@@ -95,3 +104,223 @@ def test_driving_around_the_stairs_is_not_passing_them() -> None:
     np.testing.assert_array_equal(terrain.passed(ids, x, y, 0.3), ids < 4)
     terrain.update_levels(ids, x, y, promote_margin=0.3)
     np.testing.assert_array_equal(terrain.level, [6, 6, 6, 6, 5, 5, 5, 5])
+
+
+# --- evaluation-only kinds: open-gap stairs and the hole ------------------------------------
+
+#: Envs 0-3 on open stairs, 4-7 in holes, each with its own parameters [m].
+OPEN = {
+    "height": np.array([0.08, 0.12, 0.20, 0.30]),
+    "tread": np.array([0.30, 0.45, 0.25, 0.60]),
+    "start": np.array([0.5, 1.5, 0.0, 3.0]),
+    "gap": np.array([0.05, 0.10, 0.0, 0.20]),
+    "thickness": np.array([0.04, 0.06, 0.02, 0.10]),
+}
+HOLES = {"depth": np.array([0.10, 0.05, 0.25, 0.40]), "width": np.array([1.0, 0.6, 1.6, 2.5])}
+
+
+def _eval_kinds() -> tuple[BatchTerrain, mujoco.batch.Batch]:
+    terrain, batch, _ = _build(TerrainConfig())
+    terrain.level[:] = 9
+    terrain.sample(np.arange(N), np.random.default_rng(3))  # other kinds' geoms are placed
+    terrain.set_open_stairs(np.arange(4), **OPEN)
+    terrain.set_hole(np.arange(4, 8), **HOLES)
+    return terrain, batch
+
+
+def _near_an_edge(terrain: BatchTerrain, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Points within 1 mm of a vertical face (x or y), where a ray may hit either side."""
+    d = np.array([-1e-3, 1e-3])
+    spread = []
+    for dx, dy in ((d, 0 * d), (0 * d, d)):
+        z = terrain.height_at(x[..., None] + dx, y[..., None] + dy)
+        spread.append(np.ptp(z, axis=-1))
+    return (spread[0] > 1e-9) | (spread[1] > 1e-9)
+
+
+def test_open_stairs_and_hole_heights_equal_a_ray_cast_in_every_sim() -> None:
+    terrain, batch = _eval_kinds()
+    rng = np.random.default_rng(4)
+    n_ray = 2000
+    x = np.concatenate([rng.uniform(-0.5, 7.0, (4, n_ray)), rng.uniform(-2.0, 2.0, (4, n_ray))])
+    y = np.concatenate([rng.uniform(-1.4, 1.4, (4, n_ray)), rng.uniform(-2.0, 2.0, (4, n_ray))])
+    expected = terrain.height_at(x, y)
+    pnt = np.stack([x, y, np.full_like(x, 3.0)], axis=-1)
+    group = np.array([1, 0, 0, 0, 0, 0], dtype=np.uint8)  # terrain and floor: group 0
+    dist, _ = batch.ray(pnt, np.array([0.0, 0.0, -1.0]), geomgroup=group)
+    keep = ~_near_an_edge(terrain, x, y)
+    assert keep.mean() > 0.95
+    np.testing.assert_allclose((3.0 - dist)[keep], expected[keep], rtol=0, atol=1e-9)
+    # Not vacuous: every env has slab tops / raised ground and floor (gaps, the pit) under rays.
+    for i in range(N):
+        tops = np.unique(np.round(expected[i][keep[i]], 9))
+        assert tops[0] == 0.0 and tops.size >= (2 if i >= 4 else OPEN["height"].size), (i, tops)
+    # A ray into a gap of env 1 (a 10 cm gap) reaches the floor, under the slab tops.
+    gap_x = OPEN["start"][1] + OPEN["tread"][1] - OPEN["gap"][1] / 2
+    dist, _ = batch.ray(np.array([gap_x, 0.0, 3.0]), np.array([0.0, 0.0, -1.0]), group, ids=[1])
+    assert dist[0, 0] == pytest.approx(3.0)
+
+
+def test_open_stairs_and_hole_heights_are_their_terrain_shapes() -> None:
+    from models.terrain_shapes import Hole, OpenStairs
+
+    terrain, _ = _eval_kinds()
+    mix = terrain.mix
+    x, y = np.meshgrid(np.linspace(-2.0, 7.0, 181), np.linspace(-2.0, 2.0, 41))
+    for i in range(4):
+        shape = OpenStairs(
+            step_height=OPEN["height"][i],
+            going=OPEN["tread"][i],
+            tread_depth=OPEN["tread"][i] - OPEN["gap"][i],
+            thickness=OPEN["thickness"][i],
+            count=mix.step_count,
+            start_x=OPEN["start"][i],
+            width=mix.width,
+            platform_length=mix.platform_length,
+        )
+        z = terrain.height_at(x[None], y[None], np.array([i]))[0]
+        keep = ~near_shape_edge(shape, x, y)
+        np.testing.assert_allclose(z[keep], shape.height(x, y)[keep], atol=1e-12)
+    for j, i in enumerate(range(4, 8)):
+        # The batch's pit floor is the world floor: the shape shifted up by its depth.
+        shape = Hole(depth=HOLES["depth"][j], width=HOLES["width"][j], outer_width=HOLE_OUTER_WIDTH)
+        z = terrain.height_at(x[None], y[None], np.array([i]))[0]
+        keep = ~near_shape_edge(shape, x, y)
+        np.testing.assert_allclose(z[keep], shape.height(x, y)[keep] + shape.depth, atol=1e-12)
+
+
+def near_shape_edge(shape, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    d = 1e-3
+    zs = [shape.height(x + dx, y + dy) for dx, dy in ((-d, 0), (d, 0), (0, -d), (0, d))]
+    return np.ptp(np.stack(zs), axis=0) > 1e-9
+
+
+def test_the_open_stairs_slabs_are_thin_and_the_hole_uses_four_obstacle_boxes() -> None:
+    terrain, batch = _eval_kinds()
+    pos, size = terrain.geom_pos, terrain.geom_size
+    for j, g in enumerate(terrain._stairs):
+        top = (j + 1) * OPEN["height"]
+        np.testing.assert_allclose(pos[:4, g, 2] + size[:4, g, 2], top)
+        np.testing.assert_allclose(2 * size[:4, g, 2], OPEN["thickness"])
+    # Under a slab there is nothing: a ray up from the floor below slab 1 hits the slab bottom.
+    x = OPEN["start"][1] + 1.2 * OPEN["tread"][1]
+    group = np.array([1, 0, 0, 0, 0, 0], dtype=np.uint8)
+    dist, _ = batch.ray(np.array([x, 0.0, 0.001]), np.array([0.0, 0.0, 1.0]), group, ids=[1])
+    bottom = 2 * OPEN["height"][1] - OPEN["thickness"][1]
+    assert dist[0, 0] == pytest.approx(bottom - 0.001)
+    # Holes: four boxes placed, the other obstacles and every stair box far away; open stairs:
+    # every obstacle far away.
+    obstacles = np.array(terrain._obstacles)
+    assert np.all(pos[4:, obstacles[:HOLE_BOXES], 0] < 2.0)
+    assert np.all(pos[4:, obstacles[HOLE_BOXES:], 0] == FAR_AWAY)
+    assert np.all(pos[4:, terrain._stairs, 0] == FAR_AWAY)
+    assert np.all(pos[:4, obstacles, 0] == FAR_AWAY)
+    assert np.all(pos[:, [terrain._ramp, terrain._platform], 0] == FAR_AWAY)
+    # Every placement stays inside the geoms' compiled sizes (the broadphase bounds).
+    model = batch.model
+    assert np.all(size <= model.geom_size[None] + 1e-12)
+
+
+def test_passing_open_stairs_and_the_hole_takes_the_far_edge_by_the_margin() -> None:
+    terrain, _ = _eval_kinds()
+    ids = np.arange(N)
+    mix = terrain.mix
+    landing = OPEN["start"] + (mix.step_count - 1) * OPEN["tread"]
+    far_edge = HOLES["width"] / 2
+    np.testing.assert_allclose(terrain.top_edge, np.concatenate([landing, far_edge]))
+    y = np.zeros(N)
+    for offset, expected in ((-0.01, False), (0.01, True)):
+        x = terrain.top_edge + 0.3 + offset
+        np.testing.assert_array_equal(terrain.passed(ids, x, y, 0.3), np.full(N, expected))
+    # Over, not around: beside the stairs' width or out of the pit over its side.
+    x = terrain.top_edge + 0.31
+    side = np.concatenate([np.full(4, mix.width / 2 + 0.1), HOLES["width"] / 2 + 0.05])
+    assert not np.any(terrain.passed(ids, x, side, 0.3))
+    # Neither kind moves the curriculum; the next sample goes back to the training kinds.
+    terrain.update_levels(ids, x, y, promote_margin=0.3)
+    np.testing.assert_array_equal(terrain.level, 9)
+    terrain.sample(ids, np.random.default_rng(5))
+    assert np.all(terrain.kind < len(KINDS))
+
+
+def test_bad_open_stairs_and_hole_values_name_the_field() -> None:
+    terrain, _, _ = _build(TerrainConfig())
+    ids = np.arange(2)
+    h, w, s = np.full(2, 0.1), np.full(2, 0.3), np.full(2, 1.0)
+    cases = [
+        (lambda: terrain.set_open_stairs(ids, h, w, s, gap=0.3), "gap"),
+        (lambda: terrain.set_open_stairs(ids, h, w, s, thickness=0.12), "thickness"),
+        (lambda: terrain.set_open_stairs(ids, h, np.full(2, 0.05), s), "step_height/tread"),
+        (lambda: terrain.set_hole(ids, 0.5), "depth"),
+        (lambda: terrain.set_hole(ids, 0.1, width=HOLE_OUTER_WIDTH), "width"),
+    ]
+    for call, name in cases:
+        with pytest.raises(InvalidValueError) as info:
+            call()
+        assert info.value.field == name
+    few, _, _ = _build(TerrainConfig(obstacle_count=3))
+    with pytest.raises(InvalidValueError, match="obstacle_count"):
+        few.set_hole(ids, 0.1)
+
+
+def _standing_env(n: int):
+    from learning.env import ClimbEnv
+    from learning.env_config import EnvConfig
+    from learning.randomization import RandomizationConfig
+
+    config = EnvConfig(
+        num_envs=n,
+        use_instruction=False,
+        randomization=RandomizationConfig.off(),
+        observation_noise=0.0,
+        auto_reset=False,
+        terrain=TerrainConfig.only("flat"),
+    )
+    env = ClimbEnv(SPEC, config)
+    env.reset()
+    return env
+
+
+def test_a_wheel_on_an_open_stairs_tread_rests_at_the_analytic_height() -> None:
+    env = _standing_env(2)
+    ids = np.arange(2)
+    height, tread, gap = np.array([0.12, 0.20]), np.array([0.30, 0.45]), np.array([0.05, 0.10])
+    env.set_open_stairs(ids, height, tread, np.array([0.5, 0.2]), gap, np.array([0.04, 0.06]))
+    # Both wheels over the middle of slab k (1 and 2), dropped from 2 cm above it.
+    slab = np.array([1, 2])
+    middle = np.array([0.5, 0.2]) + slab * tread + (tread - gap) / 2
+    wheel_dx = env.state.wheel_pos[:, :, 0].mean(axis=1) - env.state.base_pos[:, 0]
+    env.qpos[:, 0] = middle - wheel_dx
+    env.qpos[:, 2] += (slab + 1) * height
+    for _ in range(15):
+        env.step(np.zeros((2, 8)))
+    s = env.state
+    wheel_z = env.terrain.height_at(s.wheel_pos[:, :, 0], s.wheel_pos[:, :, 1])
+    np.testing.assert_allclose(wheel_z, ((slab + 1) * height)[:, None].repeat(2, axis=1))
+    assert np.all(s.wheel_contact)
+    np.testing.assert_allclose(s.wheel_clearance, 0.0, atol=3e-3)
+
+
+def test_an_env_on_the_hole_starts_at_the_pit_bottom() -> None:
+    from learning.env import SPAWN_DROP
+    from models.kinematic_tree import standing_height
+
+    env = _standing_env(3)
+    holes = np.arange(2)  # env 2 stays on flat ground
+    env.set_hole(holes, np.array([0.10, 0.25]), np.array([1.0, 1.6]))
+    # Spawned at the normal standing height over the terrain: the pit floor is under the base,
+    # the raised ground just outside the pit.
+    base = env.qpos[:, :3]
+    under = env.terrain.height_at(base[:, :1], base[:, 1:2])[:, 0]
+    np.testing.assert_array_equal(under, 0.0)
+    np.testing.assert_allclose(base[:, 2] - under, standing_height(SPEC) + SPAWN_DROP)
+    ahead = env.terrain.height_at(np.array([[0.55], [0.85], [0.85]]), np.zeros((3, 1)))
+    np.testing.assert_allclose(ahead[:, 0], [0.10, 0.25, 0.0])
+    for _ in range(15):
+        env.step(np.zeros((3, 8)))
+    s = env.state
+    # It lands on the pit floor and settles exactly as on flat ground (no wall touched).
+    assert np.all(s.wheel_contact)
+    np.testing.assert_allclose(s.wheel_clearance, 0.0, atol=3e-3)
+    np.testing.assert_allclose(s.base_height[:2], s.base_height[2], atol=1e-9)
+    assert not np.any(env.terrain.passed(holes, s.base_pos[:2, 0], s.base_pos[:2, 1], 0.3))

@@ -1,0 +1,75 @@
+"""``ctbc eval --terrain``: the success protocol on open-gap stairs and in the 10 cm hole."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from ctbc_hybrid.cli import main
+
+
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory) -> Path:
+    """A run of one PPO iteration on 8 envs (as ``tests/learning/test_train.py`` makes them)."""
+    run = tmp_path_factory.mktemp("eval") / "run"
+    argv = ["train", "--iterations", "1", "--envs", "8", "--out", str(run), "--no-progress"]
+    assert main(argv) == 0
+    return run
+
+
+def test_eval_in_the_hole_through_the_cli(tiny_run, tmp_path, capsys) -> None:
+    capsys.readouterr()
+    out = tmp_path / "hole.json"
+    argv = ["eval", "--policy", str(tiny_run), "--terrain", "hole", "--envs", "2"]
+    assert main([*argv, "--heights", "0.1", "--json", str(out)]) == 0
+    table = capsys.readouterr().out
+    assert "| hole depth | 10 cm |" in table and "paper, CTBC" not in table
+    result = json.loads(out.read_text())
+    assert result["protocol"]["name"] == "paper" and result["protocol"]["terrain"] == "hole"
+    [row] = result["rows"]
+    assert row["height_m"] == 0.1 and row["envs"] == 2 and 0 <= row["successes"] <= 2
+    # Without --heights the hole is 10 cm deep.
+    assert main([*argv, "--json", str(out)]) == 0
+    assert [r["height_m"] for r in json.loads(out.read_text())["rows"]] == [0.10]
+
+
+def test_eval_on_open_stairs_through_the_cli(tiny_run, tmp_path, capsys) -> None:
+    out = tmp_path / "open.json"
+    argv = ["eval", "--policy", str(tiny_run), "--terrain", "open-stairs", "--envs", "2"]
+    assert main([*argv, "--heights", "0.08", "--json", str(out)]) == 0
+    assert "| open-stairs | 8 cm |" in capsys.readouterr().out
+    result = json.loads(out.read_text())
+    assert result["protocol"]["terrain"] == "open-stairs" and result["rows"][0]["envs"] == 2
+
+
+def test_cli_terrains_are_the_protocols() -> None:
+    from ctbc_hybrid.commands.evaluate import TERRAINS
+    from learning.evaluation import TERRAINS as PROTOCOL_TERRAINS
+    from learning.evaluation import Protocol
+
+    assert TERRAINS == PROTOCOL_TERRAINS and Protocol().terrain == "stairs"
+
+
+@pytest.mark.parametrize(
+    ("extra", "needle"),
+    [
+        (["--terrain", "lava"], "invalid choice: 'lava'"),
+        (["--terrain", "hole", "--protocol", "tracking"], "--terrain='hole'"),
+        (["--terrain", "hole", "--heights", "0.5"], "depth=0.5"),
+    ],
+)
+def test_bad_terrain_is_one_line_and_exit_2(tiny_run, tmp_path, extra, needle) -> None:
+    out = subprocess.run(
+        [sys.executable, "-m", "ctbc_hybrid.cli", "eval", "--policy", str(tiny_run), *extra],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+    )
+    assert out.returncode == 2
+    lines = out.stderr.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in out.stderr, out.stderr
+    assert needle in lines[0]
