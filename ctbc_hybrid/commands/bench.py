@@ -247,7 +247,7 @@ def run_train_bench(args: argparse.Namespace) -> int:
             raise InvalidValueError(f"--{name}", getattr(args, name), ">= 1")
     spec = robot_from_args(args)
     config = EnvConfig(num_envs=args.envs)
-    train_config = TrainConfig(save_interval=max(args.iterations, 1))
+    train_config = TrainConfig(save_interval=max(args.iterations, 1), snapshot_interval=0)
     env = make_env(spec, config)
     with tempfile.TemporaryDirectory() as tmp:
         summary = train(

@@ -173,7 +173,8 @@ def test_bench_profile_prints_timings_with_a_baseline(capsys) -> None:
 
 
 def test_bench_train_prints_samples_per_second_with_a_baseline(capsys) -> None:
-    code, out, _ = run(capsys, "bench", "train", "--envs", "16", "--iterations", "1")
+    # 3 iterations: a save interval that does not divide the default snapshot interval.
+    code, out, _ = run(capsys, "bench", "train", "--envs", "16", "--iterations", "3")
     report = json.loads(out[out.index("{") :])
     assert code == 0 and report["train_samples_per_s"] > 0 and 0 < report["ratio"]
 
