@@ -45,7 +45,7 @@ from learning.observations import (
     scan_points,
 )
 from learning.randomization import DomainRandomizer
-from learning.terrain_batch import HOLE_WIDTH, OPEN_GAP, OPEN_THICKNESS, BatchTerrain
+from learning.terrain_batch import BatchTerrain
 from models import names
 from models.errors import InvalidValueError
 from models.kinematic_tree import default_joint_angles, standing_height
@@ -181,30 +181,6 @@ class ClimbEnv:
     ) -> None:
         """Give envs ``ids`` explicit staircases (heights, treads, first-riser x, (k,)) [m]."""
         self.terrain.set_stairs(np.asarray(ids), height, tread, start)
-
-    def set_open_stairs(
-        self,
-        ids: np.ndarray,
-        height: np.ndarray,
-        tread: np.ndarray,
-        start: np.ndarray,
-        gap: np.ndarray | float = OPEN_GAP,
-        thickness: np.ndarray | float = OPEN_THICKNESS,
-    ) -> None:
-        """Give envs ``ids`` open-gap stairs (:meth:`BatchTerrain.set_open_stairs`).
-
-        Rises, slab front to front, first-slab x (k,); gaps, slab thicknesses (k,) or one [m].
-        """
-        self.terrain.set_open_stairs(np.asarray(ids), height, tread, start, gap, thickness)
-
-    def set_hole(
-        self, ids: np.ndarray, depth: np.ndarray | float, width: np.ndarray | float = HOLE_WIDTH
-    ) -> None:
-        """Put envs ``ids`` in a square pit around their spawn (:meth:`BatchTerrain.set_hole`).
-
-        Pit depths and sides, (k,) or one value [m].
-        """
-        self.terrain.set_hole(np.asarray(ids), depth, width)
 
     @property
     def level(self) -> np.ndarray:
@@ -381,7 +357,7 @@ class ClimbEnv:
             # potential-based terms stay outside the clip (rewards.SHAPING_TERMS): clipped,
             # their negative half was cut off and shaking paid (measured: the clip added
             # +39/s against ~2/s of tracking for a policy whose pitch rate swung +-5 rad/s).
-            shaping = sum((terms[name] for name in SHAPING_TERMS if name in terms), 0.0)
+            shaping = sum(terms[name] for name in SHAPING_TERMS)
             terms["clip_to_positive"] = np.maximum(0.0, shaping - reward)
             reward = reward + terms["clip_to_positive"]
         s.air_time[s.wheel_contact] = 0.0

@@ -272,9 +272,9 @@ def place_terrain(env: ClimbEnv, protocol: Protocol, height: float) -> None:
     n = env.num_envs
     ids = np.arange(n)
     if protocol.terrain == "hole":
-        env.set_hole(ids, np.full(n, height))
+        env.terrain.set_hole(ids, np.full(n, height))
     elif protocol.terrain == "open-stairs":
-        env.set_open_stairs(
+        env.terrain.set_open_stairs(
             ids, np.full(n, height), np.full(n, protocol.tread), np.full(n, protocol.start_x)
         )
     else:

@@ -333,15 +333,33 @@ class BatchTerrain:
     ) -> None:
         """Put explicit staircases in envs ``ids`` (for evaluation protocols) [m]."""
         _check_staircase(height, tread, start)
-        self.kind[ids] = KINDS.index("stairs")
-        rng = np.random.default_rng(0)
-        self.place(ids, rng)  # hides the other kinds
+        self._place_staircase(np.asarray(ids), STAIRS, height, tread, start, tread, None)
+
+    def _place_staircase(
+        self,
+        ids: np.ndarray,
+        kind: int,
+        height: np.ndarray,
+        tread: np.ndarray,
+        start: np.ndarray,
+        depth: np.ndarray,
+        thickness: np.ndarray | None,
+    ) -> None:
+        """Place stair box ``j`` of envs ``ids`` (and record the kind and its numbers).
+
+        Front at ``start + j tread``, ``depth`` deep (the last one ``platform_length``), top at
+        ``(j + 1) height``, down to ``BOX_BOTTOM`` or, with ``thickness``, a slab that thick.
+        """
+        self.kind[ids] = kind
+        self.place(ids, np.random.default_rng(0))  # hides the other kinds' geoms
         self.height[ids], self.tread[ids], self.start[ids] = height, tread, start
         mix, half_w = self.mix, np.full(ids.size, self.mix.width / 2)
         for j, g in enumerate(self._stairs):
             x0 = start + j * tread
-            length = tread if j < mix.step_count - 1 else np.full(ids.size, mix.platform_length)
-            self._place_box(ids, g, x0, x0 + length, -half_w, half_w, (j + 1) * height)
+            length = depth if j < mix.step_count - 1 else np.full(ids.size, mix.platform_length)
+            top = (j + 1) * height
+            bottom = BOX_BOTTOM if thickness is None else top - thickness
+            self._place_box(ids, g, x0, x0 + length, -half_w, half_w, top, bottom)
 
     def set_open_stairs(
         self,
@@ -380,17 +398,8 @@ class BatchTerrain:
             raise InvalidValueError(
                 "thickness", float(thickness.max()), "0 < thickness <= step height m"
             )
-        self.kind[ids] = OPEN_STAIRS
-        self.place(ids, np.random.default_rng(0))  # hides the other kinds' geoms
-        self.height[ids], self.tread[ids], self.start[ids] = height, tread, start
+        self._place_staircase(ids, OPEN_STAIRS, height, tread, start, tread - gap, thickness)
         self.gap[ids], self.thickness[ids] = gap, thickness
-        mix, half_w = self.mix, np.full(ids.size, self.mix.width / 2)
-        last = mix.step_count - 1
-        for j, g in enumerate(self._stairs):
-            x0 = start + j * tread
-            length = tread - gap if j < last else np.full(ids.size, mix.platform_length)
-            top = (j + 1) * height
-            self._place_box(ids, g, x0, x0 + length, -half_w, half_w, top, top - thickness)
 
     def set_hole(
         self, ids: np.ndarray, depth: np.ndarray | float, width: np.ndarray | float = HOLE_WIDTH
@@ -448,7 +457,7 @@ class BatchTerrain:
         ramp = self.start + self.mix.ramp_length
         kind = self.kind
         return np.select(
-            [kind == 0, kind == 1, kind == 2, kind == OPEN_STAIRS, kind == HOLE],
+            [kind == STAIRS, kind == SLOPE, kind == DISCRETE, kind == OPEN_STAIRS, kind == HOLE],
             [stairs, ramp, np.full_like(ramp, OBSTACLE_AREA[1]), stairs, self.hole_width / 2],
             FAR_AWAY,
         )
@@ -464,9 +473,9 @@ class BatchTerrain:
         out = np.zeros(x.shape)
         kind = self.kind[env]
         for code, fn in (
-            (0, self._stairs_z),
-            (1, self._slope_z),
-            (2, self._discrete_z),
+            (STAIRS, self._stairs_z),
+            (SLOPE, self._slope_z),
+            (DISCRETE, self._discrete_z),
             (OPEN_STAIRS, self._open_stairs_z),
             (HOLE, self._discrete_z),  # the hole's ground is obstacle boxes
         ):
@@ -536,11 +545,11 @@ class BatchTerrain:
         kind, start = self.kind[ids], self.start[ids]
         passed = self.passed(ids, x, y, promote_margin)
         shallow = np.select(
-            [kind == 0, kind == 1, kind == 2],
+            [kind == STAIRS, kind == SLOPE, kind == DISCRETE],
             [start + self.tread[ids], start + self.mix.ramp_length / 2, np.full_like(x, 1.5)],
             -np.inf,
         )
-        learns = (kind != KINDS.index("flat")) & (kind < len(KINDS))
+        learns = (kind != FLAT) & (kind < len(KINDS))
         up = passed & learns
         down = (x < shallow) & learns
         self.level[ids] = np.clip(self.level[ids] + up - down, 0, self.mix.num_levels - 1)

@@ -72,17 +72,8 @@ def test_export_refuses_to_overwrite_without_force(tmp_path, capsys) -> None:
         (["train", "--reward", "base_height=high", "--iterations", "1", "--out", "r"], "NUMBER"),
     ],
 )
-def test_bad_input_is_one_line_and_exit_2(tmp_path, argv, needle) -> None:
-    out = subprocess.run(
-        [sys.executable, "-m", "ctbc_hybrid.cli", *argv],
-        capture_output=True,
-        text=True,
-        cwd=tmp_path,
-    )
-    assert out.returncode == 2
-    lines = out.stderr.strip().splitlines()
-    assert len(lines) == 1 and "Traceback" not in out.stderr, out.stderr
-    assert needle in lines[0]
+def test_bad_input_is_one_line_and_exit_2(tmp_path, argv, needle, one_line_exit_2) -> None:
+    one_line_exit_2(argv, needle, tmp_path)
 
 
 def test_profile_writes_a_loadable_instruction_and_plot(tmp_path, capsys) -> None:

@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
@@ -62,14 +60,7 @@ def test_cli_terrains_are_the_protocols() -> None:
         (["--terrain", "hole", "--heights", "0.5"], "depth=0.5"),
     ],
 )
-def test_bad_terrain_is_one_line_and_exit_2(tiny_run, tmp_path, extra, needle) -> None:
-    out = subprocess.run(
-        [sys.executable, "-m", "ctbc_hybrid.cli", "eval", "--policy", str(tiny_run), *extra],
-        capture_output=True,
-        text=True,
-        cwd=tmp_path,
-    )
-    assert out.returncode == 2
-    lines = out.stderr.strip().splitlines()
-    assert len(lines) == 1 and "Traceback" not in out.stderr, out.stderr
-    assert needle in lines[0]
+def test_bad_terrain_is_one_line_and_exit_2(
+    tiny_run, tmp_path, extra, needle, one_line_exit_2
+) -> None:
+    one_line_exit_2(["eval", "--policy", str(tiny_run), *extra], needle, tmp_path)

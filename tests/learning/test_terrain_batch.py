@@ -285,7 +285,9 @@ def test_a_wheel_on_an_open_stairs_tread_rests_at_the_analytic_height() -> None:
     env = _standing_env(2)
     ids = np.arange(2)
     height, tread, gap = np.array([0.12, 0.20]), np.array([0.30, 0.45]), np.array([0.05, 0.10])
-    env.set_open_stairs(ids, height, tread, np.array([0.5, 0.2]), gap, np.array([0.04, 0.06]))
+    env.terrain.set_open_stairs(
+        ids, height, tread, np.array([0.5, 0.2]), gap, np.array([0.04, 0.06])
+    )
     # Both wheels over the middle of slab k (1 and 2), dropped from 2 cm above it.
     slab = np.array([1, 2])
     middle = np.array([0.5, 0.2]) + slab * tread + (tread - gap) / 2
@@ -307,7 +309,7 @@ def test_an_env_on_the_hole_starts_at_the_pit_bottom() -> None:
 
     env = _standing_env(3)
     holes = np.arange(2)  # env 2 stays on flat ground
-    env.set_hole(holes, np.array([0.10, 0.25]), np.array([1.0, 1.6]))
+    env.terrain.set_hole(holes, np.array([0.10, 0.25]), np.array([1.0, 1.6]))
     # Spawned at the normal standing height over the terrain: the pit floor is under the base,
     # the raised ground just outside the pit.
     base = env.qpos[:, :3]
