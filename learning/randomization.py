@@ -37,6 +37,9 @@ from scipy.spatial.transform import Rotation
 from models.errors import InvalidValueError
 
 Range = tuple[float, float]
+#: ``mj_setConst`` outputs that come from geometry alone, kept at their compiled values
+#: (:meth:`DomainRandomizer.sample`).
+GEOMETRY_BOUNDS = ("geom_aabb", "geom_rbound", "bvh_aabb")
 #: Damping-ratio bounds of the restitution mapping: 0.02 keeps e -> 1 finite (measured e ~ 0.94),
 #: 1 (critical) is where the linear spring-damper stops bouncing (e = 0).
 MIN_DAMPING_RATIO = 0.02
@@ -293,6 +296,14 @@ class DomainRandomizer:
             b.expand("geom_solref")[ids[:, None], self._wheels] = solref
         if any(cfg.on(row) for row in ("payload_mass", "com_shift", "inertia")) and k:
             b.set_const(ids)
+            # mj_setConst also recomputes the collision bounds from the geoms where they are
+            # now; the terrain's boxes move after this (a protocol's staircase is placed after
+            # the reset), and MuJoCo's broadphase would then miss them (measured: with the
+            # inertia row on at factor 1, robots fell through the protocol's stairs and 8 cm
+            # success fell from 50/50 to 22/50). No row here changes geometry, so the
+            # compiled bounds, which span every terrain placement, are the right ones.
+            for name in GEOMETRY_BOUNDS:
+                b.expand(name)[ids] = getattr(self.model, name)
 
     def delayed(self, substep: int, previous: np.ndarray, current: np.ndarray) -> np.ndarray:
         """Target in force at physics ``substep`` of a policy step, (N, 8).

@@ -311,3 +311,38 @@ def test_instruction_release_ramps_the_end_offset_to_zero() -> None:
 def test_release_longer_than_the_refractory_time_is_refused() -> None:
     with pytest.raises(Exception, match="instruction_release"):
         EnvConfig(instruction_release=0.5)
+
+
+def test_inertial_randomization_at_its_neutral_value_keeps_the_stairs_solid() -> None:
+    """The inertia row at factor 1 runs set_const; the staircase placed after the reset must
+    still collide, so the whole climb equals the nominal model's, step for step."""
+    import torch
+
+    from learning.evaluation import Protocol, load_policy, place_terrain, protocol_env_config
+    from learning.randomization import RandomizationConfig
+
+    policy = load_policy("tron1")
+    n, protocol = 4, Protocol(envs=4)
+    base = protocol_env_config(policy, dataclasses.replace(protocol, randomization=False))
+
+    def climb(randomization: RandomizationConfig) -> np.ndarray:
+        config = dataclasses.replace(base, randomization=randomization, observation_noise=0.0)
+        env = ClimbEnv(policy.spec, config, policy.instructions)
+        env.set_k_ff(policy.k_ff)
+        env.reset()
+        place_terrain(env, protocol, 0.08)
+        history = policy.new_history(n)
+        groups = history.start(env.observations(), env.state.base_lin_vel)
+        path = []
+        for _ in range(300):
+            with torch.no_grad():
+                obs, *_ = env.step(policy.act(groups))
+            groups = history.step(obs, env.state.base_lin_vel)
+            path.append(env.qpos[:, :3].copy())
+        return np.array(path)
+
+    off = RandomizationConfig.off()
+    nominal = climb(off)
+    neutral = climb(dataclasses.replace(off, enabled=True, inertia=True, inertia_range=(1.0, 1.0)))
+    assert nominal[-1, :, 0].min() > protocol.start_x + 0.3  # the climb reached the stairs
+    np.testing.assert_array_equal(neutral, nominal)
