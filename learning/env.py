@@ -319,6 +319,8 @@ class ClimbEnv:
         qd_before = self.qvel[:, self._jv].copy()
         dr = self.randomizer
         dr.push(self.episode_step, cfg.dt)
+        if dr.config.on("restitution") and dr.config.bounce_threshold is not None:
+            dr.gate_restitution(self.wheel_normal_speed())
         # The PD law runs inside MuJoCo at every physics step (position / velocity servos with
         # per-sim randomised gains and delays, see _apply_randomization); ctrl holds the targets.
         # The default-pose offset acts like a calibration error the policy does not see.
@@ -389,11 +391,30 @@ class ClimbEnv:
         flat ground exceeded 30 N (docs/EXPERIMENTS.md), so the rule could not tell a riser
         from traction.
         """
-        k = names.WHEEL_NORMAL_CONTACTS
-        adr = self._normal_sensor[:, None] + np.arange(6 * k)[None, :]
-        data = self.sensordata[:, adr].reshape(self.num_envs, 2, k, 6)
+        data = self._normal_contacts()
         normal_force = np.abs(data[..., 0])
         return (normal_force * np.hypot(data[..., 3], data[..., 4])).sum(axis=-1)
+
+    def wheel_normal_speed(self) -> np.ndarray:
+        """Each wheel's speed into the ground (N, 2) [m/s], for ``gate_restitution``.
+
+        Along its contact normals, or the whole speed while the wheel has no contact. The
+        centre's velocity over the last policy step (``state.wheel_vel``) along a contact normal
+        is the contact point's normal velocity (the wheel's spin moves the rim point
+        tangentially); the largest over the wheel's contacts counts.
+        """
+        data = self._normal_contacts()
+        v = self.state.wheel_vel
+        along = np.abs(np.einsum("nwkc,nwc->nwk", data[..., 3:6], v))
+        touching = data[..., 0] != 0.0
+        speed = np.where(touching, along, 0.0).max(axis=-1)
+        return np.where(touching.any(axis=-1), speed, np.linalg.norm(v, axis=-1))
+
+    def _normal_contacts(self) -> np.ndarray:
+        """The wheels' per-contact sensor (N, 2, contacts, 6): contact-frame force, world normal."""
+        k = names.WHEEL_NORMAL_CONTACTS
+        adr = self._normal_sensor[:, None] + np.arange(6 * k)[None, :]
+        return self.sensordata[:, adr].reshape(self.num_envs, 2, k, 6)
 
     def _wheel_forces(self) -> np.ndarray:
         adr = self._wheel_sensor[:, None] + np.arange(3)[None, :]

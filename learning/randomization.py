@@ -6,7 +6,9 @@ Three kinds of randomisation (every range: paper, Table III):
   inertial ones that ``mj_setConst`` reads: base mass + payload (``body_mass``), base CoM shift
   (``body_ipos``), every robot link's principal inertia x a factor (``body_inertia``), the wheels'
   sliding friction (``geom_friction``) and restitution (``geom_solref``, see
-  :func:`restitution_to_solref`); the wheel geoms have contact priority, so theirs decide;
+  :func:`restitution_to_solref`; by default only while a wheel meets the ground faster than
+  PhysX's bounce threshold, :meth:`DomainRandomizer.gate_restitution`); the wheel geoms have
+  contact priority, so theirs decide;
 - per-env arrays the env applies itself, (num_envs, 8) in LimX joint order (abad, hip, knee,
   wheel) x (L, R): ``kp_factor``, ``kd_factor``, ``torque_factor``, ``default_offset`` (0 for the
   wheels), plus ``delay_steps`` (num_envs,) and ``imu_rotation`` (num_envs, 3, 3);
@@ -81,6 +83,12 @@ class RandomizationConfig:
         friction: Set the wheels' sliding friction to ``friction_range`` [-].
         restitution: Set the wheel contacts' coefficient of restitution to ``restitution_range``
             [-], through the contact damping ratio (:func:`restitution_to_solref`).
+        bounce_threshold: With a value [m/s], the sampled restitution acts only while a wheel
+            meets the ground faster than this (:meth:`DomainRandomizer.gate_restitution`, as
+            PhysX's ``bounce_threshold_velocity``: 0.5 m/s in LimX's Tron1 Isaac Gym config, the
+            paper's simulator, ``sim.physx.bounce_threshold_velocity``); rolling and resting contact
+            keep the nominal damping. None: the restitution's damping ratio acts on every
+            contact, at every speed (this library before 2026-12-13).
         inertia: Scale every robot link's principal inertia by ``inertia_range`` [-], one factor
             per env and link.
         motor_torque: Scale each motor's torque by ``motor_torque_range`` [-] (before clipping).
@@ -105,6 +113,7 @@ class RandomizationConfig:
     friction_range: Range = (0.2, 1.6)
     restitution: bool = True
     restitution_range: Range = (0.0, 1.0)
+    bounce_threshold: float | None = 0.5
     inertia: bool = True
     inertia_range: Range = (0.8, 1.2)
     motor_torque: bool = True
@@ -126,6 +135,8 @@ class RandomizationConfig:
             lo, hi = _LIMITS.get(row, (-np.inf, np.inf))
             if not lo <= low <= high <= hi:
                 raise InvalidValueError(f"{row}_range", (low, high), f"{lo} <= low <= high <= {hi}")
+        if self.bounce_threshold is not None and not self.bounce_threshold >= 0:
+            raise InvalidValueError("bounce_threshold", self.bounce_threshold, ">= 0 m/s or None")
         if self.push_interval <= 0 or self.push_velocity < 0:
             raise InvalidValueError("push", (self.push_interval, self.push_velocity), "> 0 s, >= 0")
 
@@ -246,6 +257,9 @@ class DomainRandomizer:
         self.friction = np.full(n, model.geom_friction[self._wheels[0], 0])
         zeta = np.minimum(solref[0, 1], 1.0 - 1e-12)
         self.restitution = np.full(n, np.exp(-np.pi * zeta / np.sqrt(1.0 - zeta**2)))
+        #: Each env's wheel solref at its sampled restitution (N, wheels, 2).
+        self.bounce_solref = np.tile(solref, (n, 1, 1))
+        self.bouncing = np.zeros((n, self._wheels.size), dtype=bool)
 
     def _row(self, row: str, low: Any, high: Any, shape: tuple[int, ...], neutral: float) -> Any:
         """Uniform draws in [low, high) of ``shape``, or ``neutral`` where ``row`` is off."""
@@ -293,7 +307,10 @@ class DomainRandomizer:
             self.restitution[ids] = restitution
             ref = nominal["geom_solref"][self._wheels]
             solref = restitution_to_solref(restitution[:, None], ref[:, 0], ref[:, 1])
-            b.expand("geom_solref")[ids[:, None], self._wheels] = solref
+            self.bounce_solref[ids] = solref
+            gated = cfg.bounce_threshold is not None
+            self.bouncing[ids] = False
+            b.expand("geom_solref")[ids[:, None], self._wheels] = ref if gated else solref
         if any(cfg.on(row) for row in ("payload_mass", "com_shift", "inertia")) and k:
             b.set_const(ids)
             # mj_setConst also recomputes the collision bounds from the geoms where they are
@@ -342,6 +359,39 @@ class DomainRandomizer:
         self.qvel[ids, self._dof : self._dof + 2] += dv
         return due
 
+    def gate_restitution(self, normal_speed: np.ndarray) -> np.ndarray:
+        """Give each wheel its sampled restitution only while it meets the ground fast.
+
+        PhysX (the paper's Isaac Gym) applies restitution to contacts whose normal speed exceeds
+        ``bounce_threshold_velocity`` and treats slower ones as resting. MuJoCo's soft contact
+        has no such threshold: at e = 0.9 the damping ratio is 0.03 on every contact, so a
+        rolling wheel rings on its contact spring (measured: with only this row on, the shipped
+        policy climbed 10 cm in 8/50 attempts, against 42/50 with it off). Called before each
+        policy step's physics with the wheels' speeds along their contact normals; a wheel
+        faster than ``bounce_threshold`` gets its sampled ``solref`` for the step, the others
+        the nominal one. No-op unless the row is on and ``bounce_threshold`` is set.
+
+        Args:
+            normal_speed: (N, wheels) speed of each wheel centre along its contact normals, or
+                its whole speed while airborne [m/s].
+
+        Returns:
+            (N, wheels) bool: the wheels given their sampled restitution.
+        """
+        cfg = self.config
+        if not cfg.on("restitution") or cfg.bounce_threshold is None:
+            return self.bouncing
+        speed = np.asarray(normal_speed, dtype=float)
+        if speed.shape != self.bouncing.shape:
+            raise InvalidValueError("normal_speed", speed.shape, str(self.bouncing.shape))
+        bouncing = speed > cfg.bounce_threshold
+        if np.any(bouncing != self.bouncing):
+            nominal = self._nominal["geom_solref"][self._wheels]
+            solref = np.where(bouncing[..., None], self.bounce_solref, nominal)
+            self.batch.expand("geom_solref")[:, self._wheels] = solref
+            self.bouncing = bouncing
+        return self.bouncing
+
     def to_dict(self) -> dict[str, Any]:
         """The ranges in force, for logging: ``{row: range or None when off}``."""
         cfg = self.config
@@ -352,6 +402,7 @@ class DomainRandomizer:
         if cfg.on("restitution"):
             zeta = restitution_damping_ratio(np.array(cfg.restitution_range[::-1]))
             out["restitution_damping_ratio"] = tuple(float(z) for z in zeta)
+            out["bounce_threshold"] = cfg.bounce_threshold
         on = cfg.on("push")
         out["push_interval"] = cfg.push_interval if on else None
         out["push_velocity"] = cfg.push_velocity if on else None

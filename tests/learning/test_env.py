@@ -346,3 +346,47 @@ def test_inertial_randomization_at_its_neutral_value_keeps_the_stairs_solid() ->
     neutral = climb(dataclasses.replace(off, enabled=True, inertia=True, inertia_range=(1.0, 1.0)))
     assert nominal[-1, :, 0].min() > protocol.start_x + 0.3  # the climb reached the stairs
     np.testing.assert_array_equal(neutral, nominal)
+
+
+def test_gated_restitution_keeps_a_rolling_robot_off_its_contact_spring() -> None:
+    """At e = 0.9-1 the ungated damping ratio (~0.03) makes the wheels ring while the shipped
+    flat policy drives at 0.8 m/s; gated at 0.5 m/s (PhysX's bounce threshold) they roll
+    damped, because no wheel meets the ground that fast."""
+    import torch
+
+    from learning.evaluation import load_policy
+    from learning.randomization import RandomizationConfig
+
+    policy, n = load_policy("tron1-flat"), 8
+
+    def base_vz_rms(threshold: float | None) -> tuple[float, bool]:
+        rows = RandomizationConfig.off()
+        randomization = dataclasses.replace(
+            rows, enabled=True, restitution=True, restitution_range=(0.9, 1.0)
+        )
+        randomization = dataclasses.replace(randomization, bounce_threshold=threshold)
+        config = dataclasses.replace(
+            policy.env_config,
+            num_envs=n,
+            randomization=randomization,
+            terrain=TerrainConfig.only("flat"),
+            observation_noise=0.0,
+            practice_lift_rate=0.0,
+            commands=CommandConfig(vx=(0.8, 0.8), yaw_rate=(0.0, 0.0)),
+        )
+        env = ClimbEnv(policy.spec, config, policy.instructions)
+        history = policy.new_history(n)
+        groups = history.start(env.observations(), env.state.base_lin_vel)
+        vz, bounced = [], False
+        for step in range(200):
+            with torch.no_grad():
+                obs, *_ = env.step(policy.act(groups))
+            groups = history.step(obs, env.state.base_lin_vel)
+            if step >= 50:
+                vz.append(env.qvel[:, 2].copy())
+                bounced |= bool(env.randomizer.bouncing.any())
+        return float(np.sqrt(np.mean(np.square(vz)))), bounced
+
+    ungated, _ = base_vz_rms(None)
+    gated, bounced = base_vz_rms(0.5)
+    assert ungated > 0.05 and gated < 0.01 and not bounced

@@ -212,9 +212,18 @@ def test_restitution_mapping_is_monotone_and_keeps_the_stiffness() -> None:
     np.testing.assert_allclose(solref[:, 0] * solref[:, 1], 0.02)
 
 
-def test_higher_restitution_bounces_higher() -> None:
-    bounce = mujoco.MjModel.from_xml_string(BOUNCE_XML)
-    config = dataclasses.replace(RandomizationConfig.off(), enabled=True, restitution=True)
+def _drop(height: float, gated: bool) -> tuple[np.ndarray, np.ndarray]:
+    """Drop 16 wheels with sampled restitutions from ``height`` [m]: (restitution, rebound/impact).
+
+    Gated, the wheel's speed feeds ``gate_restitution`` before every step, as the env does.
+    """
+    bounce = mujoco.MjModel.from_xml_string(BOUNCE_XML.replace("0 0 0.5", f"0 0 {height}"))
+    config = dataclasses.replace(
+        RandomizationConfig.off(),
+        enabled=True,
+        restitution=True,
+        bounce_threshold=0.5 if gated else None,
+    )
     batch = mujoco.batch.Batch(bounce, 16, persistent=True)
     rng = np.random.default_rng(1)
     r = DomainRandomizer(config, bounce, batch, rng, SIM_DT, "ball", ("wheel",))
@@ -222,13 +231,35 @@ def test_higher_restitution_bounces_higher() -> None:
     batch.reset()
     impact, rebound = np.zeros(16), np.zeros(16)
     for _ in range(250):
+        r.gate_restitution(np.abs(r.qvel[:, 2:3]))
         batch.step()
         impact, rebound = np.minimum(impact, r.qvel[:, 2]), np.maximum(rebound, r.qvel[:, 2])
-    measured = rebound / -impact
-    order = np.argsort(r.restitution)
+    return r.restitution, rebound / -impact
+
+
+@pytest.mark.parametrize("gated", [False, True])
+def test_higher_restitution_bounces_higher(gated: bool) -> None:
+    # From 0.5 m the wheel lands at 3.1 m/s, above the 0.5 m/s gate: gated or not, it bounces.
+    restitution, measured = _drop(0.5, gated)
+    order = np.argsort(restitution)
     assert np.all(np.diff(measured[order]) > 0) and np.all(measured < 1.0)
-    mid = (r.restitution > 0.3) & (r.restitution < 0.9)
-    np.testing.assert_allclose(measured[mid], r.restitution[mid], atol=0.08)
+    mid = (restitution > 0.3) & (restitution < 0.9)
+    np.testing.assert_allclose(measured[mid], restitution[mid], atol=0.08)
+
+
+def test_gated_restitution_leaves_slow_contacts_damped() -> None:
+    # From 1 cm above touching the wheel lands at 0.44 m/s, under the gate: every restitution
+    # rebounds like the nominal (critically damped) contact; ungated, the bouncy ones ring.
+    _, gated = _drop(0.11, gated=True)
+    restitution, ungated = _drop(0.11, gated=False)
+    np.testing.assert_allclose(gated, gated[0], atol=1e-9)
+    assert gated.max() < 0.15
+    assert ungated[restitution > 0.5].min() > 0.4
+
+
+def test_bad_bounce_threshold_names_the_field() -> None:
+    with pytest.raises(InvalidValueError, match="bounce_threshold"):
+        RandomizationConfig(bounce_threshold=-1.0)
 
 
 def test_same_seed_same_samples_and_delay_helper(model: mujoco.MjModel) -> None:
