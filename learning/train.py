@@ -23,6 +23,7 @@ import dataclasses
 import json
 import os
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -88,6 +89,8 @@ class TrainConfig:
             included).
         estimator_hidden: Estimator MLP sizes.
         estimator_learning_rate: The estimator's own Adam learning rate.
+        update_threads: Torch threads of the PPO and estimator update; rollouts run on one
+            (the physics has its own threads, ``EnvConfig.nthread``).
     """
 
     variant: str = "ctbc"
@@ -112,6 +115,7 @@ class TrainConfig:
     history_length: int = 5
     estimator_hidden: tuple[int, ...] = (128, 64)
     estimator_learning_rate: float = 1e-3
+    update_threads: int = 2
 
     def __post_init__(self) -> None:
         if self.variant not in VARIANTS:
@@ -128,6 +132,8 @@ class TrainConfig:
             raise InvalidValueError("history_length", self.history_length, ">= 1 frame")
         if self.estimator and not self.estimator_hidden:
             raise InvalidValueError("estimator_hidden", self.estimator_hidden, "one size or more")
+        if self.update_threads < 1:
+            raise InvalidValueError("update_threads", self.update_threads, ">= 1")
         if self.estimator and not self.estimator_learning_rate > 0:
             raise InvalidValueError("estimator_learning_rate", self.estimator_learning_rate, "> 0")
 
@@ -260,6 +266,19 @@ class _Runner(OnPolicyRunner):
             save_checkpoint(target, self)
 
 
+def _with_threads(update: Callable[[], dict[str, float]], threads: int) -> Callable[[], Any]:
+    """``update`` run on ``threads`` torch threads, then back to the rollouts' one."""
+
+    def threaded() -> dict[str, float]:
+        torch.set_num_threads(threads)
+        try:
+            return update()
+        finally:
+            torch.set_num_threads(1)
+
+    return threaded
+
+
 def save_checkpoint(path: Path, runner: OnPolicyRunner) -> None:
     """Write weights, optimiser state and iteration through a temporary file and a rename."""
     state = runner.alg.save()
@@ -367,6 +386,7 @@ def train(
             history_length=train_config.actor_history_length,
         )
         runner = _Runner(vec, train_config.rsl_rl(), log_dir=str(run_dir / "tb"), device="cpu")
+        runner.alg.update = _with_threads(runner.alg.update, train_config.update_threads)
         runner.run_dir = run_dir
         runner.snapshot_interval = train_config.snapshot_interval
         runner.started = time.perf_counter()

@@ -57,6 +57,9 @@ def register(commands: argparse._SubParsersAction) -> None:
     add_robot_arguments(train)
     train.add_argument("--envs", type=int, default=512)
     train.add_argument("--iterations", type=int, default=10)
+    train.add_argument(
+        "--update-threads", type=int, default=2, help="torch threads of the PPO update"
+    )
     train.add_argument("--json", type=Path, help="also write the result here")
     train.set_defaults(handler=run_train_bench)
 
@@ -247,7 +250,11 @@ def run_train_bench(args: argparse.Namespace) -> int:
             raise InvalidValueError(f"--{name}", getattr(args, name), ">= 1")
     spec = robot_from_args(args)
     config = EnvConfig(num_envs=args.envs)
-    train_config = TrainConfig(save_interval=max(args.iterations, 1), snapshot_interval=0)
+    train_config = TrainConfig(
+        save_interval=max(args.iterations, 1),
+        snapshot_interval=0,
+        update_threads=args.update_threads,
+    )
     env = make_env(spec, config)
     with tempfile.TemporaryDirectory() as tmp:
         summary = train(
@@ -283,6 +290,7 @@ def run_train_bench(args: argparse.Namespace) -> int:
         "iterations": args.iterations,
         "num_steps_per_env": train_config.num_steps_per_env,
         "networks": [list(train_config.actor_hidden), list(train_config.critic_hidden)],
+        "update_threads": train_config.update_threads,
         "train_samples_per_s": summary["samples_per_s"],
         "collection_only_samples_per_s": round(collect, 1),
         "ratio": round(summary["samples_per_s"] / collect, 3),

@@ -82,6 +82,9 @@ def register(commands: argparse._SubParsersAction) -> None:
     parser.add_argument(
         "--history-length", type=int, default=5, help="estimator input [policy steps]"
     )
+    parser.add_argument(
+        "--update-threads", type=int, default=2, help="torch threads of the PPO update"
+    )
     parser.add_argument("--out", type=Path, required=True, help="run directory")
     parser.add_argument("--resume", action="store_true", help="continue the run in --out")
     parser.add_argument(
@@ -168,6 +171,7 @@ def run(args: argparse.Namespace) -> int:
         anneal_iterations=args.anneal_iterations,
         estimator=not args.no_estimator,
         history_length=args.history_length,
+        update_threads=args.update_threads,
     )
     env_config = EnvConfig(
         num_envs=args.envs,

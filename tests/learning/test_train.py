@@ -125,3 +125,23 @@ def test_snapshots_are_kept_and_evaluation_loads_one(tmp_path) -> None:
     rows = json.loads(out.read_text())["snapshots"]
     assert [r["iteration"] for r in rows] == [2, 4]
     assert all(r["rows"][0]["envs"] == 2 and r["train_seconds"] > 0 for r in rows)
+
+
+def test_the_update_runs_on_its_threads_and_rollouts_go_back_to_one() -> None:
+    import pytest
+
+    from learning.train import TrainConfig, _with_threads
+    from models.errors import InvalidValueError
+
+    seen: list[int] = []
+
+    def update() -> dict[str, float]:
+        seen.append(torch.get_num_threads())
+        raise RuntimeError("boom")
+
+    torch.set_num_threads(1)
+    with pytest.raises(RuntimeError):
+        _with_threads(update, 2)()
+    assert seen == [2] and torch.get_num_threads() == 1
+    with pytest.raises(InvalidValueError, match="update_threads"):
+        TrainConfig(update_threads=0)
