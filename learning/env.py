@@ -45,7 +45,7 @@ from learning.observations import (
     scan_points,
 )
 from learning.randomization import DomainRandomizer
-from learning.terrain_batch import BatchTerrain
+from learning.terrain_batch import STAIRS, BatchTerrain
 from models import names
 from models.errors import InvalidValueError
 from models.kinematic_tree import default_joint_angles, standing_height
@@ -304,7 +304,8 @@ class ClimbEnv:
         Returns:
             observations ``{"policy": (N, 31), "critic": (N, 120)}``, reward (N,), done (N,)
             bool, and info with ``time_outs`` (N,) bool, ``reward_terms`` {name: (N,)},
-            ``nonfinite_resets`` (total so far).
+            ``nonfinite_resets`` (total so far), ``stairs_episodes`` (stairs episodes that
+            ended this step, those of them that passed the top; auto-reset only).
         """
         from learning.rewards import SHAPING_TERMS, compute_rewards
 
@@ -367,17 +368,21 @@ class ClimbEnv:
         reward = np.where(finite, reward, 0.0)
         self.nonfinite_resets += int((~finite).sum())
         ids = np.flatnonzero(done)
+        stairs_finished = stairs_passed = 0
         if ids.size and cfg.auto_reset:
             ok = ids[finite[ids]]
-            self.terrain.update_levels(
+            on_stairs = self.terrain.kind[ok] == STAIRS
+            passed = self.terrain.update_levels(
                 ok, self.qpos[ok, 0], self.qpos[ok, 1], cfg.terrain.promote_margin
             )
+            stairs_finished, stairs_passed = int(on_stairs.sum()), int((passed & on_stairs).sum())
             self._reset_envs(ids)
         obs = self.observations(avg_force)
         info = {
             "time_outs": time_out,
             "reward_terms": terms,
             "nonfinite_resets": self.nonfinite_resets,
+            "stairs_episodes": (stairs_finished, stairs_passed),
         }
         return obs, reward, done, info
 

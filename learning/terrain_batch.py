@@ -535,12 +535,15 @@ class BatchTerrain:
 
     def update_levels(
         self, ids: np.ndarray, x: np.ndarray, y: np.ndarray, promote_margin: float
-    ) -> None:
+    ) -> np.ndarray:
         """Move envs ``ids`` up or down a level from where their episode ended (x, y, (k,)) [m].
 
         Promote when the base went over the feature's end by ``promote_margin``
         (:meth:`passed`); demote when it did not get a tread / half a ramp / 1.5 m into it; flat
         envs and the evaluation-only kinds keep their level.
+
+        Returns:
+            (k,) bool: the envs of ``ids`` that passed their feature (promoted or at the top).
         """
         kind, start = self.kind[ids], self.start[ids]
         passed = self.passed(ids, x, y, promote_margin)
@@ -553,6 +556,7 @@ class BatchTerrain:
         up = passed & learns
         down = (x < shallow) & learns
         self.level[ids] = np.clip(self.level[ids] + up - down, 0, self.mix.num_levels - 1)
+        return up
 
 
 def _check_staircase(height: np.ndarray, tread: np.ndarray, start: np.ndarray) -> None:

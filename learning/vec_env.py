@@ -6,8 +6,11 @@ first, (N, H * 31)) and ``"velocity"`` (the true base linear velocity in the bas
 [m/s], the estimator's target), built by :class:`learning.estimator.ObservationHistory`; an env
 reset in a step restarts its history from its first observation. ``extras["time_outs"]`` marks
 time-outs (PPO bootstraps them); ``extras["log"]`` carries per-step means that rsl-rl writes to
-TensorBoard: every reward term, the terrain level, k_ff, lift events per env-second. k_ff follows
-its schedule by PPO iteration, counted from the env steps (``num_steps_per_env`` per iteration).
+TensorBoard: every reward term, the terrain level, k_ff, lift events per env-second, and for the
+stairs envs their mean riser height and the share of their finished episodes that passed the top
+(a moving average over about the last ``STAIRS_WINDOW`` of them: unlike the level, it falls when
+robots climb a few steps and fall). k_ff follows its schedule by PPO iteration, counted from the
+env steps (``num_steps_per_env`` per iteration).
 """
 
 from __future__ import annotations
@@ -22,6 +25,10 @@ from tensordict import TensorDict
 from controllers.schedules import KffSchedule
 from learning.env import ClimbEnv
 from learning.estimator import ObservationHistory
+from learning.terrain_batch import STAIRS
+
+#: Finished stairs episodes the logged pass rate averages over, roughly (exponential weights).
+STAIRS_WINDOW = 500
 
 
 class RslVecEnv(VecEnv):
@@ -56,6 +63,7 @@ class RslVecEnv(VecEnv):
         self.steps = start_iteration * num_steps_per_env
         self.env.set_k_ff(k_ff_schedule(start_iteration))
         self.history = ObservationHistory(env.num_envs, history_length, env.actor_layout.size)
+        self.stairs_pass_rate = 0.0
         self._obs = self._to_tensordict(
             self.history.start(env.observations(), env.state.base_lin_vel)
         )
@@ -96,9 +104,21 @@ class RslVecEnv(VecEnv):
         self._obs = self._to_tensordict(self.history.step(obs, self.env.state.base_lin_vel, reset))
         dt = self.env.config.dt
         log = {f"/reward/{k}": float(v.mean()) / dt for k, v in info["reward_terms"].items()}
+        finished, passed = info["stairs_episodes"]
+        if finished:
+            # One weight per finished stairs episode: about the last STAIRS_WINDOW of them.
+            keep = (1.0 - 1.0 / STAIRS_WINDOW) ** finished
+            self.stairs_pass_rate = keep * self.stairs_pass_rate + (1.0 - keep) * (
+                passed / finished
+            )
+        terrain = self.env.terrain
+        stairs = terrain.kind == STAIRS
+        stairs_height = terrain.height[stairs].mean() if stairs.any() else 0.0
         log.update(
             {
                 "/terrain/level": float(self.env.level.mean()),
+                "/terrain/stairs_pass_rate": self.stairs_pass_rate,
+                "/terrain/stairs_height_cm": 100.0 * float(stairs_height),
                 "/curriculum/k_ff": self.env.k_ff,
                 "/trigger/lift_starts_per_env_s": float(self.env.trigger.started.sum())
                 / (self.num_envs * dt),

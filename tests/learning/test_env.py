@@ -390,3 +390,28 @@ def test_gated_restitution_keeps_a_rolling_robot_off_its_contact_spring() -> Non
     ungated, _ = base_vz_rms(None)
     gated, bounced = base_vz_rms(0.5)
     assert ungated > 0.05 and gated < 0.01 and not bounced
+
+
+def test_finished_stairs_episodes_are_counted_with_those_that_passed() -> None:
+    import torch
+
+    from learning.randomization import RandomizationConfig
+    from learning.vec_env import STAIRS_WINDOW, RslVecEnv
+
+    config = EnvConfig(
+        num_envs=4,
+        terrain=TerrainConfig.only("stairs"),
+        randomization=RandomizationConfig.off(),
+    )
+    env = make_env(SPEC, config)
+    vec = RslVecEnv(env, lambda iteration: 1.0, num_steps_per_env=24)
+    # Env 0 stands past the top edge; every env's episode times out on the next step.
+    env.qpos[0, 0] = env.terrain.top_edge[0] + 1.0
+    env.qpos[0, 2] += env.terrain.height[0] * config.terrain.step_count
+    env.episode_step[:] = config.max_episode_steps - 1
+    _, _, done, extras = vec.step(torch.zeros(4, 8))
+    assert bool(done.all())
+    # Four finished stairs episodes, one passed: the average moves a quarter of four weights.
+    keep = (1.0 - 1.0 / STAIRS_WINDOW) ** 4
+    assert vec.stairs_pass_rate == pytest.approx((1.0 - keep) * 0.25)
+    assert extras["log"]["/terrain/stairs_pass_rate"] == vec.stairs_pass_rate
