@@ -34,9 +34,10 @@ from tensordict import TensorDict
 
 from controllers.instruction import Instruction
 from learning.env import ClimbEnv
-from learning.env_config import CommandConfig, EnvConfig, env_config_from_dict
+from learning.env_config import CommandConfig, EnvConfig, env_config_from_dict, override_env_config
 from learning.estimator import ObservationHistory
 from learning.observations import ACTOR_LAYOUT, CRITIC_LAYOUT
+from learning.randomization import RandomizationConfig
 from learning.terrain_batch import HOLE_DEPTH, TerrainConfig
 from learning.train import (
     CHECKPOINT,
@@ -76,6 +77,9 @@ class Protocol:
             success [m].
         time_limit: Seconds per attempt [s].
         randomization: Domain randomisation on.
+        randomization_overrides: ``FIELD=VALUE`` changes to Table III's rows
+            (:class:`learning.randomization.RandomizationConfig` fields, e.g.
+            ``friction_range=0.6,1.3`` or ``restitution=false``); empty: the paper's table.
         terrain: What each height is evaluated on, one of ``TERRAINS`` (``"hole"``: the
             heights are pit depths; ``step_count``, ``tread`` and ``start_x`` do not apply).
     """
@@ -89,11 +93,33 @@ class Protocol:
     pass_margin: float = 0.3
     time_limit: float = 20.0
     randomization: bool = True
+    randomization_overrides: tuple[str, ...] = ()
     terrain: str = "stairs"
 
     def __post_init__(self) -> None:
         if self.terrain not in TERRAINS:
             raise UnknownNameError("protocol terrain", self.terrain, TERRAINS)
+        self.randomization_config()  # a bad override fails here, naming itself
+
+    def randomization_config(self) -> RandomizationConfig:
+        """Table III with ``randomization_overrides`` applied, or every row off.
+
+        Raises:
+            InvalidValueError: An override that names no field or does not parse (``--dr``).
+        """
+        if not self.randomization:
+            return RandomizationConfig.off()
+        assignments = [f"randomization.{item}" for item in self.randomization_overrides]
+        try:
+            config = override_env_config(EnvConfig(), assignments)
+        except InvalidValueError as exc:
+            raise InvalidValueError(
+                "--dr",
+                list(self.randomization_overrides),
+                "FIELD=VALUE of RandomizationConfig, e.g. friction_range=0.6,1.3",
+                str(exc),
+            ) from None
+        return config.randomization
 
 
 def wilson_interval(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
@@ -247,8 +273,6 @@ def kept_snapshots(run_dir: str | Path) -> list[int]:
 
 def protocol_env_config(policy: LoadedPolicy, protocol: Protocol, seed: int = 0) -> EnvConfig:
     """The run's own env set up for ``protocol``: its staircase, speed, time limit and DR."""
-    from learning.randomization import RandomizationConfig
-
     return variant_env_config(
         dataclasses.replace(
             policy.env_config,
@@ -259,9 +283,7 @@ def protocol_env_config(policy: LoadedPolicy, protocol: Protocol, seed: int = 0)
             practice_lift_rate=0.0,
             terrain=TerrainConfig.only("stairs", step_count=protocol.step_count),
             commands=CommandConfig(vx=(protocol.speed, protocol.speed)),
-            randomization=RandomizationConfig()
-            if protocol.randomization
-            else RandomizationConfig.off(),
+            randomization=protocol.randomization_config(),
         ),
         policy.train_config.variant,
     )
@@ -456,4 +478,10 @@ def markdown_table(result: dict[str, Any], paper_row: tuple[int, ...] | None = N
     )
     if paper_row is not None:
         lines.append("| paper, CTBC (%) | " + " | ".join(str(v) for v in paper_row) + " |")
-    return "\n".join(lines) + "\n"
+    table = "\n".join(lines) + "\n"
+    if isinstance(protocol, dict) and not protocol.get("randomization", True):
+        table += "\nDomain randomisation off.\n"
+    elif isinstance(protocol, dict) and protocol.get("randomization_overrides"):
+        changes = ", ".join(protocol["randomization_overrides"])
+        table += f"\nDomain randomisation: Table III with {changes}.\n"
+    return table

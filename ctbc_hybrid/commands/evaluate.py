@@ -57,6 +57,15 @@ def register(commands: argparse._SubParsersAction) -> None:
         help="every kept snapshot and the latest checkpoint: success by iteration and "
         "training wall-clock (when each height first passes 90 %%)",
     )
+    parser.add_argument(
+        "--dr",
+        action="append",
+        default=[],
+        metavar="FIELD=VALUE|off",
+        help="paper protocol: change a row of Table III's domain randomisation (a "
+        "RandomizationConfig field, e.g. --dr friction_range=0.6,1.3 --dr restitution=false "
+        "--dr bounce_threshold=none), or 'off' for none; repeatable",
+    )
     parser.add_argument("--envs", type=int, default=100)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--json", type=Path, help="write the result here")
@@ -88,6 +97,10 @@ def run(args: argparse.Namespace) -> int:
         )
     if args.envs < 1:
         raise InvalidValueError("--envs", args.envs, ">= 1")
+    if args.protocol == "tracking" and args.dr:
+        raise InvalidValueError(
+            "--dr", args.dr, "no --dr with --protocol tracking", "tracking keeps Table III"
+        )
     policy = load_policy(args.policy, args.iteration)
     if args.robot or args.overrides:
         from models.presets import robot_from_cli
@@ -108,7 +121,9 @@ def run(args: argparse.Namespace) -> int:
         print(tracking_table(tracking))
         _write_json(args.json, tracking)
         return 0
-    protocol = dataclasses.replace(Protocol(), envs=args.envs, terrain=args.terrain)
+    protocol = dataclasses.replace(
+        Protocol(), envs=args.envs, terrain=args.terrain, **_randomization(args.dr)
+    )
     if args.snapshots:
         return _run_snapshots(args, policy, heights, protocol)
     result = evaluate(policy, heights, protocol, args.seed)
@@ -116,6 +131,15 @@ def run(args: argparse.Namespace) -> int:
     print(markdown_table(result, paper))
     _write_json(args.json, result)
     return 0
+
+
+def _randomization(items: list[str]) -> dict[str, Any]:
+    """``Protocol`` fields of the ``--dr`` items: ``off`` alone, or ``FIELD=VALUE`` changes."""
+    if "off" in items:
+        if len(items) > 1:
+            raise InvalidValueError("--dr", items, "'off' alone or FIELD=VALUE items")
+        return {"randomization": False}
+    return {"randomization_overrides": tuple(items)}
 
 
 def _floats(text: str, option: str, unit: str) -> tuple[float, ...]:

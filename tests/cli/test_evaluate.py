@@ -1,4 +1,4 @@
-"""``ctbc eval --terrain``: the success protocol on open-gap stairs and in the 10 cm hole."""
+"""``ctbc eval --terrain`` and ``--dr``: the protocol on other terrains and other randomisation."""
 
 from __future__ import annotations
 
@@ -58,9 +58,33 @@ def test_cli_terrains_are_the_protocols() -> None:
         (["--terrain", "lava"], "invalid choice: 'lava'"),
         (["--terrain", "hole", "--protocol", "tracking"], "--terrain='hole'"),
         (["--terrain", "hole", "--heights", "0.5"], "depth=0.5"),
+        (["--dr", "frict=1"], "--dr=['frict=1']"),
+        (["--dr", "friction_range=2,1"], "friction_range"),
+        (["--dr", "off", "--dr", "push=false"], "'off' alone"),
+        (["--protocol", "tracking", "--dr", "off"], "no --dr with --protocol tracking"),
     ],
 )
 def test_bad_terrain_is_one_line_and_exit_2(
     tiny_run, tmp_path, extra, needle, one_line_exit_2
 ) -> None:
     one_line_exit_2(["eval", "--policy", str(tiny_run), *extra], needle, tmp_path)
+
+
+def test_dr_changes_reach_the_env_and_the_record(tiny_run, tmp_path, capsys) -> None:
+    from learning.evaluation import Protocol, load_policy, protocol_env_config
+
+    out = tmp_path / "dr.json"
+    argv = ["eval", "--policy", str(tiny_run), "--envs", "2", "--heights", "0.08"]
+    changes = ["--dr", "friction_range=0.6,1.3", "--dr", "restitution=false"]
+    assert main([*argv, *changes, "--json", str(out)]) == 0
+    assert "Table III with friction_range=0.6,1.3, restitution=false." in capsys.readouterr().out
+    protocol = json.loads(out.read_text())["protocol"]
+    assert protocol["randomization_overrides"] == ["friction_range=0.6,1.3", "restitution=false"]
+    rows = Protocol(
+        **{**protocol, "randomization_overrides": tuple(protocol["randomization_overrides"])}
+    )
+    config = protocol_env_config(load_policy(str(tiny_run)), rows).randomization
+    assert config.friction_range == (0.6, 1.3) and not config.restitution and config.push
+    assert main([*argv, "--dr", "off", "--json", str(out)]) == 0
+    assert "Domain randomisation off." in capsys.readouterr().out
+    assert json.loads(out.read_text())["protocol"]["randomization"] is False
