@@ -459,6 +459,68 @@ def tracking_table(result: dict[str, Any]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def randomization_sensitivity(
+    policy: LoadedPolicy,
+    heights: tuple[float, ...],
+    protocol: Protocol | None = None,
+    seed: int = 0,
+) -> dict[str, Any]:
+    """Success with each row of Table III alone and with all rows but it, beside all and none.
+
+    ``protocol``'s own ``randomization_overrides`` stay under every case (the sweep then
+    switches rows on and off on top of them). Returns ``{"protocol", "all", "none", "rows":
+    [{"row", "alone", "without"}]}``, each case an :func:`evaluate` row list.
+    """
+    from learning.randomization import ROWS
+
+    protocol = protocol or Protocol()
+    names = (*ROWS, "push")
+
+    def case(switches: list[str]) -> list[dict[str, Any]]:
+        changed = dataclasses.replace(
+            protocol,
+            randomization=True,
+            randomization_overrides=(*protocol.randomization_overrides, *switches),
+        )
+        return evaluate(policy, heights, changed, seed)["rows"]
+
+    rows = [
+        {
+            "row": name,
+            "alone": case([f"{other}=false" for other in names if other != name]),
+            "without": case([f"{name}=false"]),
+        }
+        for name in names
+    ]
+    return {
+        "protocol": dataclasses.asdict(protocol),
+        "iteration": policy.iteration,
+        "all": case([]),
+        "none": case([f"{name}=false" for name in names]),
+        "rows": rows,
+    }
+
+
+def sensitivity_table(result: dict[str, Any]) -> str:
+    """Markdown: successes by row alone and all-but-the-row, per height."""
+    heights = [r["height_m"] for r in result["all"]]
+    head = " | ".join(f"alone {100 * h:g} cm | without {100 * h:g} cm" for h in heights)
+    lines = [f"| Table III row | {head} |", "|---" * (2 * len(heights) + 1) + "|"]
+
+    def cells(alone: list[dict[str, Any]] | None, without: list[dict[str, Any]] | None) -> str:
+        out = []
+        for k in range(len(heights)):
+            for rows in (alone, without):
+                out.append("-" if rows is None else f"{rows[k]['successes']}/{rows[k]['envs']}")
+        return " | ".join(out)
+
+    lines.append(f"| every row (Table III) | {cells(None, result['all'])} |")
+    lines.append(f"| no row | {cells(result['none'], None)} |")
+    for row in result["rows"]:
+        lines.append(f"| {row['row']} | {cells(row['alone'], row['without'])} |")
+    return "\n".join(lines) + "\n"
+
+
 def markdown_table(result: dict[str, Any], paper_row: tuple[int, ...] | None = None) -> str:
     """Success table by height, with the paper's CTBC row beside it when given."""
     heights = [r["height_m"] for r in result["rows"]]

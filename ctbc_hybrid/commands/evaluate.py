@@ -58,6 +58,12 @@ def register(commands: argparse._SubParsersAction) -> None:
         "training wall-clock (when each height first passes 90 %%)",
     )
     parser.add_argument(
+        "--dr-rows",
+        action="store_true",
+        help="paper protocol: success with each Table III row alone and with all rows but it, "
+        "beside all and none (2 x 12 + 2 evaluations per height)",
+    )
+    parser.add_argument(
         "--dr",
         action="append",
         default=[],
@@ -101,6 +107,10 @@ def run(args: argparse.Namespace) -> int:
         raise InvalidValueError(
             "--dr", args.dr, "no --dr with --protocol tracking", "tracking keeps Table III"
         )
+    if args.dr_rows and (args.snapshots or args.protocol == "tracking"):
+        raise InvalidValueError(
+            "--dr-rows", True, "the paper protocol on one checkpoint", "drop --snapshots/tracking"
+        )
     policy = load_policy(args.policy, args.iteration)
     if args.robot or args.overrides:
         from models.presets import robot_from_cli
@@ -126,6 +136,15 @@ def run(args: argparse.Namespace) -> int:
     )
     if args.snapshots:
         return _run_snapshots(args, policy, heights, protocol)
+    if args.dr_rows:
+        from learning.evaluation import randomization_sensitivity, sensitivity_table
+
+        if not protocol.randomization:
+            raise InvalidValueError("--dr", args.dr, "no --dr off with --dr-rows")
+        sweep = randomization_sensitivity(policy, heights, protocol, args.seed)
+        print(sensitivity_table(sweep))
+        _write_json(args.json, sweep)
+        return 0
     result = evaluate(policy, heights, protocol, args.seed)
     paper = PAPER_CTBC_ROW if heights == PAPER_HEIGHTS and args.terrain == "stairs" else None
     print(markdown_table(result, paper))

@@ -62,6 +62,8 @@ def test_cli_terrains_are_the_protocols() -> None:
         (["--dr", "friction_range=2,1"], "friction_range"),
         (["--dr", "off", "--dr", "push=false"], "'off' alone"),
         (["--protocol", "tracking", "--dr", "off"], "no --dr with --protocol tracking"),
+        (["--dr-rows", "--dr", "off"], "no --dr off with --dr-rows"),
+        (["--dr-rows", "--snapshots"], "--dr-rows"),
     ],
 )
 def test_bad_terrain_is_one_line_and_exit_2(
@@ -88,3 +90,24 @@ def test_dr_changes_reach_the_env_and_the_record(tiny_run, tmp_path, capsys) -> 
     assert main([*argv, "--dr", "off", "--json", str(out)]) == 0
     assert "Domain randomisation off." in capsys.readouterr().out
     assert json.loads(out.read_text())["protocol"]["randomization"] is False
+
+
+def test_dr_rows_sweeps_each_row_alone_and_without(tiny_run, tmp_path, capsys) -> None:
+    from learning.randomization import ROWS
+
+    out = tmp_path / "rows.json"
+    argv = ["eval", "--policy", str(tiny_run), "--envs", "1", "--heights", "0.08", "--dr-rows"]
+    assert main([*argv, "--dr", "push_velocity=0.5", "--json", str(out)]) == 0
+    table = capsys.readouterr().out
+    assert "| Table III row | alone 8 cm | without 8 cm |" in table
+    sweep = json.loads(out.read_text())
+    assert [r["row"] for r in sweep["rows"]] == [*ROWS, "push"]
+    assert sweep["protocol"]["randomization_overrides"] == ["push_velocity=0.5"]
+    for case in [
+        sweep["all"],
+        sweep["none"],
+        *(r[k] for r in sweep["rows"] for k in ("alone", "without")),
+    ]:
+        [row] = case
+        assert row["envs"] == 1 and row["successes"] in (0, 1)
+    assert len(table.strip().splitlines()) == 2 + 2 + len(ROWS) + 1
