@@ -42,6 +42,9 @@ VELOCITY_GROUP = "velocity"
 ESTIMATOR_SET, TARGET_SET = "estimator", "estimator_target"
 #: Size of the estimate (vx, vy, vz).
 ESTIMATE_DIM = 3
+#: Observation key under which :meth:`EstimatorPPO.update` stores the rollout's estimates for
+#: PPO's epochs (the estimator does not change during them), so each is computed once.
+ESTIMATE_KEY = "estimate"
 
 
 class ObservationHistory:
@@ -197,9 +200,10 @@ class EstimatorActor(MLPModel):
     def get_latent(
         self, obs: TensorDict, masks: torch.Tensor | None = None, hidden_state: HiddenState = None
     ) -> torch.Tensor:
-        """``[normalised policy obs, estimate.detach()]``."""
+        """``[normalised policy obs, estimate.detach()]`` (the stored estimate when given)."""
         latent = super().get_latent(obs, masks, hidden_state)
-        return torch.cat([latent, self.estimate(obs).detach()], dim=-1)
+        estimate = obs[ESTIMATE_KEY] if ESTIMATE_KEY in obs.keys() else self.estimate(obs)
+        return torch.cat([latent, estimate.detach()], dim=-1)
 
     def estimate(self, obs: TensorDict) -> torch.Tensor:
         """The estimator's velocity (B, 3) [m/s], with its gradient."""
@@ -264,10 +268,21 @@ class EstimatorPPO(PPO):
         )
 
     def update(self) -> dict[str, float]:
-        """PPO's update, then the estimator's; adds ``"estimator"`` to the loss dict."""
-        obs = self.storage.observations.flatten(0, 1)
+        """PPO's update, then the estimator's; adds ``"estimator"`` to the loss dict.
+
+        PPO's epochs read the rollout's estimates from the storage (``ESTIMATE_KEY``),
+        computed once here: the estimator only changes after them.
+        """
+        stored = self.storage.observations
+        obs = stored.flatten(0, 1)
         history, target = self._raw_actor.estimator_batch(obs)
-        loss_dict = super().update()
+        with torch.no_grad():
+            estimate = self._raw_actor.estimate(obs)
+        stored[ESTIMATE_KEY] = estimate.view(*stored.batch_size, ESTIMATE_DIM)
+        try:
+            loss_dict = super().update()
+        finally:
+            del stored[ESTIMATE_KEY]  # the next rollout's transitions have no such key
         loss_dict["estimator"] = self.update_estimator(history, target)
         return loss_dict
 

@@ -240,3 +240,33 @@ def test_invalid_history_length_is_a_typed_error() -> None:
     with pytest.raises(InvalidValueError, match="history_length"):
         TrainConfig(history_length=0)
     assert TrainConfig(estimator=False, history_length=0).actor_history_length == 0
+
+
+def test_stored_estimates_give_the_same_update_as_recomputing_them() -> None:
+    from rsl_rl.algorithms import PPO
+    from rsl_rl.runners import OnPolicyRunner
+
+    from learning.estimator import ESTIMATE_KEY
+
+    config = TrainConfig(num_steps_per_env=8, num_mini_batches=2, num_learning_epochs=2)
+
+    def one_iteration(recompute: bool) -> list[torch.Tensor]:
+        vec = RslVecEnv(_env(8), config.k_ff(), 8, history_length=config.history_length)
+        torch.manual_seed(0)
+        runner = OnPolicyRunner(vec, config.rsl_rl(), log_dir=None, device="cpu")
+        alg = runner.alg
+        if recompute:
+
+            def update() -> dict[str, float]:
+                history, target = alg.actor.estimator_batch(alg.storage.observations.flatten(0, 1))
+                losses = PPO.update(alg)
+                return {**losses, "estimator": alg.update_estimator(history, target)}
+
+            alg.update = update
+        runner.learn(1)
+        assert ESTIMATE_KEY not in alg.storage.observations.keys()
+        return [p.detach().clone() for p in [*alg.actor.parameters(), *alg.critic.parameters()]]
+
+    stored, recomputed = one_iteration(False), one_iteration(True)
+    for a, b in zip(stored, recomputed, strict=True):
+        torch.testing.assert_close(a, b, rtol=0, atol=1e-6)
