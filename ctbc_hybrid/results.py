@@ -7,11 +7,13 @@ the tables show. Sections:
 
 1. the shipped policy under the paper protocol (:func:`learning.evaluation.evaluate`, as
    ``ctbc eval``), with the policy's ``provenance.json`` when its folder has one;
-2. flat-ground velocity tracking (:func:`learning.evaluation.evaluate_tracking`, as
+2. robustness: success with each of Table III's rows alone and with all rows but it
+   (:func:`learning.evaluation.randomization_sensitivity`, as ``ctbc eval --dr-rows``);
+3. flat-ground velocity tracking (:func:`learning.evaluation.evaluate_tracking`, as
    ``ctbc eval --protocol tracking``);
-3. zero-shot transfer: the same policy on other robot presets (as ``ctbc eval --robot``);
-4. the instruction methods on the jig per robot (as ``ctbc jig compare``);
-5. the tables and figures of finished ``ctbc compare`` folders (``--compare DIR``).
+4. zero-shot transfer: the same policy on other robot presets (as ``ctbc eval --robot``);
+5. the instruction methods on the jig per robot (as ``ctbc jig compare``);
+6. the tables and figures of finished ``ctbc compare`` folders (``--compare DIR``).
 
 Every part records the exact ``ctbc ...`` command that regenerates its table alone, its date
 and its wall-clock; the file's top gives the machine. A missing piece (no shipped policy, no
@@ -43,6 +45,9 @@ from models.errors import InvalidValueError
 DEFAULT_POLICY = "tron1"
 #: Default output file.
 DEFAULT_OUT = Path("docs/RESULTS.md")
+#: Step heights [m] and envs of the robustness section (each height: 2 x 12 + 2 evaluations).
+SENSITIVITY_HEIGHTS = (0.10,)
+SENSITIVITY_ENVS = 50
 #: Robots the policy is tried on zero-shot, and at which step heights [m].
 TRANSFER_ROBOTS = ("r0",)
 TRANSFER_HEIGHTS = (0.05, 0.075)
@@ -57,10 +62,11 @@ COMPARE_KINDS = ("instructions", "ablations")
 #: Section ids and headings, in file order.
 SECTIONS = {
     "policy": "1. Shipped policy, paper protocol",
-    "tracking": "2. Flat-ground velocity tracking",
-    "transfer": "3. Zero-shot on other robots",
-    "jig": "4. Instruction comparison on the jig",
-    "compare": "5. Training comparisons (ctbc compare)",
+    "sensitivity": "2. Robustness by randomisation row",
+    "tracking": "3. Flat-ground velocity tracking",
+    "transfer": "4. Zero-shot on other robots",
+    "jig": "5. Instruction comparison on the jig",
+    "compare": "6. Training comparisons (ctbc compare)",
 }
 
 Log = Callable[[str], None]
@@ -96,12 +102,14 @@ class ResultsSettings:
         compare_dirs: ``ctbc compare`` folders to include.
         envs: Protocol envs per height (and tracking envs per speed).
         heights: Step heights of section 1 [m].
-        speeds: Commanded speeds of section 2 [m/s].
+        sensitivity_heights: Step heights of section 2 [m] (empty: the section is skipped).
+        sensitivity_envs: Envs per height and case of section 2.
+        speeds: Commanded speeds of section 3 [m/s].
         seed: Seed of every evaluation.
-        transfer_robots: Presets of section 3.
-        transfer_heights: Step heights of section 3 [m].
-        jig_robots: Presets of section 4.
-        jig_heights: Step heights of section 4, ``LO:HI:STEP`` or one number [m].
+        transfer_robots: Presets of section 4.
+        transfer_heights: Step heights of section 4 [m].
+        jig_robots: Presets of section 5.
+        jig_heights: Step heights of section 5, ``LO:HI:STEP`` or one number [m].
         out: The Markdown file (figures go to ``out.parent / out.stem.lower()``).
         command: The command line, recorded in the header.
     """
@@ -110,6 +118,8 @@ class ResultsSettings:
     compare_dirs: tuple[Path, ...] = ()
     envs: int = 100
     heights: tuple[float, ...] = ()
+    sensitivity_heights: tuple[float, ...] = SENSITIVITY_HEIGHTS
+    sensitivity_envs: int = SENSITIVITY_ENVS
     speeds: tuple[float, ...] = ()
     seed: int = 0
     transfer_robots: tuple[str, ...] = TRANSFER_ROBOTS
@@ -127,8 +137,8 @@ class Plan:
     Attributes:
         settings: The settings.
         heights: Section 1 heights [m] (the paper's when none given).
-        speeds: Section 2 speeds [m/s].
-        jig_heights: Section 4 heights [m].
+        speeds: Section 3 speeds [m/s].
+        jig_heights: Section 5 heights [m].
         policy: The loaded policy, or ``None``.
         policy_arg: The ``--policy`` value the commands name.
         policy_missing: Why there is no policy (when ``policy`` is ``None``).
@@ -200,6 +210,10 @@ def plan(settings: ResultsSettings) -> Plan:
 
     if settings.envs < 1:
         raise InvalidValueError("--envs", settings.envs, "an integer >= 1")
+    if settings.sensitivity_envs < 1:
+        raise InvalidValueError("--sensitivity-envs", settings.sensitivity_envs, "an integer >= 1")
+    if settings.sensitivity_heights:
+        _check_heights("--sensitivity-heights", settings.sensitivity_heights)
     if settings.out.suffix != ".md":
         raise InvalidValueError("--out", str(settings.out), "a Markdown path ending in .md")
     heights = settings.heights or PAPER_HEIGHTS
@@ -471,8 +485,47 @@ def policy_section(p: Plan, log: Log = _stderr) -> Section:
     return section
 
 
+def sensitivity_section(p: Plan, log: Log = _stderr) -> Section:
+    """Section 2: which of Table III's rows the policy is fragile to."""
+    from learning.evaluation import Protocol, randomization_sensitivity, sensitivity_table
+
+    section = Section("sensitivity", SECTIONS["sensitivity"])
+    if p.policy is None:
+        section.unavailable = p.policy_missing
+        return section
+    s = p.settings
+    if not s.sensitivity_heights:
+        section.unavailable = "--sensitivity-heights none"
+        return section
+    heights, envs = s.sensitivity_heights, s.sensitivity_envs
+    argv = ["eval", "--policy", p.policy_arg, "--heights", _join(heights), "--envs", str(envs)]
+    argv += ["--dr-rows", "--seed", str(s.seed)]
+    log(f"results: {section.title}: {len(heights)} heights x 26 cases x {envs} envs")
+    with _Timer() as timer:
+        protocol = dataclasses.replace(Protocol(), envs=envs)
+        sweep = randomization_sensitivity(p.policy, heights, protocol, s.seed)
+    body = [
+        f"Policy `{p.policy_arg}` under the paper protocol ({envs} envs per case) with one row "
+        "of Table III alone (every other row off) and with every row but it; the first two "
+        "rows are all of Table III and none of it. A row whose 'alone' count falls far below "
+        "'no row' is one the policy cannot absorb; 'without' shows what removing it would gain.",
+        "",
+        sensitivity_table(sweep),
+    ]
+    section.parts.append(
+        Part(
+            command=_ctbc(*argv),
+            date=timer.date,
+            wall_clock_s=timer.seconds,
+            markdown="\n".join(body),
+            result=sweep,
+        )
+    )
+    return section
+
+
 def tracking_section(p: Plan, log: Log = _stderr) -> Section:
-    """Section 2: held speed per command on flat ground."""
+    """Section 3: held speed per command on flat ground."""
     from learning.evaluation import TRACKING_SPEEDS, evaluate_tracking, tracking_table
 
     section = Section("tracking", SECTIONS["tracking"])
@@ -510,7 +563,7 @@ def tracking_section(p: Plan, log: Log = _stderr) -> Section:
 
 
 def transfer_section(p: Plan, log: Log = _stderr) -> Section:
-    """Section 3: the same policy on other robot presets (as ``ctbc eval --robot``)."""
+    """Section 4: the same policy on other robot presets (as ``ctbc eval --robot``)."""
     from learning.evaluation import Protocol, evaluate
     from learning.evaluation import markdown_table as success_table
     from models.presets import get_robot
@@ -575,7 +628,7 @@ def transfer_section(p: Plan, log: Log = _stderr) -> Section:
 
 
 def jig_section(p: Plan, log: Log = _stderr) -> Section:
-    """Section 4: ``ctbc jig compare`` per robot (optimized, cosine, projected cosine)."""
+    """Section 5: ``ctbc jig compare`` per robot (optimized, cosine, projected cosine)."""
     from ctbc_hybrid.commands import jig
     from models.presets import get_robot
 
@@ -624,7 +677,7 @@ def _demote(markdown: str, levels: int = 2) -> str:
 
 
 def compare_section(p: Plan, log: Log = _stderr) -> Section:
-    """Section 5: the Markdown and figures ``ctbc compare`` wrote into each ``--compare`` DIR."""
+    """Section 6: the Markdown and figures ``ctbc compare`` wrote into each ``--compare`` DIR."""
     section = Section("compare", SECTIONS["compare"])
     if not p.compare:
         section.unavailable = (
@@ -849,7 +902,15 @@ def generate(p: Plan, log: Log = _stderr) -> dict[str, Any]:
     start, date = time.perf_counter(), _now()
     info = machine_info()
     sections = []
-    for make in (policy_section, tracking_section, transfer_section, jig_section, compare_section):
+    makers = (
+        policy_section,
+        sensitivity_section,
+        tracking_section,
+        transfer_section,
+        jig_section,
+        compare_section,
+    )
+    for make in makers:
         t0 = time.perf_counter()
         section = make(p, log)
         section.wall_clock_s = round(time.perf_counter() - t0, 2)

@@ -51,28 +51,40 @@ def register(commands: argparse._SubParsersAction) -> None:
         "--heights", help="section 1: comma-separated step heights [m]; none: the paper's 8-22 cm"
     )
     parser.add_argument(
-        "--speeds", help="section 2: comma-separated commands [m/s]; none: 0.3,0.5,0.8,1.0"
+        "--sensitivity-heights",
+        default=",".join(str(h) for h in results.SENSITIVITY_HEIGHTS),
+        help="section 2: comma-separated step heights [m] of the per-row robustness table, "
+        "or 'none' to skip it",
+    )
+    parser.add_argument(
+        "--sensitivity-envs",
+        type=int,
+        default=results.SENSITIVITY_ENVS,
+        help="section 2: envs per height and case (26 cases)",
+    )
+    parser.add_argument(
+        "--speeds", help="section 3: comma-separated commands [m/s]; none: 0.3,0.5,0.8,1.0"
     )
     parser.add_argument("--seed", type=int, default=0, help="seed of every evaluation")
     parser.add_argument(
         "--transfer-robots",
         default=",".join(results.TRANSFER_ROBOTS),
-        help="section 3: comma-separated robot presets the policy is tried on zero-shot",
+        help="section 4: comma-separated robot presets the policy is tried on zero-shot",
     )
     parser.add_argument(
         "--transfer-heights",
         default=",".join(str(h) for h in results.TRANSFER_HEIGHTS),
-        help="section 3: comma-separated step heights [m]",
+        help="section 4: comma-separated step heights [m]",
     )
     parser.add_argument(
         "--jig-robots",
         default=",".join(results.JIG_ROBOTS),
-        help="section 4: comma-separated robot presets of the jig comparison",
+        help="section 5: comma-separated robot presets of the jig comparison",
     )
     parser.add_argument(
         "--jig-heights",
         default=results.JIG_HEIGHTS,
-        help="section 4: step heights LO:HI:STEP or one number [m] (as ctbc jig compare)",
+        help="section 5: step heights LO:HI:STEP or one number [m] (as ctbc jig compare)",
     )
     parser.add_argument(
         "--out",
@@ -97,6 +109,10 @@ def run(args: argparse.Namespace) -> int:
         compare_dirs=tuple(args.compare_dirs),
         envs=args.envs,
         heights=results.parse_floats("--heights", args.heights, ()),
+        sensitivity_heights=()
+        if args.sensitivity_heights.strip().lower() == "none"
+        else results.parse_floats("--sensitivity-heights", args.sensitivity_heights, ()),
+        sensitivity_envs=args.sensitivity_envs,
         speeds=results.parse_floats("--speeds", args.speeds, ()),
         seed=args.seed,
         transfer_robots=_names(args.transfer_robots),

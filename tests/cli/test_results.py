@@ -36,6 +36,10 @@ TINY = [
     "0.05",
     "--jig-heights",
     "0.08",
+    "--sensitivity-heights",
+    "0.08",
+    "--sensitivity-envs",
+    "1",
 ]
 
 
@@ -133,6 +137,10 @@ def test_every_section_has_its_heading_command_date_and_wall_clock(generated) ->
     assert "--protocol tracking --envs 2 --speeds 0.5 --seed 0`" in tracking
     transfer = sections[results.SECTIONS["transfer"]]
     assert "--robot r0 --heights 0.05 --envs 2 --seed 0`" in transfer
+    sensitivity = sections[results.SECTIONS["sensitivity"]]
+    assert f"`ctbc eval --policy {RUN} --heights 0.08 --envs 1 --dr-rows --seed 0`" in sensitivity
+    assert "| Table III row | alone 8 cm | without 8 cm |" in sensitivity
+    assert "| friction | " in sensitivity and "| push | " in sensitivity
     jig = sections[results.SECTIONS["jig"]]
     for robot in ("tron1", "r0"):
         assert f"`ctbc jig compare --robot {robot} --heights 0.08`" in jig
@@ -252,6 +260,8 @@ def test_provenance_is_printed_verbatim(tmp_path) -> None:
         (["--transfer-heights", "2"], "--transfer-heights"),
         (["--jig-heights", "0.3:0.1:0.05"], "--jig-heights"),
         (["--jig-robots", "tron2"], "tron2"),
+        (["--sensitivity-heights", "0.08,x"], "--sensitivity-heights"),
+        (["--sensitivity-envs", "0"], "--sensitivity-envs"),
         (["--out", "OUT.txt"], "--out"),
     ],
 )
