@@ -199,6 +199,7 @@ class ClimbEnv:
         cfg, rng, k = self.config, self.rng, ids.size
         self.terrain.sample(ids, rng)
         self.randomizer.sample(ids)
+        self.terrain.refresh_bounds(ids)  # after set_const put the compiled (loose) ones back
         self._apply_randomization(ids)
         c = cfg.commands
         self.commands[ids] = np.stack(

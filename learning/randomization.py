@@ -317,8 +317,9 @@ class DomainRandomizer:
             # now; the terrain's boxes move after this (a protocol's staircase is placed after
             # the reset), and MuJoCo's broadphase would then miss them (measured: with the
             # inertia row on at factor 1, robots fell through the protocol's stairs and 8 cm
-            # success fell from 50/50 to 22/50). No row here changes geometry, so the
-            # compiled bounds, which span every terrain placement, are the right ones.
+            # success fell from 50/50 to 22/50). No row here changes geometry: the compiled
+            # bounds go back, and the env's terrain fits its own right after
+            # (BatchTerrain.refresh_bounds).
             for name in GEOMETRY_BOUNDS:
                 b.expand(name)[ids] = getattr(self.model, name)
 

@@ -1,11 +1,11 @@
 """Per-env terrain for the batched env: staircases, smooth slopes, discrete obstacles, flat.
 
 Every simulation holds the same few box geoms: ``step_count`` stair boxes, a ramp and its
-platform, and ``obstacle_count`` obstacle boxes. Each is compiled over the whole region any
-placement may occupy (MuJoCo's broadphase bounds come from the compiled sizes and positions, so
-per-sim placements must stay inside them) and re-placed per simulation through the
-``geom_pos``/``geom_size``/``geom_quat`` per-simulation fields. An env uses one kind; the geoms of
-the other kinds are moved ``FAR_AWAY``, outside every bound, where nothing collides with them.
+platform, and ``obstacle_count`` obstacle boxes, compiled over the region a placement may occupy
+and re-placed per simulation through the ``geom_pos``/``geom_size``/``geom_quat``
+per-simulation fields; after each placement the world's collision bounds are fitted to the
+boxes (:meth:`BatchTerrain.refresh_bounds`). An env uses one kind; the geoms of the other kinds
+are moved ``FAR_AWAY``, where nothing collides with them.
 Heights (height scan, wheel clearance, base height) come from the same numbers analytically.
 
 Kinds and difficulty ``d = level / (num_levels - 1)`` (paper, Sec. III-A: 10 difficulty rows;
@@ -224,6 +224,52 @@ class BatchTerrain:
         self.geom_pos = batch.expand("geom_pos")
         self.geom_size = batch.expand("geom_size")
         self.geom_quat = batch.expand("geom_quat")
+        # The world body's bounding-volume tree: its leaves for our boxes, and every inner node
+        # deepest first, so a node's box is the union of its children's, already refreshed.
+        start, count = model.body_bvhadr[0], model.body_bvhnum[0]
+        nodes = np.arange(start, start + count)
+        leaf = model.bvh_child[nodes, 0] < 0
+        ours = {*self._stairs, self._ramp, self._platform, *self._obstacles}
+        self._bvh_leaves = np.array(
+            [n for n in nodes[leaf] if model.bvh_nodeid[n] in ours], dtype=np.int64
+        )
+        self._bvh_geoms = model.bvh_nodeid[self._bvh_leaves].astype(np.int64)
+        inner = nodes[~leaf]
+        self._bvh_inner = inner[np.argsort(-model.bvh_depth[inner], kind="stable")]
+        self._bvh_children = model.bvh_child[self._bvh_inner].astype(np.int64)
+        self.bvh_aabb = batch.expand("bvh_aabb")
+        self.refresh_bounds(np.arange(self.num_envs))
+
+    def refresh_bounds(self, ids: np.ndarray) -> None:
+        """Fit the world's collision bounds of envs ``ids`` to where their boxes are now.
+
+        The world body's bounding-volume tree (``bvh_aabb``, per simulation) is what MuJoCo's
+        midphase prunes with. Compiled, it is loose over the stairs (every wheel met every stair
+        box in the narrow phase: 19.6 of 33 us per physics step, 6.7 of 23 us fitted) and wrong
+        for the hole, whose ring of boxes lies outside the obstacles' compiled region (their
+        walls did not collide where x < 0.8 m). Each leaf becomes its box's axis-aligned bounds
+        plus ``BOUND_PAD``, each inner node the union of its children; nodes above the floor
+        plane stay infinite. Every placement method calls this, and so must whoever overwrites
+        ``bvh_aabb`` (``DomainRandomizer.sample`` writes the compiled ones back after
+        ``mj_setConst``; :meth:`learning.env.ClimbEnv._reset_envs` calls this next).
+        """
+        ids = np.asarray(ids, dtype=np.int64)
+        if ids.size == 0:
+            return
+        g = self._bvh_geoms
+        pos, size, quat = (
+            self.geom_pos[ids][:, g],
+            self.geom_size[ids][:, g],
+            self.geom_quat[ids][:, g],
+        )
+        half = np.einsum("kgij,kgj->kgi", np.abs(_rotation(quat)), size) + BOUND_PAD
+        aabb = self.bvh_aabb
+        aabb[ids[:, None], self._bvh_leaves] = np.concatenate([pos, half], axis=-1)
+        for node, (a, b) in zip(self._bvh_inner, self._bvh_children, strict=True):
+            ca, cb = aabb[ids, a], aabb[ids, b]
+            lo = np.minimum(ca[:, :3] - ca[:, 3:], cb[:, :3] - cb[:, 3:])
+            hi = np.maximum(ca[:, :3] + ca[:, 3:], cb[:, :3] + cb[:, 3:])
+            aabb[ids, node] = np.concatenate([(lo + hi) / 2, (hi - lo) / 2], axis=-1)
 
     def _place_box(
         self, ids: np.ndarray, geom: int, x0, x1, y0, y1, top, bottom=BOX_BOTTOM
@@ -281,6 +327,7 @@ class BatchTerrain:
         self.boxes[ids, :, :2] = FAR_AWAY
         self._hide(ids[kind != KINDS.index("discrete")], self._obstacles)
         self._place_obstacles(discrete, rng)
+        self.refresh_bounds(ids)
 
     def _place_ramp(self, ids: np.ndarray) -> None:
         if ids.size == 0:
@@ -360,6 +407,7 @@ class BatchTerrain:
             top = (j + 1) * height
             bottom = BOX_BOTTOM if thickness is None else top - thickness
             self._place_box(ids, g, x0, x0 + length, -half_w, half_w, top, bottom)
+        self.refresh_bounds(ids)
 
     def set_open_stairs(
         self,
@@ -444,6 +492,7 @@ class BatchTerrain:
         for j, (x0, x1, y0, y1) in enumerate(ring):
             self.boxes[ids, j] = np.stack([x0, x1, y0, y1, depth], axis=1)
             self._place_box(ids, self._obstacles[j], x0, x1, y0, y1, depth)
+        self.refresh_bounds(ids)
 
     # --- queries -------------------------------------------------------------------------
     @property
@@ -557,6 +606,26 @@ class BatchTerrain:
         down = (x < shallow) & learns
         self.level[ids] = np.clip(self.level[ids] + up - down, 0, self.mix.num_levels - 1)
         return up
+
+
+#: Slack added to every fitted box bound [m]. Measured against the compiled bounds on one
+#: protocol climb (32 envs x 400 policy steps, each compared over its 4 physics steps): exact
+#: bounds missed a base-on-stair contact in 146 checks, 1 cm in 24, 5 cm in none; 10 cm gives
+#: bitwise-equal climbs and training-mix rollouts (tests/learning/test_terrain_batch.py).
+BOUND_PAD = 0.10
+
+
+def _rotation(quat: np.ndarray) -> np.ndarray:
+    """Rotation matrices (..., 3, 3) of unit quaternions (..., 4), MuJoCo's (w, x, y, z)."""
+    w, x, y, z = np.moveaxis(quat / np.linalg.norm(quat, axis=-1, keepdims=True), -1, 0)
+    return np.stack(
+        [
+            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
+            np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
+            np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
+        ],
+        -2,
+    )
 
 
 def _check_staircase(height: np.ndarray, tread: np.ndarray, start: np.ndarray) -> None:

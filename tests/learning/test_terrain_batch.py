@@ -326,3 +326,113 @@ def test_an_env_on_the_hole_starts_at_the_pit_bottom() -> None:
     np.testing.assert_allclose(s.wheel_clearance, 0.0, atol=3e-3)
     np.testing.assert_allclose(s.base_height[:2], s.base_height[2], atol=1e-9)
     assert not np.any(env.terrain.passed(holes, s.base_pos[:2, 0], s.base_pos[:2, 1], 0.3))
+
+
+def _box_bounds(terrain: BatchTerrain, env: int, geom: int) -> tuple[np.ndarray, np.ndarray]:
+    from learning.terrain_batch import _rotation
+
+    rotation = np.abs(_rotation(terrain.geom_quat[env, geom]))
+    half = rotation @ terrain.geom_size[env, geom]
+    return terrain.geom_pos[env, geom] - half, terrain.geom_pos[env, geom] + half
+
+
+def test_fitted_bounds_hold_every_box_and_every_child_after_each_placement() -> None:
+    from learning.terrain_batch import BOUND_PAD
+
+    config = TerrainConfig(obstacle_count=8)
+    terrain, _, model = _build(config)
+    rng = np.random.default_rng(3)
+    ids = np.arange(N)
+    placements = [
+        lambda: terrain.sample(ids, rng),
+        lambda: terrain.set_stairs(ids, np.full(N, 0.12), np.full(N, 0.3), np.full(N, 1.5)),
+        lambda: terrain.set_open_stairs(ids, np.full(N, 0.16), np.full(N, 0.3), np.full(N, 1.5)),
+        lambda: terrain.set_hole(ids, np.full(N, 0.10)),
+    ]
+    start, count = model.body_bvhadr[0], model.body_bvhnum[0]
+    for place in placements:
+        for _ in range(3):
+            terrain.level[:] = rng.integers(0, config.num_levels, N)
+            place()
+            aabb = terrain.bvh_aabb
+            for env in range(N):
+                for node in range(start, start + count):
+                    lo, hi = (
+                        aabb[env, node, :3] - aabb[env, node, 3:],
+                        aabb[env, node, :3] + aabb[env, node, 3:],
+                    )
+                    child = model.bvh_child[node]
+                    if child[0] < 0:
+                        geom = model.bvh_nodeid[node]
+                        if model.geom_type[geom] != mujoco.mjtGeom.mjGEOM_BOX:
+                            continue
+                        box_lo, box_hi = _box_bounds(terrain, env, geom)
+                        np.testing.assert_allclose(box_lo - lo, BOUND_PAD, atol=1e-9)
+                        np.testing.assert_allclose(hi - box_hi, BOUND_PAD, atol=1e-9)
+                    else:
+                        for c in child:
+                            c_lo = aabb[env, c, :3] - aabb[env, c, 3:]
+                            c_hi = aabb[env, c, :3] + aabb[env, c, 3:]
+                            # 1e-5 m: nodes over the floor plane span 1e10 m (float64 steps there
+                            # are ~1e-6 m), far inside BOUND_PAD.
+                            assert np.all(c_lo >= lo - 1e-5) and np.all(c_hi <= hi + 1e-5)
+
+
+def test_fitted_bounds_change_no_contact_of_a_climb_or_a_training_rollout() -> None:
+    """Where the compiled bounds are right (they hold the stairs and the training mix), the
+    fitted ones give the same physics, bitwise, over a protocol climb and a training rollout."""
+    import dataclasses
+
+    import torch
+
+    from learning.env import ClimbEnv
+    from learning.evaluation import Protocol, load_policy, place_terrain, protocol_env_config
+
+    policy, n = load_policy("tron1"), 16
+
+    def rollout(fitted: bool, protocol: bool) -> np.ndarray:
+        if protocol:
+            config = protocol_env_config(policy, Protocol(envs=n))
+        else:
+            config = dataclasses.replace(policy.env_config, num_envs=n)
+        env = ClimbEnv(
+            policy.spec, dataclasses.replace(config, observation_noise=0.0), policy.instructions
+        )
+        compiled = env.model.bvh_aabb.copy()
+        if not fitted:
+            env.terrain.refresh_bounds = lambda ids: env.terrain.bvh_aabb.__setitem__(ids, compiled)
+            env.terrain.refresh_bounds(np.arange(n))
+        env.set_k_ff(policy.k_ff)
+        env.reset()
+        if protocol:
+            place_terrain(env, Protocol(envs=n), 0.10)
+        history = policy.new_history(n)
+        groups = history.start(env.observations(), env.state.base_lin_vel)
+        path = []
+        for _ in range(300):
+            with torch.no_grad():
+                obs, _, done, _ = env.step(policy.act(groups))
+            groups = history.step(obs, env.state.base_lin_vel, None if protocol else done)
+            path.append(env.qpos.copy())
+        return np.array(path)
+
+    for protocol in (True, False):
+        fitted = rollout(True, protocol)
+        np.testing.assert_array_equal(fitted, rollout(False, protocol))
+    assert fitted[-1, :, 0].max() > 2.0  # robots drove onto the terrain
+
+
+def test_the_holes_ground_holds_a_robot_dropped_onto_it_behind_the_pit() -> None:
+    # The ring's back box lies outside the obstacles' compiled region (x < 0.8 m): with compiled
+    # bounds it did not collide and a robot dropped on it sank to the floor.
+    env = _standing_env(2)
+    env.terrain.set_hole(np.arange(2), np.array([0.10, 0.25]))
+    env.qpos[:, 0] = -0.9
+    env.qpos[:, 2] += np.array([0.10, 0.25])
+    for _ in range(15):
+        env.step(np.zeros((2, 8)))
+    s = env.state
+    ground = env.terrain.height_at(s.wheel_pos[:, :, 0], s.wheel_pos[:, :, 1])
+    np.testing.assert_allclose(ground, np.array([[0.10, 0.10], [0.25, 0.25]]))
+    assert np.all(s.wheel_contact)
+    np.testing.assert_allclose(s.wheel_clearance, 0.0, atol=3e-3)
