@@ -337,6 +337,17 @@ class _Timer:
         self.seconds = round(time.perf_counter() - self.start, 2)
 
 
+def _timed_part(argv: list[str], timer: _Timer, body: list[str], result: Any) -> Part:
+    """A part made by ``ctbc ARGV``, timed by ``timer``, its body lines joined."""
+    return Part(
+        command=_ctbc(*argv),
+        date=timer.date,
+        wall_clock_s=timer.seconds,
+        markdown="\n".join(body),
+        result=result,
+    )
+
+
 def _rel(path: Path, base: Path) -> str:
     return os.path.relpath(path, base).replace(os.sep, "/")
 
@@ -512,15 +523,7 @@ def sensitivity_section(p: Plan, log: Log = _stderr) -> Section:
         "",
         sensitivity_table(sweep),
     ]
-    section.parts.append(
-        Part(
-            command=_ctbc(*argv),
-            date=timer.date,
-            wall_clock_s=timer.seconds,
-            markdown="\n".join(body),
-            result=sweep,
-        )
-    )
+    section.parts.append(_timed_part(argv, timer, body, sweep))
     return section
 
 
@@ -550,15 +553,7 @@ def tracking_section(p: Plan, log: Log = _stderr) -> Section:
         tracking_table(result),
         _figure("velocity tracking", figure, s.out.parent),
     ]
-    section.parts.append(
-        Part(
-            command=_ctbc(*argv),
-            date=timer.date,
-            wall_clock_s=timer.seconds,
-            markdown="\n".join(body),
-            result=result,
-        )
-    )
+    section.parts.append(_timed_part(argv, timer, body, result))
     return section
 
 
