@@ -197,7 +197,7 @@ class ClimbEnv:
 
     def _reset_envs(self, ids: np.ndarray) -> None:
         cfg, rng, k = self.config, self.rng, ids.size
-        self.terrain.sample(ids, rng)
+        self.terrain.sample(ids, rng, refresh=False)
         self.randomizer.sample(ids)
         self.terrain.refresh_bounds(ids)  # after set_const put the compiled (loose) ones back
         self._apply_randomization(ids)

@@ -235,8 +235,12 @@ class BatchTerrain:
         )
         self._bvh_geoms = model.bvh_nodeid[self._bvh_leaves].astype(np.int64)
         inner = nodes[~leaf]
-        self._bvh_inner = inner[np.argsort(-model.bvh_depth[inner], kind="stable")]
-        self._bvh_children = model.bvh_child[self._bvh_inner].astype(np.int64)
+        depth = model.bvh_depth[inner]
+        # Inner nodes grouped by depth, deepest first: one vectorised union per depth.
+        self._bvh_levels = [
+            (inner[depth == d], model.bvh_child[inner[depth == d]].astype(np.int64))
+            for d in sorted(set(depth.tolist()), reverse=True)
+        ]
         self.bvh_aabb = batch.expand("bvh_aabb")
         self.refresh_bounds(np.arange(self.num_envs))
 
@@ -265,32 +269,53 @@ class BatchTerrain:
         half = np.einsum("kgij,kgj->kgi", np.abs(_rotation(quat)), size) + BOUND_PAD
         aabb = self.bvh_aabb
         aabb[ids[:, None], self._bvh_leaves] = np.concatenate([pos, half], axis=-1)
-        for node, (a, b) in zip(self._bvh_inner, self._bvh_children, strict=True):
-            ca, cb = aabb[ids, a], aabb[ids, b]
-            lo = np.minimum(ca[:, :3] - ca[:, 3:], cb[:, :3] - cb[:, 3:])
-            hi = np.maximum(ca[:, :3] + ca[:, 3:], cb[:, :3] + cb[:, 3:])
-            aabb[ids, node] = np.concatenate([(lo + hi) / 2, (hi - lo) / 2], axis=-1)
+        rows = ids[:, None]
+        for level, children in self._bvh_levels:
+            ca, cb = aabb[rows, children[:, 0]], aabb[rows, children[:, 1]]
+            lo = np.minimum(ca[..., :3] - ca[..., 3:], cb[..., :3] - cb[..., 3:])
+            hi = np.maximum(ca[..., :3] + ca[..., 3:], cb[..., :3] + cb[..., 3:])
+            aabb[rows, level] = np.concatenate([(lo + hi) / 2, (hi - lo) / 2], axis=-1)
 
     def _place_box(
-        self, ids: np.ndarray, geom: int, x0, x1, y0, y1, top, bottom=BOX_BOTTOM
+        self, ids: np.ndarray, geom: int | list[int], x0, x1, y0, y1, top, bottom=BOX_BOTTOM
     ) -> None:
-        self.geom_pos[ids, geom] = np.stack([(x0 + x1) / 2, (y0 + y1) / 2, (top + bottom) / 2], 1)
-        self.geom_size[ids, geom] = np.stack([(x1 - x0) / 2, (y1 - y0) / 2, (top - bottom) / 2], 1)
-        self.geom_quat[ids, geom] = [1.0, 0.0, 0.0, 0.0]
+        """Axis-aligned boxes ``geom`` of envs ``ids``: bounds (k,) for one geom, (k, J) for J."""
+        geoms = np.atleast_1d(np.asarray(geom, dtype=np.int64))
+        k, j = np.asarray(ids).size, geoms.size
+        if k == 0:
+            return
+        rows, cols = np.asarray(ids)[:, None], geoms[None, :]
+
+        def table(a, b, c):
+            out = np.empty((k, j, 3))
+            for axis, value in enumerate((a, b, c)):
+                out[..., axis] = np.reshape(value, (k, -1)) if np.ndim(value) else value
+            return out
+
+        self.geom_pos[rows, cols] = table((x0 + x1) / 2, (y0 + y1) / 2, (top + bottom) / 2)
+        self.geom_size[rows, cols] = table((x1 - x0) / 2, (y1 - y0) / 2, (top - bottom) / 2)
+        self.geom_quat[rows, cols] = [1.0, 0.0, 0.0, 0.0]
 
     def _hide(self, ids: np.ndarray, geoms: list[int]) -> None:
         for g in geoms:
             self.geom_pos[ids, g] = [FAR_AWAY, 0.0, 0.0]
 
     # --- placement -----------------------------------------------------------------------
-    def sample(self, ids: np.ndarray, rng: np.random.Generator) -> None:
-        """Draw a kind for envs ``ids`` and place it at their current levels."""
+    def sample(self, ids: np.ndarray, rng: np.random.Generator, refresh: bool = True) -> None:
+        """Draw a kind for envs ``ids`` and place it at their current levels.
+
+        ``refresh=False`` leaves the collision bounds to the caller (:meth:`refresh_bounds`),
+        for one that overwrites them next anyway (the env's reset).
+        """
         weights = np.asarray(self.mix.weights, float)
         self.kind[ids] = rng.choice(len(KINDS), size=ids.size, p=weights / weights.sum())
-        self.place(ids, rng)
+        self.place(ids, rng, refresh)
 
-    def place(self, ids: np.ndarray, rng: np.random.Generator) -> None:
-        """Build every env's current kind at its current level (random positions)."""
+    def place(self, ids: np.ndarray, rng: np.random.Generator, refresh: bool = True) -> None:
+        """Build every env's current kind at its current level (random positions).
+
+        ``refresh``: as in :meth:`sample`.
+        """
         mix, k = self.mix, ids.size
         half_w = mix.width / 2
         start = rng.uniform(*mix.start_x, k)
@@ -303,23 +328,11 @@ class BatchTerrain:
         stairs = ids[kind == KINDS.index("stairs")]
         others = ids[kind != KINDS.index("stairs")]
         self._hide(others, self._stairs)
-        for j, g in enumerate(self._stairs):
-            x0 = self.start[stairs] + j * self.tread[stairs]
-            length = (
-                self.tread[stairs]
-                if j < mix.step_count - 1
-                else np.full(stairs.size, mix.platform_length)
+        if stairs.size:
+            x0, length, top = self._stair_boxes(
+                self.start[stairs], self.tread[stairs], self.height[stairs], self.tread[stairs]
             )
-            top = (j + 1) * self.height[stairs]
-            self._place_box(
-                stairs,
-                g,
-                x0,
-                x0 + length,
-                -half_w * np.ones(stairs.size),
-                half_w * np.ones(stairs.size),
-                top,
-            )
+            self._place_box(stairs, self._stairs, x0, x0 + length, -half_w, half_w, top)
         slopes = ids[kind == KINDS.index("slope")]
         self._hide(ids[kind != KINDS.index("slope")], [self._ramp, self._platform])
         self._place_ramp(slopes)
@@ -327,7 +340,8 @@ class BatchTerrain:
         self.boxes[ids, :, :2] = FAR_AWAY
         self._hide(ids[kind != KINDS.index("discrete")], self._obstacles)
         self._place_obstacles(discrete, rng)
-        self.refresh_bounds(ids)
+        if refresh:
+            self.refresh_bounds(ids)
 
     def _place_ramp(self, ids: np.ndarray) -> None:
         if ids.size == 0:
@@ -371,9 +385,8 @@ class BatchTerrain:
         d = self.mix.difficulty(self.level[ids])[:, None]
         top = rng.uniform(0.5, 1.0, (n, m)) * (0.05 + 0.15 * d)
         self.boxes[ids] = np.stack([x0, x0 + size[..., 0], y0, y0 + size[..., 1], top], axis=2)
-        for j, g in enumerate(self._obstacles):
-            b = self.boxes[ids, j]
-            self._place_box(ids, g, b[:, 0], b[:, 1], b[:, 2], b[:, 3], b[:, 4])
+        b = self.boxes[ids]
+        self._place_box(ids, self._obstacles, *(b[..., i] for i in range(5)))
 
     def set_stairs(
         self, ids: np.ndarray, height: np.ndarray, tread: np.ndarray, start: np.ndarray
@@ -398,16 +411,26 @@ class BatchTerrain:
         ``(j + 1) height``, down to ``BOX_BOTTOM`` or, with ``thickness``, a slab that thick.
         """
         self.kind[ids] = kind
-        self.place(ids, np.random.default_rng(0))  # hides the other kinds' geoms
+        self.place(ids, np.random.default_rng(0), refresh=False)  # hides the other kinds' geoms
         self.height[ids], self.tread[ids], self.start[ids] = height, tread, start
-        mix, half_w = self.mix, np.full(ids.size, self.mix.width / 2)
-        for j, g in enumerate(self._stairs):
-            x0 = start + j * tread
-            length = depth if j < mix.step_count - 1 else np.full(ids.size, mix.platform_length)
-            top = (j + 1) * height
-            bottom = BOX_BOTTOM if thickness is None else top - thickness
-            self._place_box(ids, g, x0, x0 + length, -half_w, half_w, top, bottom)
+        half_w = self.mix.width / 2
+        x0, length, top = self._stair_boxes(start, tread, height, depth)
+        bottom = BOX_BOTTOM if thickness is None else top - np.reshape(thickness, (-1, 1))
+        self._place_box(ids, self._stairs, x0, x0 + length, -half_w, half_w, top, bottom)
         self.refresh_bounds(ids)
+
+    def _stair_boxes(
+        self, start: np.ndarray, tread: np.ndarray, height: np.ndarray, depth: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Front x, length and top (k, step_count) [m] of every stair box of k staircases."""
+        mix, k = self.mix, np.size(start)
+        j = np.arange(mix.step_count)[None, :]
+        x0 = np.reshape(start, (k, 1)) + j * np.reshape(tread, (k, 1))
+        length = np.empty((k, mix.step_count))
+        length[:, :-1] = np.reshape(np.broadcast_to(depth, (k,)), (k, 1))
+        length[:, -1] = mix.platform_length
+        top = (j + 1) * np.reshape(height, (k, 1))
+        return x0, length, top
 
     def set_open_stairs(
         self,
@@ -485,7 +508,8 @@ class BatchTerrain:
                 "width", float(width.max()), f"0 < width < {HOLE_OUTER_WIDTH} m (the ground around)"
             )
         self.kind[ids] = HOLE
-        self.place(ids, np.random.default_rng(0))  # hides every geom, clears the boxes
+        # Hides every geom and clears the boxes.
+        self.place(ids, np.random.default_rng(0), refresh=False)
         a, b = width / 2, np.full(ids.size, HOLE_OUTER_WIDTH / 2)
         self.height[ids], self.hole_width[ids], self.start[ids] = depth, width, a
         ring = [(a, b, -b, b), (-b, -a, -b, b), (-a, a, a, b), (-a, a, -b, -a)]
