@@ -155,6 +155,10 @@ class CompareSettings:
         anneal_iterations: N_ann of the annealing [iterations].
         terrain_weights: Training terrain mix (stairs, slope, discrete, flat).
         progress: Progress bars while training (stderr).
+        init_from: A run directory every new run starts from (its weights at iteration 0, as
+            ``ctbc train --init-from``), e.g. a flat-ground stage; None: from scratch.
+        reward_overrides: ``FIELD=VALUE`` items of every run's ``RewardConfig`` (``--reward``).
+        env_overrides: ``FIELD=VALUE`` items of every run's ``EnvConfig`` (``--env``).
     """
 
     spec: RobotSpec
@@ -169,6 +173,9 @@ class CompareSettings:
     anneal_iterations: int = 2000
     terrain_weights: tuple[float, float, float, float] = (0.6, 0.15, 0.15, 0.1)
     progress: bool = False
+    init_from: str | None = None
+    reward_overrides: tuple[str, ...] = ()
+    env_overrides: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         if not self.seeds:
@@ -216,9 +223,10 @@ def output_paths(out_dir: Path, kind: str) -> dict[str, Path]:
 # --- training orchestration -------------------------------------------------------------------
 
 
-def _new_configs(plan: RunPlan, settings: CompareSettings) -> tuple[Any, Any]:
+def new_run_configs(plan: RunPlan, settings: CompareSettings) -> tuple[Any, Any]:
     """The env and train configs of a new run (as ``ctbc train`` builds them)."""
-    from learning.env_config import EnvConfig
+    from ctbc_hybrid.commands.train import reward_config
+    from learning.env_config import EnvConfig, override_env_config
     from learning.terrain_batch import TerrainConfig
     from learning.train import TrainConfig
 
@@ -232,8 +240,9 @@ def _new_configs(plan: RunPlan, settings: CompareSettings) -> tuple[Any, Any]:
         num_envs=settings.envs,
         seed=plan.seed,
         terrain=TerrainConfig(weights=settings.terrain_weights),
+        rewards=reward_config(list(settings.reward_overrides)),
     )
-    return env_config, train_config
+    return override_env_config(env_config, settings.env_overrides), train_config
 
 
 def _instructions(
@@ -251,6 +260,8 @@ def _instructions(
 
 def _check_run_matches(run_dir: Path, plan: RunPlan, settings: CompareSettings) -> None:
     """Refuse an existing run directory made with other settings than this comparison's."""
+    from learning.env_config import env_config_from_dict
+
     record = json.loads((run_dir / CONFIG).read_text())
     left = Instruction.load(run_dir / "instructions" / "L.json")
     saved_spec = RobotSpec.from_dict(record["robot"])
@@ -264,7 +275,15 @@ def _check_run_matches(run_dir: Path, plan: RunPlan, settings: CompareSettings) 
         ("--k-ff", record["train"]["k_ff_schedule"], settings.k_ff_schedule),
         ("--anneal-iterations", record["train"]["anneal_iterations"], settings.anneal_iterations),
         ("--terrain", tuple(record["env"]["terrain"]["weights"]), settings.terrain_weights),
+        ("--init-from", record.get("init_from"), settings.init_from),
     ]
+    saved_env = env_config_from_dict(record["env"])
+    wanted_env = new_run_configs(plan, settings)[0]
+    if saved_env != wanted_env:
+        saved_d, wanted_d = dataclasses.asdict(saved_env), dataclasses.asdict(wanted_env)
+        differ = [k for k in wanted_d if saved_d.get(k) != wanted_d[k]]
+        saved_part = {k: saved_d.get(k) for k in differ}
+        checks.append(("--env/--reward", saved_part, {k: wanted_d[k] for k in differ}))
     if saved_spec != settings.spec and saved_spec.name == settings.spec.name:
         saved_d, wanted_d = saved_spec.to_dict(), settings.spec.to_dict()
         differ = [k for k in wanted_d if saved_d.get(k) != wanted_d[k]]
@@ -390,7 +409,7 @@ def ensure_trained(
             shutil.rmtree(run_dir)
         status = "trained"
         iterations, minutes = settings.budget.iterations, settings.budget.minutes
-        env_config, train_config = _new_configs(plan, settings)
+        env_config, train_config = new_run_configs(plan, settings)
         instructions = _instructions(plan.instruction, settings, env_config, cache)
     if iterations is not None or minutes is not None:
         left = Budget(iterations, None if iterations is not None else minutes).label()
@@ -405,6 +424,11 @@ def ensure_trained(
             iterations=iterations,
             minutes=minutes,
             resume=status == "resumed",
+            init_from=(
+                Path(settings.init_from)
+                if status == "trained" and settings.init_from is not None
+                else None
+            ),
             progress=settings.progress,
         )
         sessions.append(summary)
@@ -643,6 +667,9 @@ def run_comparison(
         "k_ff_schedule": settings.k_ff_schedule,
         "anneal_iterations": settings.anneal_iterations,
         "terrain_weights": list(settings.terrain_weights),
+        "init_from": settings.init_from,
+        "reward_overrides": list(settings.reward_overrides),
+        "env_overrides": list(settings.env_overrides),
         "instruction": instruction if kind == "ablations" else None,
         "runs": runs,
         "groups": groups,

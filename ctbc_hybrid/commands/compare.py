@@ -86,6 +86,26 @@ def _add_common_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--terrain", default=DEFAULT_TERRAIN, help="training terrain mix (as ctbc train)"
     )
+    parser.add_argument(
+        "--init-from",
+        help="start every run from this run directory's weights (e.g. a flat-ground stage, "
+        "as ctbc train --init-from)",
+    )
+    parser.add_argument(
+        "--reward",
+        action="append",
+        default=[],
+        metavar="FIELD=VALUE",
+        help="RewardConfig override of every run (as ctbc train)",
+    )
+    parser.add_argument(
+        "--env",
+        dest="env_overrides",
+        action="append",
+        default=[],
+        metavar="FIELD=VALUE",
+        help="EnvConfig override of every run (as ctbc train)",
+    )
     parser.add_argument("--no-progress", action="store_true", help="no progress bars")
     add_force_argument(parser)
 
@@ -150,6 +170,13 @@ def run(args: argparse.Namespace) -> int:
     if args.anneal_iterations < 1:
         raise InvalidValueError("--anneal-iterations", args.anneal_iterations, ">= 1")
     budget = Budget(args.iterations, args.minutes)
+    if args.init_from is not None and not (Path(args.init_from) / "checkpoint.pt").is_file():
+        raise InvalidValueError(
+            "--init-from",
+            args.init_from,
+            "a run directory with a checkpoint.pt",
+            "e.g. checkpoints/tron1-f2-s0 (the flat-ground stage)",
+        )
     settings = CompareSettings(
         spec=robot_from_args(args),
         seeds=seeds,
@@ -163,7 +190,14 @@ def run(args: argparse.Namespace) -> int:
         anneal_iterations=args.anneal_iterations,
         terrain_weights=terrain_weights(args.terrain),
         progress=not args.no_progress,
+        init_from=args.init_from,
+        reward_overrides=tuple(args.reward),
+        env_overrides=tuple(args.env_overrides),
     )
+    if settings.env_overrides or settings.reward_overrides:
+        from ctbc_hybrid.compare import new_run_configs, plans_for
+
+        new_run_configs(plans_for(args.kind, seeds)[0], settings)  # bad overrides fail here, early
     check_writable(list(output_paths(args.out, args.kind).values()), args.force)
     report = run_comparison(
         args.kind,

@@ -177,3 +177,45 @@ def test_bad_values_are_one_line_and_exit_2(tmp_path, capsys, option, value, nee
     code, _, err = _run(capsys, "compare", "instructions", *flat)
     assert code == 2 and needle in err and len(err.strip().splitlines()) == 1
     assert not (tmp_path / "x").exists()
+
+
+def test_init_from_and_overrides_reach_every_run_and_a_changed_override_is_refused(
+    instructions_dir, tmp_path, capsys
+) -> None:
+    source = str(instructions_dir[0] / "runs" / "cosine-s1")
+    out = tmp_path / "staged"
+    staged = [
+        *TINY,
+        "--out",
+        str(out),
+        "--init-from",
+        source,
+        "--reward",
+        "yaw_tracking_sharpness=4",
+    ]
+    code, _, err = _run(capsys, "compare", "instructions", *staged, "--env", "commands.vx=0.3,0.7")
+    assert code == 0, err
+    for name in ("cosine-s1", "optimized-s1"):
+        record = json.loads((out / "runs" / name / "config.json").read_text())
+        assert record["init_from"] == source
+        assert record["env"]["commands"]["vx"] == [0.3, 0.7]
+        assert record["env"]["rewards"]["yaw_tracking_sharpness"] == 4.0
+    report = json.loads((out / "compare_instructions.json").read_text())
+    assert report["init_from"] == source
+    assert report["env_overrides"] == ["commands.vx=0.3,0.7"]
+    again = [*staged, "--force"]
+    code, _, err = _run(capsys, "compare", "instructions", *again, "--env", "commands.vx=0.3,0.7")
+    assert code == 0 and err.count("reusing the finished run") == 2, err
+    code, _, err = _run(capsys, "compare", "instructions", *again, "--env", "commands.vx=0.2,0.7")
+    assert code == 2 and "--env/--reward" in err and len(err.strip().splitlines()) == 1, err
+
+
+def test_init_from_without_a_checkpoint_and_unknown_overrides_exit_2(tmp_path, capsys) -> None:
+    base = ["compare", "instructions", *TINY, "--out", str(tmp_path / "c")]
+    code, _, err = _run(capsys, *base, "--init-from", str(tmp_path))
+    assert code == 2 and "--init-from" in err and "checkpoint.pt" in err
+    code, _, err = _run(capsys, *base, "--env", "commands.nope=1")
+    assert code == 2 and "nope" in err
+    code, _, err = _run(capsys, *base, "--reward", "yaw_sharpness=4")
+    assert code == 2 and "--reward" in err
+    assert not (tmp_path / "c" / "runs").exists()
