@@ -28,6 +28,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import torch
 from rsl_rl.runners import OnPolicyRunner
 
@@ -251,6 +252,8 @@ class _Runner(OnPolicyRunner):
     #: Training seconds before this process (a resumed run's) and this process's start.
     seconds_before: float = 0.0
     started: float = 0.0
+    #: The env whose terrain levels the checkpoints keep.
+    climb_env: ClimbEnv | None = None
 
     def train_seconds(self) -> float:
         """Wall-clock of training so far, over every process that trained this run [s]."""
@@ -285,9 +288,27 @@ def save_checkpoint(path: Path, runner: OnPolicyRunner) -> None:
     state["iter"] = int(runner.current_learning_iteration)
     if isinstance(runner, _Runner):
         state["train_seconds"] = float(runner.train_seconds())
+        if runner.climb_env is not None:
+            state["terrain_level"] = torch.as_tensor(runner.climb_env.level.copy())
     tmp = path.with_name(f".{path.name}.tmp")
     torch.save(state, tmp)
     os.replace(tmp, path)
+
+
+def restore_levels(env: ClimbEnv, levels: np.ndarray) -> None:
+    """Put every env of ``env`` at its level in ``levels`` (N,) and rebuild their terrain.
+
+    Levels above this env's ``num_levels - 1`` are clipped to it.
+
+    Raises:
+        InvalidValueError: ``levels`` not one integer per env.
+    """
+    levels = np.asarray(levels)
+    if levels.shape != (env.num_envs,) or not np.issubdtype(levels.dtype, np.integer):
+        raise InvalidValueError("terrain_level", levels.shape, f"({env.num_envs},) integers")
+    top = env.config.terrain.num_levels - 1
+    env.terrain.level[:] = np.clip(levels, 0, top)
+    env.reset()
 
 
 def load_checkpoint(path: Path) -> dict[str, Any]:
@@ -323,18 +344,23 @@ def train(
     minutes: float | None = None,
     resume: bool = False,
     init_from: Path | None = None,
+    init_levels: bool = False,
     progress: bool = True,
 ) -> dict[str, Any]:
     """Train (or resume) a policy; returns a summary (iterations, samples, wall-clock).
 
     ``init_from`` starts a new run from another run's weights (actor with its estimator and
     normalisers, critic, optimiser) at iteration 0, e.g. stairs after a flat-ground driving
-    stage; the source run is recorded in ``config.json`` and left untouched.
+    stage; the source run is recorded in ``config.json`` and left untouched. With
+    ``init_levels`` its envs also start at the source's terrain levels (the curriculum goes on
+    where the source left it; same number of envs). Checkpoints hold every env's terrain level
+    (``terrain_level``), and a resumed run starts from them.
 
     Raises:
         InvalidValueError: Neither or both of ``iterations``/``minutes``; an existing run
             directory without ``resume``; a resume without a checkpoint; ``init_from`` with
-            ``resume``, or a source whose networks differ from this run's.
+            ``resume``, or a source whose networks differ from this run's; ``init_levels``
+            without ``init_from``, or with a source that has no levels for this many envs.
     """
     if (iterations is None) == (minutes is None):
         raise InvalidValueError("iterations/minutes", (iterations, minutes), "exactly one of them")
@@ -342,7 +368,20 @@ def train(
     checkpoint = run_dir / CHECKPOINT
     if init_from is not None and resume:
         raise InvalidValueError("--init-from", str(init_from), "not with --resume")
+    if init_levels and init_from is None:
+        raise InvalidValueError("--init-levels", True, "with --init-from", "name the source run")
     source_state = load_checkpoint(Path(init_from) / CHECKPOINT) if init_from is not None else None
+    if init_levels and source_state is not None:
+        source_levels = source_state.get("terrain_level")
+        if source_levels is None or tuple(source_levels.shape) != (env_config.num_envs,):
+            found = "none" if source_levels is None else f"{source_levels.numel()} envs"
+            raise InvalidValueError(
+                "--init-levels",
+                str(init_from),
+                f"a source checkpoint with the terrain levels of {env_config.num_envs} envs "
+                f"(it has {found})",
+                "train with that source's --envs, or use --env terrain.max_init_level=N instead",
+            )
     if resume:
         if not checkpoint.is_file():
             raise InvalidValueError("--resume", str(run_dir), "a run directory with a checkpoint")
@@ -360,6 +399,7 @@ def train(
             "env": dataclasses.asdict(env_config),
             "train": dataclasses.asdict(train_config),
             "init_from": None if init_from is None else str(init_from),
+            "init_levels": init_levels,
         }
         (run_dir / CONFIG).write_text(json.dumps(record, indent=1, default=_json_default) + "\n")
     torch.set_num_threads(1)
@@ -369,6 +409,9 @@ def train(
     state = load_checkpoint(checkpoint) if resume else None
     if state is not None:
         start_iteration = int(state["iter"]) + 1
+    levels = state if state is not None else source_state if init_levels else None
+    if levels is not None and "terrain_level" in levels:
+        restore_levels(env, levels["terrain_level"].numpy())
     start = time.perf_counter()
     done = 0
     bar = None
@@ -388,6 +431,7 @@ def train(
         runner = _Runner(vec, train_config.rsl_rl(), log_dir=str(run_dir / "tb"), device="cpu")
         runner.alg.update = _with_threads(runner.alg.update, train_config.update_threads)
         runner.run_dir = run_dir
+        runner.climb_env = env
         runner.snapshot_interval = train_config.snapshot_interval
         runner.started = time.perf_counter()
         if state is not None:

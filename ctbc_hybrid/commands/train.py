@@ -92,6 +92,12 @@ def register(commands: argparse._SubParsersAction) -> None:
         type=Path,
         help="start from another run's weights at iteration 0 (e.g. stairs after --terrain flat)",
     )
+    parser.add_argument(
+        "--init-levels",
+        action="store_true",
+        help="with --init-from: start every env at the source run's terrain level (the "
+        "curriculum goes on; same --envs)",
+    )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     parser.set_defaults(handler=run)
 
@@ -209,6 +215,7 @@ def run(args: argparse.Namespace) -> int:
         minutes=args.minutes,
         resume=args.resume,
         init_from=args.init_from,
+        init_levels=args.init_levels,
         progress=not args.no_progress,
     )
     print(json.dumps(summary, indent=2))

@@ -145,3 +145,33 @@ def test_the_update_runs_on_its_threads_and_rollouts_go_back_to_one() -> None:
     assert seen == [2] and torch.get_num_threads() == 1
     with pytest.raises(InvalidValueError, match="update_threads"):
         TrainConfig(update_threads=0)
+
+
+def test_terrain_levels_are_checkpointed_resumed_and_carried_by_init_levels(tmp_path, capsys):
+    import numpy as np
+
+    common = ["--terrain", "stairs", "--envs", "16", "--no-progress"]
+    source = tmp_path / "source"
+    spread = ["--env", "terrain.max_init_level=9", "--env", "terrain.num_levels=10"]
+    assert main(["train", *common, *spread, "--iterations", "1", "--out", str(source)]) == 0
+    levels = load_checkpoint(source / CHECKPOINT)["terrain_level"].numpy()
+    assert levels.shape == (16,) and levels.max() > 2  # spread over levels 0-9
+    # Resumed, the run goes on from its levels (one episode end moves a level by at most 1).
+    assert main(["train", *common, "--iterations", "1", "--out", str(source), "--resume"]) == 0
+    resumed = load_checkpoint(source / CHECKPOINT)["terrain_level"].numpy()
+    assert np.abs(resumed - levels).max() <= 1
+    # A new run with --init-levels starts where the source is, not at level 0.
+    carried = tmp_path / "carried"
+    argv = ["train", *common, "--env", "terrain.num_levels=10", "--iterations", "1"]
+    assert main([*argv, "--init-from", str(source), "--init-levels", "--out", str(carried)]) == 0
+    start = load_checkpoint(carried / CHECKPOINT)["terrain_level"].numpy()
+    assert np.abs(start - resumed).max() <= 1 and start.mean() > 1.5
+    assert json.loads((carried / "config.json").read_text())["init_levels"] is True
+    capsys.readouterr()
+    # Another number of envs cannot take the source's levels: one line, exit 2, nothing written.
+    wrong = ["train", "--terrain", "stairs", "--envs", "8", "--no-progress", "--iterations", "1"]
+    other = tmp_path / "other"
+    assert main([*wrong, "--init-from", str(source), "--init-levels", "--out", str(other)]) == 2
+    err = capsys.readouterr().err
+    assert "--init-levels" in err and "16 envs" in err and not other.exists()
+    assert main([*wrong, "--init-levels", "--out", str(other)]) == 2
