@@ -13,6 +13,7 @@ import dataclasses
 import json
 import platform
 import statistics
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -47,6 +48,14 @@ def register(commands: argparse._SubParsersAction) -> None:
     env.add_argument("--envs", type=int, default=256, help="simulations in the batch")
     env.add_argument("--steps", type=int, default=200, help="policy steps to time")
     env.add_argument("--threads", type=int, default=0, help="physics threads (0: all cores)")
+    env.add_argument(
+        "--actions",
+        choices=["random", "policy"],
+        default="random",
+        help="random: Gaussian actions (robots fall and reset often); policy: the shipped "
+        "policy of the robot (tron1's for any robot) on its own training env, its inference "
+        "untimed (the training workload)",
+    )
     env.add_argument("--json", type=Path, help="also write the result here")
     env.set_defaults(handler=run_env_bench)
     train = sub.add_parser(
@@ -125,19 +134,32 @@ def run_env_bench(args: argparse.Namespace) -> int:
         if getattr(args, name) < 1:
             raise InvalidValueError(f"--{name}", getattr(args, name), ">= 1")
     spec = robot_from_args(args)
-    config = EnvConfig(num_envs=args.envs, nthread=args.threads)
-    env = make_env(spec, config)
-    rng = np.random.default_rng(0)
-    actions = rng.normal(0.0, 0.3, (args.steps, args.envs, 8))
-    actions[:, :, [3, 7]] += 0.5
+    if args.actions == "policy":
+        env, act = _policy_env(spec, args.envs, args.threads)
+        config = env.config
+    else:
+        config = EnvConfig(num_envs=args.envs, nthread=args.threads)
+        env = make_env(spec, config)
+        rng = np.random.default_rng(0)
+        noise = rng.normal(0.0, 0.3, (args.steps + 5, args.envs, 8))
+        noise[:, :, [3, 7]] += 0.5
+
+        def act(step: int, obs: Any) -> np.ndarray:
+            return noise[step]
+
+    obs = env.observations()
     for i in range(5):  # warm-up
-        env.step(actions[i])
+        obs = env.step(act(i, obs))[0]
     recorder = PhysicsRecorder(env.batch)
     env.batch = recorder
-    start = time.perf_counter()
+    env_time = 0.0
+    resets = 0
     for i in range(args.steps):
-        env.step(actions[i])
-    env_time = time.perf_counter() - start
+        actions = act(i + 5, obs)
+        start = time.perf_counter()
+        obs, _, done, _ = env.step(actions)
+        env_time += time.perf_counter() - start
+        resets += int(done.sum())
     env.batch = recorder.batch
     replay_time = recorder.replay()
     start = time.perf_counter()
@@ -160,6 +182,8 @@ def run_env_bench(args: argparse.Namespace) -> int:
         "envs": args.envs,
         "steps": args.steps,
         "threads": env.batch.nthread,
+        "actions": args.actions,
+        "episode_ends_per_env_step": round(resets / (args.envs * args.steps), 5),
         "decimation": config.decimation,
         "env_steps_per_s": round(env_sps, 1),
         "raw_physics_steps_per_s": round(replay_sps, 1),
@@ -174,6 +198,41 @@ def run_env_bench(args: argparse.Namespace) -> int:
     }
     _emit(report, args.json)
     return 0
+
+
+def _policy_env(spec: Any, envs: int, threads: int) -> tuple[Any, Callable[[int, Any], Any]]:
+    """The shipped policy's own training env for ``spec`` and an untimed actor for it."""
+    import dataclasses
+
+    import numpy as np
+    import torch
+
+    from learning.env import ClimbEnv
+    from learning.env_config import env_config_from_dict
+    from learning.evaluation import load_policy
+    from learning.train import variant_env_config
+
+    policy = load_policy("tron1")
+    trained = env_config_from_dict(policy.record["env"])
+    config = variant_env_config(
+        dataclasses.replace(trained, num_envs=envs, nthread=threads), policy.train_config.variant
+    )
+    env = ClimbEnv(spec, config, policy.instructions)
+    env.set_k_ff(policy.k_ff)
+    # Episodes at random points of their time limit, so that time-outs (and their resets)
+    # come at the steady rate of training (one per env per episode) from the first step.
+    rng = np.random.default_rng(0)
+    env.episode_step[:] = rng.integers(0, config.max_episode_steps, envs)
+    torch.set_num_threads(1)
+    history = policy.new_history(envs)
+    state = {"g": history.start(env.observations(), env.state.base_lin_vel)}
+
+    def act(step: int, obs: Any) -> Any:
+        if step > 0:  # the observation of the step before
+            state["g"] = history.step(obs, env.state.base_lin_vel)
+        return policy.act(state["g"])
+
+    return env, act
 
 
 class PhysicsRecorder:

@@ -180,6 +180,16 @@ def test_bench_env_replays_the_envs_own_physics_as_its_baseline(capsys) -> None:
     assert 0 < report["ratio"] < 1.5 and report["free_run_physics_steps_per_s"] > 0
 
 
+def test_bench_env_can_drive_the_shipped_policys_training_env(capsys) -> None:
+    argv = ["bench", "env", "--envs", "8", "--steps", "60", "--threads", "1", "--actions", "policy"]
+    code, out, _ = run(capsys, *argv)
+    report = json.loads(out)
+    assert code == 0 and report["actions"] == "policy" and 0 < report["ratio"] < 1.5
+    # The shipped policy balances: over 480 env steps from random points of their 20 s
+    # episodes, the envs that end are the few whose time ran out (about 480 / 1000), not falls.
+    assert report["episode_ends_per_env_step"] < 0.01
+
+
 def test_physics_recorder_replays_a_call_to_the_same_state() -> None:
     import numpy as np
 
