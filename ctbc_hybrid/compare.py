@@ -258,6 +258,12 @@ def _instructions(
     return dict(cache[method])
 
 
+def _differing(saved: dict[str, Any], wanted: dict[str, Any]) -> tuple[dict, dict]:
+    """The top-level entries of ``wanted`` that ``saved`` differs in: (saved's, wanted's)."""
+    keys = [k for k in wanted if saved.get(k) != wanted[k]]
+    return {k: saved.get(k) for k in keys}, {k: wanted[k] for k in keys}
+
+
 def _check_run_matches(run_dir: Path, plan: RunPlan, settings: CompareSettings) -> None:
     """Refuse an existing run directory made with other settings than this comparison's."""
     from learning.env_config import env_config_from_dict
@@ -280,14 +286,10 @@ def _check_run_matches(run_dir: Path, plan: RunPlan, settings: CompareSettings) 
     saved_env = env_config_from_dict(record["env"])
     wanted_env = new_run_configs(plan, settings)[0]
     if saved_env != wanted_env:
-        saved_d, wanted_d = dataclasses.asdict(saved_env), dataclasses.asdict(wanted_env)
-        differ = [k for k in wanted_d if saved_d.get(k) != wanted_d[k]]
-        saved_part = {k: saved_d.get(k) for k in differ}
-        checks.append(("--env/--reward", saved_part, {k: wanted_d[k] for k in differ}))
+        env_diff = _differing(dataclasses.asdict(saved_env), dataclasses.asdict(wanted_env))
+        checks.append(("--env/--reward", *env_diff))
     if saved_spec != settings.spec and saved_spec.name == settings.spec.name:
-        saved_d, wanted_d = saved_spec.to_dict(), settings.spec.to_dict()
-        differ = [k for k in wanted_d if saved_d.get(k) != wanted_d[k]]
-        checks[0] = ("--set", {k: saved_d.get(k) for k in differ}, {k: wanted_d[k] for k in differ})
+        checks[0] = ("--set", *_differing(saved_spec.to_dict(), settings.spec.to_dict()))
     for name, saved, wanted in checks:
         if saved != wanted:
             raise InvalidValueError(

@@ -202,8 +202,6 @@ def run_env_bench(args: argparse.Namespace) -> int:
 
 def _policy_env(spec: Any, envs: int, threads: int) -> tuple[Any, Callable[[int, Any], Any]]:
     """The shipped policy's own training env for ``spec`` and an untimed actor for it."""
-    import dataclasses
-
     import numpy as np
     import torch
 

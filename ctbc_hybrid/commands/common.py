@@ -31,6 +31,30 @@ def robot_from_args(args: argparse.Namespace) -> RobotSpec:
     return robot_from_cli(args.robot, args.overrides)
 
 
+def add_override_arguments(parser: argparse.ArgumentParser, scope: str = "") -> None:
+    """``--reward FIELD=VALUE`` and ``--env FIELD=VALUE`` (``args.reward``, ``args.env_overrides``).
+
+    ``scope`` ends each help text, e.g. ``" of every run"``.
+    """
+    parser.add_argument(
+        "--reward",
+        action="append",
+        default=[],
+        metavar="FIELD=VALUE",
+        help="override a RewardConfig weight or parameter (default: the paper's Table II), "
+        f"e.g. --reward yaw_tracking_sharpness=4{scope}",
+    )
+    parser.add_argument(
+        "--env",
+        dest="env_overrides",
+        action="append",
+        default=[],
+        metavar="FIELD=VALUE",
+        help="override any EnvConfig field by its dotted path, e.g. --env commands.vx=0.3,0.6 "
+        f"--env terrain.easiest=0.05,0.5{scope}",
+    )
+
+
 def add_force_argument(parser: argparse.ArgumentParser) -> None:
     """``--force``: allow overwriting existing output files."""
     parser.add_argument(

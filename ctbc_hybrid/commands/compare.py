@@ -14,6 +14,7 @@ from pathlib import Path
 
 from ctbc_hybrid.commands.common import (
     add_force_argument,
+    add_override_arguments,
     add_robot_arguments,
     check_writable,
     robot_from_args,
@@ -91,21 +92,7 @@ def _add_common_arguments(parser: argparse.ArgumentParser) -> None:
         help="start every run from this run directory's weights (e.g. a flat-ground stage, "
         "as ctbc train --init-from)",
     )
-    parser.add_argument(
-        "--reward",
-        action="append",
-        default=[],
-        metavar="FIELD=VALUE",
-        help="RewardConfig override of every run (as ctbc train)",
-    )
-    parser.add_argument(
-        "--env",
-        dest="env_overrides",
-        action="append",
-        default=[],
-        metavar="FIELD=VALUE",
-        help="EnvConfig override of every run (as ctbc train)",
-    )
+    add_override_arguments(parser, " (every run)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bars")
     add_force_argument(parser)
 
@@ -159,6 +146,7 @@ def run(args: argparse.Namespace) -> int:
         write_outputs,
     )
     from ctbc_hybrid.compare import markdown as compare_markdown
+    from learning.train import CHECKPOINT
 
     seeds = parse_seeds(args.seeds)
     heights = parse_heights(args.heights)
@@ -170,11 +158,11 @@ def run(args: argparse.Namespace) -> int:
     if args.anneal_iterations < 1:
         raise InvalidValueError("--anneal-iterations", args.anneal_iterations, ">= 1")
     budget = Budget(args.iterations, args.minutes)
-    if args.init_from is not None and not (Path(args.init_from) / "checkpoint.pt").is_file():
+    if args.init_from is not None and not (Path(args.init_from) / CHECKPOINT).is_file():
         raise InvalidValueError(
             "--init-from",
             args.init_from,
-            "a run directory with a checkpoint.pt",
+            f"a run directory with a {CHECKPOINT}",
             "e.g. checkpoints/tron1-f2-s0 (the flat-ground stage)",
         )
     settings = CompareSettings(

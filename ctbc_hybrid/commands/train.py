@@ -8,7 +8,11 @@ import json
 from pathlib import Path
 from typing import Any
 
-from ctbc_hybrid.commands.common import add_robot_arguments, robot_from_args
+from ctbc_hybrid.commands.common import (
+    add_override_arguments,
+    add_robot_arguments,
+    robot_from_args,
+)
 from models.errors import InvalidValueError
 
 
@@ -57,23 +61,7 @@ def register(commands: argparse._SubParsersAction) -> None:
         help="terrain mix KIND=WEIGHT,... over stairs, slope, discrete, flat (or one KIND); "
         "a flat-only first stage teaches driving before stairs",
     )
-    parser.add_argument(
-        "--reward",
-        action="append",
-        default=[],
-        metavar="FIELD=VALUE",
-        help="override a RewardConfig weight or parameter (default: the paper's Table II), "
-        "e.g. --reward yaw_tracking_sharpness=4",
-    )
-    parser.add_argument(
-        "--env",
-        dest="env_overrides",
-        action="append",
-        default=[],
-        metavar="FIELD=VALUE",
-        help="override any EnvConfig field by its dotted path, e.g. --env commands.vx=0.3,0.6 "
-        "--env terrain.easiest=0.05,0.5",
-    )
+    add_override_arguments(parser)
     parser.add_argument(
         "--no-estimator",
         action="store_true",
