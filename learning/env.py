@@ -42,7 +42,6 @@ from learning.observations import (
     SCAN_Y,
     assemble,
     raw_terms,
-    scan_points,
 )
 from learning.randomization import DomainRandomizer
 from learning.terrain_batch import STAIRS, BatchTerrain
@@ -137,6 +136,7 @@ class ClimbEnv:
         self._avg_force = np.zeros((n, 2, 3))
         self._a_ff = np.zeros((n, 8))
         self._scan_heights = np.zeros((n, SCAN_X.size * SCAN_Y.size))
+        self._rows = np.arange(n)
         self.reset()
 
     # --- model bindings ------------------------------------------------------------------
@@ -439,13 +439,12 @@ class ClimbEnv:
         down = np.broadcast_to(np.array([0.0, 0.0, -1.0]), qpos[:, 0:3].shape)
         s.projected_gravity[r] = quat_rotate_inverse(quat, down)
         wheel_pos = self.xpos[r][:, self._wheel_body]
-        # One terrain query for the base, both wheels and the 77 scan points.
-        scan_x, scan_y = scan_points(qpos[:, 0:3], quat)
-        px = np.concatenate([qpos[:, 0:1], wheel_pos[:, :, 0], scan_x], axis=1)
-        py = np.concatenate([qpos[:, 1:2], wheel_pos[:, :, 1], scan_y], axis=1)
-        heights = self.terrain.height_at(px, py, r)
-        self._scan_heights[r] = heights[:, 3:]
-        s.base_height[r] = qpos[:, 2] - heights[:, 0]
+        # One compiled terrain query for the base, both wheels and the 77 scan points.
+        base_z, wheel_z, scan_z = self.terrain.state_heights(
+            self._rows if ids is None else ids, qpos[:, 0:2], wheel_pos[:, :, 0:2], quat
+        )
+        self._scan_heights[r] = scan_z
+        s.base_height[r] = qpos[:, 2] - base_z
         s.q[r] = qpos[:, self._jq]
         s.qd[r] = qvel[:, self._jv]
         s.wheel_vel[r] = 0.0 if ids is not None else (wheel_pos - s.wheel_pos) / dt
@@ -461,7 +460,7 @@ class ClimbEnv:
         else:
             s.first_contact[r], s.air_time[r] = False, 0.0
         s.wheel_contact[r] = contact
-        s.wheel_clearance[r] = wheel_pos[:, :, 2] - self.spec.wheel_radius - heights[:, 1:3]
+        s.wheel_clearance[r] = wheel_pos[:, :, 2] - self.spec.wheel_radius - wheel_z
         body = self._body_sensor[:, None] + np.arange(3)[None, :]
         s.penalised_contact[r] = np.linalg.norm(self.sensordata[r][:, body], axis=2)
         c = self.config.commands

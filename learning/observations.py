@@ -84,6 +84,17 @@ CRITIC_LAYOUT = ObsLayout(ACTOR_TERMS + PRIVILEGED_TERMS)
 _GRID_X, _GRID_Y = (g.ravel()[None, :] for g in np.meshgrid(SCAN_X, SCAN_Y, indexing="ij"))
 
 
+#: The scan grid in the yaw frame, (77,) each [m] (x major, as ``height_scan`` is laid out).
+GRID_X, GRID_Y = _GRID_X[0].copy(), _GRID_Y[0].copy()
+
+
+def scan_yaw(base_quat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Cosine and sine (k,) of the base yaw; ``base_quat`` (k, 4) (w, x, y, z)."""
+    w, x, y, z = base_quat.T
+    yaw = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+    return np.cos(yaw), np.sin(yaw)
+
+
 def scan_points(base_pos: np.ndarray, base_quat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """World x, y of the 77 height-scan points per env, each (k, 77), turned with base yaw.
 
@@ -91,9 +102,7 @@ def scan_points(base_pos: np.ndarray, base_quat: np.ndarray) -> tuple[np.ndarray
         base_pos: (k, 3) base positions [m].
         base_quat: (k, 4) base orientations (w, x, y, z).
     """
-    w, x, y, z = base_quat.T
-    yaw = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
-    c, s = np.cos(yaw)[:, None], np.sin(yaw)[:, None]
+    c, s = (v[:, None] for v in scan_yaw(base_quat))
     px = base_pos[:, 0:1] + c * _GRID_X - s * _GRID_Y
     py = base_pos[:, 1:2] + s * _GRID_X + c * _GRID_Y
     return px, py

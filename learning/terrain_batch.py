@@ -557,6 +557,47 @@ class BatchTerrain:
                 out[sel] = fn(x[sel], y[sel], env[sel])
         return out
 
+    def state_heights(
+        self, rows: np.ndarray, base_xy: np.ndarray, wheel_xy: np.ndarray, base_quat: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`height_at` under the base, the wheels and the 77 scan points, in one call.
+
+        Args:
+            rows: (k,) env indices.
+            base_xy: (k, 2) base x, y [m].
+            wheel_xy: (k, 2, 2) wheel centres' x, y [m].
+            base_quat: (k, 4) base orientations (w, x, y, z); the scan turns with their yaw.
+
+        Returns:
+            base (k,), wheels (k, 2) and scan (k, 77) heights [m], bitwise equal to
+            :meth:`height_at` at those points (:func:`learning.observations.scan_points`).
+        """
+        from learning.kernels import terrain_heights
+        from learning.observations import GRID_X, GRID_Y, scan_yaw
+
+        c, s = scan_yaw(base_quat)
+        mix = self.mix
+        return terrain_heights(
+            np.ascontiguousarray(rows, dtype=np.int64),
+            self.kind,
+            self.start,
+            self.height,
+            self.tread,
+            self.gap,
+            self.grade,
+            self.boxes,
+            np.ascontiguousarray(base_xy, dtype=float),
+            np.ascontiguousarray(wheel_xy, dtype=float),
+            c,
+            s,
+            GRID_X,
+            GRID_Y,
+            mix.step_count,
+            mix.platform_length,
+            mix.width,
+            mix.ramp_length,
+        )
+
     def _stairs_z(self, x: np.ndarray, y: np.ndarray, env: np.ndarray) -> np.ndarray:
         mix, shape = self.mix, (-1,) + (1,) * (x.ndim - 1)
         start, h, w = (a[env].reshape(shape) for a in (self.start, self.height, self.tread))

@@ -137,6 +137,17 @@ class TrainConfig:
             raise InvalidValueError("update_threads", self.update_threads, ">= 1")
         if self.estimator and not self.estimator_learning_rate > 0:
             raise InvalidValueError("estimator_learning_rate", self.estimator_learning_rate, "> 0")
+        for name in ("learning_rate", "desired_kl", "init_std"):
+            if not getattr(self, name) > 0:
+                raise InvalidValueError(name, getattr(self, name), "> 0")
+        if not self.entropy_coef >= 0:
+            raise InvalidValueError("entropy_coef", self.entropy_coef, ">= 0")
+        for name in ("gamma", "lam"):
+            if not 0 < getattr(self, name) <= 1:
+                raise InvalidValueError(name, getattr(self, name), "in (0, 1]")
+        for name in ("num_steps_per_env", "num_learning_epochs", "num_mini_batches"):
+            if getattr(self, name) < 1:
+                raise InvalidValueError(name, getattr(self, name), ">= 1")
 
     @property
     def actor_history_length(self) -> int:

@@ -63,6 +63,14 @@ def register(commands: argparse._SubParsersAction) -> None:
     )
     add_override_arguments(parser)
     parser.add_argument(
+        "--ppo",
+        action="append",
+        default=[],
+        metavar="FIELD=VALUE",
+        help="override a numeric PPO setting of TrainConfig, e.g. --ppo desired_kl=0.005 "
+        "--ppo entropy_coef=0.005 (a later stage may take smaller steps)",
+    )
+    parser.add_argument(
         "--no-estimator",
         action="store_true",
         help="actor on the observations alone (no velocity estimator)",
@@ -115,6 +123,41 @@ def terrain_weights(text: str) -> tuple[float, float, float, float]:
     return (w[0], w[1], w[2], w[3])
 
 
+def numeric_overrides(
+    cls: type, items: list[str], flag: str, exclude: tuple[str, ...], where: str
+) -> dict[str, Any]:
+    """``FIELD=VALUE`` items as ``{field: number}`` for the numeric fields of dataclass ``cls``.
+
+    Integer fields take integers. ``where`` names the file to read when a field is unknown.
+
+    Raises:
+        InvalidValueError: An unknown field (with the closest names) or a value of the wrong
+            type.
+    """
+    import difflib
+
+    types = {
+        f.name: f.type
+        for f in dataclasses.fields(cls)
+        if f.name not in exclude and f.type in ("int", "float", int, float)
+    }
+    values: dict[str, Any] = {}
+    for item in items:
+        name, _, value = item.partition("=")
+        if name not in types:
+            close = difflib.get_close_matches(name, sorted(types), n=3)
+            hint = f"did you mean {', '.join(close)}?" if close else f"see {where}"
+            raise InvalidValueError(flag, name, f"a numeric {cls.__name__} field", hint)
+        integer = types[name] in ("int", int)
+        try:
+            values[name] = int(value) if integer else float(value)
+        except ValueError:
+            raise InvalidValueError(
+                flag, item, "FIELD=INTEGER" if integer else "FIELD=NUMBER"
+            ) from None
+    return values
+
+
 def reward_config(items: list[str]) -> Any:
     """A ``RewardConfig`` with ``FIELD=VALUE`` overrides (numbers only).
 
@@ -122,25 +165,28 @@ def reward_config(items: list[str]) -> Any:
         InvalidValueError: An unknown field (with the closest names) or a value that is not a
             number.
     """
-    import difflib
-
     from learning.rewards import RewardConfig
 
-    numeric = {
-        f.name for f in dataclasses.fields(RewardConfig) if f.name not in ("leg_lower", "leg_upper")
-    }
-    values: dict[str, Any] = {}
-    for item in items:
-        name, _, value = item.partition("=")
-        if name not in numeric:
-            close = difflib.get_close_matches(name, sorted(numeric), n=3)
-            hint = f"did you mean {', '.join(close)}?" if close else "see learning/rewards.py"
-            raise InvalidValueError("--reward", name, "a RewardConfig field", hint)
-        try:
-            values[name] = float(value)
-        except ValueError:
-            raise InvalidValueError("--reward", item, "FIELD=NUMBER") from None
+    values = numeric_overrides(
+        RewardConfig, items, "--reward", ("leg_lower", "leg_upper"), "learning/rewards.py"
+    )
     return RewardConfig(**values)
+
+
+#: TrainConfig fields that ``--ppo`` may not set: they have their own flags, or they shape the
+#: networks (a checkpoint of other shapes would not load).
+PPO_FIXED = ("seed", "anneal_iterations", "history_length", "update_threads", "k0")
+
+
+def ppo_overrides(items: list[str]) -> dict[str, Any]:
+    """``--ppo FIELD=VALUE`` as TrainConfig fields (learning_rate, desired_kl, entropy_coef...).
+
+    Raises:
+        InvalidValueError: An unknown or fixed field, or a value of the wrong type.
+    """
+    from learning.train import TrainConfig
+
+    return numeric_overrides(TrainConfig, items, "--ppo", PPO_FIXED, "learning/train.py")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -166,6 +212,7 @@ def run(args: argparse.Namespace) -> int:
         estimator=not args.no_estimator,
         history_length=args.history_length,
         update_threads=args.update_threads,
+        **ppo_overrides(args.ppo),
     )
     env_config = EnvConfig(
         num_envs=args.envs,

@@ -70,6 +70,10 @@ def test_export_refuses_to_overwrite_without_force(tmp_path, capsys) -> None:
         (["train", "--reward", "yaw_sharpness=4", "--iterations", "1", "--out", "r"], "did you"),
         (["train", "--env", "commands.vz=1", "--iterations", "1", "--out", "r"], "heading_gain"),
         (["train", "--reward", "base_height=high", "--iterations", "1", "--out", "r"], "NUMBER"),
+        (["train", "--ppo", "desird_kl=0.1", "--iterations", "1", "--out", "r"], "desired_kl"),
+        (["train", "--ppo", "num_mini_batches=2.5", "--iterations", "1", "--out", "r"], "INTEGER"),
+        (["train", "--ppo", "seed=3", "--iterations", "1", "--out", "r"], "--ppo='seed'"),
+        (["train", "--ppo", "gamma=1.5", "--iterations", "1", "--out", "r"], "gamma=1.5"),
     ],
 )
 def test_bad_input_is_one_line_and_exit_2(tmp_path, argv, needle, one_line_exit_2) -> None:

@@ -436,3 +436,55 @@ def test_the_holes_ground_holds_a_robot_dropped_onto_it_behind_the_pit() -> None
     np.testing.assert_allclose(ground, np.array([[0.10, 0.10], [0.25, 0.25]]))
     assert np.all(s.wheel_contact)
     np.testing.assert_allclose(s.wheel_clearance, 0.0, atol=3e-3)
+
+
+def _state_points(n: int, rng: np.random.Generator) -> tuple[np.ndarray, ...]:
+    """Random bases, wheels and orientations over every feature (and off them)."""
+    base_xy = np.column_stack([rng.uniform(-0.5, 8.0, n), rng.uniform(-2.0, 2.0, n)])
+    wheel_xy = base_xy[:, None, :] + rng.uniform(-0.3, 0.3, (n, 2, 2))
+    quat = rng.normal(size=(n, 4))
+    quat /= np.linalg.norm(quat, axis=1, keepdims=True)
+    return base_xy, wheel_xy, quat
+
+
+def _reference_heights(
+    terrain: BatchTerrain, rows: np.ndarray, base_xy: np.ndarray, wheel_xy: np.ndarray, quat
+) -> np.ndarray:
+    from learning.observations import scan_points
+
+    scan_x, scan_y = scan_points(np.column_stack([base_xy, np.zeros(len(rows))]), quat)
+    px = np.concatenate([base_xy[:, :1], wheel_xy[:, :, 0], scan_x], axis=1)
+    py = np.concatenate([base_xy[:, 1:], wheel_xy[:, :, 1], scan_y], axis=1)
+    return terrain.height_at(px, py, rows)
+
+
+@pytest.mark.parametrize("kinds", [*KINDS, "eval"])
+def test_compiled_state_heights_equal_the_numpy_query_bitwise(kinds: str) -> None:
+    """learning.kernels.terrain_heights == height_at at the base, wheels and scan points."""
+    from learning import kernels
+    from learning import terrain_batch as tb
+
+    assert (kernels.STAIRS, kernels.SLOPE, kernels.DISCRETE, kernels.FLAT) == (
+        tb.STAIRS,
+        tb.SLOPE,
+        tb.DISCRETE,
+        tb.FLAT,
+    )
+    assert (kernels.OPEN_STAIRS, kernels.HOLE) == (tb.OPEN_STAIRS, tb.HOLE)
+    if kinds == "eval":
+        terrain, _ = _eval_kinds()
+    else:
+        terrain, _, _ = _build(TerrainConfig.only(kinds))
+        terrain.level[:] = np.arange(N) % 10
+        terrain.sample(np.arange(N), np.random.default_rng(1))
+    rng = np.random.default_rng(2)
+    for rows in (np.arange(N), np.array([6, 1, 3])):  # every env, and a reset's subset
+        for _ in range(20):
+            base_xy, wheel_xy, quat = _state_points(rows.size, rng)
+            base, wheels, scan = terrain.state_heights(rows, base_xy, wheel_xy, quat)
+            expected = _reference_heights(terrain, rows, base_xy, wheel_xy, quat)
+            np.testing.assert_array_equal(base, expected[:, 0])
+            np.testing.assert_array_equal(wheels, expected[:, 1:3])
+            np.testing.assert_array_equal(scan, expected[:, 3:])
+    if kinds != "flat":  # not vacuous: the points found raised ground
+        assert (expected > 0).any()

@@ -13,7 +13,7 @@ from learning.train import CHECKPOINT, load_checkpoint
 def test_train_writes_a_resumable_weights_only_checkpoint(tmp_path, capsys) -> None:
     run = tmp_path / "run"
     argv = ["train", "--iterations", "2", "--envs", "16", "--out", str(run), "--no-progress"]
-    assert main(argv) == 0
+    assert main([*argv, "--ppo", "desired_kl=0.004", "--ppo", "num_mini_batches=2"]) == 0
     out = capsys.readouterr().out
     summary = json.loads(out[out.index("{") :])
     assert summary["iterations"] == 2 and summary["samples"] == 2 * 24 * 16
@@ -23,6 +23,8 @@ def test_train_writes_a_resumable_weights_only_checkpoint(tmp_path, capsys) -> N
         assert torch.isfinite(tensor).all(), name
     config = json.loads((run / "config.json").read_text())
     assert config["train"]["variant"] == "ctbc" and config["robot"]["name"] == "tron1"
+    # --ppo settings are the run's (and --resume keeps them).
+    assert config["train"]["desired_kl"] == 0.004 and config["train"]["num_mini_batches"] == 2
     assert (run / "instructions" / "L.json").is_file()
     # The same run directory is refused without --resume, and --resume continues it.
     assert main(argv) == 2
