@@ -354,10 +354,83 @@ LIFTING_TERMS: tuple[str, ...] = (
 )
 
 
+def _kernel_constants(config: RewardConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(params, leg_lower, leg_upper)`` of :func:`learning.kernels.reward_terms`."""
+    cached = _KERNEL_CONSTANTS.get(config)
+    if cached is None:
+        from learning.kernels import REWARD_PARAMS
+
+        fixed = {
+            "target_pos_sharpness": TARGET_POS_SHARPNESS,
+            "target_pos_slope": TARGET_POS_SLOPE,
+            "air_time_cap": AIR_TIME_CAP,
+            "contact_mismatch_penalty": CONTACT_MISMATCH_PENALTY,
+            "wheel_spin_ratio": WHEEL_SPIN_RATIO,
+            "wheel_spin_margin": WHEEL_SPIN_MARGIN,
+            "collision_force": COLLISION_FORCE,
+        }
+        values = [
+            fixed[name] if name in fixed else getattr(config, name) for name in REWARD_PARAMS
+        ]
+        params = np.array([np.nan if v is None else float(v) for v in values])
+        cached = (params, np.array(config.leg_lower), np.array(config.leg_upper))
+        _KERNEL_CONSTANTS[config] = cached
+    return cached
+
+
+_KERNEL_CONSTANTS: dict[RewardConfig, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+
+
+#: The EnvState fields :func:`learning.kernels.reward_terms` reads, in its argument order.
+_KERNEL_FIELDS = (
+    "base_pos",
+    "base_quat",
+    "base_lin_vel",
+    "base_ang_vel",
+    "projected_gravity",
+    "base_height",
+    "q",
+    "qd",
+    "qdd",
+    "tau",
+    "default_q",
+    "actions",
+    "last_actions",
+    "last_last_actions",
+    "instruction_targets",
+    "commands",
+    "wheel_pos",
+    "wheel_vel",
+    "wheel_force",
+    "wheel_contact",
+    "air_time",
+    "first_contact",
+    "wheel_clearance",
+    "lifting",
+    "lift_active",
+    "penalised_contact",
+    "wheel_radius",
+    "potential",
+    "potential_prev",
+)
+_BOOL_FIELDS = ("wheel_contact", "first_contact", "lifting", "lift_active")
+_FLOAT_FIELDS = tuple(name for name in _KERNEL_FIELDS if name not in _BOOL_FIELDS)
+
+
+def _weights(config: RewardConfig, penalty_scale: float) -> np.ndarray:
+    """The weights in :data:`REWARD_TERMS` order, negative ones times ``penalty_scale``."""
+    weights = np.array([getattr(config, name) for name in REWARD_TERMS], dtype=float)
+    return np.where(weights < 0, weights * penalty_scale, weights)
+
+
 def compute_rewards(
     state: EnvState, config: RewardConfig, penalty_scale: float = 1.0
 ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
-    """Weighted reward terms and their sum, not scaled by ``dt``.
+    """Weighted reward terms and their sum, not scaled by ``dt``, in one compiled pass.
+
+    :func:`learning.kernels.reward_terms` computes every term of :data:`REWARD_TERMS` (the
+    definition) in one loop over the envs; :func:`reference_rewards` is the same through the
+    numpy functions, and the two agree to rounding (tests/learning/test_rewards.py).
 
     Args:
         state: The batch after a policy step, with ``potential``/``potential_prev`` filled
@@ -368,11 +441,34 @@ def compute_rewards(
 
     Returns:
         ``(total, terms)``: the reward per env, (N,), and ``weight * term`` per name, (N,) each;
-        ``total`` is their sum.
+        ``total`` is their sum, left to right.
 
     Raises:
         InvalidValueError: ``state.potential`` or ``potential_prev`` is not (N, 3).
     """
+    from learning.kernels import REWARD_TERM_ORDER, reward_terms
+
+    _pb(state, 0)  # the potentials' shape check
+    params, lower, upper = _kernel_constants(config)
+    f, b = _FLOAT_FIELDS, _BOOL_FIELDS
+    arrays = {name: np.ascontiguousarray(getattr(state, name), dtype=float) for name in f}
+    arrays.update({name: np.ascontiguousarray(getattr(state, name), dtype=bool) for name in b})
+    weighted, total = reward_terms(
+        *(arrays[name] for name in _KERNEL_FIELDS),
+        float(state.dt),
+        params,
+        lower,
+        upper,
+        float(config.soft_dof_pos_limit),
+        _weights(config, penalty_scale),
+    )
+    return total, {name: weighted[:, k] for k, name in enumerate(REWARD_TERM_ORDER)}
+
+
+def reference_rewards(
+    state: EnvState, config: RewardConfig, penalty_scale: float = 1.0
+) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """:func:`compute_rewards` through the numpy term functions of :data:`REWARD_TERMS`."""
     terms = {}
     for name, fn in REWARD_TERMS.items():
         weight = getattr(config, name)

@@ -126,7 +126,34 @@ def test_total_is_exactly_the_sum_of_weighted_terms(seed):
     np.testing.assert_array_equal(total, sum(terms.values(), np.zeros(64)))
     for name, value in terms.items():
         assert value.shape == (64,)
-        np.testing.assert_array_equal(value, getattr(CFG, name) * term(name, state))
+        # The compiled pass against the numpy definition: equal to rounding (exp's last bit).
+        expected = getattr(CFG, name) * term(name, state)
+        np.testing.assert_allclose(value, expected, rtol=1e-13, atol=1e-300, err_msg=name)
+
+
+@pytest.mark.parametrize(
+    "config", [CFG, CFG.stage2(), RewardConfig(nominal_foot_z=-0.7, yaw_tracking_sharpness=4)]
+)
+@pytest.mark.parametrize("penalty_scale", [1.0, 0.3])
+def test_compiled_rewards_agree_with_the_numpy_reference(config, penalty_scale):
+    from learning.kernels import REWARD_TERM_ORDER
+    from learning.rewards import reference_rewards
+
+    assert REWARD_TERM_ORDER == tuple(REWARD_TERMS)
+    state = random_state(200, 7)
+    state.lifting[:5] = state.lift_active[:5] = True  # every gate open somewhere
+    state.first_contact[:5] = True
+    state.wheel_clearance[:5] = 0.1
+    state.commands[5] = 0.0  # sign(0) of the opposite-velocity terms
+    state.qd[6:12, [3, 7]] *= 30.0  # wheels spinning faster than they move
+    state.wheel_force[12:20, :, 2] = 500.0  # above feet_contact_force_max
+    total, terms = compute_rewards(state, config, penalty_scale)
+    ref_total, ref_terms = reference_rewards(state, config, penalty_scale)
+    np.testing.assert_allclose(total, ref_total, rtol=1e-12, atol=1e-12)
+    for name in REWARD_TERMS:
+        np.testing.assert_allclose(terms[name], ref_terms[name], rtol=1e-13, atol=1e-300)
+        if getattr(config, name) != 0:  # not vacuous
+            assert np.any(terms[name] != 0), name
 
 
 def test_weights_are_not_scaled_by_dt():
