@@ -369,9 +369,7 @@ def _kernel_constants(config: RewardConfig) -> tuple[np.ndarray, np.ndarray, np.
             "wheel_spin_margin": WHEEL_SPIN_MARGIN,
             "collision_force": COLLISION_FORCE,
         }
-        values = [
-            fixed[name] if name in fixed else getattr(config, name) for name in REWARD_PARAMS
-        ]
+        values = [fixed[name] if name in fixed else getattr(config, name) for name in REWARD_PARAMS]
         params = np.array([np.nan if v is None else float(v) for v in values])
         cached = (params, np.array(config.leg_lower), np.array(config.leg_upper))
         _KERNEL_CONSTANTS[config] = cached
