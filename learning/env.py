@@ -35,6 +35,7 @@ from learning.env_state import (
     EnvState,
     quat_rotate_inverse,
 )
+from learning.kernels import read_state
 from learning.observations import (
     ACTOR_LAYOUT,
     CRITIC_LAYOUT,
@@ -42,6 +43,7 @@ from learning.observations import (
     SCAN_Y,
     assemble,
     raw_terms,
+    scan_points,
 )
 from learning.randomization import DomainRandomizer
 from learning.terrain_batch import STAIRS, BatchTerrain
@@ -427,7 +429,55 @@ class ClimbEnv:
         return self.sensordata[:, adr]
 
     def _read_state(self, avg_force: np.ndarray, ids: np.ndarray | None = None) -> None:
-        """Fill ``self.state`` from the live views: every env, or only the reset ``ids``."""
+        """Fill ``self.state`` from the live views: every env, or only the reset ``ids``.
+
+        The kinematics, contacts and terrain heights are compiled loops
+        (:func:`learning.kernels.read_state`, :meth:`BatchTerrain.state_heights`); what they
+        compute is the numpy expression ``_read_state_reference`` keeps (tests check the two
+        give the same state bit for bit).
+        """
+        s, dt = self.state, self.config.dt
+        r = slice(None) if ids is None else ids
+        rows = self._rows if ids is None else np.asarray(ids, dtype=np.int64)
+        read_state(
+            rows,
+            self.qpos,
+            self.qvel,
+            self.xpos,
+            self.sensordata,
+            self._jq,
+            self._jv,
+            self._wheel_body,
+            self._wheel_sensor,
+            self._body_sensor,
+            dt,
+            ids is None,
+            s.base_pos,
+            s.base_quat,
+            s.base_lin_vel,
+            s.base_ang_vel,
+            s.projected_gravity,
+            s.q,
+            s.qd,
+            s.wheel_pos,
+            s.wheel_vel,
+            s.wheel_force,
+            s.wheel_contact,
+            s.first_contact,
+            s.air_time,
+            s.penalised_contact,
+        )
+        # One compiled terrain query for the base, both wheels and the 77 scan points.
+        base_z, wheel_z, scan_z = self.terrain.state_heights(
+            rows, s.base_pos[r, 0:2], s.wheel_pos[r][:, :, 0:2], s.base_quat[r]
+        )
+        self._scan_heights[r] = scan_z
+        s.base_height[r] = s.base_pos[r, 2] - base_z
+        s.wheel_clearance[r] = s.wheel_pos[r, :, 2] - self.spec.wheel_radius - wheel_z
+        self._read_commands_and_lifts(avg_force, ids)
+
+    def _read_state_reference(self, avg_force: np.ndarray, ids: np.ndarray | None = None) -> None:
+        """:meth:`_read_state` as whole-batch numpy expressions (the definition; for tests)."""
         s, dt = self.state, self.config.dt
         r = slice(None) if ids is None else ids
         qpos, qvel = self.qpos[r], self.qvel[r]
@@ -439,12 +489,12 @@ class ClimbEnv:
         down = np.broadcast_to(np.array([0.0, 0.0, -1.0]), qpos[:, 0:3].shape)
         s.projected_gravity[r] = quat_rotate_inverse(quat, down)
         wheel_pos = self.xpos[r][:, self._wheel_body]
-        # One compiled terrain query for the base, both wheels and the 77 scan points.
-        base_z, wheel_z, scan_z = self.terrain.state_heights(
-            self._rows if ids is None else ids, qpos[:, 0:2], wheel_pos[:, :, 0:2], quat
-        )
-        self._scan_heights[r] = scan_z
-        s.base_height[r] = qpos[:, 2] - base_z
+        scan_x, scan_y = scan_points(qpos[:, 0:3], quat)
+        px = np.concatenate([qpos[:, 0:1], wheel_pos[:, :, 0], scan_x], axis=1)
+        py = np.concatenate([qpos[:, 1:2], wheel_pos[:, :, 1], scan_y], axis=1)
+        heights = self.terrain.height_at(px, py, r)
+        self._scan_heights[r] = heights[:, 3:]
+        s.base_height[r] = qpos[:, 2] - heights[:, 0]
         s.q[r] = qpos[:, self._jq]
         s.qd[r] = qvel[:, self._jv]
         s.wheel_vel[r] = 0.0 if ids is not None else (wheel_pos - s.wheel_pos) / dt
@@ -460,9 +510,16 @@ class ClimbEnv:
         else:
             s.first_contact[r], s.air_time[r] = False, 0.0
         s.wheel_contact[r] = contact
-        s.wheel_clearance[r] = wheel_pos[:, :, 2] - self.spec.wheel_radius - wheel_z
+        s.wheel_clearance[r] = wheel_pos[:, :, 2] - self.spec.wheel_radius - heights[:, 1:3]
         body = self._body_sensor[:, None] + np.arange(3)[None, :]
         s.penalised_contact[r] = np.linalg.norm(self.sensordata[r][:, body], axis=2)
+        self._read_commands_and_lifts(avg_force, ids)
+
+    def _read_commands_and_lifts(self, avg_force: np.ndarray, ids: np.ndarray | None) -> None:
+        """The commands (heading control), the trigger's lifts and the feedforward targets."""
+        s = self.state
+        r = slice(None) if ids is None else ids
+        quat = s.base_quat[r]
         c = self.config.commands
         if c.heading is not None:
             w, x, y, z = quat.T

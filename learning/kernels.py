@@ -4,11 +4,14 @@ The env's Python work is a few thousand small numpy calls per policy step; at 25
 call overhead, not their arithmetic, is what sits beside the physics (docs/EXPERIMENTS.md,
 ``ctbc bench env``). These kernels do the same arithmetic in one call per step. Each computes
 exactly what its reference does, operation for operation and without fast-math, so results are
-bitwise equal (tests/learning/test_kernels.py); the numpy versions stay as the readable
-definition and the reference.
+bitwise equal except where noted (tests/learning/test_terrain_batch.py, test_rewards.py,
+test_env.py); the numpy versions stay as the readable definition and the reference.
 
 - :func:`terrain_heights`: :meth:`learning.terrain_batch.BatchTerrain.height_at` for the
   base, both wheels and the 77 height-scan points of :func:`learning.observations.scan_points`.
+- :func:`reward_terms`: the 30 terms of :data:`learning.rewards.REWARD_TERMS`, weighted and
+  summed (equal to rounding: numba's ``exp`` differs from numpy's in the last bit now and then).
+- :func:`read_state`: the kinematics and contact part of ``ClimbEnv._read_state``.
 
 Compiled on first use and cached on disk next to this file (``cache=True``), so a process pays
 the compile (a few seconds) once per installation.
@@ -421,3 +424,96 @@ def reward_terms(
             acc_total += t[k]
         total[i] = acc_total
     return out, total
+
+
+@numba.njit(cache=True, nogil=True)
+def _rotate_inverse(
+    qw: float, ux: float, uy: float, uz: float, v0: float, v1: float, v2: float
+) -> tuple[float, float, float]:
+    """``env_state.quat_rotate_inverse`` for one quaternion and vector, operation for operation."""
+    t0 = 2.0 * (uy * v2 - uz * v1)
+    t1 = 2.0 * (uz * v0 - ux * v2)
+    t2 = 2.0 * (ux * v1 - uy * v0)
+    return (
+        v0 - qw * t0 + (uy * t2 - uz * t1),
+        v1 - qw * t1 + (uz * t0 - ux * t2),
+        v2 - qw * t2 + (ux * t1 - uy * t0),
+    )
+
+
+@numba.njit(cache=True, nogil=True)
+def read_state(
+    rows: np.ndarray,
+    qpos: np.ndarray,
+    qvel: np.ndarray,
+    xpos: np.ndarray,
+    sensordata: np.ndarray,
+    jq: np.ndarray,
+    jv: np.ndarray,
+    wheel_body: np.ndarray,
+    wheel_sensor: np.ndarray,
+    body_sensor: np.ndarray,
+    dt: float,
+    after_step: bool,
+    base_pos: np.ndarray,
+    base_quat: np.ndarray,
+    base_lin_vel: np.ndarray,
+    base_ang_vel: np.ndarray,
+    projected_gravity: np.ndarray,
+    q: np.ndarray,
+    qd: np.ndarray,
+    wheel_pos: np.ndarray,
+    wheel_vel: np.ndarray,
+    wheel_force: np.ndarray,
+    wheel_contact: np.ndarray,
+    first_contact: np.ndarray,
+    air_time: np.ndarray,
+    penalised_contact: np.ndarray,
+) -> None:
+    """The kinematic part of ``ClimbEnv._read_state`` for envs ``rows``, written in place.
+
+    Reads the live MuJoCo views (``qpos`` (N, nq), ``qvel`` (N, nv), ``xpos`` (N, nbody, 3),
+    ``sensordata`` (N, nsensordata)) at the env's addresses (``jq``/``jv`` the 8 joints' qpos and
+    dof addresses, ``wheel_body`` the wheel bodies, ``wheel_sensor``/``body_sensor`` the first
+    index of each 3-vector contact force sensor) and fills the ``EnvState`` arrays named after
+    its fields. ``after_step``: wheel velocity from the last policy step's wheel positions and the
+    air-time bookkeeping (a step); otherwise zero velocity and air time (a reset).
+    """
+    for i in range(rows.shape[0]):
+        e = rows[i]
+        qw, ux, uy, uz = qpos[e, 3], qpos[e, 4], qpos[e, 5], qpos[e, 6]
+        for c in range(3):
+            base_pos[e, c] = qpos[e, c]
+            base_ang_vel[e, c] = qvel[e, 3 + c]
+        base_quat[e, 0], base_quat[e, 1], base_quat[e, 2], base_quat[e, 3] = qw, ux, uy, uz
+        v = _rotate_inverse(qw, ux, uy, uz, qvel[e, 0], qvel[e, 1], qvel[e, 2])
+        base_lin_vel[e, 0], base_lin_vel[e, 1], base_lin_vel[e, 2] = v
+        g = _rotate_inverse(qw, ux, uy, uz, 0.0, 0.0, -1.0)
+        projected_gravity[e, 0], projected_gravity[e, 1], projected_gravity[e, 2] = g
+        for j in range(8):
+            q[e, j] = qpos[e, jq[j]]
+            qd[e, j] = qvel[e, jv[j]]
+        for w in range(2):
+            for c in range(3):
+                p = xpos[e, wheel_body[w], c]
+                wheel_vel[e, w, c] = (p - wheel_pos[e, w, c]) / dt if after_step else 0.0
+                wheel_pos[e, w, c] = p
+            fx = sensordata[e, wheel_sensor[w]]
+            fy = sensordata[e, wheel_sensor[w] + 1]
+            fz = sensordata[e, wheel_sensor[w] + 2]
+            wheel_force[e, w, 0], wheel_force[e, w, 1], wheel_force[e, w, 2] = fx, fy, fz
+            contact = np.sqrt(fx * fx + fy * fy + fz * fz) > 1.0
+            if after_step:
+                # air_time keeps the finished air phase on the touchdown step (the feet-air-time
+                # reward reads it); the env zeroes it after the rewards.
+                first_contact[e, w] = contact and air_time[e, w] > 0
+                if not contact:
+                    air_time[e, w] = air_time[e, w] + dt
+            else:
+                first_contact[e, w] = False
+                air_time[e, w] = 0.0
+            wheel_contact[e, w] = contact
+        for b in range(body_sensor.shape[0]):
+            a = body_sensor[b]
+            fx, fy, fz = sensordata[e, a], sensordata[e, a + 1], sensordata[e, a + 2]
+            penalised_contact[e, b] = np.sqrt(fx * fx + fy * fy + fz * fz)

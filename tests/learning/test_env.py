@@ -415,3 +415,37 @@ def test_finished_stairs_episodes_are_counted_with_those_that_passed() -> None:
     keep = (1.0 - 1.0 / STAIRS_WINDOW) ** 4
     assert vec.stairs_pass_rate == pytest.approx((1.0 - keep) * 0.25)
     assert extras["log"]["/terrain/stairs_pass_rate"] == vec.stairs_pass_rate
+
+
+def test_compiled_state_read_equals_the_numpy_reference_bit_for_bit() -> None:
+    """ClimbEnv._read_state (compiled loops) == _read_state_reference (numpy), every field."""
+    n = 12
+    config = EnvConfig(
+        num_envs=n,
+        terrain=TerrainConfig(max_init_level=9, weights=(0.4, 0.2, 0.3, 0.1)),
+        commands=CommandConfig(heading=(-0.5, 0.5)),
+    )
+    env = make_env(SPEC, config)
+    rng = np.random.default_rng(5)
+    fields = [f.name for f in dataclasses.fields(env.state) if f.name not in ("dt", "k_ff")]
+    avg = rng.normal(size=(n, 2, 3))
+    checked_contact = False
+    for step in range(60):
+        env.step(_actions(rng, n))
+        if step % 10 != 9:
+            continue
+        for ids in (None, np.array([2, 7, 11])):  # a step's read, and a reset's
+            before = {name: getattr(env.state, name).copy() for name in fields}
+            scan_before = env._scan_heights.copy()
+            env._read_state(avg, ids)
+            fast = {name: getattr(env.state, name).copy() for name in fields}
+            fast_scan = env._scan_heights.copy()
+            for name in fields:  # the same starting state for the reference
+                getattr(env.state, name)[...] = before[name]
+            env._scan_heights[...] = scan_before
+            env._read_state_reference(avg, ids)
+            for name in fields:
+                np.testing.assert_array_equal(fast[name], getattr(env.state, name), err_msg=name)
+            np.testing.assert_array_equal(fast_scan, env._scan_heights)
+            checked_contact |= bool(env.state.wheel_contact.any() and (env._scan_heights > 0).any())
+    assert checked_contact  # not vacuous: wheels on the ground, raised terrain in the scans
