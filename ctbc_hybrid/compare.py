@@ -240,7 +240,7 @@ def new_run_configs(plan: RunPlan, settings: CompareSettings) -> tuple[Any, Any]
         num_envs=settings.envs,
         seed=plan.seed,
         terrain=TerrainConfig(weights=settings.terrain_weights),
-        rewards=reward_config(list(settings.reward_overrides)),
+        rewards=reward_config(list(settings.reward_overrides), settings.spec),
     )
     return override_env_config(env_config, settings.env_overrides), train_config
 

@@ -24,6 +24,7 @@ import dataclasses
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -36,6 +37,9 @@ from learning.env_state import (
 )
 from models.errors import InvalidValueError
 from models.names import LEG_JOINT_KINDS, SIDES, side_range
+
+if TYPE_CHECKING:
+    from models.robot_spec import RobotSpec
 
 # Fixed numbers of the paper's formulas (Table II).
 TRACKING_SHARPNESS = 20.0  # exp(-20 e^2) velocity kernels, exp(-20 |e|) for yaw
@@ -160,6 +164,43 @@ class RewardConfig:
         if not all(lo < hi for lo, hi in zip(self.leg_lower, self.leg_upper, strict=True)):
             raise InvalidValueError("leg_lower", self.leg_lower, "< leg_upper per joint", "swap")
 
+    @classmethod
+    def for_robot(cls, spec: RobotSpec, **changes: Any) -> RewardConfig:
+        """Table II's config with its robot-dependent parameters fitted to ``spec``.
+
+        The defaults are Tron1's (see the attributes). For another robot, or Tron1 with other
+        links or masses, they scale with it, so the paper's shaping means the same thing:
+
+        - ``base_height_target``: x (standing height / Tron1's standing height);
+        - ``feet_distance_min``/``max``: x (lateral wheel spacing at the default pose / Tron1's);
+        - ``feet_contact_force_max``: x (total mass / Tron1's), about one weight either way;
+        - ``leg_lower``/``leg_upper``: the spec's joint ranges (right leg mirrored).
+
+        For the ``tron1`` preset every ratio is exactly 1 and the result is the default config.
+        ``changes`` (``--reward FIELD=VALUE``) are applied last.
+        """
+        from models.presets import get_robot
+
+        reference = get_robot("tron1")
+        height = _standing(spec) / _standing(reference)
+        width = _wheel_spacing(spec) / _wheel_spacing(reference)
+        mass = spec.total_mass / reference.total_mass
+        base = cls()
+        ranges = [
+            side_range(kind, side, getattr(spec, f"{kind}_range"))
+            for side in SIDES
+            for kind in LEG_JOINT_KINDS
+        ]
+        fitted: dict[str, Any] = {
+            "base_height_target": base.base_height_target * height,
+            "feet_distance_min": base.feet_distance_min * width,
+            "feet_distance_max": base.feet_distance_max * width,
+            "feet_contact_force_max": base.feet_contact_force_max * mass,
+            "leg_lower": tuple(lo for lo, _ in ranges),
+            "leg_upper": tuple(hi for _, hi in ranges),
+        }
+        return cls(**{**fitted, **changes})
+
     def potentials(self, state: EnvState) -> np.ndarray:
         """:func:`tracking_potentials` with this config's kernel sharpness."""
         return tracking_potentials(state, self.tracking_sharpness, self.yaw_tracking_sharpness)
@@ -167,6 +208,22 @@ class RewardConfig:
     def stage2(self) -> RewardConfig:
         """This config with the "same foot x position" weight of the paper's Stage II."""
         return dataclasses.replace(self, same_foot_x_position=STAGE2_SAME_FOOT_X)
+
+
+def _standing(spec: RobotSpec) -> float:
+    from models.kinematic_tree import standing_height
+
+    return standing_height(spec)
+
+
+def _wheel_spacing(spec: RobotSpec) -> float:
+    """Lateral distance between the wheel centres at the default pose [m]."""
+    from models import names
+    from models.kinematic_tree import body_poses, default_joint_angles, robot_tree
+
+    poses = body_poses(robot_tree(spec), default_joint_angles(spec))
+    left, right = (poses[names.link_name("wheel", side)][1] for side in SIDES)
+    return float(left[1] - right[1])
 
 
 def tracking_potentials(

@@ -158,8 +158,8 @@ def numeric_overrides(
     return values
 
 
-def reward_config(items: list[str]) -> Any:
-    """A ``RewardConfig`` with ``FIELD=VALUE`` overrides (numbers only).
+def reward_config(items: list[str], spec: Any) -> Any:
+    """``RewardConfig.for_robot(spec)`` with ``FIELD=VALUE`` overrides (numbers only).
 
     Raises:
         InvalidValueError: An unknown field (with the closest names) or a value that is not a
@@ -170,7 +170,7 @@ def reward_config(items: list[str]) -> Any:
     values = numeric_overrides(
         RewardConfig, items, "--reward", ("leg_lower", "leg_upper"), "learning/rewards.py"
     )
-    return RewardConfig(**values)
+    return RewardConfig.for_robot(spec, **values)
 
 
 #: TrainConfig fields that ``--ppo`` may not set: they have their own flags, or they shape the
@@ -219,7 +219,7 @@ def run(args: argparse.Namespace) -> int:
         seed=args.seed,
         stage2=args.stage2,
         terrain=TerrainConfig(weights=terrain_weights(args.terrain)),
-        rewards=reward_config(args.reward),
+        rewards=reward_config(args.reward, spec),
     )
     env_config = override_env_config(env_config, args.env_overrides)
     if args.resume:

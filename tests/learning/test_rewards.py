@@ -430,3 +430,18 @@ def test_tracking_sharpness_sets_the_kernel_of_terms_and_potentials():
     assert term("ang_vel_tracking", state, yaw)[0] == pytest.approx(math.exp(-2.0))
     assert term("lin_vel_tracking_x", state, yaw)[0] == pytest.approx(1.0)
     assert yaw.potentials(state)[0, 2] == pytest.approx(math.exp(-2.0))
+
+
+def test_for_robot_is_the_default_for_tron1_and_scales_for_r0():
+    from models.presets import get_robot
+
+    assert RewardConfig.for_robot(get_robot("tron1")) == CFG
+    r0 = get_robot("r0")  # 65 kg, wheels 0.40 m apart (Tron1: 22.3 kg, 0.297 m)
+    config = RewardConfig.for_robot(r0, feet_clearance_max=0.2)
+    assert config.feet_contact_force_max == pytest.approx(CFG.feet_contact_force_max * 65 / 22.263)
+    assert config.feet_distance_min < 0.40 < config.feet_distance_max  # r0's own stance inside
+    assert not CFG.feet_distance_min < 0.40 < CFG.feet_distance_max  # Tron1's band excludes it
+    assert config.feet_clearance_max == 0.2  # overrides come last
+    lower = get_robot("tron1", hip_range=(-0.5, 1.0))
+    assert RewardConfig.for_robot(lower).leg_lower[1] == -0.5
+    assert RewardConfig.for_robot(lower).leg_upper[4] == 0.5  # the right hip mirrored
