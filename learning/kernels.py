@@ -12,6 +12,7 @@ test_env.py); the numpy versions stay as the readable definition and the referen
 - :func:`reward_terms`: the 30 terms of :data:`learning.rewards.REWARD_TERMS`, weighted and
   summed (equal to rounding: numba's ``exp`` differs from numpy's in the last bit now and then).
 - :func:`read_state`: the kinematics and contact part of ``ClimbEnv._read_state``.
+- :func:`fit_bounds`: ``BatchTerrain.refresh_bounds``, the collision bounds a reset refits.
 
 Compiled on first use and cached on disk next to this file (``cache=True``), so a process pays
 the compile (a few seconds) once per installation.
@@ -517,3 +518,79 @@ def read_state(
             a = body_sensor[b]
             fx, fy, fz = sensordata[e, a], sensordata[e, a + 1], sensordata[e, a + 2]
             penalised_contact[e, b] = np.sqrt(fx * fx + fy * fy + fz * fz)
+
+
+@numba.njit(cache=True, nogil=True)
+def _minimum(a: float, b: float) -> float:
+    """np.minimum: NaN if either is NaN."""
+    if a != a or b != b:
+        return np.nan
+    return a if a <= b else b
+
+
+@numba.njit(cache=True, nogil=True)
+def _maximum(a: float, b: float) -> float:
+    """np.maximum: NaN if either is NaN."""
+    if a != a or b != b:
+        return np.nan
+    return a if a >= b else b
+
+
+@numba.njit(cache=True, nogil=True)
+def fit_bounds(
+    rows: np.ndarray,
+    geom_pos: np.ndarray,
+    geom_size: np.ndarray,
+    geom_quat: np.ndarray,
+    leaves: np.ndarray,
+    leaf_geoms: np.ndarray,
+    inner: np.ndarray,
+    children: np.ndarray,
+    pad: float,
+    bvh_aabb: np.ndarray,
+) -> None:
+    """``BatchTerrain.refresh_bounds`` for envs ``rows``: box leaves, then unions, in place.
+
+    Args:
+        rows: (k,) env indices.
+        geom_pos: (N, ngeom, 3) per-simulation geom positions [m].
+        geom_size: (N, ngeom, 3) box half sizes [m].
+        geom_quat: (N, ngeom, 4) orientations (w, x, y, z).
+        leaves: (L,) bounding-volume nodes of the terrain boxes.
+        leaf_geoms: (L,) their geoms.
+        inner: (M,) inner nodes, deepest first (a node after its children).
+        children: (M, 2) their children.
+        pad: Slack added to every box's half extent [m].
+        bvh_aabb: (N, nbvh, 6) centre and half extent per node, written.
+    """
+    for i in range(rows.shape[0]):
+        e = rows[i]
+        for n in range(leaves.shape[0]):
+            g = leaf_geoms[n]
+            qw, qx = geom_quat[e, g, 0], geom_quat[e, g, 1]
+            qy, qz = geom_quat[e, g, 2], geom_quat[e, g, 3]
+            norm = np.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
+            w, x, y, z = qw / norm, qx / norm, qy / norm, qz / norm
+            r00, r01, r02 = 1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)
+            r10, r11, r12 = 2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)
+            r20, r21, r22 = 2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)
+            sx, sy, sz = geom_size[e, g, 0], geom_size[e, g, 1], geom_size[e, g, 2]
+            node = leaves[n]
+            for c in range(3):
+                bvh_aabb[e, node, c] = geom_pos[e, g, c]
+            bvh_aabb[e, node, 3] = abs(r00) * sx + abs(r01) * sy + abs(r02) * sz + pad
+            bvh_aabb[e, node, 4] = abs(r10) * sx + abs(r11) * sy + abs(r12) * sz + pad
+            bvh_aabb[e, node, 5] = abs(r20) * sx + abs(r21) * sy + abs(r22) * sz + pad
+        for m in range(inner.shape[0]):
+            a, b, node = children[m, 0], children[m, 1], inner[m]
+            for c in range(3):
+                lo = _minimum(
+                    bvh_aabb[e, a, c] - bvh_aabb[e, a, 3 + c],
+                    bvh_aabb[e, b, c] - bvh_aabb[e, b, 3 + c],
+                )
+                hi = _maximum(
+                    bvh_aabb[e, a, c] + bvh_aabb[e, a, 3 + c],
+                    bvh_aabb[e, b, c] + bvh_aabb[e, b, 3 + c],
+                )
+                bvh_aabb[e, node, c] = (lo + hi) / 2
+                bvh_aabb[e, node, 3 + c] = (hi - lo) / 2

@@ -241,6 +241,10 @@ class BatchTerrain:
             (inner[depth == d], model.bvh_child[inner[depth == d]].astype(np.int64))
             for d in sorted(set(depth.tolist()), reverse=True)
         ]
+        # The same, flattened for the compiled fit (a node after its children).
+        levels = self._bvh_levels or [(np.zeros(0, np.int64), np.zeros((0, 2), np.int64))]
+        self._bvh_inner = np.concatenate([lv for lv, _ in levels]).astype(np.int64)
+        self._bvh_children = np.concatenate([ch for _, ch in levels]).astype(np.int64)
         self.bvh_aabb = batch.expand("bvh_aabb")
         self.refresh_bounds(np.arange(self.num_envs))
 
@@ -257,6 +261,26 @@ class BatchTerrain:
         ``bvh_aabb`` (``DomainRandomizer.sample`` writes the compiled ones back after
         ``mj_setConst``; :meth:`learning.env.ClimbEnv._reset_envs` calls this next).
         """
+        from learning.kernels import fit_bounds
+
+        ids = np.asarray(ids, dtype=np.int64)
+        if ids.size == 0:
+            return
+        fit_bounds(
+            ids,
+            self.geom_pos,
+            self.geom_size,
+            self.geom_quat,
+            self._bvh_leaves,
+            self._bvh_geoms,
+            self._bvh_inner,
+            self._bvh_children,
+            BOUND_PAD,
+            self.bvh_aabb,
+        )
+
+    def _refresh_bounds_reference(self, ids: np.ndarray) -> None:
+        """:meth:`refresh_bounds` as numpy expressions (the definition; for tests)."""
         ids = np.asarray(ids, dtype=np.int64)
         if ids.size == 0:
             return

@@ -161,6 +161,7 @@ def run_env_bench(args: argparse.Namespace) -> int:
         env_time += time.perf_counter() - start
         resets += int(done.sum())
     env.batch = recorder.batch
+    env_time -= recorder.record_s
     replay_time = recorder.replay()
     start = time.perf_counter()
     for _ in range(args.steps):
@@ -188,6 +189,7 @@ def run_env_bench(args: argparse.Namespace) -> int:
         "env_steps_per_s": round(env_sps, 1),
         "raw_physics_steps_per_s": round(replay_sps, 1),
         "raw_physics_baseline": "the env's own physics calls replayed from their recorded states",
+        "recording_s_excluded": round(recorder.record_s, 4),
         "free_run_physics_steps_per_s": round(raw_sps, 1),
         "single_sim_steps_per_s": round(n_single / single_time, 1),
         "ratio": round(env_sps * config.decimation / replay_sps, 3),
@@ -252,10 +254,17 @@ class PhysicsRecorder:
         self._views = {name: batch.bind(name) for name in self.FIELDS}
         self._calls: list[tuple[dict[str, Any], dict[str, Any]]] = []
         self.physics_steps = 0
+        #: Seconds spent copying states: the benchmark's own work inside the env's step,
+        #: subtracted from the env's time.
+        self.record_s = 0.0
 
     def step(self, **kwargs: Any) -> Any:
         """Record the state, then step the real batch."""
+        import time
+
+        start = time.perf_counter()
         self._calls.append(({k: v.copy() for k, v in self._views.items()}, kwargs))
+        self.record_s += time.perf_counter() - start
         self.physics_steps += kwargs.get("nstep", 1) * self.batch.nsim
         return self.batch.step(**kwargs)
 

@@ -182,6 +182,8 @@ def test_bench_env_replays_the_envs_own_physics_as_its_baseline(capsys) -> None:
     assert abs(report["ratio"] - expected) < 2e-3
     # The env step contains the same physics plus more, so it cannot be much faster.
     assert 0 < report["ratio"] < 1.5 and report["free_run_physics_steps_per_s"] > 0
+    # The benchmark's own state copies are timed apart and left out of the env's time.
+    assert report["recording_s_excluded"] > 0
 
 
 def test_bench_env_can_drive_the_shipped_policys_training_env(capsys) -> None:

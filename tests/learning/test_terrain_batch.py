@@ -488,3 +488,27 @@ def test_compiled_state_heights_equal_the_numpy_query_bitwise(kinds: str) -> Non
             np.testing.assert_array_equal(scan, expected[:, 3:])
     if kinds != "flat":  # not vacuous: the points found raised ground
         assert (expected > 0).any()
+
+
+def test_compiled_bounds_fit_equals_the_numpy_reference_bitwise() -> None:
+    """learning.kernels.fit_bounds (refresh_bounds) == _refresh_bounds_reference, every node."""
+    terrain, _, _ = _build(TerrainConfig(obstacle_count=8))
+    rng = np.random.default_rng(8)
+    ids = np.arange(N)
+    placements = [
+        lambda: terrain.sample(ids, rng, refresh=False),
+        lambda: terrain.set_open_stairs(ids, np.full(N, 0.16), np.full(N, 0.3), np.full(N, 1.5)),
+        lambda: terrain.set_hole(ids, np.full(N, 0.10)),
+    ]
+    for place in placements:
+        for rows in (ids, np.array([5, 0, 3])):
+            terrain.level[:] = rng.integers(0, 10, N)
+            place()
+            terrain.bvh_aabb[...] = rng.normal(size=terrain.bvh_aabb.shape)  # stale bounds
+            start = terrain.bvh_aabb.copy()
+            terrain.refresh_bounds(rows)
+            fast = terrain.bvh_aabb.copy()
+            terrain.bvh_aabb[...] = start
+            terrain._refresh_bounds_reference(rows)
+            np.testing.assert_array_equal(fast, terrain.bvh_aabb)
+            assert not np.array_equal(fast, start)  # not vacuous: it wrote the nodes
