@@ -189,7 +189,7 @@ def run_env_bench(args: argparse.Namespace) -> int:
         "env_steps_per_s": round(env_sps, 1),
         "raw_physics_steps_per_s": round(replay_sps, 1),
         "raw_physics_baseline": "the env's own physics calls replayed from their recorded states",
-        "recording_s_excluded": round(recorder.record_s, 4),
+        "recording_s_excluded": round(recorder.record_s, 6),
         "free_run_physics_steps_per_s": round(raw_sps, 1),
         "single_sim_steps_per_s": round(n_single / single_time, 1),
         "ratio": round(env_sps * config.decimation / replay_sps, 3),

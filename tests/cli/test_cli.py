@@ -175,7 +175,7 @@ def test_bench_train_prints_samples_per_second_with_a_baseline(capsys) -> None:
 
 
 def test_bench_env_replays_the_envs_own_physics_as_its_baseline(capsys) -> None:
-    code, out, _ = run(capsys, "bench", "env", "--envs", "8", "--steps", "5", "--threads", "1")
+    code, out, _ = run(capsys, "bench", "env", "--envs", "8", "--steps", "30", "--threads", "1")
     report = json.loads(out)
     assert code == 0 and report["threads"] == 1 and report["decimation"] == 4
     expected = report["env_steps_per_s"] * 4 / report["raw_physics_steps_per_s"]
