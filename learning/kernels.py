@@ -209,7 +209,7 @@ REWARD_TERM_ORDER = (
     "feet_contact_forces",
     "dof_pos_limits",
 )
-#: Indices of :data:`REWARD_PARAMS` entries in the ``params`` vector of :func:`reward_terms`.
+#: The entries of :func:`reward_terms`' ``params`` vector, in order.
 REWARD_PARAMS = (
     "tracking_sharpness",
     "yaw_tracking_sharpness",
@@ -233,6 +233,21 @@ REWARD_PARAMS = (
 _LEG = (0, 1, 2, 4, 5, 6)  # env_state.LEG_INDEX
 _WHEEL = (3, 7)  # env_state.WHEEL_INDEX
 _HIP_KNEE = ((1, 2), (5, 6))  # env_state.HIP_KNEE_INDEX
+
+
+@numba.njit(cache=True, nogil=True)
+def _rotate_inverse(
+    qw: float, ux: float, uy: float, uz: float, v0: float, v1: float, v2: float
+) -> tuple[float, float, float]:
+    """``env_state.quat_rotate_inverse`` for one quaternion and vector, operation for operation."""
+    t0 = 2.0 * (uy * v2 - uz * v1)
+    t1 = 2.0 * (uz * v0 - ux * v2)
+    t2 = 2.0 * (ux * v1 - uy * v0)
+    return (
+        v0 - qw * t0 + (uy * t2 - uz * t1),
+        v1 - qw * t1 + (uz * t0 - ux * t2),
+        v2 - qw * t2 + (ux * t1 - uy * t0),
+    )
 
 
 @numba.njit(cache=True, nogil=True)
@@ -356,16 +371,15 @@ def reward_terms(
             opposite_wheel += max(0.0, -cmd_sign * wheel_speed)
             fz += wheel_force[i, w, 2]
             # Wheel centre in the base frame (env_state.quat_rotate_inverse).
-            qw, ux, uy, uz = base_quat[i, 0], base_quat[i, 1], base_quat[i, 2], base_quat[i, 3]
-            v0 = wheel_pos[i, w, 0] - base_pos[i, 0]
-            v1 = wheel_pos[i, w, 1] - base_pos[i, 1]
-            v2 = wheel_pos[i, w, 2] - base_pos[i, 2]
-            t0 = 2.0 * (uy * v2 - uz * v1)
-            t1 = 2.0 * (uz * v0 - ux * v2)
-            t2 = 2.0 * (ux * v1 - uy * v0)
-            feet[w, 0] = v0 - qw * t0 + (uy * t2 - uz * t1)
-            feet[w, 1] = v1 - qw * t1 + (uz * t0 - ux * t2)
-            feet[w, 2] = v2 - qw * t2 + (ux * t1 - uy * t0)
+            feet[w, 0], feet[w, 1], feet[w, 2] = _rotate_inverse(
+                base_quat[i, 0],
+                base_quat[i, 1],
+                base_quat[i, 2],
+                base_quat[i, 3],
+                wheel_pos[i, w, 0] - base_pos[i, 0],
+                wheel_pos[i, w, 1] - base_pos[i, 1],
+                wheel_pos[i, w, 2] - base_pos[i, 2],
+            )
         t[7] = active * air
         t[8] = active * number
         t[9] = active * clear
@@ -425,21 +439,6 @@ def reward_terms(
             acc_total += t[k]
         total[i] = acc_total
     return out, total
-
-
-@numba.njit(cache=True, nogil=True)
-def _rotate_inverse(
-    qw: float, ux: float, uy: float, uz: float, v0: float, v1: float, v2: float
-) -> tuple[float, float, float]:
-    """``env_state.quat_rotate_inverse`` for one quaternion and vector, operation for operation."""
-    t0 = 2.0 * (uy * v2 - uz * v1)
-    t1 = 2.0 * (uz * v0 - ux * v2)
-    t2 = 2.0 * (ux * v1 - uy * v0)
-    return (
-        v0 - qw * t0 + (uy * t2 - uz * t1),
-        v1 - qw * t1 + (uz * t0 - ux * t2),
-        v2 - qw * t2 + (ux * t1 - uy * t0),
-    )
 
 
 @numba.njit(cache=True, nogil=True)

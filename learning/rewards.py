@@ -179,10 +179,11 @@ class RewardConfig:
         For the ``tron1`` preset every ratio is exactly 1 and the result is the default config.
         ``changes`` (``--reward FIELD=VALUE``) are applied last.
         """
+        from models.kinematic_tree import standing_height
         from models.presets import get_robot
 
         reference = get_robot("tron1")
-        height = _standing(spec) / _standing(reference)
+        height = standing_height(spec) / standing_height(reference)
         width = _wheel_spacing(spec) / _wheel_spacing(reference)
         mass = spec.total_mass / reference.total_mass
         base = cls()
@@ -208,12 +209,6 @@ class RewardConfig:
     def stage2(self) -> RewardConfig:
         """This config with the "same foot x position" weight of the paper's Stage II."""
         return dataclasses.replace(self, same_foot_x_position=STAGE2_SAME_FOOT_X)
-
-
-def _standing(spec: RobotSpec) -> float:
-    from models.kinematic_tree import standing_height
-
-    return standing_height(spec)
 
 
 def _wheel_spacing(spec: RobotSpec) -> float:
@@ -411,8 +406,13 @@ LIFTING_TERMS: tuple[str, ...] = (
 )
 
 
-def _kernel_constants(config: RewardConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``(params, leg_lower, leg_upper)`` of :func:`learning.kernels.reward_terms`."""
+def _kernel_constants(
+    config: RewardConfig,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``(params, leg_lower, leg_upper, weights)`` of :func:`learning.kernels.reward_terms`.
+
+    ``weights`` in :data:`REWARD_TERMS` order, before the penalty scale; built once per config.
+    """
     cached = _KERNEL_CONSTANTS.get(config)
     if cached is None:
         from learning.kernels import REWARD_PARAMS
@@ -428,12 +428,13 @@ def _kernel_constants(config: RewardConfig) -> tuple[np.ndarray, np.ndarray, np.
         }
         values = [fixed[name] if name in fixed else getattr(config, name) for name in REWARD_PARAMS]
         params = np.array([np.nan if v is None else float(v) for v in values])
-        cached = (params, np.array(config.leg_lower), np.array(config.leg_upper))
+        weights = np.array([getattr(config, name) for name in REWARD_TERMS], dtype=float)
+        cached = (params, np.array(config.leg_lower), np.array(config.leg_upper), weights)
         _KERNEL_CONSTANTS[config] = cached
     return cached
 
 
-_KERNEL_CONSTANTS: dict[RewardConfig, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+_KERNEL_CONSTANTS: dict[RewardConfig, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = {}
 
 
 #: The EnvState fields :func:`learning.kernels.reward_terms` reads, in its argument order.
@@ -472,12 +473,6 @@ _BOOL_FIELDS = ("wheel_contact", "first_contact", "lifting", "lift_active")
 _FLOAT_FIELDS = tuple(name for name in _KERNEL_FIELDS if name not in _BOOL_FIELDS)
 
 
-def _weights(config: RewardConfig, penalty_scale: float) -> np.ndarray:
-    """The weights in :data:`REWARD_TERMS` order, negative ones times ``penalty_scale``."""
-    weights = np.array([getattr(config, name) for name in REWARD_TERMS], dtype=float)
-    return np.where(weights < 0, weights * penalty_scale, weights)
-
-
 def compute_rewards(
     state: EnvState, config: RewardConfig, penalty_scale: float = 1.0
 ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
@@ -504,7 +499,7 @@ def compute_rewards(
     from learning.kernels import REWARD_TERM_ORDER, reward_terms
 
     _pb(state, 0)  # the potentials' shape check
-    params, lower, upper = _kernel_constants(config)
+    params, lower, upper, weights = _kernel_constants(config)
     f, b = _FLOAT_FIELDS, _BOOL_FIELDS
     arrays = {name: np.ascontiguousarray(getattr(state, name), dtype=float) for name in f}
     arrays.update({name: np.ascontiguousarray(getattr(state, name), dtype=bool) for name in b})
@@ -515,7 +510,7 @@ def compute_rewards(
         lower,
         upper,
         float(config.soft_dof_pos_limit),
-        _weights(config, penalty_scale),
+        np.where(weights < 0, weights * penalty_scale, weights),  # penalties scaled
     )
     return total, {name: weighted[:, k] for k, name in enumerate(REWARD_TERM_ORDER)}
 
