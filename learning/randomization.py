@@ -60,6 +60,8 @@ ROWS = (
     "default_dof_pos",
     "step_delay",
 )
+#: Rows that :attr:`RandomizationConfig.hard_share` can draw from their ``hard_<row>_range``.
+HARD_ROWS = ("friction", "restitution")
 #: Physical limits of the ranges: a factor, friction or delay below 0 and a restitution above 1
 #: mean nothing.
 _LIMITS = {row: (0.0, np.inf) for row in ("kp_factor", "kd_factor", "friction", "inertia")}
@@ -98,6 +100,13 @@ class RandomizationConfig:
         step_delay: Delay actions by ``step_delay_range`` [s], in whole physics steps.
         push: Push every ``push_interval`` [s] since reset with an xy velocity of up to
             ``push_velocity`` [m/s] in norm.
+        hard_share: Share of draws [0, 1] whose wheel friction and restitution come from
+            ``hard_friction_range`` and ``hard_restitution_range`` instead (a training option
+            that oversamples the corner where climbing fails: slippery, bouncy wheels; not in
+            the paper). 0, the default, is the table's uniform draw and draws nothing extra, so
+            every seed's samples stay as they were.
+        hard_friction_range: Friction of the oversampled draws [-].
+        hard_restitution_range: Restitution of the oversampled draws [-].
     """
 
     enabled: bool = True
@@ -127,16 +136,22 @@ class RandomizationConfig:
     push: bool = True
     push_interval: float = 8.0
     push_velocity: float = 1.0
+    hard_share: float = 0.0
+    hard_friction_range: Range = (0.2, 0.5)
+    hard_restitution_range: Range = (0.0, 1.0)
 
     def __post_init__(self) -> None:
         ranges = {row: getattr(self, f"{row}_range") for row in ROWS if row != "com_shift"}
         ranges |= {f"com_shift[{i}]": r for i, r in enumerate(self.com_shift_range)}
+        ranges |= {f"hard_{row}": getattr(self, f"hard_{row}_range") for row in HARD_ROWS}
         for row, (low, high) in ranges.items():
-            lo, hi = _LIMITS.get(row, (-np.inf, np.inf))
+            lo, hi = _LIMITS.get(row.removeprefix("hard_"), (-np.inf, np.inf))
             if not lo <= low <= high <= hi:
                 raise InvalidValueError(f"{row}_range", (low, high), f"{lo} <= low <= high <= {hi}")
         if self.bounce_threshold is not None and not self.bounce_threshold >= 0:
             raise InvalidValueError("bounce_threshold", self.bounce_threshold, ">= 0 m/s or None")
+        if not 0.0 <= self.hard_share <= 1.0:
+            raise InvalidValueError("hard_share", self.hard_share, "0 <= share <= 1 (0: off)")
         if self.push_interval <= 0 or self.push_velocity < 0:
             raise InvalidValueError("push", (self.push_interval, self.push_velocity), "> 0 s, >= 0")
 
@@ -281,6 +296,13 @@ class DomainRandomizer:
         self.kd_factor[ids] = self._row("kd_factor", *cfg.kd_factor_range, (k, 8), 1.0)
         friction = self._row("friction", *cfg.friction_range, (k,), np.nan)
         restitution = self._row("restitution", *cfg.restitution_range, (k,), np.nan)
+        if cfg.hard_share > 0.0 and k:
+            hard = self.rng.random(k) < cfg.hard_share
+            for row, values in (("friction", friction), ("restitution", restitution)):
+                low, high = getattr(cfg, f"hard_{row}_range")
+                draw = self.rng.uniform(low, high, k)
+                if cfg.on(row):
+                    values[hard] = draw[hard]
         inertia = self._row("inertia", *cfg.inertia_range, (k, self._links.size), 1.0)
         self.torque_factor[ids] = self._row("motor_torque", *cfg.motor_torque_range, (k, 8), 1.0)
         tilt = self._row("imu_offset", *cfg.imu_offset_range, (k, 3), 0.0)
@@ -407,4 +429,8 @@ class DomainRandomizer:
         on = cfg.on("push")
         out["push_interval"] = cfg.push_interval if on else None
         out["push_velocity"] = cfg.push_velocity if on else None
+        if cfg.hard_share > 0.0:
+            out["hard_share"] = cfg.hard_share
+            for row in HARD_ROWS:
+                out[f"hard_{row}"] = getattr(cfg, f"hard_{row}_range") if cfg.on(row) else None
         return out

@@ -297,3 +297,32 @@ def test_to_dict_logs_the_ranges_in_force(model: mujoco.MjModel) -> None:
     assert logged["step_delay_steps"] == (0, 4)
     assert logged["push_interval"] == 8.0 and logged["push_velocity"] == 1.0
     assert logged["restitution_damping_ratio"] == (MIN_DAMPING_RATIO, pytest.approx(1.0, abs=1e-3))
+
+
+def test_hard_share_oversamples_the_slippery_bouncy_corner(model: mujoco.MjModel) -> None:
+    base = _randomizer(model, seed=7)
+    base.sample()
+    plain = _randomizer(model, RandomizationConfig(hard_share=0.0), seed=7)
+    plain.sample()
+    np.testing.assert_array_equal(plain.friction, base.friction)  # share 0 draws nothing extra
+    config = RandomizationConfig(hard_share=1.0, hard_restitution_range=(0.6, 1.0))
+    every = _randomizer(model, config, seed=7)
+    every.sample()
+    assert np.all((every.friction >= 0.2) & (every.friction <= 0.5))
+    assert np.all((every.restitution >= 0.6) & (every.restitution <= 1.0))
+    wheels = [model.geom(g).id for g in WHEELS]
+    np.testing.assert_array_equal(_fields(every, "geom_friction")[:, wheels[1], 0], every.friction)
+    np.testing.assert_array_equal(every.payload, base.payload)  # other rows keep their draws
+    half = _randomizer(model, RandomizationConfig(hard_share=0.5), seed=7)
+    half.sample()
+    outside = ~np.isclose(half.friction, base.friction)
+    assert 0 < outside.sum() < N and np.all(half.friction[outside] <= 0.5)
+    assert every.to_dict()["hard_restitution"] == (0.6, 1.0) and "hard_share" not in base.to_dict()
+    off = RandomizationConfig(hard_share=1.0, friction=False)
+    kept = _randomizer(model, off, seed=7)
+    kept.sample()
+    assert np.all(_fields(kept, "geom_friction")[:, wheels, 0] == model.geom_friction[wheels, 0])
+    with pytest.raises(InvalidValueError, match="hard_share"):
+        RandomizationConfig(hard_share=1.5)
+    with pytest.raises(InvalidValueError, match="hard_restitution"):
+        RandomizationConfig(hard_restitution_range=(0.5, 1.2))
