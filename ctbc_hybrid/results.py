@@ -11,7 +11,8 @@ the tables show. Sections:
    (:func:`learning.evaluation.randomization_sensitivity`, as ``ctbc eval --dr-rows``);
 3. flat-ground velocity tracking (:func:`learning.evaluation.evaluate_tracking`, as
    ``ctbc eval --protocol tracking``);
-4. zero-shot transfer: the same policy on other robot presets (as ``ctbc eval --robot``);
+4. zero-shot transfer: the same policy on other robot presets (as ``ctbc eval --robot``),
+   beside each robot's own policy where one is given or shipped under the robot's name;
 5. the instruction methods on the jig per robot (as ``ctbc jig compare``);
 6. the tables and figures of finished ``ctbc compare`` folders (``--compare DIR``).
 
@@ -64,7 +65,7 @@ SECTIONS = {
     "policy": "1. Shipped policy, paper protocol",
     "sensitivity": "2. Robustness by randomisation row",
     "tracking": "3. Flat-ground velocity tracking",
-    "transfer": "4. Zero-shot on other robots",
+    "transfer": "4. Other robots: zero-shot, and their own policies",
     "jig": "5. Instruction comparison on the jig",
     "compare": "6. Training comparisons (ctbc compare)",
 }
@@ -108,6 +109,9 @@ class ResultsSettings:
         seed: Seed of every evaluation.
         transfer_robots: Presets of section 4.
         transfer_heights: Step heights of section 4 [m].
+        own_policies: ``(robot, policy)`` pairs of section 4: a policy trained on that transfer
+            robot, evaluated beside the zero-shot row; empty: each transfer robot's shipped
+            policy of the same name, where there is one.
         jig_robots: Presets of section 5.
         jig_heights: Step heights of section 5, ``LO:HI:STEP`` or one number [m].
         out: The Markdown file (figures go to ``out.parent / out.stem.lower()``).
@@ -124,6 +128,7 @@ class ResultsSettings:
     seed: int = 0
     transfer_robots: tuple[str, ...] = TRANSFER_ROBOTS
     transfer_heights: tuple[float, ...] = TRANSFER_HEIGHTS
+    own_policies: tuple[tuple[str, str], ...] = ()
     jig_robots: tuple[str, ...] = JIG_ROBOTS
     jig_heights: str = JIG_HEIGHTS
     out: Path = DEFAULT_OUT
@@ -143,6 +148,7 @@ class Plan:
         policy_arg: The ``--policy`` value the commands name.
         policy_missing: Why there is no policy (when ``policy`` is ``None``).
         compare: Per compare folder: ``(dir, slug)``; figures are ``<slug>-compare_<kind>.png``.
+        own: Per transfer robot with its own policy: ``(policy argument, loaded policy)``.
         figures_dir: Folder of the figures.
         outputs: Every file this plan writes.
     """
@@ -155,6 +161,7 @@ class Plan:
     policy_arg: str = ""
     policy_missing: str = ""
     compare: list[tuple[Path, str]] = field(default_factory=list)
+    own: dict[str, tuple[str, Any]] = field(default_factory=dict)
     figures_dir: Path = Path()
     outputs: dict[str, Path] = field(default_factory=dict)
 
@@ -237,6 +244,22 @@ def plan(settings: ResultsSettings) -> Plan:
             f"no shipped policy {DEFAULT_POLICY!r} (shipped: {names}); "
             "pass --policy RUN_DIR to evaluate a run"
         )
+    own = dict(settings.own_policies)
+    for robot in own:
+        if robot not in settings.transfer_robots:
+            robots = ", ".join(settings.transfer_robots) or "none"
+            raise InvalidValueError("--own-policy", robot, f"one of --transfer-robots ({robots})")
+    if not settings.own_policies:
+        own = {r: r for r in settings.transfer_robots if policy_dir(r) is not None}
+    for robot, arg in own.items():
+        loaded = load_policy(arg)
+        if loaded.spec.name != robot:
+            raise InvalidValueError(
+                "--own-policy",
+                f"{robot}={arg}",
+                f"a policy trained on {robot} (this one was trained on {loaded.spec.name})",
+            )
+        result.own[robot] = (arg, loaded)
     seen: set[str] = set()
     for directory in settings.compare_dirs:
         directory = Path(directory)
@@ -256,7 +279,7 @@ def plan(settings: ResultsSettings) -> Plan:
     if result.policy is not None:
         outputs["policy_png"] = result.figures_dir / "policy_success.png"
         outputs["tracking_png"] = result.figures_dir / "tracking.png"
-        if _transfer_robots(result):
+        if _transfer_robots(result) or result.own:
             outputs["transfer_png"] = result.figures_dir / "transfer_success.png"
     for directory, slug in result.compare:
         for kind in COMPARE_KINDS:
@@ -610,16 +633,61 @@ def transfer_section(p: Plan, log: Log = _stderr) -> Section:
                 result=result,
             )
         )
+        if robot in p.own:
+            results.append(_own_policy_part(p, robot, section, log))
     if results:
         figure = p.outputs["transfer_png"]
         plot_success(
             results,
             figure,
-            f"{own} policy, zero-shot on other robots",
+            f"{own} policy zero-shot on other robots, and their own policies",
             paper_label="paper, CTBC on Tron1 (reference)",
         )
         section.parts[-1].markdown += "\n" + _figure("zero-shot success", figure, s.out.parent)
     return section
+
+
+def _own_policy_part(p: Plan, robot: str, section: Section, log: Log) -> tuple[str, dict[str, Any]]:
+    """Evaluate ``robot``'s own policy at the transfer heights; append its part to ``section``."""
+    from learning.evaluation import Protocol, evaluate
+    from learning.evaluation import markdown_table as success_table
+
+    s = p.settings
+    arg, policy = p.own[robot]
+    argv = ["eval", "--policy", arg, "--heights", _join(s.transfer_heights)]
+    argv += ["--envs", str(s.envs), "--seed", str(s.seed)]
+    log(f"results: {section.title}: {robot}'s own policy, {len(s.transfer_heights)} heights")
+    with _Timer() as timer:
+        protocol = dataclasses.replace(Protocol(), envs=s.envs)
+        result = evaluate(policy, s.transfer_heights, protocol, s.seed)
+        result["seed"] = s.seed
+    ins = policy.instructions["L"]
+    body = [
+        f"Policy `{arg}`, trained on `{robot}` itself with its `{ins.method}` instruction "
+        f"(planned for a {ins.step.height:g} m step at {ins.speed:g} m/s, wheel radius "
+        f"{ins.wheel_radius:g} m): {_policy_label(policy)}.",
+        "",
+        _protocol_line(result, p.json_path.name),
+        "",
+        success_table(result),
+    ]
+    provenance, missing = read_provenance(policy.run_dir)
+    if provenance is None:
+        body.append(f"Provenance: not available: {missing}.\n")
+    else:
+        body.append(provenance_markdown(provenance, str(Path(policy.run_dir) / "provenance.json")))
+    section.parts.append(
+        Part(
+            label=f"{robot}: its own policy",
+            command=_ctbc(*argv),
+            date=timer.date,
+            wall_clock_s=timer.seconds,
+            markdown="\n".join(body),
+            result=result,
+            extra={"provenance": provenance} if provenance is not None else {},
+        )
+    )
+    return f"{robot} policy on {robot}", result
 
 
 def jig_section(p: Plan, log: Log = _stderr) -> Section:

@@ -14,6 +14,7 @@ import time
 from pathlib import Path
 
 from ctbc_hybrid.commands.common import add_force_argument, check_writable
+from models.errors import InvalidValueError
 
 
 def register(commands: argparse._SubParsersAction) -> None:
@@ -77,6 +78,14 @@ def register(commands: argparse._SubParsersAction) -> None:
         help="section 4: comma-separated step heights [m]",
     )
     parser.add_argument(
+        "--own-policy",
+        action="append",
+        default=[],
+        metavar="ROBOT=POLICY",
+        help="section 4: a policy trained on a transfer robot, evaluated beside the zero-shot "
+        "row (run directory or shipped name; default: the shipped policy named as the robot)",
+    )
+    parser.add_argument(
         "--jig-robots",
         default=",".join(results.JIG_ROBOTS),
         help="section 5: comma-separated robot presets of the jig comparison",
@@ -100,6 +109,19 @@ def _names(text: str) -> tuple[str, ...]:
     return tuple(part.strip() for part in text.split(",") if part.strip())
 
 
+def _own_policies(items: list[str]) -> tuple[tuple[str, str], ...]:
+    """``ROBOT=POLICY`` pairs of ``--own-policy``."""
+    pairs = []
+    for item in items:
+        robot, sep, policy = item.partition("=")
+        if not sep or not robot.strip() or not policy.strip():
+            raise InvalidValueError(
+                "--own-policy", item, "ROBOT=POLICY", "e.g. --own-policy r0=runs/r0-c1-s0"
+            )
+        pairs.append((robot.strip(), policy.strip()))
+    return tuple(pairs)
+
+
 def run(args: argparse.Namespace) -> int:
     """Validate, refuse existing outputs without --force, compute, write, print a summary."""
     from ctbc_hybrid import results
@@ -119,6 +141,7 @@ def run(args: argparse.Namespace) -> int:
         transfer_heights=results.parse_floats(
             "--transfer-heights", args.transfer_heights, results.TRANSFER_HEIGHTS
         ),
+        own_policies=_own_policies(args.own_policy),
         jig_robots=_names(args.jig_robots),
         jig_heights=args.jig_heights,
         out=args.out,

@@ -263,6 +263,9 @@ def test_provenance_is_printed_verbatim(tmp_path) -> None:
         (["--sensitivity-heights", "0.08,x"], "--sensitivity-heights"),
         (["--sensitivity-envs", "0"], "--sensitivity-envs"),
         (["--out", "OUT.txt"], "--out"),
+        (["--own-policy", "r0"], "ROBOT=POLICY"),
+        (["--own-policy", "tron1=tron1"], "--transfer-robots"),
+        (["--own-policy", f"r0={RUN}"], "a policy trained on r0"),
     ],
 )
 def test_bad_input_is_one_line_and_exit_2(tmp_path, capsys, extra, needle) -> None:
