@@ -112,6 +112,12 @@ class ClimbEnv:
         # MuJoCo silently resetting it to qpos0 mid-episode.
         self.model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_AUTORESET
         self.batch = mujoco.batch.Batch(self.model, n, nthread=cfg.nthread, persistent=True)
+        self.batch.reset(stage=mujoco.mjtStage.mjSTAGE_NONE)
+        #: A simulation's mjSTATE_INTEGRATION row right after mj_resetData (time 0, qpos0, zero
+        #: velocities, controls, warm start and applied forces, fresh actuator delay buffers):
+        #: written over a resetting env's row, it is the reset without mj_resetData's clearing
+        #: of the whole MjData (tests check the rollouts are bitwise the same).
+        self._reset_row = self.batch.state[0].copy()
         self._bind()
         self.rng = np.random.default_rng(cfg.seed)
         self.randomizer = DomainRandomizer(
@@ -209,7 +215,7 @@ class ClimbEnv:
         )
         if c.heading is not None:
             self.heading[ids] = rng.uniform(*c.heading, k)
-        self.batch.reset(ids, stage=mujoco.mjtStage.mjSTAGE_NONE)
+        self._reset_physics(ids)
         qpos = np.zeros((k, self.model.nq))
         qpos[:, 2] = self._standing + SPAWN_DROP
         qpos[:, 3] = 1.0
@@ -231,6 +237,15 @@ class ClimbEnv:
         # The potential-based terms are 0 on the first step after a reset.
         potential = self.reward_config.potentials(s)[ids]
         s.potential[ids], s.potential_prev[ids] = potential, potential
+
+    def _reset_physics(self, ids: np.ndarray) -> None:
+        """Put envs ``ids``' simulations in MuJoCo's reset state (the caller writes the pose).
+
+        Writes the saved reset row over their state rows: every later computation starts
+        from the row, so this equals ``batch.reset(ids, stage=mjSTAGE_NONE)`` (kept in the
+        tests as the reference) without its clearing of each MjData's ~0.8 MB buffer.
+        """
+        self.batch.state[ids] = self._reset_row
 
     # --- stepping ------------------------------------------------------------------------
     def _apply_randomization(self, ids: np.ndarray) -> None:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import functools
 
 import numpy as np
 import pytest
@@ -77,6 +78,35 @@ def test_zero_noise_reset_is_deterministic() -> None:
         runs.append(trace)
     for a, b in zip(*runs, strict=True):
         np.testing.assert_array_equal(a, b)
+
+
+def test_state_row_reset_equals_mujocos_reset_bitwise() -> None:
+    # ClimbEnv resets a simulation by writing MuJoCo's reset state row over it; the reference
+    # is batch.reset (mj_resetData per simulation). Random actions (resets every few dozen
+    # steps, DR on, a NaN injected mid-run) must give bitwise the same rollouts.
+    import mujoco
+
+    config = EnvConfig(num_envs=12, terrain=TerrainConfig(max_init_level=9), seed=5)
+    traces = []
+    for reference in (False, True):
+        env = make_env(SPEC, config)
+        if reference:
+            env._reset_physics = functools.partial(  # type: ignore[method-assign]
+                env.batch.reset, stage=mujoco.mjtStage.mjSTAGE_NONE
+            )
+        rng = np.random.default_rng(4)
+        trace, ends = [], 0
+        for k in range(160):
+            if k == 70:
+                env.qvel[3, :] = np.nan
+            obs, reward, done, _ = env.step(rng.normal(0.0, 0.8, (12, 8)))
+            ends += int(done.sum())
+            trace.append(
+                np.concatenate([env.qpos.ravel(), env.qvel.ravel(), obs["critic"].ravel(), reward])
+            )
+        assert ends >= 12 and env.nonfinite_resets == 1
+        traces.append(np.array(trace))
+    np.testing.assert_array_equal(traces[0], traces[1])
 
 
 @pytest.mark.parametrize("kind", KINDS)
