@@ -174,6 +174,12 @@ class RewardConfig:
         - ``base_height_target``: x (standing height / Tron1's standing height);
         - ``feet_distance_min``/``max``: x (lateral wheel spacing at the default pose / Tron1's);
         - ``feet_contact_force_max``: x (total mass / Tron1's), about one weight either way;
+        - the ``feet_contact_forces`` weight: / (total mass / Tron1's), since its term is an
+          overload in newtons, which grows with the weight (a 65 kg robot's landing otherwise
+          costs three times a Tron1's for the same relative overload);
+        - the ``opposite_wheel_vel`` weight: x (wheel radius / Tron1's), since its term is a
+          wheel speed in rad/s: so it charges the backward rim speed, as for Tron1 (a wheel of
+          0.055 m turns 2.3 times as fast as Tron1's for the same drive);
         - ``leg_lower``/``leg_upper``: the spec's joint ranges (right leg mirrored).
 
         For the ``tron1`` preset every ratio is exactly 1 and the result is the default config.
@@ -186,6 +192,7 @@ class RewardConfig:
         height = standing_height(spec) / standing_height(reference)
         width = _wheel_spacing(spec) / _wheel_spacing(reference)
         mass = spec.total_mass / reference.total_mass
+        radius = spec.wheel_radius / reference.wheel_radius
         base = cls()
         ranges = [
             side_range(kind, side, getattr(spec, f"{kind}_range"))
@@ -197,6 +204,8 @@ class RewardConfig:
             "feet_distance_min": base.feet_distance_min * width,
             "feet_distance_max": base.feet_distance_max * width,
             "feet_contact_force_max": base.feet_contact_force_max * mass,
+            "feet_contact_forces": base.feet_contact_forces / mass,
+            "opposite_wheel_vel": base.opposite_wheel_vel * radius,
             "leg_lower": tuple(lo for lo, _ in ranges),
             "leg_upper": tuple(hi for _, hi in ranges),
         }

@@ -442,6 +442,15 @@ def test_for_robot_is_the_default_for_tron1_and_scales_for_r0():
     assert config.feet_distance_min < 0.40 < config.feet_distance_max  # r0's own stance inside
     assert not CFG.feet_distance_min < 0.40 < CFG.feet_distance_max  # Tron1's band excludes it
     assert config.feet_clearance_max == 0.2  # overrides come last
+    # The same backward rim speed and the same overload relative to the weight cost the same.
+    rim, overload = 0.3, 0.5  # m/s backwards; fraction of F_max above F_max
+    for spec, cfg in ((get_robot("tron1"), CFG), (r0, config)):
+        cost = cfg.opposite_wheel_vel * rim / spec.wheel_radius
+        assert cost == pytest.approx(CFG.opposite_wheel_vel * rim / 0.127)
+        cost = cfg.feet_contact_forces * overload * cfg.feet_contact_force_max
+        assert cost == pytest.approx(
+            CFG.feet_contact_forces * overload * CFG.feet_contact_force_max
+        )
     lower = get_robot("tron1", hip_range=(-0.5, 1.0))
     assert RewardConfig.for_robot(lower).leg_lower[1] == -0.5
     assert RewardConfig.for_robot(lower).leg_upper[4] == 0.5  # the right hip mirrored
