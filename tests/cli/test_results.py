@@ -137,6 +137,10 @@ def test_every_section_has_its_heading_command_date_and_wall_clock(generated) ->
     assert "--protocol tracking --envs 2 --speeds 0.5 --seed 0`" in tracking
     transfer = sections[results.SECTIONS["transfer"]]
     assert "--robot r0 --heights 0.05 --envs 2 --seed 0`" in transfer
+    # r0's own shipped policy, beside the zero-shot row, with its instruction and provenance.
+    assert "`ctbc eval --policy r0 --heights 0.05 --envs 2 --seed 0`" in transfer
+    assert "trained on `r0` itself with its `optimized` instruction" in transfer
+    assert "Provenance (`" in transfer
     sensitivity = sections[results.SECTIONS["sensitivity"]]
     assert f"`ctbc eval --policy {RUN} --heights 0.08 --envs 1 --dr-rows --seed 0`" in sensitivity
     assert "| Table III row | alone 8 cm | without 8 cm |" in sensitivity
