@@ -462,6 +462,23 @@ def provenance_markdown(data: dict[str, Any], source: str) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _evaluate(policy: Any, heights: Sequence[float], s: ResultsSettings) -> dict[str, Any]:
+    """The paper protocol at ``heights`` with the settings' envs and seed (as ``ctbc eval``)."""
+    from learning.evaluation import Protocol, evaluate
+
+    result = evaluate(policy, tuple(heights), dataclasses.replace(Protocol(), envs=s.envs), s.seed)
+    result["seed"] = s.seed
+    return result
+
+
+def _provenance_block(run_dir: Path | None) -> tuple[dict[str, Any] | None, str]:
+    """A policy's provenance and its Markdown (:func:`provenance_markdown`), or why not."""
+    provenance, missing = read_provenance(run_dir)
+    if provenance is None:
+        return None, f"Provenance: not available: {missing}.\n"
+    return provenance, provenance_markdown(provenance, str(Path(run_dir or "") / "provenance.json"))
+
+
 def _policy_label(policy: Any) -> str:
     return (
         f"robot `{policy.spec.name}`, variant `{policy.train_config.variant}`, iteration "
@@ -471,7 +488,7 @@ def _policy_label(policy: Any) -> str:
 
 def policy_section(p: Plan, log: Log = _stderr) -> Section:
     """Section 1: the paper protocol on the policy's own robot, plus its provenance."""
-    from learning.evaluation import PAPER_CTBC_ROW, PAPER_HEIGHTS, Protocol, evaluate
+    from learning.evaluation import PAPER_CTBC_ROW, PAPER_HEIGHTS
     from learning.evaluation import markdown_table as success_table
 
     section = Section("policy", SECTIONS["policy"])
@@ -485,9 +502,7 @@ def policy_section(p: Plan, log: Log = _stderr) -> Section:
     argv += ["--seed", str(s.seed)]
     log(f"results: {section.title}: {len(p.heights)} heights x {s.envs} envs")
     with _Timer() as timer:
-        protocol = dataclasses.replace(Protocol(), envs=s.envs)
-        result = evaluate(p.policy, p.heights, protocol, s.seed)
-        result["seed"] = s.seed
+        result = _evaluate(p.policy, p.heights, s)
     paper = PAPER_CTBC_ROW if p.heights == PAPER_HEIGHTS else None
     figure = p.outputs["policy_png"]
     plot_success([("this policy", result)], figure, f"{p.policy.spec.name}: success by height")
@@ -501,12 +516,8 @@ def policy_section(p: Plan, log: Log = _stderr) -> Section:
     if paper is None:
         body.append("The paper's row is shown only at the paper's heights (8-22 cm).\n")
     body.append(_figure("success by height", figure, s.out.parent))
-    provenance, missing = read_provenance(p.policy.run_dir)
-    if provenance is None:
-        body.append(f"Provenance: not available: {missing}.\n")
-    else:
-        source = str(Path(p.policy.run_dir) / "provenance.json")
-        body.append(provenance_markdown(provenance, source))
+    provenance, text = _provenance_block(p.policy.run_dir)
+    body.append(text)
     part = Part(
         command=_ctbc(*argv),
         date=timer.date,
@@ -582,7 +593,6 @@ def tracking_section(p: Plan, log: Log = _stderr) -> Section:
 
 def transfer_section(p: Plan, log: Log = _stderr) -> Section:
     """Section 4: the same policy on other robot presets (as ``ctbc eval --robot``)."""
-    from learning.evaluation import Protocol, evaluate
     from learning.evaluation import markdown_table as success_table
     from models.presets import get_robot
     from models.robot_spec import validate
@@ -610,11 +620,7 @@ def transfer_section(p: Plan, log: Log = _stderr) -> Section:
         with _Timer() as timer:
             spec = get_robot(robot)
             validate(spec)
-            policy = dataclasses.replace(p.policy, spec=spec)
-            result = evaluate(
-                policy, s.transfer_heights, dataclasses.replace(Protocol(), envs=s.envs), s.seed
-            )
-            result["seed"] = s.seed
+            result = _evaluate(dataclasses.replace(p.policy, spec=spec), s.transfer_heights, s)
         results.append((f"{own} policy on {robot}", result))
         body = [
             f"The `{own}` policy `{p.policy_arg}` on `{robot}` without retraining "
@@ -649,7 +655,6 @@ def transfer_section(p: Plan, log: Log = _stderr) -> Section:
 
 def _own_policy_part(p: Plan, robot: str, section: Section, log: Log) -> tuple[str, dict[str, Any]]:
     """Evaluate ``robot``'s own policy at the transfer heights; append its part to ``section``."""
-    from learning.evaluation import Protocol, evaluate
     from learning.evaluation import markdown_table as success_table
 
     s = p.settings
@@ -658,9 +663,7 @@ def _own_policy_part(p: Plan, robot: str, section: Section, log: Log) -> tuple[s
     argv += ["--envs", str(s.envs), "--seed", str(s.seed)]
     log(f"results: {section.title}: {robot}'s own policy, {len(s.transfer_heights)} heights")
     with _Timer() as timer:
-        protocol = dataclasses.replace(Protocol(), envs=s.envs)
-        result = evaluate(policy, s.transfer_heights, protocol, s.seed)
-        result["seed"] = s.seed
+        result = _evaluate(policy, s.transfer_heights, s)
     ins = policy.instructions["L"]
     body = [
         f"Policy `{arg}`, trained on `{robot}` itself with its `{ins.method}` instruction "
@@ -671,11 +674,8 @@ def _own_policy_part(p: Plan, robot: str, section: Section, log: Log) -> tuple[s
         "",
         success_table(result),
     ]
-    provenance, missing = read_provenance(policy.run_dir)
-    if provenance is None:
-        body.append(f"Provenance: not available: {missing}.\n")
-    else:
-        body.append(provenance_markdown(provenance, str(Path(policy.run_dir) / "provenance.json")))
+    provenance, text = _provenance_block(policy.run_dir)
+    body.append(text)
     section.parts.append(
         Part(
             label=f"{robot}: its own policy",

@@ -298,11 +298,12 @@ class DomainRandomizer:
         restitution = self._row("restitution", *cfg.restitution_range, (k,), np.nan)
         if cfg.hard_share > 0.0 and k:
             hard = self.rng.random(k) < cfg.hard_share
-            for row, values in (("friction", friction), ("restitution", restitution)):
+            drawn = {"friction": friction, "restitution": restitution}
+            for row in HARD_ROWS:
                 low, high = getattr(cfg, f"hard_{row}_range")
                 draw = self.rng.uniform(low, high, k)
                 if cfg.on(row):
-                    values[hard] = draw[hard]
+                    drawn[row][hard] = draw[hard]
         inertia = self._row("inertia", *cfg.inertia_range, (k, self._links.size), 1.0)
         self.torque_factor[ids] = self._row("motor_torque", *cfg.motor_torque_range, (k, 8), 1.0)
         tilt = self._row("imu_offset", *cfg.imu_offset_range, (k, 3), 0.0)
