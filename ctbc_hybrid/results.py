@@ -476,13 +476,27 @@ def _provenance_block(run_dir: Path | None) -> tuple[dict[str, Any] | None, str]
     provenance, missing = read_provenance(run_dir)
     if provenance is None:
         return None, f"Provenance: not available: {missing}.\n"
-    return provenance, provenance_markdown(provenance, str(Path(run_dir or "") / "provenance.json"))
+    source = display_path(Path(run_dir or "") / "provenance.json")
+    return provenance, provenance_markdown(provenance, source)
+
+
+def display_path(path: Path | str) -> str:
+    """``path`` relative to the working directory when it lies inside it, else as given.
+
+    So a page generated in a checkout names ``learning/policies/tron1``, not the machine's
+    absolute path; a path elsewhere (an installed package, another disk) stays absolute.
+    """
+    try:
+        return Path(path).resolve().relative_to(Path.cwd().resolve()).as_posix()
+    except ValueError:
+        return str(path)
 
 
 def _policy_label(policy: Any) -> str:
+    where = "none" if policy.run_dir is None else display_path(policy.run_dir)
     return (
         f"robot `{policy.spec.name}`, variant `{policy.train_config.variant}`, iteration "
-        f"{policy.iteration}, k_ff {policy.k_ff:.3f}, run directory `{policy.run_dir}`"
+        f"{policy.iteration}, k_ff {policy.k_ff:.3f}, run directory `{where}`"
     )
 
 

@@ -253,6 +253,24 @@ def test_provenance_is_printed_verbatim(tmp_path) -> None:
     assert (tmp_path / "r" / "policy_success.png").is_file()
 
 
+def test_paths_are_shown_relative_to_the_working_directory(tmp_path, monkeypatch) -> None:
+    run = tmp_path / "runs" / "policy"
+    run.mkdir(parents=True)
+    monkeypatch.chdir(tmp_path)
+    assert results.display_path(run) == "runs/policy"
+    assert results.display_path(run / "provenance.json") == "runs/policy/provenance.json"
+    outside = tmp_path.parent / "elsewhere" / "p"
+    assert results.display_path(outside) == str(outside)
+    # In a page: the shipped policy's folder, named from the checkout, never /work/...
+    monkeypatch.chdir(Path(results.__file__).resolve().parents[1])
+    settings = results.ResultsSettings(
+        policy="tron1", envs=1, heights=(0.08,), out=tmp_path / "R.md"
+    )
+    text = results.policy_section(results.plan(settings), log=lambda _: None).parts[0].markdown
+    assert "run directory `learning/policies/tron1`" in text
+    assert "Provenance (`learning/policies/tron1/provenance.json`" in text
+
+
 @pytest.mark.parametrize(
     ("extra", "needle"),
     [
