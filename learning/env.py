@@ -325,7 +325,7 @@ class ClimbEnv:
             ``nonfinite_resets`` (total so far), ``stairs_episodes`` (stairs episodes that
             ended this step, those of them that passed the top; auto-reset only).
         """
-        from learning.rewards import SHAPING_TERMS, compute_rewards
+        from learning.rewards import UNCLIPPED_TERMS, compute_rewards
 
         cfg, s = self.config, self.state
         a_pi = np.clip(np.asarray(actions, dtype=float), -cfg.action_clip, cfg.action_clip)
@@ -378,7 +378,8 @@ class ClimbEnv:
             # potential-based terms stay outside the clip (rewards.SHAPING_TERMS): clipped,
             # their negative half was cut off and shaking paid (measured: the clip added
             # +39/s against ~2/s of tracking for a policy whose pitch rate swung +-5 rad/s).
-            shaping = sum(terms[name] for name in SHAPING_TERMS)
+            # So does landing_speed (rewards.UNCLIPPED_TERMS), charged in full.
+            shaping = sum(terms[name] for name in UNCLIPPED_TERMS)
             terms["clip_to_positive"] = np.maximum(0.0, shaping - reward)
             reward = reward + terms["clip_to_positive"]
         s.air_time[s.wheel_contact] = 0.0

@@ -104,7 +104,9 @@ class EnvConfig:
             terms (``learning.rewards.SHAPING_TERMS``) are added after the clip: clipped with
             the rest, their negative steps were cut off and a shaking base earned +39/s
             against ~2/s of tracking (measured on the session-2 policies, which vibrated
-            at 12.5 Hz with pitch rates of +-5 rad/s).
+            at 12.5 Hz with pitch rates of +-5 rad/s). So is ``landing_speed`` (ours, off by
+            default; ``learning.rewards.UNCLIPPED_TERMS``), so a hard landing costs more than
+            a soft one.
     """
 
     num_envs: int = 256

@@ -9,7 +9,7 @@ test_env.py); the numpy versions stay as the readable definition and the referen
 
 - :func:`terrain_heights`: :meth:`learning.terrain_batch.BatchTerrain.height_at` for the
   base, both wheels and the 77 height-scan points of :func:`learning.observations.scan_points`.
-- :func:`reward_terms`: the 30 terms of :data:`learning.rewards.REWARD_TERMS`, weighted and
+- :func:`reward_terms`: the 31 terms of :data:`learning.rewards.REWARD_TERMS`, weighted and
   summed (equal to rounding: numba's ``exp`` differs from numpy's in the last bit now and then).
 - :func:`read_state`: the kinematics and contact part of ``ClimbEnv._read_state``.
 - :func:`fit_bounds`: ``BatchTerrain.refresh_bounds``, the collision bounds a reset refits.
@@ -208,6 +208,7 @@ REWARD_TERM_ORDER = (
     "collision",
     "feet_contact_forces",
     "dof_pos_limits",
+    "landing_speed",
 )
 #: The entries of :func:`reward_terms`' ``params`` vector, in order.
 REWARD_PARAMS = (
@@ -306,11 +307,11 @@ def reward_terms(
     last bit; tests/learning/test_rewards.py).
 
     Returns:
-        ``(weighted, total)``: (N, 30) weight x term, and (N,) their sum taken left to right
+        ``(weighted, total)``: (N, 31) weight x term, and (N,) their sum taken left to right
         (as ``sum(terms.values())``).
     """
     n = q.shape[0]
-    out = np.empty((n, 30))
+    out = np.empty((n, 31))
     total = np.empty(n)
     sharp, yaw_sharp, sig_z, sig_v, foot_z = params[0], params[1], params[2], params[3], params[4]
     d_min, d_max, h_target, f_max = params[5], params[6], params[7], params[8]
@@ -354,6 +355,7 @@ def reward_terms(
         spin = 0.0
         opposite_wheel = 0.0
         fz = 0.0
+        landing = 0.0
         cmd_sign = _sign(commands[i, 0])
         for w in range(2):
             touched = 1.0 if first_contact[i, w] else 0.0
@@ -370,6 +372,8 @@ def reward_terms(
             spin += max(0.0, slip)
             opposite_wheel += max(0.0, -cmd_sign * wheel_speed)
             fz += wheel_force[i, w, 2]
+            if first_contact[i, w]:
+                landing += max(0.0, -wheel_vel[i, w, 2])
             # Wheel centre in the base frame (env_state.quat_rotate_inverse).
             feet[w, 0], feet[w, 1], feet[w, 2] = _rotate_inverse(
                 base_quat[i, 0],
@@ -433,8 +437,9 @@ def reward_terms(
         t[27] = collisions
         t[28] = max(0.0, fz / 2 - f_max)
         t[29] = limits
+        t[30] = landing
         acc_total = 0.0
-        for k in range(30):
+        for k in range(31):
             t[k] = weights[k] * t[k]
             acc_total += t[k]
         total[i] = acc_total

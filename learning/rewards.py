@@ -1,4 +1,8 @@
-"""The paper's 30 reward terms (Table II) as a ``{name: function}`` table over an ``EnvState``.
+"""The paper's 30 reward terms (Table II), and one of ours, as a ``{name: function}`` table.
+
+The terms are functions of an ``EnvState``. Ours, ``landing_speed`` (off by default, weight 0),
+charges the downward speed of wheels touching down, since a wheel that lands fast bounces
+with its sampled restitution (``DomainRandomizer.gate_restitution``).
 
 Every function in :data:`REWARD_TERMS` maps a whole batch to one *unweighted* term per env,
 shape ``(N,)``; :func:`compute_rewards` weights them with :class:`RewardConfig` and returns the
@@ -66,7 +70,8 @@ class RewardConfig:
 
     Each weight field is named like its term in :data:`REWARD_TERMS` and defaults to the paper's
     coefficient (paper, Table II), except ``same_foot_x_position``: 0 in Stage I, see
-    :data:`STAGE2_SAME_FOOT_X` and :meth:`stage2`. Weights are per policy step (see the module
+    :data:`STAGE2_SAME_FOOT_X` and :meth:`stage2`, and ``landing_speed`` (ours, not in Table
+    II): 0, so the default config is the paper's. Weights are per policy step (see the module
     docstring on ``dt``).
 
     Attributes:
@@ -130,6 +135,8 @@ class RewardConfig:
     collision: float = -50.0
     feet_contact_forces: float = -5.0
     dof_pos_limits: float = -2.0
+    # Ours (not in Table II): off unless set
+    landing_speed: float = 0.0
     # Formula parameters
     tracking_sharpness: float = TRACKING_SHARPNESS
     yaw_tracking_sharpness: float = TRACKING_SHARPNESS
@@ -257,6 +264,10 @@ def tracking_potentials(
 #: clip cuts off their negative steps and a policy that shakes its base earns the rectified
 #: differences.
 SHAPING_TERMS = ("lin_vel_tracking_x_pb", "lin_vel_tracking_y_pb", "ang_vel_tracking_pb")
+#: Terms the env adds after the only-positive clip: the shaping terms, and ``landing_speed``,
+#: whose one-step charge at a touchdown would otherwise be cut to that step's positive reward
+#: (a landing at 0.3 m/s and one at 1 m/s would cost the same).
+UNCLIPPED_TERMS = (*SHAPING_TERMS, "landing_speed")
 
 
 def _pb(state: EnvState, axis: int) -> np.ndarray:
@@ -363,6 +374,17 @@ def _feet_contact_forces(s: EnvState, c: RewardConfig) -> np.ndarray:
     return np.maximum(0.0, np.mean(s.wheel_force[:, :, 2], axis=1) - c.feet_contact_force_max)
 
 
+def _landing_speed(s: EnvState, c: RewardConfig) -> np.ndarray:
+    """sum_i [first contact_i] max(0, -v_z,i) [m/s]: downward speed of wheels touching down.
+
+    Not in Table II: a wheel that lands faster than PhysX's bounce threshold bounces with its
+    sampled restitution (docs/EXPERIMENTS.md run 16: with restitution off the shipped policy
+    climbs 8 / 10 cm in 92 / 95 % instead of 79 / 85 %), so this term rewards landing softly.
+    ``v_z`` is the wheel centre's world velocity over the policy step that ends on the landing.
+    """
+    return np.sum(s.first_contact * np.maximum(0.0, -s.wheel_vel[:, :, 2]), axis=1)
+
+
 def _dof_pos_limits(s: EnvState, c: RewardConfig) -> np.ndarray:
     """sum_j distance of leg joint j outside its soft range [rad] (legged_gym's form)."""
     lower, upper = np.asarray(c.leg_lower), np.asarray(c.leg_upper)
@@ -373,7 +395,7 @@ def _dof_pos_limits(s: EnvState, c: RewardConfig) -> np.ndarray:
 
 RewardTerm = Callable[[EnvState, RewardConfig], np.ndarray]
 
-#: Table II, in its order: name -> unweighted term per env, (N,).
+#: Table II, in its order, then ours: name -> unweighted term per env, (N,).
 REWARD_TERMS: dict[str, RewardTerm] = {
     "lin_vel_tracking_x": lambda s, c: c.potentials(s)[:, 0],
     "lin_vel_tracking_y": lambda s, c: c.potentials(s)[:, 1],
@@ -405,6 +427,7 @@ REWARD_TERMS: dict[str, RewardTerm] = {
     "collision": _collision,
     "feet_contact_forces": _feet_contact_forces,
     "dof_pos_limits": _dof_pos_limits,
+    "landing_speed": _landing_speed,
 }
 #: The conditioned terms, gated by ``state.lift_active`` (paper, "Conditioned Reward Formulation").
 LIFTING_TERMS: tuple[str, ...] = (

@@ -12,7 +12,7 @@ from controllers.contact_trigger import TriggerConfig
 from learning.env import ClimbEnv, make_env
 from learning.env_config import CommandConfig, EnvConfig
 from learning.observations import ACTOR_LAYOUT, CRITIC_LAYOUT
-from learning.rewards import SHAPING_TERMS
+from learning.rewards import REWARD_TERMS, SHAPING_TERMS, UNCLIPPED_TERMS, RewardConfig
 from learning.terrain_batch import FAR_AWAY, KINDS, TerrainConfig
 from models.presets import get_robot
 
@@ -36,11 +36,32 @@ def test_reward_total_is_the_sum_of_its_logged_terms(env: ClimbEnv) -> None:
         _, reward, _, info = env.step(_actions(rng, env.num_envs))
         total = sum(info["reward_terms"].values())
         np.testing.assert_allclose(reward, total, rtol=1e-12, atol=1e-12)
-        # Table II has 30 rows, plus the logged clip to a non-negative total of the terms that
-        # are not potential-based shaping (those are added after the clip).
-        assert len(info["reward_terms"]) == 31
+        # Table II's 30 rows and our landing_speed, plus the logged clip to a non-negative total
+        # of the terms that are not potential-based shaping (those are added after the clip).
+        assert list(info["reward_terms"]) == [*REWARD_TERMS, "clip_to_positive"]
         shaping = sum(info["reward_terms"][name] for name in SHAPING_TERMS)
         assert np.all(reward - shaping >= -1e-12)
+
+
+def test_landing_speed_is_charged_outside_the_clip() -> None:
+    # Random actions make wheels leave the ground and land; every landing's charge is in the
+    # reward in full, while the other (clipped) terms still sum to at least 0.
+    n = 8
+    rewards = RewardConfig(landing_speed=-10.0)
+    env = make_env(SPEC, EnvConfig(num_envs=n, observation_noise=0.0, rewards=rewards))
+    env.reset()
+    rng = np.random.default_rng(1)
+    charged, below = 0.0, np.zeros(n, dtype=bool)
+    for _ in range(120):
+        _, reward, _, info = env.step(_actions(rng, n) * 3.0)
+        terms = info["reward_terms"]
+        np.testing.assert_allclose(reward, sum(terms.values()), atol=1e-12)
+        outside = sum(terms[name] for name in UNCLIPPED_TERMS)
+        assert np.all(reward - outside >= -1e-12)  # the clipped rest sums to >= 0
+        # Inside the clip a landing could never take the reward below the shaping terms.
+        below |= reward < sum(terms[name] for name in SHAPING_TERMS) - 1e-12
+        charged += float(-terms["landing_speed"].sum())
+    assert charged > 0 and below.any()  # landings happened and were charged in full
 
 
 def test_shaking_earns_nothing_from_the_clip() -> None:
@@ -233,7 +254,7 @@ def test_gymnasium_id_passes_the_env_checker() -> None:
     obs, info = env.reset(seed=0)
     assert obs.shape == (31,) and info["critic"].shape == (117,)
     obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
-    assert np.isfinite(reward) and len(info["reward_terms"]) == 31
+    assert np.isfinite(reward) and len(info["reward_terms"]) == len(REWARD_TERMS) + 1
     assert obs.dtype == np.float32 and isinstance(terminated, bool) and isinstance(truncated, bool)
 
 

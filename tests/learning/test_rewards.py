@@ -68,8 +68,10 @@ def random_state(n, seed):
 
 # --- The table ---------------------------------------------------------------------------------
 def test_table_ii_terms_in_order_each_with_a_weight():
-    assert list(REWARD_TERMS) == TABLE_II
-    assert len(REWARD_TERMS) == 30  # Table II has 30 rows (the brief and FACTS.md say 28)
+    # Table II has 30 rows (the brief and FACTS.md say 28); ours follow, off by default.
+    assert list(REWARD_TERMS) == [*TABLE_II, "landing_speed"]
+    assert len(TABLE_II) == 30
+    assert CFG.landing_speed == 0.0
     weights = {f.name for f in dataclasses.fields(RewardConfig)}
     assert set(TABLE_II) <= weights
     assert set(LIFTING_TERMS) == {
@@ -121,7 +123,7 @@ def test_config_accepts_arrays_and_stays_hashable():
 def test_total_is_exactly_the_sum_of_weighted_terms(seed):
     state = random_state(64, seed)
     total, terms = compute_rewards(state, CFG)
-    assert list(terms) == TABLE_II
+    assert list(terms) == list(REWARD_TERMS)
     assert total.shape == (64,)
     np.testing.assert_array_equal(total, sum(terms.values(), np.zeros(64)))
     for name, value in terms.items():
@@ -132,7 +134,12 @@ def test_total_is_exactly_the_sum_of_weighted_terms(seed):
 
 
 @pytest.mark.parametrize(
-    "config", [CFG, CFG.stage2(), RewardConfig(nominal_foot_z=-0.7, yaw_tracking_sharpness=4)]
+    "config",
+    [
+        CFG,
+        CFG.stage2(),
+        RewardConfig(nominal_foot_z=-0.7, yaw_tracking_sharpness=4, landing_speed=-10.0),
+    ],
 )
 @pytest.mark.parametrize("penalty_scale", [1.0, 0.3])
 def test_compiled_rewards_agree_with_the_numpy_reference(config, penalty_scale):
@@ -391,6 +398,20 @@ def test_feet_contact_forces_on_the_mean_vertical_force():
     np.testing.assert_allclose(term("feet_contact_forces", state), 80.0)
     state.wheel_force[0, :, 2] = [300.0, 100.0]  # mean 200 N < 220 N
     np.testing.assert_allclose(term("feet_contact_forces", state), 0.0)
+
+
+def test_landing_speed_counts_only_downward_touchdowns():
+    state = zeros(4)
+    state.wheel_vel[:, :, 2] = [[-0.8, -0.3], [-0.8, -0.3], [0.4, -0.2], [-1.0, -1.0]]
+    state.first_contact[0] = [True, True]  # both land: 0.8 + 0.3
+    state.first_contact[1] = [False, True]  # only R lands
+    state.first_contact[2] = [True, True]  # L moving up (a bounce off): 0; R lands at 0.2
+    np.testing.assert_allclose(term("landing_speed", state), [1.1, 0.3, 0.2, 0.0])
+    # Off by default: the paper's total is unchanged whatever the landings.
+    total, terms = compute_rewards(state, CFG)
+    assert np.all(terms["landing_speed"] == 0.0)
+    on, _ = compute_rewards(state, RewardConfig(landing_speed=-10.0))
+    np.testing.assert_allclose(on - total, -10.0 * np.array([1.1, 0.3, 0.2, 0.0]), atol=1e-12)
 
 
 def test_dof_pos_limits_zero_inside_and_growing_outside():
