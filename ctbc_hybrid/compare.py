@@ -824,6 +824,21 @@ def markdown(report: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
+def seed_band(curves: Sequence[dict[int, float]]) -> tuple[list[int], np.ndarray, np.ndarray]:
+    """Mean and std over seeds at the iterations every seed reached (``iteration -> level``).
+
+    With a wall-clock budget the seeds end at different iterations; a mean taken past the
+    shortest would silently become fewer seeds' mean (and jump where one ends), so the band
+    stops at the last iteration all of them have. :func:`plot` draws the rest per seed.
+    """
+    if not curves:
+        return [], np.zeros(0), np.zeros(0)
+    common = set(curves[0]).intersection(*curves[1:])
+    steps = sorted(common)
+    values = np.array([[c[s] for c in curves] for s in steps]).reshape(len(steps), len(curves))
+    return steps, values.mean(axis=1), values.std(axis=1)
+
+
 def plot(report: dict[str, Any], path: Path) -> None:
     """Terrain level vs iteration (mean and ±std over seeds per group) beside success vs height.
 
@@ -847,16 +862,17 @@ def plot(report: dict[str, Any], path: Path) -> None:
             for r in report["runs"]
             if r["group"] == group
         ]
-        steps = sorted({s for c in curves for s in c})
+        steps, mean, std = seed_band(curves)
         if steps:
-            values = [[c[s] for c in curves if s in c] for s in steps]
-            mean = np.array([np.mean(v) for v in values])
-            std = np.array([np.std(v) for v in values])
             ax.plot(steps, mean, color=color, label=f"{label} (n={len(curves)})")
             if len(curves) > 1:
                 ax.fill_between(steps, mean - std, mean + std, color=color, alpha=0.25, lw=0)
             if len(steps) == 1:
                 ax.plot(steps, mean, "o", color=color)
+        for c in curves:  # a seed's iterations beyond the band (a wall-clock budget's spread)
+            tail = sorted(s for s in c if not steps or s >= steps[-1])
+            if len(tail) > 1:
+                ax.plot(tail, [c[s] for s in tail], color=color, lw=0.8, ls="--", alpha=0.8)
         offset = (k - (len(groups) - 1) / 2) * width / max(len(groups), 1)
         mean_rate = 100 * np.array(report["groups"][group]["mean_success_rate"])
         ax_success.bar(heights + offset, mean_rate, width / max(len(groups), 1), color=color)
@@ -864,7 +880,7 @@ def plot(report: dict[str, Any], path: Path) -> None:
             ax_success.plot(heights + offset, 100 * np.array(rates), ".", color="k", ms=4)
     ax.set_xlabel("iteration")
     ax.set_ylabel("terrain level (mean over envs)")
-    ax.set_title("terrain level vs iteration (mean ± std over seeds)")
+    ax.set_title("terrain level vs iteration (mean ± std over seeds; dashed: one seed)")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     ax_success.set_xlabel("step height [cm]")

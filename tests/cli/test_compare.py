@@ -13,6 +13,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from ctbc_hybrid.cli import main
@@ -219,3 +220,17 @@ def test_init_from_without_a_checkpoint_and_unknown_overrides_exit_2(tmp_path, c
     code, _, err = _run(capsys, *base, "--reward", "yaw_sharpness=4")
     assert code == 2 and "--reward" in err
     assert not (tmp_path / "c" / "runs").exists()
+
+
+def test_seed_band_stops_where_the_shortest_seed_ends() -> None:
+    from ctbc_hybrid.compare import seed_band
+
+    long = {0: 0.0, 1: 1.0, 2: 2.0, 3: 3.0}
+    short = {0: 2.0, 1: 3.0}
+    steps, mean, std = seed_band([long, short])
+    assert steps == [0, 1]  # not 2, 3: there only one seed would be "the mean"
+    np.testing.assert_allclose(mean, [1.0, 2.0])
+    np.testing.assert_allclose(std, [1.0, 1.0])
+    steps, mean, std = seed_band([long])
+    assert steps == [0, 1, 2, 3] and np.all(std == 0)
+    assert seed_band([])[0] == []
