@@ -473,12 +473,15 @@ def evaluate_run(run_dir: Path, settings: CompareSettings, log: Log = _stderr) -
         "protocol": dataclasses.asdict(protocol),
         "seed": settings.eval_seed,
     }
+    key = json.loads(json.dumps(key))  # as the cache file holds it (tuples become lists)
     cache_path = Path(run_dir) / EVAL_CACHE
     cached = _read_json(cache_path) if cache_path.is_file() else None
     if cached is not None and cached.get("key") == key:
         return dict(cached["result"])
     log(f"compare: {Path(run_dir).name}: evaluating ({protocol.envs} envs per height)")
+    # As the cache returns it, so a first evaluation and a cached one are equal.
     result = evaluate(policy, settings.heights, protocol, settings.eval_seed)
+    result = json.loads(json.dumps(result))
     tmp = cache_path.with_name(f".{EVAL_CACHE}.tmp")
     tmp.write_text(json.dumps({"key": key, "result": result}, indent=1) + "\n")
     tmp.replace(cache_path)

@@ -7,6 +7,7 @@ once for the module and shared; the tests after it only reuse it or fail fast.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import io
 import json
 import subprocess
@@ -234,3 +235,28 @@ def test_seed_band_stops_where_the_shortest_seed_ends() -> None:
     steps, mean, std = seed_band([long])
     assert steps == [0, 1, 2, 3] and np.all(std == 0)
     assert seed_band([])[0] == []
+
+
+def test_a_cached_evaluation_is_reused(tmp_path, monkeypatch) -> None:
+    # The cache key goes through JSON (tuples become lists); it must still match on a re-run.
+    import shutil
+
+    import learning.evaluation
+    from ctbc_hybrid.compare import Budget, CompareSettings, evaluate_run
+    from models.presets import get_robot
+
+    run = tmp_path / "run"
+    source = Path(__file__).resolve().parents[2] / "checkpoints" / "tron1-ctbc-s1-normal"
+    shutil.copytree(source, run)
+    settings = CompareSettings(
+        spec=get_robot("tron1"), seeds=(1,), budget=Budget(iterations=1), heights=(0.08,),
+        eval_envs=2,
+    )  # fmt: skip
+    first = evaluate_run(run, settings, log=lambda _: None)
+    calls = []
+    monkeypatch.setattr(learning.evaluation, "evaluate", lambda *a, **k: calls.append(a))
+    assert evaluate_run(run, settings, log=lambda _: None) == first
+    assert calls == []  # read from compare_eval.json, not evaluated again
+    # Another seed is a cache miss: evaluate is called.
+    evaluate_run(run, dataclasses.replace(settings, eval_seed=3), log=lambda _: None)
+    assert len(calls) == 1
