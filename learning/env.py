@@ -379,8 +379,8 @@ class ClimbEnv:
             # their negative half was cut off and shaking paid (measured: the clip added
             # +39/s against ~2/s of tracking for a policy whose pitch rate swung +-5 rad/s).
             # So does landing_speed (rewards.UNCLIPPED_TERMS), charged in full.
-            shaping = sum(terms[name] for name in UNCLIPPED_TERMS)
-            terms["clip_to_positive"] = np.maximum(0.0, shaping - reward)
+            unclipped = sum(terms[name] for name in UNCLIPPED_TERMS)
+            terms["clip_to_positive"] = np.maximum(0.0, unclipped - reward)
             reward = reward + terms["clip_to_positive"]
         s.air_time[s.wheel_contact] = 0.0
         done, time_out = self._terminations(finite)

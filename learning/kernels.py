@@ -9,7 +9,7 @@ test_env.py); the numpy versions stay as the readable definition and the referen
 
 - :func:`terrain_heights`: :meth:`learning.terrain_batch.BatchTerrain.height_at` for the
   base, both wheels and the 77 height-scan points of :func:`learning.observations.scan_points`.
-- :func:`reward_terms`: the 31 terms of :data:`learning.rewards.REWARD_TERMS`, weighted and
+- :func:`reward_terms`: every term of :data:`learning.rewards.REWARD_TERMS`, weighted and
   summed (equal to rounding: numba's ``exp`` differs from numpy's in the last bit now and then).
 - :func:`read_state`: the kinematics and contact part of ``ClimbEnv._read_state``.
 - :func:`fit_bounds`: ``BatchTerrain.refresh_bounds``, the collision bounds a reset refits.
@@ -210,6 +210,8 @@ REWARD_TERM_ORDER = (
     "dof_pos_limits",
     "landing_speed",
 )
+#: Columns of :func:`reward_terms`' output (a compile-time constant for numba).
+N_TERMS = len(REWARD_TERM_ORDER)
 #: The entries of :func:`reward_terms`' ``params`` vector, in order.
 REWARD_PARAMS = (
     "tracking_sharpness",
@@ -307,11 +309,11 @@ def reward_terms(
     last bit; tests/learning/test_rewards.py).
 
     Returns:
-        ``(weighted, total)``: (N, 31) weight x term, and (N,) their sum taken left to right
+        ``(weighted, total)``: (N, N_TERMS) weight x term, and (N,) their sum taken left to right
         (as ``sum(terms.values())``).
     """
     n = q.shape[0]
-    out = np.empty((n, 31))
+    out = np.empty((n, N_TERMS))
     total = np.empty(n)
     sharp, yaw_sharp, sig_z, sig_v, foot_z = params[0], params[1], params[2], params[3], params[4]
     d_min, d_max, h_target, f_max = params[5], params[6], params[7], params[8]
@@ -439,7 +441,7 @@ def reward_terms(
         t[29] = limits
         t[30] = landing
         acc_total = 0.0
-        for k in range(31):
+        for k in range(N_TERMS):
             t[k] = weights[k] * t[k]
             acc_total += t[k]
         total[i] = acc_total
