@@ -471,6 +471,8 @@ def evaluate_run(run_dir: Path, settings: CompareSettings, log: Log = _stderr) -
         "iteration": policy.iteration,
         "heights_m": list(settings.heights),
         "protocol": dataclasses.asdict(protocol),
+        # The DR it resolves to: a library default that changes (a restitution gate) re-evaluates.
+        "randomization": dataclasses.asdict(protocol.randomization_config()),
         "seed": settings.eval_seed,
     }
     key = json.loads(json.dumps(key))  # as the cache file holds it (tuples become lists)

@@ -55,6 +55,10 @@ from models.robot_spec import RobotSpec
 
 #: Spawn height above the standing height [m] (a small drop onto the floor).
 SPAWN_DROP = 0.02
+#: Spacing [m] and reach beyond the wheel radius [m] of the terrain columns an airborne wheel's
+#: restitution gate reads (ClimbEnv.airborne_approach_speed).
+AIRBORNE_SCAN_STEP = 0.01
+AIRBORNE_SCAN_REACH = 0.1
 
 
 class ClimbEnv:
@@ -422,17 +426,81 @@ class ClimbEnv:
     def wheel_normal_speed(self) -> np.ndarray:
         """Each wheel's speed into the ground (N, 2) [m/s], for ``gate_restitution``.
 
-        Along its contact normals, or the whole speed while the wheel has no contact. The
-        centre's velocity over the last policy step (``state.wheel_vel``) along a contact normal
-        is the contact point's normal velocity (the wheel's spin moves the rim point
-        tangentially); the largest over the wheel's contacts counts.
+        Along its contact normals; a wheel with no contact: its approach speed to the nearest
+        terrain surface (:meth:`airborne_approach_speed`), or its whole speed under
+        ``randomization.airborne_gate = "speed"``. The centre's velocity over the last policy
+        step (``state.wheel_vel``) along a contact normal is the contact point's normal velocity
+        (the wheel's spin moves the rim point tangentially); the largest over the wheel's
+        contacts counts.
         """
         data = self._normal_contacts()
         v = self.state.wheel_vel
         along = np.abs(np.einsum("nwkc,nwc->nwk", data[..., 3:6], v))
         touching = data[..., 0] != 0.0
         speed = np.where(touching, along, 0.0).max(axis=-1)
-        return np.where(touching.any(axis=-1), speed, np.linalg.norm(v, axis=-1))
+        airborne = ~touching.any(axis=-1)
+        if self.randomizer.config.airborne_gate == "speed":
+            return np.where(airborne, np.linalg.norm(v, axis=-1), speed)
+        env, wheel = np.nonzero(airborne)
+        if env.size:
+            speed[env, wheel] = self.airborne_approach_speed(env, wheel)
+        return speed
+
+    def airborne_approach_speed(self, env: np.ndarray, wheel: np.ndarray) -> np.ndarray:
+        """How fast wheels close on the nearest terrain surface (k,) [m/s], >= 0.
+
+        PhysX gates restitution on the relative normal velocity of the contact; a wheel in the
+        air has none yet, so this takes the normal of the surface it is nearest to. The terrain
+        is read as columns of :meth:`BatchTerrain.height_at` every ``AIRBORNE_SCAN_STEP`` along
+        x within ``wheel radius + AIRBORNE_SCAN_REACH`` of the centre, in the wheel's plane (the
+        wheel is a disc there): a column lower than the centre offers its top, a higher one its
+        face at the centre's height. The nearest such point gives the normal n (from the surface
+        to the centre), and the speed is max(0, -v . n): the tread below for a wheel coming down,
+        a riser or its edge for one driving into it. Terrain that varies across y (the discrete
+        obstacles' sides) is read only along the wheel's line.
+        """
+        from learning.kernels import airborne_approach
+
+        s, t = self.state, self.terrain
+        reach = self.spec.wheel_radius + AIRBORNE_SCAN_REACH
+        half = int(np.ceil(reach / AIRBORNE_SCAN_STEP))
+        mix = t.mix
+        return airborne_approach(
+            np.ascontiguousarray(env, dtype=np.int64),
+            np.ascontiguousarray(s.wheel_pos[env, wheel]),
+            np.ascontiguousarray(s.wheel_vel[env, wheel]),
+            t.kind,
+            t.start,
+            t.height,
+            t.tread,
+            t.gap,
+            t.grade,
+            t.boxes,
+            AIRBORNE_SCAN_STEP * np.arange(-half, half + 1),
+            mix.step_count,
+            mix.platform_length,
+            mix.width,
+            mix.ramp_length,
+        )
+
+    def _airborne_approach_speed_reference(self, env: np.ndarray, wheel: np.ndarray) -> np.ndarray:
+        """The numpy definition :func:`learning.kernels.airborne_approach` compiles."""
+        s = self.state
+        c, v = s.wheel_pos[env, wheel], s.wheel_vel[env, wheel]
+        reach = self.spec.wheel_radius + AIRBORNE_SCAN_REACH
+        half = int(np.ceil(reach / AIRBORNE_SCAN_STEP))
+        offsets = AIRBORNE_SCAN_STEP * np.arange(-half, half + 1)  # 0 among them: straight below
+        x = c[:, :1] + offsets[None, :]
+        z = self.terrain.height_at(x, np.repeat(c[:, 1:2], offsets.size, axis=1), env)
+        dz = c[:, 2:3] - np.minimum(z, c[:, 2:3])
+        dx = c[:, :1] - x
+        nearest = np.argmin(dx**2 + dz**2, axis=1)
+        rows = np.arange(env.size)
+        n = np.stack([dx[rows, nearest], dz[rows, nearest]], axis=1)
+        norm = np.linalg.norm(n, axis=1)
+        closing = -(v[:, 0] * n[:, 0] + v[:, 2] * n[:, 1]) / np.maximum(norm, 1e-12)
+        # A centre on the surface itself (no direction): its whole speed, as before.
+        return np.where(norm > 1e-9, np.maximum(closing, 0.0), np.linalg.norm(v, axis=1))
 
     def _normal_contacts(self) -> np.ndarray:
         """The wheels' per-contact sensor (N, 2, contacts, 6): contact-frame force, world normal."""

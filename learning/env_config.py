@@ -174,12 +174,17 @@ def dataclass_from_dict(cls: type[_T], data: dict[str, Any]) -> _T:
     """Rebuild a (nested) frozen config dataclass from its ``dataclasses.asdict`` JSON form.
 
     Lists become tuples, nested dataclass fields recurse, unknown keys are ignored and missing
-    keys keep their defaults (a run directory written before a field existed still loads).
+    keys keep their defaults (a run directory written before a field existed still loads), or
+    where a class lists one in ``LEGACY_DEFAULTS`` the value that behaves as the library did
+    before the field existed (a resumed run keeps its physics).
     """
     hints = get_type_hints(cls)
+    legacy: dict[str, Any] = getattr(cls, "LEGACY_DEFAULTS", {})
     values: dict[str, Any] = {}
     for f in dataclasses.fields(cls):  # type: ignore[arg-type]
         if f.name not in data:
+            if f.name in legacy:
+                values[f.name] = legacy[f.name]
             continue
         value, hint = data[f.name], hints[f.name]
         if dataclasses.is_dataclass(hint) and isinstance(value, dict):
@@ -198,7 +203,8 @@ def env_config_from_dict(data: dict[str, Any]) -> EnvConfig:
 def override_env_config(config: EnvConfig, assignments: list[str] | tuple[str, ...]) -> EnvConfig:
     """``config`` with dotted ``FIELD=VALUE`` overrides, e.g. ``commands.vx=0.3,0.6``.
 
-    Values are numbers, comma-separated numbers (tuples), ``true``/``false`` or ``none``.
+    Values are numbers, comma-separated numbers (tuples), ``true``/``false``, ``none``, or text
+    for a text field.
 
     Raises:
         InvalidValueError: An unknown field (naming the valid ones at that level) or a value
@@ -218,7 +224,9 @@ def override_env_config(config: EnvConfig, assignments: list[str] | tuple[str, .
                 raise InvalidValueError("--env", path, f"a field of {where}: {valid}")
             if depth < len(keys) - 1:
                 node = node[key]
-        node[keys[-1]] = _parse_value(item, text)
+        # A text field (e.g. randomization.airborne_gate) takes the text as it is.
+        is_text = isinstance(node[keys[-1]], str)
+        node[keys[-1]] = text.strip() if is_text else _parse_value(item, text)
     try:
         return env_config_from_dict(data)
     except (TypeError, ValueError) as exc:

@@ -11,6 +11,8 @@ test_env.py); the numpy versions stay as the readable definition and the referen
   base, both wheels and the 77 height-scan points of :func:`learning.observations.scan_points`.
 - :func:`reward_terms`: every term of :data:`learning.rewards.REWARD_TERMS`, weighted and
   summed (equal to rounding: numba's ``exp`` differs from numpy's in the last bit now and then).
+- :func:`airborne_approach`: ``ClimbEnv.airborne_approach_speed``, the closing speed of wheels
+  in the air on their nearest terrain surface (the restitution gate's).
 - :func:`read_state`: the kinematics and contact part of ``ClimbEnv._read_state``.
 - :func:`fit_bounds`: ``BatchTerrain.refresh_bounds``, the collision bounds a reset refits.
 
@@ -173,6 +175,71 @@ def terrain_heights(
                 code, px, py, s0, h, w, g, gr, b, step_count, platform_length, half, ramp_length
             )
     return base, wheels, scan
+
+
+@numba.njit(cache=True, nogil=True)
+def airborne_approach(
+    env: np.ndarray,
+    centre: np.ndarray,
+    vel: np.ndarray,
+    kind: np.ndarray,
+    start: np.ndarray,
+    height: np.ndarray,
+    tread: np.ndarray,
+    gap: np.ndarray,
+    grade: np.ndarray,
+    boxes: np.ndarray,
+    offsets: np.ndarray,
+    step_count: int,
+    platform_length: float,
+    width: float,
+    ramp_length: float,
+) -> np.ndarray:
+    """Closing speed of wheels on their nearest terrain surface (k,) [m/s].
+
+    ``ClimbEnv._airborne_approach_speed_reference``, one wheel at a time: ``centre`` and ``vel``
+    (k, 3) are the wheels' centres and velocities, ``env`` (k,) their envs, ``offsets`` the x
+    offsets of the terrain columns read; the per-env terrain arrays as :func:`terrain_heights`.
+    """
+    k = env.shape[0]
+    out = np.empty(k)
+    half = width / 2
+    for i in range(k):
+        e = env[i]
+        code = kind[e]
+        cx, cy, cz = centre[i, 0], centre[i, 1], centre[i, 2]
+        best, nx, nz = np.inf, 0.0, 0.0
+        for j in range(offsets.shape[0]):
+            x = cx + offsets[j]
+            z = 0.0
+            if code != FLAT:
+                z = _height(
+                    code,
+                    x,
+                    cy,
+                    start[e],
+                    height[e],
+                    tread[e],
+                    gap[e],
+                    grade[e],
+                    boxes[e],
+                    step_count,
+                    platform_length,
+                    half,
+                    ramp_length,
+                )
+            dz = cz - min(z, cz)
+            dx = cx - x
+            d2 = dx**2 + dz**2
+            if d2 < best:
+                best, nx, nz = d2, dx, dz
+        norm = np.sqrt(nx * nx + nz * nz)
+        if norm > 1e-9:
+            closing = -(vel[i, 0] * nx + vel[i, 2] * nz) / max(norm, 1e-12)
+            out[i] = max(closing, 0.0)
+        else:
+            out[i] = np.sqrt(vel[i, 0] ** 2 + vel[i, 1] ** 2 + vel[i, 2] ** 2)
+    return out
 
 
 #: Terms of :data:`learning.rewards.REWARD_TERMS` in their order, as :func:`reward_terms`

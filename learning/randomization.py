@@ -29,7 +29,7 @@ samples unchanged for a seed.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, ClassVar
 
 import mujoco
 import mujoco.batch
@@ -62,6 +62,8 @@ ROWS = (
 )
 #: Rows that :attr:`RandomizationConfig.hard_share` can draw from their ``hard_<row>_range``.
 HARD_ROWS = ("friction", "restitution")
+#: What an airborne wheel's restitution gate reads (RandomizationConfig.airborne_gate).
+AIRBORNE_GATES = ("surface", "speed")
 #: Physical limits of the ranges: a factor, friction or delay below 0 and a restitution above 1
 #: mean nothing.
 _LIMITS = {row: (0.0, np.inf) for row in ("kp_factor", "kd_factor", "friction", "inertia")}
@@ -91,6 +93,12 @@ class RandomizationConfig:
             paper's simulator, ``sim.physx.bounce_threshold_velocity``); rolling and resting contact
             keep the nominal damping. None: the restitution's damping ratio acts on every
             contact, at every speed (this library before 2026-12-13).
+        airborne_gate: The speed a wheel without contact is gated on. ``"surface"``: its
+            centre's approach speed along the normal of the nearest terrain surface (the tread
+            below, a riser ahead or its edge; :meth:`ClimbEnv.wheel_normal_speed`), PhysX's
+            relative normal velocity at the contact it is about to make. ``"speed"``: its whole
+            speed (this library before 2026-12-14), which a wheel driving at 0.5 m/s exceeds
+            however gently it lands, so nearly every landing bounced.
         inertia: Scale every robot link's principal inertia by ``inertia_range`` [-], one factor
             per env and link.
         motor_torque: Scale each motor's torque by ``motor_torque_range`` [-] (before clipping).
@@ -123,6 +131,7 @@ class RandomizationConfig:
     restitution: bool = True
     restitution_range: Range = (0.0, 1.0)
     bounce_threshold: float | None = 0.5
+    airborne_gate: str = "surface"
     inertia: bool = True
     inertia_range: Range = (0.8, 1.2)
     motor_torque: bool = True
@@ -140,6 +149,9 @@ class RandomizationConfig:
     hard_friction_range: Range = (0.2, 0.5)
     hard_restitution_range: Range = (0.0, 1.0)
 
+    #: A config saved before a field existed loads with these (see ``dataclass_from_dict``).
+    LEGACY_DEFAULTS: ClassVar[dict[str, Any]] = {"airborne_gate": "speed"}
+
     def __post_init__(self) -> None:
         ranges = {row: getattr(self, f"{row}_range") for row in ROWS if row != "com_shift"}
         ranges |= {f"com_shift[{i}]": r for i, r in enumerate(self.com_shift_range)}
@@ -150,6 +162,10 @@ class RandomizationConfig:
                 raise InvalidValueError(f"{row}_range", (low, high), f"{lo} <= low <= high <= {hi}")
         if self.bounce_threshold is not None and not self.bounce_threshold >= 0:
             raise InvalidValueError("bounce_threshold", self.bounce_threshold, ">= 0 m/s or None")
+        if self.airborne_gate not in AIRBORNE_GATES:
+            raise InvalidValueError(
+                "airborne_gate", self.airborne_gate, " or ".join(map(repr, AIRBORNE_GATES))
+            )
         if not 0.0 <= self.hard_share <= 1.0:
             raise InvalidValueError("hard_share", self.hard_share, "0 <= share <= 1 (0: off)")
         if self.push_interval <= 0 or self.push_velocity < 0:
@@ -397,7 +413,7 @@ class DomainRandomizer:
 
         Args:
             normal_speed: (N, wheels) speed of each wheel centre along its contact normals, or
-                its whole speed while airborne [m/s].
+                while airborne the speed ``airborne_gate`` names [m/s].
 
         Returns:
             (N, wheels) bool: the wheels given their sampled restitution.
@@ -427,6 +443,7 @@ class DomainRandomizer:
             zeta = restitution_damping_ratio(np.array(cfg.restitution_range[::-1]))
             out["restitution_damping_ratio"] = tuple(float(z) for z in zeta)
             out["bounce_threshold"] = cfg.bounce_threshold
+            out["airborne_gate"] = cfg.airborne_gate
         on = cfg.on("push")
         out["push_interval"] = cfg.push_interval if on else None
         out["push_velocity"] = cfg.push_velocity if on else None

@@ -500,3 +500,102 @@ def test_compiled_state_read_equals_the_numpy_reference_bit_for_bit() -> None:
             np.testing.assert_array_equal(fast_scan, env._scan_heights)
             checked_contact |= bool(env.state.wheel_contact.any() and (env._scan_heights > 0).any())
     assert checked_contact  # not vacuous: wheels on the ground, raised terrain in the scans
+
+
+def _exact_stairs_approach(
+    centre: np.ndarray, v: np.ndarray, start: float, height: float, tread: float, env: ClimbEnv
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Approach speed to the nearest point of the staircase's x-z rectangles (exact), the
+    distance to it, and the gap to the second-nearest rectangle's distance [m]."""
+    mix = env.config.terrain
+    end = start + (mix.step_count - 1) * tread + mix.platform_length
+    rects = [(-50.0, 50.0, -1.0, 0.0)]  # the floor
+    rects += [(start + k * tread, end, 0.0, (k + 1) * height) for k in range(mix.step_count)]
+    normals, dists = [], []
+    for x0, x1, z0, z1 in rects:
+        p = np.stack([np.clip(centre[:, 0], x0, x1), np.clip(centre[:, 2], z0, z1)], axis=1)
+        normals.append(centre[:, [0, 2]] - p)
+        dists.append(np.linalg.norm(normals[-1], axis=1))
+    dist = np.stack(dists, axis=1)
+    order = np.argsort(dist, axis=1)
+    rows = np.arange(len(centre))
+    n = np.stack(normals, axis=1)[rows, order[:, 0]]
+    n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-12)  # 0 inside: left out
+    closing = np.maximum(-(v[:, 0] * n[:, 0] + v[:, 2] * n[:, 1]), 0.0)
+    nearest = dist[rows, order[:, 0]]
+    return closing, nearest, dist[rows, order[:, 1]] - nearest
+
+
+def test_airborne_approach_speed_agrees_with_the_exact_nearest_stair_surface() -> None:
+    """The restitution gate of a wheel in the air reads its closing speed on the nearest
+    surface: scanned terrain columns against the staircase's rectangles clamped exactly, for
+    wheels within 3 cm of touching (where the gate decides how a landing goes)."""
+    envs, r = 64, SPEC.wheel_radius
+    env = make_env(SPEC, EnvConfig(num_envs=envs, terrain=TerrainConfig.only("stairs")))
+    ids = np.arange(envs)
+    env.set_stairs(ids, np.full(envs, 0.12), np.full(envs, 0.3), np.full(envs, 1.5))
+    rng = np.random.default_rng(4)
+    m = 20 * 2 * envs
+    centre = np.stack([rng.uniform(1.1, 2.4, m), np.zeros(m), rng.uniform(r, 0.75, m)], axis=1)
+    v = rng.normal(0.0, 0.6, (m, 3))
+    exact, dist, margin = _exact_stairs_approach(centre, v, 1.5, 0.12, 0.3, env)
+    near = (dist > r + 0.002) & (dist < r + 0.03) & (margin > 0.005)
+    centre, v, exact = centre[near], v[near], exact[near]
+    k = len(centre) // (2 * envs) * 2 * envs
+    assert k >= 2 * envs
+    scanned = np.empty(k)
+    env_of, wheel_of = np.repeat(ids, 2), np.tile([0, 1], envs)
+    for lo in range(0, k, 2 * envs):
+        env.state.wheel_pos[env_of, wheel_of] = centre[lo : lo + 2 * envs]
+        env.state.wheel_vel[env_of, wheel_of] = v[lo : lo + 2 * envs]
+        scanned[lo : lo + 2 * envs] = env.airborne_approach_speed(env_of, wheel_of)
+    speed = np.linalg.norm(v[:k], axis=1)
+    assert np.all(np.abs(scanned - exact[:k]) <= 0.06 * speed + 1e-9)
+    # A wheel over the tread, driving on and coming down at 0.3 m/s, closes at 0.3 m/s; one
+    # 13 cm before the first riser's edge, 1.2 cm above it, closes on it at 0.6 m/s x cos 5 deg.
+    one = np.zeros(1, np.int64)
+    env.state.wheel_pos[0, 0], env.state.wheel_vel[0, 0] = (0.5, 0.0, r + 0.05), (0.8, 0.0, -0.3)
+    assert env.airborne_approach_speed(one, one)[0] == pytest.approx(0.3)
+    env.state.wheel_pos[0, 0] = (1.37, 0.0, r + 0.005)  # 13 cm from the riser, on a column
+    env.state.wheel_vel[0, 0] = (0.6, 0.0, 0.0)
+    assert env.airborne_approach_speed(one, one)[0] == pytest.approx(
+        0.6 * 0.13 / np.hypot(0.13, 0.012)
+    )
+
+
+@pytest.mark.parametrize("gate", ["surface", "speed"])
+def test_a_gently_landing_wheel_bounces_only_under_the_whole_speed_gate(gate: str) -> None:
+    """Spawned 2 cm up, the wheels touch nothing. Driving at 0.8 m/s and sinking at 0.3 m/s
+    (under PhysX's 0.5 m/s threshold along the tread's normal), they keep the nominal contact
+    under the surface gate and get their sampled restitution under the whole-speed one."""
+    from learning.randomization import RandomizationConfig
+
+    randomization = dataclasses.replace(RandomizationConfig(), airborne_gate=gate)
+    env = make_env(SPEC, EnvConfig(num_envs=4, randomization=randomization))
+    env.reset()
+    assert not np.any(env._normal_contacts()[..., 0])
+    env.state.wheel_vel[:] = (0.8, 0.0, -0.3)
+    speed = env.wheel_normal_speed()
+    np.testing.assert_allclose(speed, 0.3 if gate == "surface" else np.hypot(0.8, 0.3))
+    assert np.all(env.randomizer.gate_restitution(speed) == (gate == "speed"))
+
+
+def test_compiled_airborne_approach_equals_the_numpy_reference() -> None:
+    """learning.kernels.airborne_approach == ClimbEnv._airborne_approach_speed_reference on
+    every terrain kind, wheels placed over their env's feature with random velocities."""
+    n = 96
+    env = make_env(SPEC, EnvConfig(num_envs=n, terrain=TerrainConfig(max_init_level=19), seed=3))
+    env.reset()
+    assert len(set(env.terrain.kind.tolist())) >= 3
+    rng = np.random.default_rng(5)
+    env_of, wheel_of = np.repeat(np.arange(n), 2), np.tile([0, 1], n)
+    start = np.where(env.terrain.start[env_of] < FAR_AWAY / 2, env.terrain.start[env_of], 0.0)
+    x = start + rng.uniform(-0.5, 1.5, 2 * n)
+    env.state.wheel_pos[env_of, wheel_of] = np.stack(
+        [x, rng.uniform(-1.0, 1.0, 2 * n), rng.uniform(0.0, 0.9, 2 * n)], axis=1
+    )
+    env.state.wheel_vel[env_of, wheel_of] = rng.normal(0.0, 0.7, (2 * n, 3))
+    compiled = env.airborne_approach_speed(env_of, wheel_of)
+    reference = env._airborne_approach_speed_reference(env_of, wheel_of)
+    np.testing.assert_allclose(compiled, reference, rtol=1e-12, atol=1e-12)
+    assert np.count_nonzero(compiled) > n / 2

@@ -262,6 +262,26 @@ def test_bad_bounce_threshold_names_the_field() -> None:
         RandomizationConfig(bounce_threshold=-1.0)
 
 
+def test_bad_airborne_gate_names_the_field_and_the_choices() -> None:
+    with pytest.raises(InvalidValueError, match=r"airborne_gate.*'surface' or 'speed'"):
+        RandomizationConfig(airborne_gate="normal")
+
+
+def test_a_config_saved_before_the_airborne_gate_loads_with_the_old_gate() -> None:
+    """A run directory from before the field existed resumes with the physics it trained on;
+    a new config, and one saved with the field, keep what they say."""
+    from learning.env_config import EnvConfig, env_config_from_dict, override_env_config
+
+    saved = dataclasses.asdict(EnvConfig())
+    assert env_config_from_dict(saved).randomization.airborne_gate == "surface"
+    del saved["randomization"]["airborne_gate"]
+    assert env_config_from_dict(saved).randomization.airborne_gate == "speed"
+    changed = override_env_config(EnvConfig(), ["randomization.airborne_gate=speed"])
+    assert changed.randomization.airborne_gate == "speed"
+    with pytest.raises(InvalidValueError, match="--env"):
+        override_env_config(EnvConfig(), ["randomization.airborne_gate=vertical"])
+
+
 def test_same_seed_same_samples_and_delay_helper(model: mujoco.MjModel) -> None:
     a, b, c = _randomizer(model, seed=3), _randomizer(model, seed=3), _randomizer(model, seed=4)
     for r in (a, b, c):
