@@ -315,7 +315,8 @@ def evaluate(
 
     ``heights`` [m] default to ``PAPER_HEIGHTS`` (``HOLE_DEPTHS`` on the hole, where they are
     pit depths; rows keep the key ``height_m``). The result's ``protocol`` records every
-    protocol field, its name and terrain included.
+    protocol field, its name and terrain included, and ``randomization`` the DR it resolved to
+    (ranges in force, the restitution gate).
     """
     protocol = protocol or Protocol()
     if heights is None:
@@ -357,6 +358,7 @@ def evaluate(
         )
     return {
         "protocol": dataclasses.asdict(protocol),
+        "randomization": env.randomizer.to_dict(),
         "robot": policy.spec.name,
         "trained_on": policy.record.get("robot", {}).get("name", policy.spec.name),
         "iteration": policy.iteration,

@@ -80,8 +80,15 @@ def test_dr_changes_reach_the_env_and_the_record(tiny_run, tmp_path, capsys) -> 
     changes = ["--dr", "friction_range=0.6,1.3", "--dr", "restitution=false"]
     assert main([*argv, *changes, "--json", str(out)]) == 0
     assert "Table III with friction_range=0.6,1.3, restitution=false." in capsys.readouterr().out
-    protocol = json.loads(out.read_text())["protocol"]
+    record = json.loads(out.read_text())
+    protocol = record["protocol"]
     assert protocol["randomization_overrides"] == ["friction_range=0.6,1.3", "restitution=false"]
+    # The record also holds the DR it resolved to: the ranges in force, the restitution gate.
+    assert record["randomization"]["friction"] == [0.6, 1.3]
+    assert record["randomization"]["restitution"] is None
+    argv_gate = [*argv, "--dr", "airborne_gate=speed", "--json", str(out)]
+    assert main(argv_gate) == 0
+    assert json.loads(out.read_text())["randomization"]["airborne_gate"] == "speed"
     rows = Protocol(
         **{**protocol, "randomization_overrides": tuple(protocol["randomization_overrides"])}
     )
