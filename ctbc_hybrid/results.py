@@ -383,9 +383,17 @@ def _figure(alt: str, figure: Path, base: Path) -> str:
 
 def _protocol_line(result: dict[str, Any], json_name: str) -> str:
     p = result["protocol"]
+    dr = result.get("randomization") or {}
+    gate = ""
+    if dr.get("bounce_threshold") is not None:
+        airborne = {"surface": "the nearest surface", "speed": "the whole speed"}
+        gate = (
+            f" (restitution only above {dr['bounce_threshold']:g} m/s along the contact normal;"
+            f" a wheel in the air: {airborne.get(dr.get('airborne_gate', ''), '?')})"
+        )
     return (
         f"Protocol `{p['name']}`: {p['envs']} envs per height, DR "
-        f"{'on' if p['randomization'] else 'off'}, {p['step_count']} steps, tread "
+        f"{'on' if p['randomization'] else 'off'}{gate}, {p['step_count']} steps, tread "
         f"{p['tread']:g} m, {p['speed']:g} m/s, pass the top edge by {p['pass_margin']:g} m within "
         f"{p['time_limit']:g} s; seed {result.get('seed', 0)}. 95 % Wilson "
         f"intervals in {json_name}."

@@ -310,3 +310,25 @@ def test_bad_input_through_the_script_has_no_traceback(tmp_path) -> None:
     assert proc.returncode == 2 and len(lines) == 1 and "Traceback" not in proc.stderr
     assert lines[0].startswith("ctbc results: error:") and "--envs" in lines[0]
     assert not (tmp_path / "docs").exists()
+
+
+def test_protocol_line_names_the_restitution_gate_the_evaluation_ran_under() -> None:
+    from ctbc_hybrid.results import _protocol_line
+
+    protocol = {
+        "name": "paper",
+        "envs": 100,
+        "randomization": True,
+        "step_count": 5,
+        "tread": 0.3,
+        "speed": 0.5,
+        "pass_margin": 0.3,
+        "time_limit": 20.0,
+    }
+    dr = {"bounce_threshold": 0.5, "airborne_gate": "surface"}
+    line = _protocol_line({"protocol": protocol, "randomization": dr}, "x.json")
+    assert "above 0.5 m/s along the contact normal; a wheel in the air: the nearest surface" in line
+    dr["airborne_gate"] = "speed"
+    line = _protocol_line({"protocol": protocol, "randomization": dr}, "x.json")
+    assert "a wheel in the air: the whole speed" in line
+    assert "restitution" not in _protocol_line({"protocol": protocol}, "x.json")
