@@ -452,8 +452,10 @@ class ClimbEnv:
         PhysX gates restitution on the relative normal velocity of the contact; a wheel in the
         air has none yet, so this takes the normal of the surface it is nearest to. The terrain
         is read as columns of :meth:`BatchTerrain.height_at` every ``AIRBORNE_SCAN_STEP`` along
-        x within ``wheel radius + AIRBORNE_SCAN_REACH`` of the centre, in the wheel's plane (the
-        wheel is a disc there): a column lower than the centre offers its top, a higher one its
+        x within ``wheel radius + AIRBORNE_SCAN_REACH`` of the centre, in the world x-z plane
+        through it (the terrain's steps run along x; a wheel driving along x is a disc in that
+        plane, so its nearest point to the terrain lies on the line from its centre to the
+        terrain's nearest point): a column lower than the centre offers its top, a higher one its
         face at the centre's height. The nearest such point gives the normal n (from the surface
         to the centre), and the speed is max(0, -v . n): the tread below for a wheel coming down,
         a riser or its edge for one driving into it. Terrain that varies across y (the discrete

@@ -98,7 +98,8 @@ class RandomizationConfig:
             below, a riser ahead or its edge; :meth:`ClimbEnv.wheel_normal_speed`), PhysX's
             relative normal velocity at the contact it is about to make. ``"speed"``: its whole
             speed (this library before 2026-12-14), which a wheel driving at 0.5 m/s exceeds
-            however gently it lands, so nearly every landing bounced.
+            however gently it lands (77 % of the shipped policy's touchdowns at 8 cm got their
+            sampled restitution, against 34 % under ``"surface"``; docs/EXPERIMENTS.md run 18).
         inertia: Scale every robot link's principal inertia by ``inertia_range`` [-], one factor
             per env and link.
         motor_torque: Scale each motor's torque by ``motor_torque_range`` [-] (before clipping).
