@@ -464,8 +464,6 @@ class ClimbEnv:
         from learning.kernels import airborne_approach
 
         s, t = self.state, self.terrain
-        reach = self.spec.wheel_radius + AIRBORNE_SCAN_REACH
-        half = int(np.ceil(reach / AIRBORNE_SCAN_STEP))
         mix = t.mix
         return airborne_approach(
             np.ascontiguousarray(env, dtype=np.int64),
@@ -478,20 +476,23 @@ class ClimbEnv:
             t.gap,
             t.grade,
             t.boxes,
-            AIRBORNE_SCAN_STEP * np.arange(-half, half + 1),
+            self._airborne_offsets(),
             mix.step_count,
             mix.platform_length,
             mix.width,
             mix.ramp_length,
         )
 
+    def _airborne_offsets(self) -> np.ndarray:
+        """The x offsets [m] of the columns the airborne gate reads (0, straight below, is one)."""
+        half = int(np.ceil((self.spec.wheel_radius + AIRBORNE_SCAN_REACH) / AIRBORNE_SCAN_STEP))
+        return AIRBORNE_SCAN_STEP * np.arange(-half, half + 1)
+
     def _airborne_approach_speed_reference(self, env: np.ndarray, wheel: np.ndarray) -> np.ndarray:
         """The numpy definition :func:`learning.kernels.airborne_approach` compiles."""
         s = self.state
         c, v = s.wheel_pos[env, wheel], s.wheel_vel[env, wheel]
-        reach = self.spec.wheel_radius + AIRBORNE_SCAN_REACH
-        half = int(np.ceil(reach / AIRBORNE_SCAN_STEP))
-        offsets = AIRBORNE_SCAN_STEP * np.arange(-half, half + 1)  # 0 among them: straight below
+        offsets = self._airborne_offsets()
         x = c[:, :1] + offsets[None, :]
         z = self.terrain.height_at(x, np.repeat(c[:, 1:2], offsets.size, axis=1), env)
         dz = c[:, 2:3] - np.minimum(z, c[:, 2:3])
