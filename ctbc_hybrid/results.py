@@ -389,7 +389,7 @@ def _protocol_line(result: dict[str, Any], json_name: str) -> str:
         airborne = {"surface": "the nearest surface", "speed": "the whole speed"}
         gate = (
             f" (restitution only above {dr['bounce_threshold']:g} m/s along the contact normal;"
-            f" a wheel in the air: {airborne.get(dr.get('airborne_gate', ''), '?')})"
+            f" a wheel in the air: {airborne[dr['airborne_gate']]})"
         )
     return (
         f"Protocol `{p['name']}`: {p['envs']} envs per height, DR "

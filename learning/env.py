@@ -91,6 +91,9 @@ class ClimbEnv:
         """
         self.spec = spec
         self.config = cfg = config or EnvConfig()
+        # The x offsets of the terrain columns the airborne restitution gate reads (0 among them).
+        half = int(np.ceil((spec.wheel_radius + AIRBORNE_SCAN_REACH) / AIRBORNE_SCAN_STEP))
+        self._airborne_offsets = AIRBORNE_SCAN_STEP * np.arange(-half, half + 1)
         self.num_envs = n = cfg.num_envs
         self.actor_layout, self.critic_layout = ACTOR_LAYOUT, CRITIC_LAYOUT
         if cfg.use_instruction and not instructions:
@@ -450,60 +453,19 @@ class ClimbEnv:
         """How fast wheels close on the nearest terrain surface (k,) [m/s], >= 0.
 
         PhysX gates restitution on the relative normal velocity of the contact; a wheel in the
-        air has none yet, so this takes the normal of the surface it is nearest to. The terrain
-        is read as columns of :meth:`BatchTerrain.height_at` every ``AIRBORNE_SCAN_STEP`` along
-        x within ``wheel radius + AIRBORNE_SCAN_REACH`` of the centre, in the world x-z plane
-        through it (the terrain's steps run along x; a wheel driving along x is a disc in that
-        plane, so its nearest point to the terrain lies on the line from its centre to the
-        terrain's nearest point): a column lower than the centre offers its top, a higher one its
-        face at the centre's height. The nearest such point gives the normal n (from the surface
-        to the centre), and the speed is max(0, -v . n): the tread below for a wheel coming down,
-        a riser or its edge for one driving into it. Terrain that varies across y (the discrete
-        obstacles' sides) is read only along the wheel's line.
+        air has none yet, so this takes the normal of the surface it is nearest to
+        (:meth:`BatchTerrain.closing_speed`), read every ``AIRBORNE_SCAN_STEP`` along x within
+        ``wheel radius + AIRBORNE_SCAN_REACH`` of the centre, in the world x-z plane through it
+        (the terrain's steps run along x; a wheel driving along x is a disc in that plane, so
+        its nearest point to the terrain lies on the line from its centre to the terrain's
+        nearest point): the tread below for a wheel coming down, a riser or its edge for one
+        driving into it. Terrain that varies across y (the discrete obstacles' sides) is read
+        only along the wheel's line.
         """
-        from learning.kernels import airborne_approach
-
-        s, t = self.state, self.terrain
-        mix = t.mix
-        return airborne_approach(
-            np.ascontiguousarray(env, dtype=np.int64),
-            np.ascontiguousarray(s.wheel_pos[env, wheel]),
-            np.ascontiguousarray(s.wheel_vel[env, wheel]),
-            t.kind,
-            t.start,
-            t.height,
-            t.tread,
-            t.gap,
-            t.grade,
-            t.boxes,
-            self._airborne_offsets(),
-            mix.step_count,
-            mix.platform_length,
-            mix.width,
-            mix.ramp_length,
-        )
-
-    def _airborne_offsets(self) -> np.ndarray:
-        """The x offsets [m] of the columns the airborne gate reads (0, straight below, is one)."""
-        half = int(np.ceil((self.spec.wheel_radius + AIRBORNE_SCAN_REACH) / AIRBORNE_SCAN_STEP))
-        return AIRBORNE_SCAN_STEP * np.arange(-half, half + 1)
-
-    def _airborne_approach_speed_reference(self, env: np.ndarray, wheel: np.ndarray) -> np.ndarray:
-        """The numpy definition :func:`learning.kernels.airborne_approach` compiles."""
         s = self.state
-        c, v = s.wheel_pos[env, wheel], s.wheel_vel[env, wheel]
-        offsets = self._airborne_offsets()
-        x = c[:, :1] + offsets[None, :]
-        z = self.terrain.height_at(x, np.repeat(c[:, 1:2], offsets.size, axis=1), env)
-        dz = c[:, 2:3] - np.minimum(z, c[:, 2:3])
-        dx = c[:, :1] - x
-        nearest = np.argmin(dx**2 + dz**2, axis=1)
-        rows = np.arange(env.size)
-        n = np.stack([dx[rows, nearest], dz[rows, nearest]], axis=1)
-        norm = np.linalg.norm(n, axis=1)
-        closing = -(v[:, 0] * n[:, 0] + v[:, 2] * n[:, 1]) / np.maximum(norm, 1e-12)
-        # A centre on the surface itself (no direction): its whole speed, as before.
-        return np.where(norm > 1e-9, np.maximum(closing, 0.0), np.linalg.norm(v, axis=1))
+        return self.terrain.closing_speed(
+            env, s.wheel_pos[env, wheel], s.wheel_vel[env, wheel], self._airborne_offsets
+        )
 
     def _normal_contacts(self) -> np.ndarray:
         """The wheels' per-contact sensor (N, 2, contacts, 6): contact-frame force, world normal."""

@@ -11,8 +11,8 @@ test_env.py); the numpy versions stay as the readable definition and the referen
   base, both wheels and the 77 height-scan points of :func:`learning.observations.scan_points`.
 - :func:`reward_terms`: every term of :data:`learning.rewards.REWARD_TERMS`, weighted and
   summed (equal to rounding: numba's ``exp`` differs from numpy's in the last bit now and then).
-- :func:`airborne_approach`: ``ClimbEnv.airborne_approach_speed``, the closing speed of wheels
-  in the air on their nearest terrain surface (the restitution gate's).
+- :func:`closing_speed`: ``BatchTerrain.closing_speed``, how fast points close on their nearest
+  terrain surface (the restitution gate's reading of a wheel in the air).
 - :func:`read_state`: the kinematics and contact part of ``ClimbEnv._read_state``.
 - :func:`fit_bounds`: ``BatchTerrain.refresh_bounds``, the collision bounds a reset refits.
 
@@ -178,7 +178,7 @@ def terrain_heights(
 
 
 @numba.njit(cache=True, nogil=True)
-def airborne_approach(
+def closing_speed(
     env: np.ndarray,
     centre: np.ndarray,
     vel: np.ndarray,
@@ -195,10 +195,10 @@ def airborne_approach(
     width: float,
     ramp_length: float,
 ) -> np.ndarray:
-    """Closing speed of wheels on their nearest terrain surface (k,) [m/s].
+    """Closing speed of points on their nearest terrain surface (k,) [m/s].
 
-    ``ClimbEnv._airborne_approach_speed_reference``, one wheel at a time: ``centre`` and ``vel``
-    (k, 3) are the wheels' centres and velocities, ``env`` (k,) their envs, ``offsets`` the x
+    ``BatchTerrain._closing_speed_reference``, one point at a time: ``centre`` and ``vel``
+    (k, 3) are the points and their velocities, ``env`` (k,) their envs, ``offsets`` the x
     offsets of the terrain columns read; the per-env terrain arrays as :func:`terrain_heights`.
     """
     k = env.shape[0]
@@ -235,8 +235,7 @@ def airborne_approach(
                 best, nx, nz = d2, dx, dz
         norm = np.sqrt(nx * nx + nz * nz)
         if norm > 1e-9:
-            closing = -(vel[i, 0] * nx + vel[i, 2] * nz) / max(norm, 1e-12)
-            out[i] = max(closing, 0.0)
+            out[i] = max(-(vel[i, 0] * nx + vel[i, 2] * nz) / norm, 0.0)
         else:
             out[i] = np.sqrt(vel[i, 0] ** 2 + vel[i, 1] ** 2 + vel[i, 2] ** 2)
     return out

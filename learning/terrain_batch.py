@@ -600,27 +600,72 @@ class BatchTerrain:
         from learning.observations import GRID_X, GRID_Y, scan_yaw
 
         c, s = scan_yaw(base_quat)
-        mix = self.mix
         return terrain_heights(
             np.ascontiguousarray(rows, dtype=np.int64),
-            self.kind,
-            self.start,
-            self.height,
-            self.tread,
-            self.gap,
-            self.grade,
-            self.boxes,
+            *self._kernel_arrays(),
             np.ascontiguousarray(base_xy, dtype=float),
             np.ascontiguousarray(wheel_xy, dtype=float),
             c,
             s,
             GRID_X,
             GRID_Y,
-            mix.step_count,
-            mix.platform_length,
-            mix.width,
-            mix.ramp_length,
+            *self._kernel_sizes(),
         )
+
+    def closing_speed(
+        self, rows: np.ndarray, centre: np.ndarray, vel: np.ndarray, offsets: np.ndarray
+    ) -> np.ndarray:
+        """How fast points close on this terrain's nearest surface (k,) [m/s], >= 0.
+
+        The terrain is read as :meth:`height_at` columns at ``centre`` x + ``offsets`` in the
+        world x-z plane through each centre: a column lower than the centre offers its top, a
+        higher one its face at the centre's height. The nearest such point gives the normal n
+        (from the surface to the centre) and the speed is max(0, -vel . n); a centre on the
+        surface itself (no direction) gives its whole speed. Compiled
+        (:func:`learning.kernels.closing_speed`); :meth:`_closing_speed_reference` is the numpy
+        definition.
+
+        Args:
+            rows: (k,) env indices.
+            centre: (k, 3) points [m].
+            vel: (k, 3) their velocities [m/s].
+            offsets: (P,) x offsets of the columns read [m].
+        """
+        from learning.kernels import closing_speed
+
+        return closing_speed(
+            np.ascontiguousarray(rows, dtype=np.int64),
+            np.ascontiguousarray(centre, dtype=float),
+            np.ascontiguousarray(vel, dtype=float),
+            *self._kernel_arrays(),
+            np.ascontiguousarray(offsets, dtype=float),
+            *self._kernel_sizes(),
+        )
+
+    def _closing_speed_reference(
+        self, rows: np.ndarray, centre: np.ndarray, vel: np.ndarray, offsets: np.ndarray
+    ) -> np.ndarray:
+        """The numpy definition of :meth:`closing_speed`."""
+        c, v = centre, vel
+        x = c[:, :1] + offsets[None, :]
+        z = self.height_at(x, np.repeat(c[:, 1:2], offsets.size, axis=1), rows)
+        dz = c[:, 2:3] - np.minimum(z, c[:, 2:3])
+        dx = c[:, :1] - x
+        nearest = np.argmin(dx**2 + dz**2, axis=1)
+        k = np.arange(rows.size)
+        n = np.stack([dx[k, nearest], dz[k, nearest]], axis=1)
+        norm = np.linalg.norm(n, axis=1)
+        closing = -(v[:, 0] * n[:, 0] + v[:, 2] * n[:, 1]) / np.maximum(norm, 1e-12)
+        return np.where(norm > 1e-9, np.maximum(closing, 0.0), np.linalg.norm(v, axis=1))
+
+    def _kernel_arrays(self) -> tuple[np.ndarray, ...]:
+        """The per-env arrays :mod:`learning.kernels`' terrain loops take, in their order."""
+        return (self.kind, self.start, self.height, self.tread, self.gap, self.grade, self.boxes)
+
+    def _kernel_sizes(self) -> tuple[int, float, float, float]:
+        """The mix's sizes :mod:`learning.kernels`' terrain loops take, in their order."""
+        mix = self.mix
+        return (mix.step_count, mix.platform_length, mix.width, mix.ramp_length)
 
     def _stairs_z(self, x: np.ndarray, y: np.ndarray, env: np.ndarray) -> np.ndarray:
         mix, shape = self.mix, (-1,) + (1,) * (x.ndim - 1)

@@ -581,7 +581,7 @@ def test_a_gently_landing_wheel_bounces_only_under_the_whole_speed_gate(gate: st
 
 
 def test_compiled_airborne_approach_equals_the_numpy_reference() -> None:
-    """learning.kernels.airborne_approach == ClimbEnv._airborne_approach_speed_reference on
+    """learning.kernels.closing_speed == BatchTerrain._closing_speed_reference on
     every terrain kind, wheels placed over their env's feature with random velocities."""
     n = 96
     env = make_env(SPEC, EnvConfig(num_envs=n, terrain=TerrainConfig(max_init_level=19), seed=3))
@@ -596,6 +596,9 @@ def test_compiled_airborne_approach_equals_the_numpy_reference() -> None:
     )
     env.state.wheel_vel[env_of, wheel_of] = rng.normal(0.0, 0.7, (2 * n, 3))
     compiled = env.airborne_approach_speed(env_of, wheel_of)
-    reference = env._airborne_approach_speed_reference(env_of, wheel_of)
+    s = env.state
+    reference = env.terrain._closing_speed_reference(
+        env_of, s.wheel_pos[env_of, wheel_of], s.wheel_vel[env_of, wheel_of], env._airborne_offsets
+    )
     np.testing.assert_allclose(compiled, reference, rtol=1e-12, atol=1e-12)
     assert np.count_nonzero(compiled) > n / 2
