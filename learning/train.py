@@ -22,6 +22,7 @@ import contextlib
 import dataclasses
 import json
 import os
+import statistics
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -293,6 +294,16 @@ def _with_threads(update: Callable[[], dict[str, float]], threads: int) -> Calla
     return threaded
 
 
+def _timing(log: Callable[..., Any], seconds: list[float]) -> Callable[..., Any]:
+    """rsl-rl's ``Logger.log``, also keeping each iteration's collection + update time."""
+
+    def timed(*args: Any, **kwargs: Any) -> Any:
+        seconds.append(float(kwargs["collect_time"]) + float(kwargs["learn_time"]))
+        return log(*args, **kwargs)
+
+    return timed
+
+
 def save_checkpoint(path: Path, runner: OnPolicyRunner) -> None:
     """Write weights, optimiser state and iteration through a temporary file and a rename."""
     state = runner.alg.save()
@@ -359,6 +370,10 @@ def train(
     progress: bool = True,
 ) -> dict[str, Any]:
     """Train (or resume) a policy; returns a summary (iterations, samples, wall-clock).
+
+    ``samples_per_s`` is over this call's whole wall-clock (set-up and checkpoints included);
+    ``iteration_s_median`` is the median collection + update time of one iteration, the first
+    (warm-up: compilation, first allocations) left out when later ones ran.
 
     ``init_from`` starts a new run from another run's weights (actor with its estimator and
     normalisers, critic, optimiser) at iteration 0, e.g. stairs after a flat-ground driving
@@ -441,6 +456,8 @@ def train(
         )
         runner = _Runner(vec, train_config.rsl_rl(), log_dir=str(run_dir / "tb"), device="cpu")
         runner.alg.update = _with_threads(runner.alg.update, train_config.update_threads)
+        iteration_seconds: list[float] = []
+        runner.logger.log = _timing(runner.logger.log, iteration_seconds)
         runner.run_dir = run_dir
         runner.climb_env = env
         runner.snapshot_interval = train_config.snapshot_interval
@@ -486,6 +503,12 @@ def train(
         "samples": samples,
         "wall_clock_s": round(wall, 1),
         "samples_per_s": round(samples / max(wall, 1e-9), 1),
+        # Collection + update of one iteration, the first (warm-up) left out when others ran.
+        "iteration_s_median": round(
+            statistics.median(iteration_seconds[1:] or iteration_seconds), 4
+        )
+        if iteration_seconds
+        else None,
         "terrain_level_mean": float(env.level.mean()),
         "k_ff": env.k_ff,
     }

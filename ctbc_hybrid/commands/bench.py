@@ -4,6 +4,12 @@
 (from the cosine-shaped guess) and warm solves (from the solution of a neighbouring problem,
 step height +-2 mm), medians over repeats; the ratio warm/cold is the figure that survives a
 noisy shared machine. The share of time spent evaluating CasADi functions tells what dominates.
+
+``ctbc bench train`` runs ``--repeats`` pairs: a PPO training of ``--iterations`` iterations
+(its median iteration after the first, collection + update, gives ``train_samples_per_s``; the
+whole call with its set-up gives ``train_wall_samples_per_s``), then the same number of env steps
+without an update (``collection_only_samples_per_s``). Interleaving keeps each pair in the same
+window of a shared machine; the medians over pairs are reported beside each pair's figures.
 """
 
 from __future__ import annotations
@@ -65,7 +71,10 @@ def register(commands: argparse._SubParsersAction) -> None:
     )
     add_robot_arguments(train)
     train.add_argument("--envs", type=int, default=512)
-    train.add_argument("--iterations", type=int, default=10)
+    train.add_argument("--iterations", type=int, default=10, help="PPO iterations per repeat")
+    train.add_argument(
+        "--repeats", type=int, default=3, help="train + baseline pairs; medians are reported"
+    )
     train.add_argument(
         "--update-threads", type=int, default=2, help="torch threads of the PPO update"
     )
@@ -300,18 +309,16 @@ def _emit(report: dict[str, Any], path: Path | None) -> None:
 
 
 def run_train_bench(args: argparse.Namespace) -> int:
-    """Time PPO iterations end to end, and the same rollouts without the update."""
+    """Time PPO iterations end to end, and the same rollouts without the update, interleaved."""
     import tempfile
-    import time
 
-    import numpy as np
     import torch
 
     from learning.env import make_env
     from learning.env_config import EnvConfig
     from learning.train import TrainConfig, train
 
-    for name in ("envs", "iterations"):
+    for name in ("envs", "iterations", "repeats"):
         if getattr(args, name) < 1:
             raise InvalidValueError(f"--{name}", getattr(args, name), ">= 1")
     spec = robot_from_args(args)
@@ -322,17 +329,57 @@ def run_train_bench(args: argparse.Namespace) -> int:
         update_threads=args.update_threads,
     )
     env = make_env(spec, config)
-    with tempfile.TemporaryDirectory() as tmp:
-        summary = train(
-            spec,
-            config,
-            train_config,
-            env.instructions,
-            Path(tmp) / "run",
-            iterations=args.iterations,
-            progress=False,
-        )
-    # Baseline: the same number of env steps with a same-sized MLP's inference, no update.
+    samples_per_iteration = args.envs * train_config.num_steps_per_env
+    steady, wall, collect = [], [], []
+    for repeat in range(args.repeats):
+        with tempfile.TemporaryDirectory() as tmp:
+            summary = train(
+                spec,
+                config,
+                train_config,
+                env.instructions,
+                Path(tmp) / "run",
+                iterations=args.iterations,
+                progress=False,
+            )
+        steady.append(samples_per_iteration / summary["iteration_s_median"])
+        wall.append(summary["samples_per_s"])
+        torch.manual_seed(repeat)
+        collect.append(_collection_rate(env, args.iterations * train_config.num_steps_per_env))
+    median = statistics.median
+    report = {
+        "bench": "train",
+        "robot": spec.name,
+        "envs": args.envs,
+        "iterations": args.iterations,
+        "repeats": args.repeats,
+        "num_steps_per_env": train_config.num_steps_per_env,
+        "networks": [list(train_config.actor_hidden), list(train_config.critic_hidden)],
+        "update_threads": train_config.update_threads,
+        "train_samples_per_s": round(median(steady), 1),
+        "train_samples_per_s_each": [round(v, 1) for v in steady],
+        "train_wall_samples_per_s": round(median(wall), 1),
+        "collection_only_samples_per_s": round(median(collect), 1),
+        "collection_only_samples_per_s_each": [round(v, 1) for v in collect],
+        "ratio": round(median(steady) / median(collect), 3),
+        "measures": "train: median iteration (collection + PPO and estimator update) after the "
+        "first, median over repeats; train_wall: the whole train call, set-up and checkpoint "
+        "included; collection_only: the same env steps with a same-sized MLP's inference and no "
+        "update, run right after each repeat",
+        "targets": {"minimum_samples_per_s": 8000, "target_samples_per_s": 15000},
+        "machine": platform.machine(),
+    }
+    _emit(report, args.json)
+    return 0
+
+
+def _collection_rate(env: Any, steps: int) -> float:
+    """Env samples/s of ``steps`` batched steps driven by an untrained [128, 128] MLP."""
+    import time
+
+    import numpy as np
+    import torch
+
     torch.set_num_threads(1)
     actor = torch.nn.Sequential(
         torch.nn.Linear(env.actor_layout.size, 128),
@@ -342,26 +389,9 @@ def run_train_bench(args: argparse.Namespace) -> int:
         torch.nn.Linear(128, 8),
     )
     obs = env.reset()
-    steps = args.iterations * train_config.num_steps_per_env
     start = time.perf_counter()
     for _ in range(steps):
         with torch.inference_mode():
             actions = actor(torch.from_numpy(obs["policy"])).numpy()
         obs, _, _, _ = env.step(np.asarray(actions, dtype=float))
-    collect = args.envs * steps / (time.perf_counter() - start)
-    report = {
-        "bench": "train",
-        "robot": spec.name,
-        "envs": args.envs,
-        "iterations": args.iterations,
-        "num_steps_per_env": train_config.num_steps_per_env,
-        "networks": [list(train_config.actor_hidden), list(train_config.critic_hidden)],
-        "update_threads": train_config.update_threads,
-        "train_samples_per_s": summary["samples_per_s"],
-        "collection_only_samples_per_s": round(collect, 1),
-        "ratio": round(summary["samples_per_s"] / collect, 3),
-        "targets": {"minimum_samples_per_s": 8000, "target_samples_per_s": 15000},
-        "machine": platform.machine(),
-    }
-    _emit(report, args.json)
-    return 0
+    return float(env.num_envs * steps / (time.perf_counter() - start))

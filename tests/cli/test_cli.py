@@ -169,9 +169,25 @@ def test_bench_profile_prints_timings_with_a_baseline(capsys) -> None:
 
 def test_bench_train_prints_samples_per_second_with_a_baseline(capsys) -> None:
     # 3 iterations: a save interval that does not divide the default snapshot interval.
-    code, out, _ = run(capsys, "bench", "train", "--envs", "16", "--iterations", "3")
+    argv = ["bench", "train", "--envs", "16", "--iterations", "3", "--repeats", "2"]
+    code, out, _ = run(capsys, *argv)
     report = json.loads(out[out.index("{") :])
-    assert code == 0 and report["train_samples_per_s"] > 0 and 0 < report["ratio"]
+    assert (
+        code == 0 and report["train_samples_per_s"] > 0 and report["train_wall_samples_per_s"] > 0
+    )
+    assert (
+        len(report["train_samples_per_s_each"])
+        == len(report["collection_only_samples_per_s_each"])
+        == 2
+    )
+    # The ratio is of the two medians (each of two values: their mean).
+    each = report["train_samples_per_s_each"], report["collection_only_samples_per_s_each"]
+    assert report["ratio"] == pytest.approx(sum(each[0]) / sum(each[1]), abs=2e-3)
+
+
+def test_bench_train_names_a_bad_repeat_count(capsys) -> None:
+    code, _, err = run(capsys, "bench", "train", "--repeats", "0")
+    assert code == 2 and "--repeats" in err and ">= 1" in err
 
 
 def test_bench_env_replays_the_envs_own_physics_as_its_baseline(capsys) -> None:
