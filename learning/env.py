@@ -399,7 +399,7 @@ class ClimbEnv:
             ok = ids[finite[ids]]
             on_stairs = self.terrain.kind[ok] == STAIRS
             passed = self.terrain.update_levels(
-                ok, self.qpos[ok, 0], self.qpos[ok, 1], cfg.terrain.promote_margin
+                ok, self.qpos[ok, 0], self.qpos[ok, 1], cfg.terrain.promote_margin, self.rng
             )
             stairs_finished, stairs_passed = int(on_stairs.sum()), int((passed & on_stairs).sum())
             self._reset_envs(ids)

@@ -97,6 +97,10 @@ class TerrainConfig:
         max_init_level: Highest level an env starts at.
         promote_margin: Passing the feature's end by this much promotes the env [m] (the paper
             protocol's success criterion, 0.3 m).
+        top_to_random: An env that passes the top level moves to a uniformly random level
+            (legged_gym's curriculum) instead of staying at the top, so the envs stay spread
+            over the levels once the curriculum has climbed (False: stay, as runs made before
+            this field).
     """
 
     weights: tuple[float, float, float, float] = (0.6, 0.15, 0.15, 0.1)
@@ -111,6 +115,7 @@ class TerrainConfig:
     hardest: tuple[float, float] = (0.20, 0.28)
     max_init_level: int = 0
     promote_margin: float = 0.3
+    top_to_random: bool = False
 
     @classmethod
     def only(cls, kind: str, **changes: object) -> TerrainConfig:
@@ -717,13 +722,23 @@ class BatchTerrain:
         return (x > self.top_edge[ids] + margin) & (np.abs(y) <= half)
 
     def update_levels(
-        self, ids: np.ndarray, x: np.ndarray, y: np.ndarray, promote_margin: float
+        self,
+        ids: np.ndarray,
+        x: np.ndarray,
+        y: np.ndarray,
+        promote_margin: float,
+        rng: np.random.Generator | None = None,
     ) -> np.ndarray:
         """Move envs ``ids`` up or down a level from where their episode ended (x, y, (k,)) [m].
 
         Promote when the base went over the feature's end by ``promote_margin``
         (:meth:`passed`); demote when it did not get a tread / half a ramp / 1.5 m into it; flat
-        envs and the evaluation-only kinds keep their level.
+        envs and the evaluation-only kinds keep their level. With
+        ``TerrainConfig.top_to_random``, an env that passes the top level draws a level from
+        ``rng`` instead (uniform over all levels).
+
+        Raises:
+            InvalidValueError: ``top_to_random`` without ``rng``.
 
         Returns:
             (k,) bool: the envs of ``ids`` that passed their feature (promoted or at the top).
@@ -738,7 +753,14 @@ class BatchTerrain:
         learns = (kind != FLAT) & (kind < len(KINDS))
         up = passed & learns
         down = (x < shallow) & learns
-        self.level[ids] = np.clip(self.level[ids] + up - down, 0, self.mix.num_levels - 1)
+        top = self.mix.num_levels - 1
+        was_top = self.level[ids] == top
+        self.level[ids] = np.clip(self.level[ids] + up - down, 0, top)
+        if self.mix.top_to_random:
+            if rng is None:
+                raise InvalidValueError("rng", None, "a generator with top_to_random")
+            again = np.flatnonzero(up & was_top)
+            self.level[ids[again]] = rng.integers(0, top + 1, again.size)
         return up
 
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import mujoco
 import mujoco.batch
 import numpy as np
@@ -92,6 +94,34 @@ def test_curriculum_promotes_past_the_top_and_demotes_short_of_the_first_tread()
     x = np.where(ids < 4, terrain.top_edge + 0.31, terrain.start - 0.5)
     terrain.update_levels(ids, x, np.zeros(N), promote_margin=0.3)
     np.testing.assert_array_equal(terrain.level, [6, 6, 6, 6, 4, 4, 4, 4])
+
+
+def test_top_to_random_sends_envs_that_pass_the_top_level_to_random_levels() -> None:
+    config = TerrainConfig.only("stairs", num_levels=10)
+    terrain, _, _ = _build(config)
+    terrain.level[:] = [9, 9, 9, 9, 9, 9, 8, 9]
+    terrain.sample(np.arange(N), np.random.default_rng(2))
+    ids = np.arange(N)
+    # Envs 0-6 pass, env 7 stops short of the first tread.
+    x = np.where(ids < 7, terrain.top_edge + 0.31, terrain.start - 0.5)
+    kept = terrain.level.copy()
+    terrain.update_levels(ids, x, np.zeros(N), promote_margin=0.3)
+    np.testing.assert_array_equal(terrain.level, [9, 9, 9, 9, 9, 9, 9, 8])  # the default: stay
+    spread = dataclasses.replace(config, top_to_random=True)
+    terrain, _, _ = _build(spread)
+    terrain.level[:] = kept
+    terrain.sample(np.arange(N), np.random.default_rng(2))
+    levels = []
+    for seed in range(40):
+        terrain.level[:] = kept
+        terrain.update_levels(ids, x, np.zeros(N), 0.3, np.random.default_rng(seed))
+        # Only the envs that passed the top move; the one below the top is promoted as before.
+        assert terrain.level[6] == 9 and terrain.level[7] == 8
+        levels.append(terrain.level[:6].copy())
+    drawn = np.concatenate(levels)
+    assert drawn.min() == 0 and drawn.max() == 9 and len(np.unique(drawn)) == 10
+    with pytest.raises(InvalidValueError, match="rng"):
+        terrain.update_levels(ids, x, np.zeros(N), promote_margin=0.3)
 
 
 def test_driving_around_the_stairs_is_not_passing_them() -> None:
