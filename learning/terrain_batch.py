@@ -754,13 +754,13 @@ class BatchTerrain:
         up = passed & learns
         down = (x < shallow) & learns
         top = self.mix.num_levels - 1
-        was_top = self.level[ids] == top
-        self.level[ids] = np.clip(self.level[ids] + up - down, 0, top)
+        level = self.level[ids]
+        self.level[ids] = np.clip(level + up - down, 0, top)
         if self.mix.top_to_random:
             if rng is None:
                 raise InvalidValueError("rng", None, "a generator with top_to_random")
-            again = np.flatnonzero(up & was_top)
-            self.level[ids[again]] = rng.integers(0, top + 1, again.size)
+            again = ids[up & (level == top)]
+            self.level[again] = rng.integers(0, top + 1, again.size)
         return up
 
 
