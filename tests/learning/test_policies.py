@@ -45,3 +45,57 @@ def test_the_shipped_flat_policy_is_found_by_name_and_acts(capsys) -> None:
     argv = ["eval", "--policy", "tron1-flat", "--protocol", "tracking", "--speeds", "0.5"]
     assert main([*argv, "--envs", "2"]) == 0
     assert "| 0.5 |" in capsys.readouterr().out
+
+
+def test_the_shipped_tron1_provenance_adds_up_and_matches_its_checkpoint() -> None:
+    import torch
+
+    from learning.policies import POLICY_ROOT
+
+    folder = POLICY_ROOT / "tron1"
+    provenance = json.loads((folder / "provenance.json").read_text())
+    stages = provenance["stages"]
+    assert provenance["wall_clock_s"] == pytest.approx(
+        sum(s["wall_clock_s"] for s in stages), abs=0.1
+    )
+    assert provenance["env_steps"] == sum(s["samples"] for s in stages)
+    checkpoint = torch.load(folder / "checkpoint.pt", map_location="cpu", weights_only=True)
+    assert stages[-1]["last_iteration"] == checkpoint["iter"]
+    assert stages[-1]["wall_clock_s"] == pytest.approx(checkpoint["train_seconds"], abs=0.1)
+    for name, evaluation in provenance["evaluations"].items():
+        assert evaluation["iteration"] == checkpoint["iter"], name
+    assert provenance["previous"]["evaluations"]["paper"]["iteration"] != checkpoint["iter"]
+
+
+def test_ship_script_keeps_the_old_commands_stages_and_evaluations(tmp_path) -> None:
+    import importlib.util
+
+    script = Path(__file__).resolve().parents[2] / "docs" / "ship" / "ship_tron1.py"
+    spec_ = importlib.util.spec_from_file_location("ship_tron1", script)
+    assert spec_ is not None and spec_.loader is not None
+    module = importlib.util.module_from_spec(spec_)
+    spec_.loader.exec_module(module)
+    for name in module.EVALUATIONS:
+        (tmp_path / f"{name}.json").write_text(json.dumps({"name": name}))
+    old = {
+        "what_it_is": "old",
+        "commands": ["a"],
+        "stages": [{"wall_clock_s": 10.0, "samples": 5}],
+        "machine": "m",
+        "date": "d0",
+        "evaluations": {"paper": 1},
+        "previous": {"what_it_is": "older"},
+    }
+    spec = {
+        "what_it_is": "new",
+        "commands": ["b"],
+        "stages": [{"wall_clock_s": 2.5, "samples": 3}],
+        "date": "d1",
+        "evaluations_note": "n",
+    }
+    new = module.provenance(old, spec, tmp_path)
+    assert new["commands"] == ["a", "b"] and new["stages"] == [*old["stages"], *spec["stages"]]
+    assert new["wall_clock_s"] == 12.5 and new["env_steps"] == 8
+    assert new["evaluations"]["hole"] == {"name": "hole"}
+    assert new["previous"]["evaluations"] == {"paper": 1}
+    assert new["previous"]["previous"] == {"what_it_is": "older"}
