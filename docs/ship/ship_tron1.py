@@ -21,24 +21,15 @@ from typing import Any
 
 from learning.policies import POLICY_ROOT, ship
 
-#: The evaluations ``final_evals.sh`` writes, by file stem.
-EVALUATIONS = (
-    "paper",
-    "low_heights",
-    "open_stairs",
-    "hole",
-    "tracking",
-    "dr_off",
-    "dr_physx_average_legged_gym_ground",
-    "zero_shot_r0",
-)
-
 
 def provenance(old: dict[str, Any], spec: dict[str, Any], eval_dir: Path) -> dict[str, Any]:
-    """The new provenance: the old commands and stages plus the spec's, fresh evaluations."""
-    evaluations = {}
-    for name in EVALUATIONS:
-        evaluations[name] = json.loads((eval_dir / f"{name}.json").read_text())
+    """The new provenance: the old commands and stages plus the spec's, fresh evaluations.
+
+    The evaluations are every ``EVAL_DIR/*.json``, by file stem; ``paper.json`` must be one.
+    """
+    evaluations = {p.stem: json.loads(p.read_text()) for p in sorted(eval_dir.glob("*.json"))}
+    if "paper" not in evaluations:
+        raise FileNotFoundError(f"{eval_dir}/paper.json (run docs/ship/final_evals.sh first)")
     stages = [*old["stages"], *spec["stages"]]
     previous = {
         "what_it_is": old["what_it_is"],

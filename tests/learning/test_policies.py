@@ -75,7 +75,7 @@ def test_ship_script_keeps_the_old_commands_stages_and_evaluations(tmp_path) -> 
     assert spec_ is not None and spec_.loader is not None
     module = importlib.util.module_from_spec(spec_)
     spec_.loader.exec_module(module)
-    for name in module.EVALUATIONS:
+    for name in ("paper", "hole"):
         (tmp_path / f"{name}.json").write_text(json.dumps({"name": name}))
     old = {
         "what_it_is": "old",
