@@ -22,6 +22,7 @@ from ctbc_hybrid.commands import (
     model,
     play,
     profile,
+    recipe,
     results,
     terrain,
     train,
@@ -52,8 +53,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"ctbc-hybrid {__version__}")
     commands = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=OneLineParser)
     commands.required = True
-    for module in (model, profile, jig, terrain, train, evaluate, export, compare, demo, bench):
+    for module in (model, profile, jig, terrain, recipe, train, evaluate, export, compare, demo):
         module.register(commands)
+    bench.register(commands)
     play.register(commands)
     results.register(commands)
     return parser

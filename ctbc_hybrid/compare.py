@@ -32,7 +32,7 @@ import shutil
 import sys
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
@@ -450,7 +450,7 @@ def ensure_trained(
         "samples": done * train_config.num_steps_per_env * env_config.num_envs,
         "wall_clock_s": round(sum(float(s["wall_clock_s"]) for s in sessions), 1),
         "sessions": sessions,
-        "date": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+        "date": datetime.now(UTC).isoformat(timespec="seconds"),
     }
     tmp = marker_path.with_name(f".{MARKER}.tmp")
     tmp.write_text(json.dumps(marker, indent=1) + "\n")
@@ -680,7 +680,7 @@ def run_comparison(
         "instruction": instruction if kind == "ablations" else None,
         "runs": runs,
         "groups": groups,
-        "date": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+        "date": datetime.now(UTC).isoformat(timespec="seconds"),
         "machine": platform.machine(),
         "command": command,
     }

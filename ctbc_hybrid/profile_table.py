@@ -14,7 +14,7 @@ import csv
 import json
 import platform
 import time
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
@@ -101,7 +101,7 @@ def sweep(args: argparse.Namespace) -> dict[str, Any]:
         "rows": rows,
         "wall_clock_s": round(time.perf_counter() - start, 2),
         "machine": f"{platform.machine()} {platform.processor() or ''}".strip(),
-        "date": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+        "date": datetime.now(UTC).isoformat(timespec="seconds"),
         "command": "ctbc " + " ".join(getattr(args, "argv", [])),
     }
 

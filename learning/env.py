@@ -630,18 +630,31 @@ def make_env(
     instruction: str | Instruction = "optimized",
     design_step_height: float = 0.15,
 ) -> ClimbEnv:
-    """An env with instructions for both legs.
+    """An env with instructions for both legs (:func:`build_instructions`)."""
+    cfg = config or EnvConfig()
+    return ClimbEnv(spec, cfg, build_instructions(spec, cfg, instruction, design_step_height))
+
+
+def build_instructions(
+    spec: RobotSpec,
+    config: EnvConfig,
+    instruction: str | Instruction = "optimized",
+    design_step_height: float = 0.15,
+) -> dict[str, Instruction]:
+    """The instructions of both legs an env of ``config`` plays.
 
     ``"optimized"`` is planned for ``design_step_height`` at the commands' mean speed;
     ``"cosine"`` is the paper's; an ``Instruction`` for one leg is mirrored onto the other by the
     legs' lift signs.
+
+    Raises:
+        InvalidValueError: ``instruction`` is none of those.
     """
     from controllers.instruction_builders import cosine_instruction
     from controllers.lift_optimizer import LiftPlanner, LiftProblem
     from models.leg import leg_from_spec
 
-    cfg = config or EnvConfig()
-    speed = float(np.mean(cfg.commands.vx))
+    speed = float(np.mean(config.commands.vx))
     instructions: dict[str, Instruction] = {}
     for side in names.SIDES:
         if instruction == "cosine":
@@ -659,7 +672,7 @@ def make_env(
             instructions[side] = _for_side(instruction, spec, side)
         else:
             raise InvalidValueError("instruction", instruction, '"optimized", "cosine" or a file')
-    return ClimbEnv(spec, cfg, instructions)
+    return instructions
 
 
 def _for_side(instruction: Instruction, spec: RobotSpec, side: str) -> Instruction:

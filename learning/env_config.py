@@ -210,32 +210,50 @@ def override_env_config(config: EnvConfig, assignments: list[str] | tuple[str, .
         InvalidValueError: An unknown field (naming the valid ones at that level) or a value
             that does not parse.
     """
-    data = dataclasses.asdict(config)
+    return override_config(config, assignments, "--env")
+
+
+def override_config(config: _T, assignments: list[str] | tuple[str, ...], flag: str) -> _T:
+    """Any frozen config dataclass with dotted ``FIELD=VALUE`` overrides (``flag`` in errors).
+
+    The one override syntax of every config (``EnvConfig``, ``TrainConfig``, ...): a dotted
+    path into nested dataclasses, a value read by the field's current type (text for a text
+    field; numbers, comma-separated numbers, ``true``/``false`` or ``none`` otherwise).
+
+    Raises:
+        InvalidValueError: An unknown field (naming the valid ones at that level) or a value
+            that does not parse.
+    """
+    data = dataclasses.asdict(config)  # type: ignore[call-overload]
+    top = type(config).__name__
     for item in assignments:
         path, sep, text = item.partition("=")
         if not sep:
-            raise InvalidValueError("--env", item, "FIELD=VALUE, e.g. commands.vx=0.3,0.6")
+            raise InvalidValueError(flag, item, "FIELD=VALUE, e.g. commands.vx=0.3,0.6")
         node: dict[str, Any] = data
         keys = path.split(".")
         for depth, key in enumerate(keys):
             if not isinstance(node, dict) or key not in node:
                 valid = ", ".join(sorted(node)) if isinstance(node, dict) else "no sub-fields"
-                where = ".".join(keys[:depth]) or "EnvConfig"
-                raise InvalidValueError("--env", path, f"a field of {where}: {valid}")
+                where = ".".join(keys[:depth]) or top
+                raise InvalidValueError(flag, path, f"a field of {where}: {valid}")
             if depth < len(keys) - 1:
                 node = node[key]
         # A text field (e.g. randomization.airborne_gate) takes the text as it is.
         is_text = isinstance(node[keys[-1]], str)
-        node[keys[-1]] = text.strip() if is_text else _parse_value(item, text)
+        current = node[keys[-1]]
+        node[keys[-1]] = (
+            text.strip() if is_text else _typed(current, _parse_value(item, text, flag))
+        )
     try:
-        return env_config_from_dict(data)
+        return dataclass_from_dict(type(config), data)
     except (TypeError, ValueError) as exc:
         raise InvalidValueError(
-            "--env", list(assignments), "values of the fields' types", str(exc)
+            flag, list(assignments), "values of the fields' types", str(exc)
         ) from None
 
 
-def _parse_value(item: str, text: str) -> Any:
+def _parse_value(item: str, text: str, flag: str = "--env") -> Any:
     lowered = text.strip().lower()
     if lowered in ("true", "false"):
         return lowered == "true"
@@ -245,8 +263,30 @@ def _parse_value(item: str, text: str) -> Any:
         values = [float(v) for v in text.split(",")]
     except ValueError:
         raise InvalidValueError(
-            "--env", item, "numbers, comma-separated numbers, true/false or none"
+            flag, item, "numbers, comma-separated numbers, true/false or none"
         ) from None
     if "," in text:
         return values
     return int(values[0]) if values[0].is_integer() and "." not in text else values[0]
+
+
+def _typed(current: Any, value: Any) -> Any:
+    """``value`` as the integers an integer field (or tuple of integers) holds, where it is one."""
+
+    def whole(v: Any) -> bool:
+        return isinstance(v, float) and v.is_integer()
+
+    if isinstance(current, bool) or isinstance(value, bool):
+        return value
+    if isinstance(current, int) and whole(value):
+        return int(value)
+    if isinstance(current, float) and isinstance(value, int):
+        return float(value)
+    ints = (
+        isinstance(current, (list, tuple))
+        and current
+        and all(isinstance(v, int) and not isinstance(v, bool) for v in current)
+    )
+    if ints and isinstance(value, list) and all(whole(v) for v in value):
+        return [int(v) for v in value]
+    return value

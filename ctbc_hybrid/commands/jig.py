@@ -11,7 +11,7 @@ import argparse
 import json
 import platform
 import time
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
@@ -115,7 +115,7 @@ def compare(spec: Any, heights: list[float], args: argparse.Namespace) -> dict[s
         "heights_m": heights,
         "methods": methods,
         "wall_clock_s": round(time.perf_counter() - start, 2),
-        "date": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+        "date": datetime.now(UTC).isoformat(timespec="seconds"),
         "machine": platform.machine(),
         "command": "ctbc " + " ".join(getattr(args, "argv", [])),
     }

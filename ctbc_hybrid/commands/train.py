@@ -8,11 +8,7 @@ import json
 from pathlib import Path
 from typing import Any
 
-from ctbc_hybrid.commands.common import (
-    add_override_arguments,
-    add_robot_arguments,
-    robot_from_args,
-)
+from ctbc_hybrid.commands.common import add_override_arguments, add_robot_arguments
 from models.errors import InvalidValueError
 
 
@@ -20,46 +16,82 @@ def register(commands: argparse._SubParsersAction) -> None:
     """Add ``train``."""
     parser = commands.add_parser(
         "train",
-        help="train a contact-triggered policy (PPO, rsl-rl-lib) into a run directory",
+        help="train a contact-triggered policy (PPO, rsl-rl-lib): a recipe's stages, or one run",
+        description="Train a contact-triggered residual policy. With --recipe NAME every stage "
+        "of a declared recipe runs unattended into --out (ctbc recipe list); without it, one "
+        "run for --iterations or --minutes. Settings are one dotted syntax, --cfg ROOT.PATH=VALUE "
+        "(ROOT: robot, env, train, instruction; see `ctbc recipe show`); the other flags are "
+        "short forms of --cfg settings, and a setting not given keeps its config default.",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
-    add_robot_arguments(parser)
+    add_robot_arguments(parser, default=None, what="robot preset (default tron1; a recipe's own)")
+    parser.add_argument(
+        "--recipe",
+        help="run every stage of this recipe (a name from `ctbc recipe list`, or a .toml file)",
+    )
+    parser.add_argument(
+        "--until", metavar="STAGE", help="with --recipe: stop after this stage (resume later)"
+    )
+    parser.add_argument(
+        "--budget-scale",
+        type=float,
+        metavar="F",
+        help="with --recipe: scale every stage's iterations (and snapshot spacing, validation "
+        "envs) by F; 0.01 runs the recipe in miniature (default 1)",
+    )
+    parser.add_argument(
+        "--cfg",
+        action="append",
+        default=[],
+        metavar="ROOT.PATH=VALUE",
+        help="a setting of the configuration tree, e.g. --cfg env.terrain.width=20 --cfg "
+        "train.desired_kl=0.003 (with --recipe: applied to every stage, after the recipe's)",
+    )
     parser.add_argument(
         "--variant",
         choices=["ctbc", "no-ff", "no-trigger", "none"],
-        default="ctbc",
-        help="the paper's ablations",
+        help="the paper's ablations (train.variant; default ctbc)",
     )
     parser.add_argument(
         "--instruction",
-        default="optimized",
-        help="optimized | cosine | FILE.json (one leg, mirrored to the other)",
+        help="optimized | cosine | FILE.json, one leg mirrored to the other "
+        "(instruction.source; default optimized)",
     )
     parser.add_argument(
         "--design-step",
         type=float,
-        default=0.15,
-        help="step height the optimized instruction is planned for [m]",
+        help="step height the optimized instruction is planned for [m] "
+        "(instruction.design_step; default 0.15)",
     )
-    parser.add_argument("--seed", type=int, default=1)
-    budget = parser.add_mutually_exclusive_group(required=True)
-    budget.add_argument("--iterations", type=int, help="PPO iterations to run")
-    budget.add_argument("--minutes", type=float, help="wall-clock budget [min]")
-    parser.add_argument("--envs", type=int, default=512, help="parallel simulations")
+    parser.add_argument(
+        "--seed", type=int, help="seed of the env and the training (default 0; a resumed run's own)"
+    )
+    budget = parser.add_mutually_exclusive_group()
+    budget.add_argument("--iterations", type=int, help="PPO iterations to run (without --recipe)")
+    budget.add_argument("--minutes", type=float, help="wall-clock budget [min] (without --recipe)")
+    parser.add_argument("--envs", type=int, help="parallel simulations (env.num_envs; default 256)")
     parser.add_argument(
         "--k-ff",
         dest="k_ff",
-        default="linear",
         choices=["linear", "constant", "cosine", "exponential"],
-        help="k_ff schedule (linear: the paper's annealing; constant: residual)",
+        help="k_ff schedule: linear is the paper's annealing over --anneal-iterations, constant "
+        "keeps the instruction (residual mode) (train.k_ff_schedule; default linear)",
     )
-    parser.add_argument("--anneal-iterations", type=int, default=2000, help="N_ann [iterations]")
-    parser.add_argument("--stage2", action="store_true", help="add the same-foot-x reward")
+    parser.add_argument(
+        "--anneal-iterations",
+        type=int,
+        help="iterations over which k_ff anneals to 0 (the paper's N_ann; "
+        "train.anneal_iterations; default 2000)",
+    )
+    parser.add_argument(
+        "--stage2",
+        action="store_true",
+        help="the paper's Stage II: add the same-foot-x reward (env.stage2=true)",
+    )
     parser.add_argument(
         "--terrain",
-        default="stairs=0.6,slope=0.15,discrete=0.15,flat=0.1",
-        help="terrain mix KIND=WEIGHT,... over stairs, slope, discrete, flat (or one KIND); "
-        "a flat-only first stage teaches driving before stairs",
+        help="terrain mix KIND=WEIGHT,... over stairs, slope, discrete, flat, or one KIND "
+        "(env.terrain.weights; default stairs=0.6,slope=0.15,discrete=0.15,flat=0.1)",
     )
     add_override_arguments(parser)
     parser.add_argument(
@@ -67,26 +99,32 @@ def register(commands: argparse._SubParsersAction) -> None:
         action="append",
         default=[],
         metavar="FIELD=VALUE",
-        help="override a numeric PPO setting of TrainConfig, e.g. --ppo desired_kl=0.005 "
-        "--ppo entropy_coef=0.005 (a later stage may take smaller steps)",
+        help="a TrainConfig setting, e.g. --ppo desired_kl=0.005 (short for --cfg train.FIELD=V)",
     )
     parser.add_argument(
         "--no-estimator",
         action="store_true",
-        help="actor on the observations alone (no velocity estimator)",
+        help="actor on the observations alone, no velocity estimator (train.estimator=false)",
     )
     parser.add_argument(
-        "--history-length", type=int, default=5, help="estimator input [policy steps]"
+        "--history-length",
+        type=int,
+        help="estimator input [policy steps] (train.history_length; default 5)",
     )
     parser.add_argument(
-        "--update-threads", type=int, default=2, help="torch threads of the PPO update"
+        "--update-threads",
+        type=int,
+        help="torch threads of the PPO update (train.update_threads; default 2; 1 on a "
+        "shared machine; may change on --resume)",
     )
-    parser.add_argument("--out", type=Path, required=True, help="run directory")
+    parser.add_argument(
+        "--out", type=Path, required=True, help="run directory (a recipe's: one per run)"
+    )
     parser.add_argument("--resume", action="store_true", help="continue the run in --out")
     parser.add_argument(
         "--init-from",
         type=Path,
-        help="start from another run's weights at iteration 0 (e.g. stairs after --terrain flat)",
+        help="without --recipe: start from another run's weights at iteration 0",
     )
     parser.add_argument(
         "--init-levels",
@@ -96,6 +134,36 @@ def register(commands: argparse._SubParsersAction) -> None:
     )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     parser.set_defaults(handler=run)
+
+
+def flag_settings(args: argparse.Namespace) -> list[str]:
+    """The short flags given, as ``--cfg`` assignments in the order a later one wins."""
+    items = [f"robot.{item}" for item in args.overrides]
+    pairs = (
+        ("variant", "train.variant"),
+        ("instruction", "instruction.source"),
+        ("design_step", "instruction.design_step"),
+        ("envs", "env.num_envs"),
+        ("k_ff", "train.k_ff_schedule"),
+        ("anneal_iterations", "train.anneal_iterations"),
+        ("history_length", "train.history_length"),
+        ("update_threads", "train.update_threads"),
+    )
+    for name, path in pairs:
+        value = getattr(args, name)
+        if value is not None:
+            items.append(f"{path}={value}")
+    if args.terrain is not None:
+        weights = terrain_weights(args.terrain)
+        items.append(f"env.terrain.weights={','.join(str(w) for w in weights)}")
+    if args.stage2:
+        items.append("env.stage2=true")
+    if args.no_estimator:
+        items.append("train.estimator=false")
+    items += [f"env.rewards.{item}" for item in args.reward]
+    items += [f"env.{item}" for item in args.env_overrides]
+    items += [f"train.{item}" for item in args.ppo]
+    return items + list(args.cfg)
 
 
 def terrain_weights(text: str) -> tuple[float, float, float, float]:
@@ -190,38 +258,30 @@ def ppo_overrides(items: list[str]) -> dict[str, Any]:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Build env and instructions (or reload them when resuming) and train."""
+    """Run a recipe, or build one run's configuration (or reload it when resuming) and train."""
     from controllers.instruction import Instruction
-    from learning.env import make_env
-    from learning.env_config import EnvConfig, env_config_from_dict, override_env_config
-    from learning.terrain_batch import TerrainConfig
-    from learning.train import CONFIG, TrainConfig, train, train_config_from_dict
+    from learning.env import build_instructions
+    from learning.env_config import env_config_from_dict
+    from learning.recipe import resolve_settings
+    from learning.train import CONFIG, train, train_config_from_dict
 
-    if args.envs < 1:
+    if args.envs is not None and args.envs < 1:
         raise InvalidValueError("--envs", args.envs, ">= 1")
     for name in ("iterations", "minutes"):
         value = getattr(args, name)
         if value is not None and value <= 0:
             raise InvalidValueError(f"--{name}", value, "> 0")
-    spec = robot_from_args(args)
-    train_config = TrainConfig(
-        variant=args.variant,
-        seed=args.seed,
-        k_ff_schedule=args.k_ff,
-        anneal_iterations=args.anneal_iterations,
-        estimator=not args.no_estimator,
-        history_length=args.history_length,
-        update_threads=args.update_threads,
-        **ppo_overrides(args.ppo),
-    )
-    env_config = EnvConfig(
-        num_envs=args.envs,
-        seed=args.seed,
-        stage2=args.stage2,
-        terrain=TerrainConfig(weights=terrain_weights(args.terrain)),
-        rewards=reward_config(args.reward, spec),
-    )
-    env_config = override_env_config(env_config, args.env_overrides)
+    if args.recipe is not None:
+        return run_recipe_command(args)
+    for name in ("until", "budget_scale"):
+        if getattr(args, name) is not None:
+            flag = "--" + name.replace("_", "-")
+            raise InvalidValueError(flag, getattr(args, name), "only with --recipe")
+    if args.iterations is None and args.minutes is None:
+        raise InvalidValueError(
+            "--iterations/--minutes", None, "one of them (or --recipe NAME)", "ctbc recipe list"
+        )
+    settings = flag_settings(args)
     if args.resume:
         # The exact configuration of the run, not the command line's.
         from models.robot_spec import RobotSpec
@@ -229,17 +289,22 @@ def run(args: argparse.Namespace) -> int:
         record = json.loads((args.out / CONFIG).read_text())
         spec = RobotSpec.from_dict(record["robot"])
         train_config = train_config_from_dict(record["train"])
+        if args.update_threads is not None:
+            train_config = dataclasses.replace(train_config, update_threads=args.update_threads)
         env_config = env_config_from_dict(record["env"])
         instructions = {
             side: Instruction.load(args.out / "instructions" / f"{side}.json")
             for side in ("L", "R")
         }
     else:
-        source = args.instruction
+        setup = resolve_settings(
+            args.robot or "tron1", settings, 0 if args.seed is None else args.seed
+        )
+        spec, env_config, train_config = setup.spec, setup.env, setup.train
+        source: str | Instruction = setup.instruction.source
         if source not in ("optimized", "cosine"):
             source = Instruction.load(Path(source))
-        env = make_env(spec, env_config, source, design_step_height=args.design_step)
-        instructions = env.instructions
+        instructions = build_instructions(spec, env_config, source, setup.instruction.design_step)
     summary = train(
         spec,
         env_config,
@@ -253,5 +318,63 @@ def run(args: argparse.Namespace) -> int:
         init_levels=args.init_levels,
         progress=not args.no_progress,
     )
+    print(json.dumps(summary, indent=2))
+    return 0
+
+
+def run_recipe_command(args: argparse.Namespace) -> int:
+    """``ctbc train --recipe NAME``: every stage, unattended; prints the provenance's totals."""
+    from learning.recipe import load_recipe
+    from learning.recipe_run import run_recipe
+
+    for name in ("iterations", "minutes", "init_from"):
+        if getattr(args, name) is not None:
+            flag = "--" + name.replace("_", "-")
+            raise InvalidValueError(
+                flag,
+                getattr(args, name),
+                "not with --recipe",
+                "a recipe declares its budgets and parents",
+            )
+    if args.init_levels:
+        raise InvalidValueError(
+            "--init-levels", True, "not with --recipe", "a recipe stage declares init_levels"
+        )
+    recipe = load_recipe(args.recipe)
+    if args.robot not in (None, recipe.robot):
+        raise InvalidValueError(
+            "--robot",
+            args.robot,
+            f"the recipe's robot {recipe.robot!r}",
+            "change it with --cfg robot.FIELD=VALUE or write a recipe for that robot",
+        )
+    provenance = run_recipe(
+        recipe,
+        args.out,
+        seed=args.seed,
+        resume=args.resume,
+        until=args.until,
+        budget_scale=args.budget_scale,
+        extra=tuple(flag_settings(args)),
+        progress=not args.no_progress,
+    )
+    summary = {
+        key: provenance[key]
+        for key in ("policy", "complete", "env_steps", "env_steps_to_policy", "wall_clock_s")
+    }
+    summary["stages"] = [
+        {
+            k: s[k]
+            for k in (
+                "name",
+                "iterations",
+                "env_steps",
+                "wall_clock_s",
+                "samples_per_s",
+                "kept_iteration",
+            )
+        }
+        for s in provenance["stages"]
+    ]
     print(json.dumps(summary, indent=2))
     return 0

@@ -1,0 +1,119 @@
+"""``ctbc recipe list`` and ``ctbc recipe show NAME``: the declared training recipes."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+from typing import Any
+
+
+def register(commands: argparse._SubParsersAction) -> None:
+    """Add ``recipe`` with ``list`` and ``show``."""
+    parser = commands.add_parser(
+        "recipe",
+        help="the declared training recipes (ctbc train --recipe NAME runs one)",
+        description="Training recipes: named stages with their parents, settings, budgets in "
+        "iterations and how each stage's kept snapshot is chosen (learning/recipes/*.toml).",
+    )
+    actions = parser.add_subparsers(dest="action", metavar="ACTION", parser_class=type(parser))
+    actions.required = True
+    listing = actions.add_parser("list", help="the shipped recipes, one line each")
+    listing.set_defaults(handler=run_list)
+    show = actions.add_parser(
+        "show",
+        help="a recipe's stages, resolved settings and total budget",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    show.add_argument("name", help="a recipe name (ctbc recipe list) or a .toml file")
+    show.add_argument("--seed", type=int, default=0, help="seed the configs are resolved with")
+    show.add_argument(
+        "--cfg",
+        action="append",
+        default=[],
+        metavar="ROOT.PATH=VALUE",
+        help="extra settings applied to every stage, as ctbc train --recipe takes them",
+    )
+    show.add_argument(
+        "--full",
+        action="store_true",
+        help="print every stage's whole resolved config as JSON (robot, env, train, instruction)",
+    )
+    show.set_defaults(handler=run_show)
+
+
+def run_list(args: argparse.Namespace) -> int:
+    """One line per shipped recipe: name, robot, stages, total env steps."""
+    from learning.recipe import load_recipe, recipe_names
+
+    for name in recipe_names():
+        recipe = load_recipe(name)
+        steps = sum(_steps(recipe, s) for s in recipe.stages)
+        stages = " -> ".join(s.name for s in recipe.stages)
+        print(f"{name}: robot {recipe.robot}, {steps / 1e6:.1f}M env steps; {stages}")
+    return 0
+
+
+def _steps(recipe: Any, stage: Any, seed: int = 0, extra: tuple[str, ...] = ()) -> int:
+    return int(stage.iterations * recipe.resolve(stage, seed, extra).samples_per_iteration)
+
+
+def run_show(args: argparse.Namespace) -> int:
+    """The recipe's stages (parent, why, budget, settings, selection) and the total budget."""
+    from learning.recipe import load_recipe
+
+    recipe = load_recipe(args.name)
+    extra = tuple(args.cfg)
+    if args.full:
+        out = {}
+        for stage in recipe.stages:
+            setup = recipe.resolve(stage, args.seed, extra)
+            out[stage.name] = {
+                "robot": setup.spec.to_dict(),
+                "env": dataclasses.asdict(setup.env),
+                "train": dataclasses.asdict(setup.train),
+                "instruction": dataclasses.asdict(setup.instruction),
+            }
+        print(json.dumps(out, indent=1, default=list))
+        return 0
+    print(f"recipe {recipe.name} ({recipe.path}, sha256 {recipe.sha256[:12]})")
+    print(f"robot {recipe.robot}: {recipe.about}")
+    if recipe.cfg:
+        print("every stage: " + " ".join(recipe.cfg))
+    total = 0
+    for stage in recipe.stages:
+        setup = recipe.resolve(stage, args.seed, extra)
+        steps = stage.iterations * setup.samples_per_iteration
+        total += steps
+        parent = stage.parent or "nothing (new networks)"
+        levels = ", at its terrain levels" if stage.init_levels else ""
+        print(f"\nstage {stage.name}: from {parent}{levels}")
+        print(f"  why: {stage.why}")
+        print(
+            f"  budget: {stage.iterations} iterations x {setup.env.num_envs} envs x "
+            f"{setup.train.num_steps_per_env} steps = {steps / 1e6:.2f}M env steps"
+        )
+        if stage.cfg:
+            print("  its settings: " + " ".join(stage.cfg))
+        inherited = [i for i in recipe.lineage_cfg(stage) if i not in stage.cfg]
+        if inherited:
+            print("  inherited: " + " ".join(inherited))
+        select = stage.select
+        if select.rule == "last":
+            print("  kept: the last checkpoint")
+        else:
+            heights = ", ".join(f"{h * 100:g}" for h in select.heights)
+            print(
+                f"  kept: the best snapshot every {select.every} iterations and the last, by "
+                f"successes at {heights} cm on validation seeds "
+                f"{', '.join(map(str, select.seeds))} ({select.envs} envs each, paper protocol)"
+            )
+        print(
+            f"  resolved: terrain {setup.env.terrain.weights} (stairs, slope, discrete, flat), "
+            f"{setup.env.terrain.num_levels} levels from {setup.env.terrain.easiest}, "
+            f"instruction {setup.instruction.source}, k_ff {setup.train.k_ff_schedule}, "
+            f"desired_kl {setup.train.desired_kl:g}, entropy {setup.train.entropy_coef:g}, "
+            f"friction {setup.env.randomization.friction_range}"
+        )
+    print(f"\ntotal: {total / 1e6:.2f}M env steps ({len(recipe.stages)} stages)")
+    return 0

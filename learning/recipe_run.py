@@ -1,0 +1,489 @@
+"""Running a recipe (:mod:`learning.recipe`) unattended into one run folder, resumably.
+
+Layout of ``RUN`` (``ctbc train --recipe NAME --out RUN``)::
+
+    RUN/recipe.json              the recipe's name, text and hash, seed, budget scale, extra
+                                 --cfg settings, package version, machine, start time
+    RUN/stages/NAME/run/         the stage's training run (learning.train's run directory:
+                                 config.json, instructions/, checkpoint.pt, snapshots/, tb/)
+    RUN/stages/NAME/selection.json   every candidate's validation scores (written as they come)
+    RUN/stages/NAME/kept/        the kept snapshot as a run directory of its own (config,
+                                 instructions, checkpoint.pt): the next stage's parent, and
+                                 what ``ctbc eval --policy RUN`` and ``ctbc ship`` read for the
+                                 last stage
+    RUN/stages/NAME/stage.json   written when the stage is done: resolved settings, parent
+                                 checksum, iterations, env steps, wall-clock, samples/s, the
+                                 selection rule and every candidate's score, kept checksum
+    RUN/provenance.json          everything above in one record, rewritten after each stage
+
+After a ``kill -9`` anywhere, ``--resume`` skips the finished stages, continues the stage it was
+in from its last checkpoint (at most ``train.save_interval`` iterations lost), and re-scores only
+the candidates whose scores were not written yet.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import os
+import platform
+import shutil
+import sys
+import time
+from collections.abc import Callable
+from importlib import metadata
+from pathlib import Path
+from typing import Any
+
+from learning.recipe import Recipe, Selection, Stage, StageSetup, scaled
+from models.errors import InvalidValueError
+
+RECORD = "recipe.json"
+PROVENANCE = "provenance.json"
+STAGES = "stages"
+#: Format of ``RECORD``; a run of another format does not resume.
+RUN_FORMAT = 1
+#: ``--cfg`` settings that change how fast a run goes, not what it learns: they may differ on
+#: ``--resume``.
+RUNTIME_SETTINGS = ("train.update_threads", "env.nthread")
+
+Log = Callable[[str], None]
+
+
+def _stderr(message: str) -> None:
+    print(message, file=sys.stderr, flush=True)
+
+
+def package_version() -> str:
+    """The installed ctbc-hybrid version."""
+    try:
+        return metadata.version("ctbc-hybrid")
+    except metadata.PackageNotFoundError:  # pragma: no cover - a source tree without install
+        return "unknown"
+
+
+def machine() -> dict[str, Any]:
+    """The machine a run trained on."""
+    import mujoco
+    import torch
+
+    cpu = platform.processor()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return {
+        "platform": platform.platform(),
+        "cpu": cpu,
+        "cpus": os.cpu_count(),
+        "python": platform.python_version(),
+        "torch": torch.__version__,
+        "mujoco": mujoco.__version__,
+    }
+
+
+def sha256_file(path: Path) -> str:
+    """SHA-256 of a file's bytes."""
+    digest = hashlib.sha256()
+    with Path(path).open("rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def _write_json(path: Path, data: Any) -> None:
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(json.dumps(data, indent=1) + "\n")
+    os.replace(tmp, path)
+
+
+def _read_json(path: Path) -> dict[str, Any] | None:
+    try:
+        return dict(json.loads(path.read_text()))
+    except (OSError, ValueError):
+        return None
+
+
+def stage_dir(run: Path, stage: str) -> Path:
+    """Folder of one stage of a recipe run."""
+    return Path(run) / STAGES / stage
+
+
+def kept_dir(run: Path, stage: str) -> Path:
+    """The kept snapshot of one stage, as a run directory."""
+    return stage_dir(run, stage) / "kept"
+
+
+def is_recipe_run(path: Path) -> bool:
+    """Whether ``path`` is a recipe run folder."""
+    return (Path(path) / RECORD).is_file()
+
+
+def final_policy(run: Path) -> Path | None:
+    """The kept snapshot of the last finished stage of a recipe run, or None."""
+    record = _read_json(Path(run) / PROVENANCE)
+    if record is None or not record.get("stages"):
+        return None
+    path = Path(run) / record["stages"][-1]["kept_dir"]
+    return path if (path / "checkpoint.pt").is_file() else None
+
+
+def _run_record(
+    recipe: Recipe, seed: int, budget_scale: float, extra: tuple[str, ...]
+) -> dict[str, Any]:
+    return {
+        "format": RUN_FORMAT,
+        "recipe": recipe.name,
+        "recipe_path": str(recipe.path),
+        "recipe_sha256": recipe.sha256,
+        "recipe_text": recipe.text,
+        "seed": seed,
+        "budget_scale": budget_scale,
+        "extra": list(extra),
+        "package_version": package_version(),
+        "machine": machine(),
+        "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+    }
+
+
+def _learning_settings(extra: tuple[str, ...] | list[str]) -> list[str]:
+    return [item for item in extra if item.partition("=")[0] not in RUNTIME_SETTINGS]
+
+
+def _check_resumable(
+    run: Path,
+    recipe: Recipe,
+    seed: int | None,
+    budget_scale: float | None,
+    extra: tuple[str, ...],
+) -> dict[str, Any]:
+    """The run's record, if ``--resume`` may continue it with these arguments.
+
+    Raises:
+        InvalidValueError: No record, or one made by another recipe, recipe text, package
+            version or format, or with another seed, budget scale or learning settings.
+    """
+    record = _read_json(run / RECORD)
+    if record is None:
+        raise InvalidValueError(
+            "--resume", str(run), f"a recipe run folder ({RECORD})", "start it without --resume"
+        )
+    made = f"made by recipe {record.get('recipe')!r} ({str(record.get('recipe_sha256'))[:12]})"
+    if record.get("format") != RUN_FORMAT or record.get("recipe") != recipe.name:
+        raise InvalidValueError(
+            "--resume", str(run), f"a run of recipe {recipe.name!r}", f"it was {made}"
+        )
+    if record.get("recipe_sha256") != recipe.sha256:
+        raise InvalidValueError(
+            "--resume",
+            str(run),
+            f"a run of this text of recipe {recipe.name!r} ({recipe.sha256[:12]})",
+            f"it was {made}; the recipe file changed since: start a new --out",
+        )
+    if record.get("package_version") != package_version():
+        raise InvalidValueError(
+            "--resume",
+            str(run),
+            f"a run made by ctbc-hybrid {package_version()}",
+            f"it was made by {record.get('package_version')}: start a new --out",
+        )
+    for name, given, saved in (
+        ("--seed", seed, record.get("seed")),
+        ("--budget-scale", budget_scale, record.get("budget_scale")),
+    ):
+        if given is not None and given != saved:
+            raise InvalidValueError(name, given, f"the run's own {saved} with --resume")
+    learning = _learning_settings(extra)
+    if learning and learning != _learning_settings(record.get("extra", [])):
+        raise InvalidValueError(
+            "--cfg",
+            list(extra),
+            f"the run's own settings {record.get('extra', [])} with --resume "
+            f"(only {', '.join(RUNTIME_SETTINGS)} may change)",
+        )
+    return record
+
+
+def run_recipe(
+    recipe: Recipe,
+    out: Path,
+    *,
+    seed: int | None = None,
+    resume: bool = False,
+    until: str | None = None,
+    budget_scale: float | None = None,
+    extra: tuple[str, ...] = (),
+    progress: bool = True,
+    log: Log = _stderr,
+) -> dict[str, Any]:
+    """Train every stage of ``recipe`` (up to ``until``) into ``out``; returns the provenance.
+
+    ``extra`` (``--cfg`` assignments) apply to every stage and are recorded; on ``--resume``
+    the run's recorded seed, scale and settings are used (the runtime ones of
+    :data:`RUNTIME_SETTINGS` may be given anew).
+
+    Raises:
+        InvalidValueError: ``out`` holds something and ``resume`` is false; ``resume`` on a run
+            that is not of this recipe text, version, seed, scale or settings; a budget scale
+            <= 0; an unknown ``until`` stage.
+    """
+    out = Path(out)
+    stages = recipe.stages_until(until)
+    if budget_scale is not None and not budget_scale > 0:
+        raise InvalidValueError("--budget-scale", budget_scale, "> 0", "e.g. 0.01 for a miniature")
+    runtime = tuple(i for i in extra if i.partition("=")[0] in RUNTIME_SETTINGS)
+    if resume:
+        record = _check_resumable(out, recipe, seed, budget_scale, extra)
+        settings = tuple(record.get("extra", ()))
+        runtime_now = runtime or tuple(
+            i for i in settings if i.partition("=")[0] in RUNTIME_SETTINGS
+        )
+        extra = (*_learning_settings(settings), *runtime_now)
+    else:
+        if out.exists() and any(out.iterdir()):
+            raise InvalidValueError(
+                "--out", str(out), "a new or empty folder", "pass --resume to continue this run"
+            )
+        recipe.resolve(recipe.stages[0], 0, extra)  # bad --cfg fails before anything is made
+        record = _run_record(recipe, seed or 0, budget_scale or 1.0, extra)
+        out.mkdir(parents=True, exist_ok=True)
+        _write_json(out / RECORD, record)
+    seed, scale = int(record["seed"]), float(record["budget_scale"])
+    done: list[dict[str, Any]] = []
+    for stage in stages:
+        finished = _read_json(stage_dir(out, stage.name) / "stage.json")
+        if finished is None:
+            finished = _run_stage(recipe, stage, out, seed, scale, extra, progress, log)
+        else:
+            log(f"recipe {recipe.name}: stage {stage.name} done already")
+        done.append(finished)
+        provenance = _provenance(record, done, recipe)
+        _write_json(out / PROVENANCE, provenance)
+    return _provenance(record, done, recipe)
+
+
+def _provenance(
+    record: dict[str, Any], stages: list[dict[str, Any]], recipe: Recipe
+) -> dict[str, Any]:
+    lineage = [s.name for s in recipe.lineage(recipe.stage(stages[-1]["name"]))]
+    by_name = {s["name"]: s for s in stages}
+    return {
+        "what_it_is": f"recipe {record['recipe']} run by ctbc train --recipe",
+        "recipe": {k: v for k, v in record.items() if k != "machine"},
+        "machine": record["machine"],
+        "stages": stages,
+        "complete": len(stages) == len(recipe.stages),
+        "policy": stages[-1]["kept_dir"],
+        "env_steps": sum(s["env_steps"] for s in stages),
+        "wall_clock_s": round(sum(s["wall_clock_s"] for s in stages), 1),
+        # Env steps on the way to the kept policy: each ancestor up to its kept snapshot.
+        "env_steps_to_policy": sum(by_name[n]["kept_env_steps"] for n in lineage),
+    }
+
+
+def _stage_setup(
+    recipe: Recipe, stage: Stage, seed: int, scale: float, extra: tuple[str, ...]
+) -> tuple[int, StageSetup, Selection]:
+    setup = recipe.resolve(stage, seed, extra)
+    return scaled(stage, setup, scale)
+
+
+def _run_stage(
+    recipe: Recipe,
+    stage: Stage,
+    out: Path,
+    seed: int,
+    scale: float,
+    extra: tuple[str, ...],
+    progress: bool,
+    log: Log,
+) -> dict[str, Any]:
+    from learning.train import CHECKPOINT, load_checkpoint
+
+    iterations, setup, select = _stage_setup(recipe, stage, seed, scale, extra)
+    folder = stage_dir(out, stage.name)
+    run_dir = folder / "run"
+    parent = kept_dir(out, stage.parent) if stage.parent else None
+    if parent is not None and not (parent / CHECKPOINT).is_file():
+        raise InvalidValueError(
+            f"stage {stage.name!r}.parent", stage.parent, "a finished stage with a kept snapshot"
+        )
+    folder.mkdir(parents=True, exist_ok=True)
+    checkpoint = run_dir / CHECKPOINT
+    if run_dir.exists() and not checkpoint.is_file():
+        # Killed before its first checkpoint: nothing of it can be continued.
+        shutil.rmtree(run_dir)
+    completed = int(load_checkpoint(checkpoint)["iter"]) + 1 if checkpoint.is_file() else 0
+    remaining = iterations - completed
+    samples = setup.samples_per_iteration
+    log(
+        f"recipe {recipe.name}: stage {stage.name} ({iterations} iterations, "
+        f"{iterations * samples / 1e6:.1f}M env steps"
+        + (f", from iteration {completed}" if completed else "")
+        + ")"
+    )
+    if remaining > 0:
+        _train_stage(setup, run_dir, remaining, completed > 0, parent, stage, progress)
+    state = load_checkpoint(checkpoint)
+    last = int(state["iter"])
+    seconds = float(state.get("train_seconds", 0.0))
+    selection = _select(run_dir, select, last, folder / "selection.json", log)
+    chosen = selection["chosen_iteration"]
+    _keep(run_dir, chosen, last, kept_dir(out, stage.name))
+    kept_checkpoint = kept_dir(out, stage.name) / CHECKPOINT
+    record = {
+        "name": stage.name,
+        "why": stage.why,
+        "parent": stage.parent,
+        "parent_checkpoint_sha256": None if parent is None else sha256_file(parent / CHECKPOINT),
+        "init_levels": stage.init_levels,
+        "settings": list(setup.assignments),
+        "config": str((run_dir / "config.json").relative_to(out)),
+        "budget_iterations": iterations,
+        "iterations": last + 1,
+        "samples_per_iteration": samples,
+        "env_steps": (last + 1) * samples,
+        "wall_clock_s": round(seconds, 1),
+        "samples_per_s": round((last + 1) * samples / max(seconds, 1e-9), 1),
+        "terrain_level_mean": float(state["terrain_level"].float().mean())
+        if "terrain_level" in state
+        else None,
+        "selection": selection,
+        "kept_iteration": chosen,
+        "kept_env_steps": (chosen + 1) * samples,
+        "kept_dir": str(kept_dir(out, stage.name).relative_to(out)),
+        "kept_sha256": sha256_file(kept_checkpoint),
+        "finished": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+    }
+    _write_json(folder / "stage.json", record)
+    log(
+        f"recipe {recipe.name}: stage {stage.name} done: {record['iterations']} iterations, "
+        f"{record['env_steps'] / 1e6:.1f}M env steps, {record['wall_clock_s']:.0f} s "
+        f"({record['samples_per_s']:.0f} samples/s), kept iteration {chosen}"
+    )
+    return record
+
+
+def _train_stage(
+    setup: StageSetup,
+    run_dir: Path,
+    iterations: int,
+    resume: bool,
+    parent: Path | None,
+    stage: Stage,
+    progress: bool,
+) -> None:
+    from controllers.instruction import Instruction
+    from learning.env import build_instructions
+    from learning.env_config import env_config_from_dict
+    from learning.train import CONFIG, train, train_config_from_dict
+    from models.robot_spec import RobotSpec
+
+    if resume:
+        # The run's exact configuration, with this call's runtime settings.
+        saved = json.loads((run_dir / CONFIG).read_text())
+        spec = RobotSpec.from_dict(saved["robot"])
+        env = dataclasses.replace(env_config_from_dict(saved["env"]), nthread=setup.env.nthread)
+        train_config = dataclasses.replace(
+            train_config_from_dict(saved["train"]), update_threads=setup.train.update_threads
+        )
+        instructions = {
+            side: Instruction.load(run_dir / "instructions" / f"{side}.json") for side in ("L", "R")
+        }
+        train(
+            spec,
+            env,
+            train_config,
+            instructions,
+            run_dir,
+            iterations=iterations,
+            resume=True,
+            progress=progress,
+        )
+        return
+    source: str | Instruction = setup.instruction.source
+    if source not in ("cosine", "optimized"):
+        source = Instruction.load(Path(source))
+    instructions = build_instructions(setup.spec, setup.env, source, setup.instruction.design_step)
+    train(
+        setup.spec,
+        setup.env,
+        setup.train,
+        instructions,
+        run_dir,
+        iterations=iterations,
+        init_from=parent,
+        init_levels=stage.init_levels,
+        progress=progress,
+    )
+
+
+def _select(run_dir: Path, select: Selection, last: int, cache: Path, log: Log) -> dict[str, Any]:
+    """The stage's kept iteration by its rule, every candidate's score recorded in ``cache``."""
+    if select.rule == "last":
+        return {"rule": "last", "chosen_iteration": last, "candidates": []}
+    from learning.evaluation import Protocol, evaluate, kept_snapshots, load_policy
+
+    candidates = [i for i in kept_snapshots(run_dir) if i % select.every == 0 and i < last]
+    candidates.append(last)
+    record = _read_json(cache) or {}
+    if record.get("select") != select.to_dict():
+        record = {"select": select.to_dict(), "scores": {}}
+    scores: dict[str, dict[str, Any]] = record["scores"]
+    protocol = Protocol(envs=select.envs, time_limit=select.time_limit)
+    for iteration in candidates:
+        for seed in select.seeds:
+            key = f"{iteration}/{seed}"
+            if key in scores:
+                continue
+            policy = load_policy(run_dir, None if iteration == last else iteration)
+            result = evaluate(policy, select.heights, protocol, seed=seed)
+            scores[key] = {
+                "iteration": iteration,
+                "seed": seed,
+                "successes": [row["successes"] for row in result["rows"]],
+            }
+            _write_json(cache, record)
+        total = sum(sum(scores[f"{iteration}/{s}"]["successes"]) for s in select.seeds)
+        log(f"  candidate iteration {iteration}: {total} successes")
+    totals = {
+        i: sum(sum(scores[f"{i}/{s}"]["successes"]) for s in select.seeds) for i in candidates
+    }
+    chosen = max(candidates, key=lambda i: (totals[i], i))
+    return {
+        "rule": "best",
+        "rule_text": "most successes summed over the validation heights and seeds "
+        "(the paper protocol, DR on); the later iteration on a tie",
+        "select": select.to_dict(),
+        "candidates": [
+            {
+                "iteration": i,
+                "successes": totals[i],
+                "of": len(select.heights) * len(select.seeds) * select.envs,
+                "per_seed": {str(s): scores[f"{i}/{s}"]["successes"] for s in select.seeds},
+            }
+            for i in candidates
+        ],
+        "chosen_iteration": chosen,
+    }
+
+
+def _keep(run_dir: Path, iteration: int, last: int, target: Path) -> None:
+    """Write the snapshot of ``iteration`` (the last checkpoint for ``last``) as a run directory."""
+    from learning.train import CHECKPOINT, CONFIG, snapshot_path
+
+    source = run_dir / CHECKPOINT if iteration == last else snapshot_path(run_dir, iteration)
+    staging = target.with_name(f".{target.name}.tmp")
+    shutil.rmtree(staging, ignore_errors=True)
+    (staging / "instructions").mkdir(parents=True)
+    shutil.copy2(run_dir / CONFIG, staging / CONFIG)
+    for side in ("L", "R"):
+        shutil.copy2(run_dir / "instructions" / f"{side}.json", staging / "instructions")
+    shutil.copy2(source, staging / CHECKPOINT)
+    if target.exists():
+        shutil.rmtree(target)
+    os.replace(staging, target)
