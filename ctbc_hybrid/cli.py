@@ -24,6 +24,7 @@ from ctbc_hybrid.commands import (
     profile,
     recipe,
     results,
+    ship,
     terrain,
     train,
 )
@@ -55,6 +56,7 @@ def build_parser() -> argparse.ArgumentParser:
     commands.required = True
     for module in (model, profile, jig, terrain, recipe, train, evaluate, export, compare, demo):
         module.register(commands)
+    ship.register(commands)
     bench.register(commands)
     play.register(commands)
     results.register(commands)

@@ -179,16 +179,29 @@ class LoadedPolicy:
 
 
 def resolve_policy(name_or_dir: str | Path) -> Path:
-    """The run directory a ``--policy`` value names: a run directory, else a shipped name.
+    """The run directory a ``--policy`` value names (run, recipe run or shipped name).
+
+    A recipe run (``ctbc train --recipe``) names its last finished stage's kept snapshot.
 
     Raises:
         InvalidValueError: Not a run directory with a config and a checkpoint.
     """
     from learning.policies import policy_dir, shipped_policies
+    from learning.recipe_run import final_policy, is_recipe_run
 
     path = Path(name_or_dir)
     if (path / CONFIG).is_file() and (path / CHECKPOINT).is_file():
         return path
+    if is_recipe_run(path):
+        final = final_policy(path)
+        if final is None:
+            raise InvalidValueError(
+                "--policy",
+                str(path),
+                "a recipe run with a finished stage",
+                "wait for its first stage, or name a stage's run: RUN/stages/NAME/run",
+            )
+        return final
     shipped = policy_dir(str(name_or_dir))
     if shipped is not None:
         return shipped

@@ -405,9 +405,8 @@ def _train_stage(
             progress=progress,
         )
         return
-    source: str | Instruction = setup.instruction.source
-    if source not in ("cosine", "optimized"):
-        source = Instruction.load(Path(source))
+    name = setup.instruction.source
+    source = name if name in ("cosine", "optimized") else Instruction.load(Path(name))
     instructions = build_instructions(setup.spec, setup.env, source, setup.instruction.design_step)
     train(
         setup.spec,
@@ -487,3 +486,90 @@ def _keep(run_dir: Path, iteration: int, last: int, target: Path) -> None:
     if target.exists():
         shutil.rmtree(target)
     os.replace(staging, target)
+
+
+#: Evaluation seeds of the shipped policies' paper-protocol tables (pooled in the report).
+SHIP_SEEDS = (0, 1)
+
+
+def ship_run(
+    run: Path,
+    name: str,
+    *,
+    force: bool = False,
+    envs: int = 100,
+    seeds: tuple[int, ...] = SHIP_SEEDS,
+    root: Path | None = None,
+    log: Log = _stderr,
+) -> Path:
+    """Install a finished recipe run's policy in the package as ``name`` with its provenance.
+
+    The provenance is the run's own (recipe and hash, every stage's settings, parent
+    checksums, iterations, env steps, wall-clock, machine, version, selection scores) plus the
+    paper protocol at 8-22 cm on ``seeds`` (``envs`` per height; 0: no evaluation), each seed's
+    table and the pooled counts with 95 % intervals.
+
+    Raises:
+        InvalidValueError: Not a recipe run, a run whose stages are not all done, or ``name``
+            shipped already without ``force``.
+    """
+    from learning.evaluation import (
+        PAPER_HEIGHTS,
+        Protocol,
+        evaluate,
+        load_policy,
+        wilson_interval,
+    )
+    from learning.policies import ship
+
+    run = Path(run)
+    provenance = _read_json(run / PROVENANCE)
+    if not is_recipe_run(run) or provenance is None:
+        raise InvalidValueError("RUN", str(run), "a recipe run folder (ctbc train --recipe)")
+    if not provenance.get("complete"):
+        done = [s["name"] for s in provenance.get("stages", [])]
+        raise InvalidValueError(
+            "RUN",
+            str(run),
+            "a recipe run whose every stage is done",
+            f"done: {', '.join(done) or 'none'}; continue it with ctbc train --recipe "
+            f"{provenance['recipe']['recipe']} --out {run} --resume",
+        )
+    policy_dir = run / provenance["policy"]
+    from learning.policies import POLICY_ROOT
+
+    target = (root or POLICY_ROOT) / name
+    if target.exists() and not force:  # before the evaluations, which take minutes
+        raise InvalidValueError("--name", name, "a policy name not shipped yet", "pass --force")
+    evaluations: dict[str, Any] = {}
+    if envs > 0:
+        policy = load_policy(policy_dir)
+        pooled = [0] * len(PAPER_HEIGHTS)
+        for seed in seeds:
+            log(f"ship {name}: paper protocol, seed {seed}, {envs} envs per height")
+            result = evaluate(policy, PAPER_HEIGHTS, Protocol(envs=envs), seed=seed)
+            evaluations[f"paper_seed{seed}"] = result
+            pooled = [p + row["successes"] for p, row in zip(pooled, result["rows"], strict=True)]
+        n = envs * len(seeds)
+        evaluations["paper_pooled"] = {
+            "seeds": list(seeds),
+            "rows": [
+                {
+                    "height_m": h,
+                    "successes": k,
+                    "envs": n,
+                    "rate": k / n,
+                    "ci95": [round(v, 3) for v in wilson_interval(k, n)],
+                }
+                for h, k in zip(PAPER_HEIGHTS, pooled, strict=True)
+            ],
+            "successes": sum(pooled),
+            "of": n * len(PAPER_HEIGHTS),
+        }
+    record = {
+        **provenance,
+        "shipped_from": str(policy_dir),
+        "shipped": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+        "evaluations": evaluations,
+    }
+    return ship(policy_dir, name, record, force=force, root=root)

@@ -301,9 +301,8 @@ def run(args: argparse.Namespace) -> int:
             args.robot or "tron1", settings, 0 if args.seed is None else args.seed
         )
         spec, env_config, train_config = setup.spec, setup.env, setup.train
-        source: str | Instruction = setup.instruction.source
-        if source not in ("optimized", "cosine"):
-            source = Instruction.load(Path(source))
+        name = setup.instruction.source
+        source = name if name in ("cosine", "optimized") else Instruction.load(Path(name))
         instructions = build_instructions(spec, env_config, source, setup.instruction.design_step)
     summary = train(
         spec,
