@@ -61,3 +61,9 @@ def mini_run(tmp_path_factory) -> MiniRun:
     killed_at = int(load_checkpoint(checkpoint)["iter"])
     assert main([*argv, "--resume"]) == 0
     return MiniRun(run, "stairs-curriculum", killed_at)
+
+
+@pytest.fixture(scope="session")
+def mini_policy(mini_run) -> Path:
+    """The miniature run's policy (its last stage's kept snapshot), a run directory of its own."""
+    return mini_run.path / "stages" / "stairs-refine" / "kept"

@@ -237,7 +237,7 @@ def test_seed_band_stops_where_the_shortest_seed_ends() -> None:
     assert seed_band([])[0] == []
 
 
-def test_a_cached_evaluation_is_reused(tmp_path, monkeypatch) -> None:
+def test_a_cached_evaluation_is_reused(tmp_path, monkeypatch, mini_policy) -> None:
     # The cache key goes through JSON (tuples become lists); it must still match on a re-run.
     import shutil
 
@@ -246,8 +246,7 @@ def test_a_cached_evaluation_is_reused(tmp_path, monkeypatch) -> None:
     from models.presets import get_robot
 
     run = tmp_path / "run"
-    source = Path(__file__).resolve().parents[2] / "checkpoints" / "tron1-ctbc-s1-normal"
-    shutil.copytree(source, run)
+    shutil.copytree(mini_policy, run)
     settings = CompareSettings(
         spec=get_robot("tron1"), seeds=(1,), budget=Budget(iterations=1), heights=(0.08,),
         eval_envs=2,

@@ -15,14 +15,12 @@ from PIL import Image
 from ctbc_hybrid.cli import main
 from ctbc_hybrid.commands import demo
 
-RUN = Path(__file__).resolve().parents[2] / "checkpoints" / "tron1-ctbc-s1-normal"
-
 
 @pytest.fixture(scope="module")
-def policy():
+def policy(mini_policy):
     from learning.evaluation import load_policy
 
-    return load_policy(RUN)
+    return load_policy(mini_policy)
 
 
 def gl_or_skip() -> None:
@@ -42,10 +40,10 @@ def frame_count(path: Path) -> tuple[int, tuple[int, ...]]:
 
 
 def test_demo_evaluates_the_policy_and_writes_summary_and_video(
-    tmp_path, capsys, monkeypatch
+    tmp_path, capsys, monkeypatch, mini_policy
 ) -> None:
     monkeypatch.setattr(demo, "DEMO_VIDEO_S", 0.1)  # 6 frames: the test checks the plumbing
-    argv = ["demo", "--out", str(tmp_path), "--policy", str(RUN), "--eval-envs", "2"]
+    argv = ["demo", "--out", str(tmp_path), "--policy", str(mini_policy), "--eval-envs", "2"]
     assert main(argv) == 0
     out = capsys.readouterr().out
     assert "reduced sweep: 2 envs per height" in out and "| paper, CTBC (%) |" in out
@@ -93,20 +91,20 @@ def test_render_climb_writes_one_frame_per_policy_step(tmp_path, policy) -> None
     assert not list(tmp_path.glob(".*"))  # the temporary file was renamed
 
 
-def test_play_writes_a_video_headless(tmp_path, capsys) -> None:
+def test_play_writes_a_video_headless(tmp_path, capsys, mini_policy) -> None:
     gl_or_skip()
     path = tmp_path / "play.mp4"
-    argv = ["play", "--policy", str(RUN), "--video", str(path), "--seconds", "0.1"]
+    argv = ["play", "--policy", str(mini_policy), "--video", str(path), "--seconds", "0.1"]
     assert main([*argv, "--width", "160", "--video-height", "120"]) == 0
     assert json.loads(capsys.readouterr().out)["frames"] == 6
     assert frame_count(path)[0] == 6
     assert main([*argv, "--width", "160", "--video-height", "120"]) == 2  # exists, no --force
 
 
-def test_play_without_display_or_video_is_one_line_and_exit_2(tmp_path) -> None:
+def test_play_without_display_or_video_is_one_line_and_exit_2(tmp_path, mini_policy) -> None:
     env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
     out = subprocess.run(
-        [sys.executable, "-m", "ctbc_hybrid.cli", "play", "--policy", str(RUN)],
+        [sys.executable, "-m", "ctbc_hybrid.cli", "play", "--policy", str(mini_policy)],
         capture_output=True,
         text=True,
         cwd=tmp_path,

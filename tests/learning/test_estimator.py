@@ -225,7 +225,7 @@ def test_training_logs_a_finite_estimator_loss_and_resumes(tmp_path) -> None:
 def test_runs_saved_before_the_estimator_load_without_it() -> None:
     assert train_config_from_dict({"variant": "ctbc"}).estimator is False
     assert train_config_from_dict({"estimator": True, "history_length": 3}).history_length == 3
-    policy = load_policy(REPO / "checkpoints" / "tron1-ctbc-s1-normal")
+    policy = load_policy(REPO / "tests" / "fixtures" / "legacy-no-estimator")
     assert not isinstance(policy.actor, EstimatorActor) and policy.history_length == 0
     groups = policy.new_history(2).start(
         {"policy": np.zeros((2, 31), dtype=np.float32)}, np.zeros((2, 3))

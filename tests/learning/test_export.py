@@ -122,7 +122,7 @@ def test_a_run_without_estimator_exports_a_single_actor_over_an_old_export(tmp_p
     out = tmp_path / "deploy"
     out.mkdir()
     (out / ESTIMATOR_ONNX).write_text("an earlier export's")
-    run = REPO / "checkpoints" / "tron1-ctbc-s1-normal"
+    run = REPO / "tests" / "fixtures" / "legacy-no-estimator"
     assert main(["export", "--policy", str(run), "--out", str(out), "--force"]) == 0
     deploy = json.loads((out / DEPLOY_JSON).read_text())
     assert deploy["history"] is None and set(deploy["onnx"]) == {"actor"}

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
 import pytest
 
@@ -11,25 +10,25 @@ from learning.evaluation import resolve_policy
 from learning.policies import FILES, policy_dir, ship, shipped_policies
 from models.errors import InvalidValueError
 
-RUN = Path(__file__).resolve().parents[2] / "checkpoints" / "tron1-ctbc-s1-normal"
 
-
-def test_ship_copies_the_policy_files_with_provenance_and_never_overwrites(tmp_path) -> None:
-    target = ship(RUN, "demo", {"command": "ctbc train ..."}, root=tmp_path)
+def test_ship_copies_the_policy_files_with_provenance_and_never_overwrites(
+    tmp_path, mini_policy
+) -> None:
+    target = ship(mini_policy, "demo", {"command": "ctbc train ..."}, root=tmp_path)
     assert shipped_policies(tmp_path) == ["demo"] and policy_dir("demo", tmp_path) == target
     for rel in FILES:
-        assert (target / rel).read_bytes() == (RUN / rel).read_bytes()
+        assert (target / rel).read_bytes() == (mini_policy / rel).read_bytes()
     assert json.loads((target / "provenance.json").read_text())["command"] == "ctbc train ..."
     with pytest.raises(InvalidValueError, match="not shipped yet"):
-        ship(RUN, "demo", {}, root=tmp_path)
-    ship(RUN, "demo", {"v": 2}, root=tmp_path, force=True)
+        ship(mini_policy, "demo", {}, root=tmp_path)
+    ship(mini_policy, "demo", {"v": 2}, root=tmp_path, force=True)
     assert json.loads((target / "provenance.json").read_text()) == {"v": 2}
     assert not list(tmp_path.glob(".*"))  # no staging folder left behind
     assert policy_dir("../demo", tmp_path) is None
 
 
-def test_resolve_policy_names_the_field_and_the_shipped_names(tmp_path) -> None:
-    assert resolve_policy(RUN) == RUN
+def test_resolve_policy_names_the_field_and_the_shipped_names(tmp_path, mini_policy) -> None:
+    assert resolve_policy(mini_policy) == mini_policy
     with pytest.raises(InvalidValueError, match=r"--policy.*shipped policy name"):
         resolve_policy(tmp_path / "missing")
 
@@ -65,37 +64,3 @@ def test_the_shipped_tron1_provenance_adds_up_and_matches_its_checkpoint() -> No
     for name, evaluation in provenance["evaluations"].items():
         assert evaluation["iteration"] == checkpoint["iter"], name
     assert provenance["previous"]["evaluations"]["paper"]["iteration"] != checkpoint["iter"]
-
-
-def test_ship_script_keeps_the_old_commands_stages_and_evaluations(tmp_path) -> None:
-    import importlib.util
-
-    script = Path(__file__).resolve().parents[2] / "docs" / "ship" / "ship_tron1.py"
-    spec_ = importlib.util.spec_from_file_location("ship_tron1", script)
-    assert spec_ is not None and spec_.loader is not None
-    module = importlib.util.module_from_spec(spec_)
-    spec_.loader.exec_module(module)
-    for name in ("paper", "hole"):
-        (tmp_path / f"{name}.json").write_text(json.dumps({"name": name}))
-    old = {
-        "what_it_is": "old",
-        "commands": ["a"],
-        "stages": [{"wall_clock_s": 10.0, "samples": 5}],
-        "machine": "m",
-        "date": "d0",
-        "evaluations": {"paper": 1},
-        "previous": {"what_it_is": "older"},
-    }
-    spec = {
-        "what_it_is": "new",
-        "commands": ["b"],
-        "stages": [{"wall_clock_s": 2.5, "samples": 3}],
-        "date": "d1",
-        "evaluations_note": "n",
-    }
-    new = module.provenance(old, spec, tmp_path)
-    assert new["commands"] == ["a", "b"] and new["stages"] == [*old["stages"], *spec["stages"]]
-    assert new["wall_clock_s"] == 12.5 and new["env_steps"] == 8
-    assert new["evaluations"]["hole"] == {"name": "hole"}
-    assert new["previous"]["evaluations"] == {"paper": 1}
-    assert new["previous"]["previous"] == {"what_it_is": "older"}

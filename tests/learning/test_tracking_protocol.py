@@ -3,16 +3,13 @@
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
 from ctbc_hybrid.cli import main
 from learning.evaluation import evaluate_tracking, load_policy
 
-RUN = Path(__file__).resolve().parents[2] / "checkpoints" / "tron1-ctbc-s1-normal"
 
-
-def test_tracking_rows_are_consistent() -> None:
-    policy = load_policy(RUN)
+def test_tracking_rows_are_consistent(mini_policy) -> None:
+    policy = load_policy(mini_policy)
     result = evaluate_tracking(policy, (0.3, 0.8), envs=6, seconds=1.5, settle=0.5)
     assert [r["command_mps"] for r in result["rows"]] == [0.3, 0.8]
     for row in result["rows"]:
@@ -23,18 +20,28 @@ def test_tracking_rows_are_consistent() -> None:
             assert row["vx_std_over_envs"] >= 0 and row["mean_abs_yaw_rate"] >= 0
 
 
-def test_eval_cli_tracking_writes_json(tmp_path, capsys) -> None:
+def test_eval_cli_tracking_writes_json(tmp_path, capsys, mini_policy) -> None:
     out = tmp_path / "t.json"
-    argv = ["eval", "--policy", str(RUN), "--protocol", "tracking", "--speeds", "0.5"]
+    argv = ["eval", "--policy", str(mini_policy), "--protocol", "tracking", "--speeds", "0.5"]
     assert main([*argv, "--envs", "3", "--json", str(out)]) == 0
     assert "| 0.5 |" in capsys.readouterr().out
     assert json.loads(out.read_text())["rows"][0]["envs"] == 3
     assert main([*argv[:-1], "fast", "--envs", "3"]) == 2
 
 
-def test_eval_on_another_robot_is_labelled_zero_shot(tmp_path, capsys) -> None:
+def test_eval_on_another_robot_is_labelled_zero_shot(tmp_path, capsys, mini_policy) -> None:
     out = tmp_path / "r0.json"
-    argv = ["eval", "--policy", str(RUN), "--robot", "r0", "--heights", "0.05", "--envs", "2"]
+    argv = [
+        "eval",
+        "--policy",
+        str(mini_policy),
+        "--robot",
+        "r0",
+        "--heights",
+        "0.05",
+        "--envs",
+        "2",
+    ]
     assert main([*argv, "--json", str(out)]) == 0
     assert "tron1 policy on r0" in capsys.readouterr().out
     result = json.loads(out.read_text())
