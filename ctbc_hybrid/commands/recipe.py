@@ -5,7 +5,10 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+from pathlib import Path
 from typing import Any
+
+from models.errors import InvalidValueError
 
 
 def register(commands: argparse._SubParsersAction) -> None:
@@ -40,6 +43,21 @@ def register(commands: argparse._SubParsersAction) -> None:
         help="print every stage's whole resolved config as JSON (robot, env, train, instruction)",
     )
     show.set_defaults(handler=run_show)
+    prog = actions.add_parser(
+        "progress",
+        help="a recipe run's paper-protocol table at successive cumulative budgets, its curve",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    prog.add_argument("run", type=Path, help="a recipe run folder (finished or in progress)")
+    prog.add_argument(
+        "--every", type=float, default=25.0, help="budget spacing [million env steps]"
+    )
+    prog.add_argument("--seeds", default="0,1", help="evaluation seeds, pooled")
+    prog.add_argument("--envs", type=int, default=100, help="envs per height and seed")
+    prog.add_argument(
+        "--baseline", default="tron1", help="a policy evaluated on the same draws ('' for none)"
+    )
+    prog.set_defaults(handler=run_progress)
 
 
 def run_list(args: argparse.Namespace) -> int:
@@ -116,4 +134,31 @@ def run_show(args: argparse.Namespace) -> int:
             f"friction {setup.env.randomization.friction_range}"
         )
     print(f"\ntotal: {total / 1e6:.2f}M env steps ({len(recipe.stages)} stages)")
+    return 0
+
+
+def run_progress(args: argparse.Namespace) -> int:
+    """Evaluate (cached) and print the progress table; write RUN/progress.md and .png."""
+    from ctbc_hybrid.recipe_report import markdown, plot, progress
+
+    try:
+        seeds = tuple(int(s) for s in args.seeds.split(","))
+    except ValueError:
+        raise InvalidValueError("--seeds", args.seeds, "comma-separated integers") from None
+    report = progress(
+        args.run,
+        every=args.every * 1e6,
+        seeds=seeds,
+        envs=args.envs,
+        baseline=args.baseline or None,
+        log=lambda m: print(m, flush=True),
+    )
+    text = markdown(report)
+    (args.run / "progress.md").write_text(
+        f"# Progress of {args.run}\n\n`ctbc recipe progress {args.run} --every {args.every:g} "
+        f"--seeds {args.seeds} --envs {args.envs}`, {report['date']}\n\n{text}"
+    )
+    plot(args.run, args.run / "progress.png")
+    (args.run / "progress_report.json").write_text(json.dumps(report, indent=1) + "\n")
+    print(text)
     return 0

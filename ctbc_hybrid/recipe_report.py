@@ -1,0 +1,280 @@
+"""A recipe run's progress by cumulative budget: ``ctbc recipe progress RUN``.
+
+For every ``every`` million env steps the run has trained (all its stages in order, each stage's
+env steps counted whole), the latest snapshot at or below that budget is evaluated with the
+paper protocol at 8-22 cm on the reporting seeds (0 and 1 by default, 100 envs per height and
+seed), pooled, with 95 % Wilson intervals; beside it the paper's row and a baseline policy's
+(the shipped ``tron1`` by default) on the same draws. A finished run's kept policy is the last
+row. Evaluations are cached in ``RUN/progress.json`` (keyed by stage, iteration, seed and envs),
+so a run in progress can be re-reported as it goes. The terrain level against cumulative env
+steps, over every stage, is drawn in ``RUN/progress.png``; samples/s and wall-clock per stage
+come from the run's own records.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from models.errors import InvalidValueError
+
+CACHE = "progress.json"
+
+
+@dataclass(frozen=True)
+class Point:
+    """A checkpoint of a recipe run placed on its cumulative budget."""
+
+    stage: str
+    iteration: int
+    env_steps: int
+    path: Path
+    snapshot: int | None  # the snapshot's iteration, None for the stage's latest checkpoint
+
+
+def _json(path: Path) -> dict[str, Any] | None:
+    try:
+        return dict(json.loads(path.read_text()))
+    except (OSError, ValueError):
+        return None
+
+
+def stage_runs(run: Path) -> list[dict[str, Any]]:
+    """The run's stages that have trained, in recipe order, with their env-step offsets.
+
+    Raises:
+        InvalidValueError: Not a recipe run.
+    """
+    from learning.recipe_run import RECORD, stage_dir
+    from learning.train import CHECKPOINT, CONFIG, load_checkpoint
+
+    record = _json(Path(run) / RECORD)
+    if record is None:
+        raise InvalidValueError("RUN", str(run), "a recipe run folder (ctbc train --recipe)")
+    import tomllib
+
+    stages = [s["name"] for s in tomllib.loads(record["recipe_text"])["stage"]]
+    out, offset = [], 0
+    for name in stages:
+        run_dir = stage_dir(run, name) / "run"
+        if not (run_dir / CHECKPOINT).is_file():
+            break
+        config = json.loads((run_dir / CONFIG).read_text())
+        per = int(config["env"]["num_envs"]) * int(config["train"]["num_steps_per_env"])
+        state = load_checkpoint(run_dir / CHECKPOINT)
+        done = _json(stage_dir(run, name) / "stage.json")
+        out.append(
+            {
+                "name": name,
+                "run_dir": run_dir,
+                "samples_per_iteration": per,
+                "offset": offset,
+                "iterations": int(state["iter"]) + 1,
+                "wall_clock_s": float(state.get("train_seconds", 0.0)),
+                "done": done,
+            }
+        )
+        offset += (int(state["iter"]) + 1) * per
+    return out
+
+
+def budget_points(stages: list[dict[str, Any]], every: float) -> list[tuple[float, Point]]:
+    """``(budget, point)``: the latest snapshot at or below each multiple of ``every`` env steps."""
+    from learning.evaluation import kept_snapshots
+    from learning.train import CHECKPOINT, snapshot_path
+
+    points: list[Point] = []
+    for s in stages:
+        for it in kept_snapshots(s["run_dir"]):
+            steps = s["offset"] + (it + 1) * s["samples_per_iteration"]
+            points.append(Point(s["name"], it, steps, snapshot_path(s["run_dir"], it), it))
+        last = s["iterations"] - 1
+        points.append(
+            Point(
+                s["name"],
+                last,
+                s["offset"] + s["iterations"] * s["samples_per_iteration"],
+                s["run_dir"] / CHECKPOINT,
+                None,
+            )
+        )
+    points.sort(key=lambda p: p.env_steps)
+    total = points[-1].env_steps if points else 0
+    out: list[tuple[float, Point]] = []
+    k = 1
+    while k * every <= total:
+        below = [p for p in points if p.env_steps <= k * every]
+        if below:
+            out.append((k * every, below[-1]))
+        k += 1
+    return out
+
+
+def _evaluate_cached(
+    cache: dict[str, Any], key: str, policy_dir: Path, iteration: int | None, seed: int, envs: int
+) -> list[int]:
+    from learning.evaluation import PAPER_HEIGHTS, Protocol, evaluate, load_policy
+
+    if key not in cache:
+        policy = load_policy(policy_dir, iteration)
+        result = evaluate(policy, PAPER_HEIGHTS, Protocol(envs=envs), seed=seed)
+        cache[key] = [row["successes"] for row in result["rows"]]
+    return list(cache[key])
+
+
+def _save(path: Path, data: dict[str, Any]) -> None:
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(json.dumps(data, indent=1) + "\n")
+    os.replace(tmp, path)
+
+
+def progress(
+    run: Path,
+    *,
+    every: float = 25e6,
+    seeds: tuple[int, ...] = (0, 1),
+    envs: int = 100,
+    baseline: str | None = "tron1",
+    log: Any = print,
+) -> dict[str, Any]:
+    """The progress report of a recipe run (see the module docstring); cached evaluations.
+
+    Raises:
+        InvalidValueError: Not a recipe run, ``every`` <= 0, ``envs`` < 1, no seeds.
+    """
+    from learning.evaluation import PAPER_CTBC_ROW, PAPER_HEIGHTS, wilson_interval
+    from learning.recipe_run import final_policy
+
+    if not every > 0:
+        raise InvalidValueError("--every", every, "> 0 million env steps")
+    if envs < 1 or not seeds:
+        raise InvalidValueError("--envs/--seeds", (envs, seeds), "envs >= 1 and a seed or more")
+    run = Path(run)
+    stages = stage_runs(run)
+    cache_path = run / CACHE
+    cache = _json(cache_path) or {}
+    rows = []
+
+    def row(label: str, policy_dir: Path, iteration: int | None, key: str, steps: int | None):
+        per_seed = {}
+        for seed in seeds:
+            k = f"{key}/seed{seed}/envs{envs}"
+            if k not in cache:
+                log(f"progress: evaluating {label}, seed {seed}")
+            per_seed[seed] = _evaluate_cached(cache, k, policy_dir, iteration, seed, envs)
+            _save(cache_path, cache)
+        pooled = [sum(v[i] for v in per_seed.values()) for i in range(len(PAPER_HEIGHTS))]
+        n = envs * len(seeds)
+        return {
+            "label": label,
+            "env_steps": steps,
+            "successes": pooled,
+            "total": sum(pooled),
+            "of": n * len(PAPER_HEIGHTS),
+            "ci95": [[round(x, 3) for x in wilson_interval(k, n)] for k in pooled],
+            "per_seed": {str(s): v for s, v in per_seed.items()},
+        }
+
+    for budget, p in budget_points(stages, every):
+        label = f"{budget / 1e6:g}M: {p.stage} @ {p.iteration}"
+        run_dir = stages[[s["name"] for s in stages].index(p.stage)]["run_dir"]
+        key = f"{p.stage}/{p.iteration}"
+        rows.append({**row(label, run_dir, p.snapshot, key, p.env_steps), "budget": budget})
+    final = final_policy(run)
+    provenance = _json(run / "provenance.json") or {}
+    if final is not None and provenance.get("complete"):
+        last = provenance["stages"][-1]
+        label = f"kept: {last['name']} @ {last['kept_iteration']}"
+        rows.append(
+            {
+                **row(label, final, None, f"kept/{last['name']}", provenance["env_steps"]),
+                "budget": None,
+            }
+        )
+    base = None
+    if baseline:
+        base = row(f"shipped {baseline}", Path(baseline), None, f"baseline/{baseline}", None)
+    n = envs * len(seeds)
+    report = {
+        "run": str(run),
+        "every": every,
+        "seeds": list(seeds),
+        "envs": envs,
+        "heights_m": list(PAPER_HEIGHTS),
+        "rows": rows,
+        "baseline": base,
+        "paper_row": list(PAPER_CTBC_ROW),
+        "paper_pooled": round(sum(PAPER_CTBC_ROW) / 100 * n),
+        "stages": [
+            {
+                "name": s["name"],
+                "iterations": s["iterations"],
+                "env_steps": s["iterations"] * s["samples_per_iteration"],
+                "wall_clock_s": round(s["wall_clock_s"], 1),
+                "samples_per_s": round(
+                    s["iterations"] * s["samples_per_iteration"] / max(s["wall_clock_s"], 1e-9), 1
+                ),
+                "done": s["done"] is not None,
+            }
+            for s in stages
+        ],
+        "date": time.strftime("%Y-%m-%d %H:%M %Z"),
+    }
+    return report
+
+
+def markdown(report: dict[str, Any]) -> str:
+    """The progress table, the stages' throughput, beside the paper's row and the baseline."""
+    heights = " | ".join(f"{h * 100:g} cm" for h in report["heights_m"])
+    n = report["envs"] * len(report["seeds"])
+    seeds = ", ".join(map(str, report["seeds"]))
+    lines = [
+        f"Paper protocol (DR on, {report['envs']} envs per height and seed), evaluation seeds "
+        f"{seeds} pooled: successes of {n} per height; total of {n * len(report['heights_m'])}.",
+        "",
+        f"| policy | env steps | {heights} | total |",
+        "|---|---|" + "---|" * len(report["heights_m"]) + "---|",
+    ]
+    for r in [*report["rows"], *([report["baseline"]] if report["baseline"] else [])]:
+        steps = "" if r["env_steps"] is None else f"{r['env_steps'] / 1e6:.1f}M"
+        cells = " | ".join(str(k) for k in r["successes"])
+        lines.append(f"| {r['label']} | {steps} | {cells} | {r['total']} |")
+    paper = " | ".join(f"{p} %" for p in report["paper_row"])
+    lines.append(f"| paper, CTBC | | {paper} | ~{report['paper_pooled']} |")
+    lines += ["", "| stage | iterations | env steps | wall-clock | samples/s | done |",
+              "|---|---|---|---|---|---|"]  # fmt: skip
+    for s in report["stages"]:
+        lines.append(
+            f"| {s['name']} | {s['iterations']} | {s['env_steps'] / 1e6:.1f}M | "
+            f"{s['wall_clock_s'] / 60:.0f} min | {s['samples_per_s']:.0f} | "
+            f"{'yes' if s['done'] else 'in progress'} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def plot(run: Path, path: Path) -> None:
+    """Terrain level against cumulative env steps over every stage, stage boundaries marked."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from ctbc_hybrid.compare import terrain_curve
+
+    fig, ax = plt.subplots(figsize=(8, 4))
+    for s in stage_runs(run):
+        iterations, levels = terrain_curve(s["run_dir"] / "tb")
+        steps = [(s["offset"] + (i + 1) * s["samples_per_iteration"]) / 1e6 for i in iterations]
+        ax.plot(steps, levels, label=s["name"])
+        ax.axvline(s["offset"] / 1e6, color="0.8", lw=0.8)
+    ax.set_xlabel("cumulative env steps [M]")
+    ax.set_ylabel("mean terrain level")
+    ax.set_title(f"recipe run {Path(run).name}: terrain level over its stages")
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

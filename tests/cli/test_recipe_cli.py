@@ -1,0 +1,152 @@
+"""``ctbc recipe``, ``ctbc train --recipe`` bad input, ``ctbc ship`` and the progress report."""
+
+from __future__ import annotations
+
+import json
+import shutil
+
+import pytest
+
+from ctbc_hybrid.cli import main
+
+
+def test_recipe_list_and_show_print_stages_budgets_and_settings(capsys) -> None:
+    assert main(["recipe", "list"]) == 0
+    line = next(x for x in capsys.readouterr().out.splitlines() if x.startswith("tron1:"))
+    assert "flat-drive -> stairs-curriculum -> stairs-refine" in line
+    assert main(["recipe", "show", "tron1"]) == 0
+    out = capsys.readouterr().out
+    assert "stage stairs-refine: from stairs-curriculum, at its terrain levels" in out
+    assert "900 iterations x 512 envs x 24 steps = 11.06M env steps" in out
+    assert "total: " in out and "why: " in out
+    assert main(["recipe", "show", "tron1", "--full", "--cfg", "env.terrain.width=9"]) == 0
+    full = json.loads(capsys.readouterr().out)
+    assert full["flat-drive"]["env"]["terrain"]["width"] == 9.0
+    assert full["stairs-refine"]["train"]["desired_kl"] == 0.003
+
+
+@pytest.mark.parametrize(
+    ("argv", "needle"),
+    [
+        (["--recipe", "tron2"], "tron1"),
+        (["--recipe", "tron1", "--until", "stairs"], "stairs-refine"),
+        (["--recipe", "tron1", "--budget-scale", "0"], "--budget-scale"),
+        (["--recipe", "tron1", "--iterations", "5"], "not with --recipe"),
+        (["--recipe", "tron1", "--robot", "r0"], "the recipe's robot"),
+        (["--recipe", "tron1", "--cfg", "ppo.lr=1"], "ROOT.FIELD=VALUE"),
+        (["--recipe", "tron1", "--cfg", "env.terrain.wide=1"], "a field of terrain"),
+        (["--until", "flat-drive"], "only with --recipe"),
+        ([], "--iterations/--minutes"),
+    ],
+)
+def test_bad_recipe_input_is_one_line_and_exit_2(tmp_path, capsys, argv, needle) -> None:
+    out = tmp_path / "run"
+    assert exit_code(["train", "--out", str(out), *argv]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and needle in err[0]
+    assert not out.exists()
+
+
+def exit_code(argv: list[str]) -> int:
+    """``main(argv)``, or the status of argparse's own exit."""
+    try:
+        return main(argv)
+    except SystemExit as exc:
+        return int(exc.code or 0)
+
+
+def test_bad_recipe_input_from_a_real_process(tmp_path, one_line_exit_2) -> None:
+    one_line_exit_2(["train", "--recipe", "tron2", "--out", str(tmp_path / "r")], "tron1", tmp_path)
+
+
+def refused(capsys, argv: list[str], needle: str) -> None:
+    """``ctbc ARGV`` exits 2 with one stderr line containing ``needle``."""
+    assert exit_code(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and needle in err[0], err
+
+
+def test_resume_refuses_another_recipe_seed_or_settings_and_overwrites_nothing(
+    tmp_path, mini_run, capsys
+) -> None:
+    run = tmp_path / "run"
+    shutil.copytree(mini_run.path, run)
+    before = {p: p.read_bytes() for p in run.rglob("*") if p.is_file()}
+    base = ["train", "--recipe", "tron1", "--out", str(run), "--resume"]
+    refused(capsys, [*base, "--seed", "5"], "--seed")
+    refused(capsys, [*base, "--cfg", "env.num_envs=32"], "with --resume")
+    refused(capsys, ["train", "--recipe", "tron1", "--out", str(run)], "--resume")
+    record = json.loads((run / "recipe.json").read_text())
+    record["recipe_sha256"] = "0" * 64
+    (run / "recipe.json").write_text(json.dumps(record))
+    before[run / "recipe.json"] = (run / "recipe.json").read_bytes()
+    refused(capsys, base, "the recipe file changed")
+    refused(capsys, ["train", "--recipe", "tron1", "--out", str(tmp_path), "--resume"],
+            "a recipe run folder")  # fmt: skip
+    assert {p: p.read_bytes() for p in run.rglob("*") if p.is_file()} == before
+
+
+def test_a_finished_run_resumes_to_nothing_to_do(tmp_path, mini_run, capsys) -> None:
+    run = tmp_path / "run"
+    shutil.copytree(mini_run.path, run)
+    argv = ["train", "--recipe", "tron1", "--out", str(run), "--resume", "--no-progress"]
+    assert main([*argv, "--update-threads", "1"]) == 0  # a runtime setting may change
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["complete"] and summary["policy"] == "stages/stairs-refine/kept"
+
+
+def test_ship_installs_the_kept_policy_with_provenance_and_pooled_evaluations(
+    tmp_path, mini_run
+) -> None:
+    from learning.evaluation import PAPER_HEIGHTS
+    from learning.recipe_run import ship_run
+    from models.errors import InvalidValueError
+
+    target = ship_run(mini_run.path, "mini", envs=1, seeds=(0, 1), root=tmp_path, log=print)
+    kept = mini_run.path / "stages" / "stairs-refine" / "kept"
+    assert (target / "checkpoint.pt").read_bytes() == (kept / "checkpoint.pt").read_bytes()
+    provenance = json.loads((target / "provenance.json").read_text())
+    assert provenance["recipe"]["recipe"] == "tron1" and provenance["complete"]
+    assert [s["name"] for s in provenance["stages"]] == [
+        "flat-drive", "stairs-curriculum", "stairs-refine"
+    ]  # fmt: skip
+    pooled = provenance["evaluations"]["paper_pooled"]
+    seeds = [provenance["evaluations"][f"paper_seed{s}"] for s in (0, 1)]
+    for i in range(len(PAPER_HEIGHTS)):
+        assert pooled["rows"][i]["successes"] == sum(e["rows"][i]["successes"] for e in seeds)
+    assert pooled["of"] == 2 * len(PAPER_HEIGHTS)
+    with pytest.raises(InvalidValueError, match="not shipped yet"):
+        ship_run(mini_run.path, "mini", envs=0, root=tmp_path)
+
+
+def test_ship_refuses_an_unfinished_run(tmp_path, mini_run, capsys) -> None:
+    run = tmp_path / "run"
+    shutil.copytree(mini_run.path, run)
+    provenance = json.loads((run / "provenance.json").read_text())
+    provenance["complete"] = False
+    (run / "provenance.json").write_text(json.dumps(provenance))
+    refused(capsys, ["ship", str(run), "--name", "x", "--eval-envs", "0"], "--resume")
+
+
+def test_progress_evaluates_the_latest_snapshot_at_each_budget_and_caches(
+    tmp_path, mini_run, monkeypatch
+) -> None:
+    import learning.evaluation
+    from ctbc_hybrid.recipe_report import budget_points, markdown, progress, stage_runs
+
+    run = tmp_path / "run"
+    shutil.copytree(mini_run.path, run)
+    stages = stage_runs(run)
+    total = sum(s["iterations"] * s["samples_per_iteration"] for s in stages)
+    every = total / 3
+    points = budget_points(stages, every)
+    assert [b for b, _ in points] == [every, 2 * every, 3 * every]
+    for budget, point in points:
+        assert point.env_steps <= budget
+    report = progress(run, every=every, seeds=(1,), envs=1, baseline=None, log=lambda _: None)
+    assert [r["budget"] for r in report["rows"]] == [every, 2 * every, 3 * every, None]
+    assert "| kept: stairs-refine @" in markdown(report)
+    calls = []
+    monkeypatch.setattr(learning.evaluation, "evaluate", lambda *a, **k: calls.append(a))
+    again = progress(run, every=every, seeds=(1,), envs=1, baseline=None, log=lambda _: None)
+    assert calls == [] and again["rows"] == report["rows"]
