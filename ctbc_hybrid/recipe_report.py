@@ -179,11 +179,29 @@ def progress(
             "per_seed": {str(s): v for s, v in per_seed.items()},
         }
 
-    for budget, p in budget_points(stages, every):
-        label = f"{budget / 1e6:g}M: {p.stage} @ {p.iteration}"
-        run_dir = stages[[s["name"] for s in stages].index(p.stage)]["run_dir"]
-        key = f"{p.stage}/{p.iteration}"
-        rows.append({**row(label, run_dir, p.snapshot, key, p.env_steps), "budget": budget})
+    # A budget's point, once evaluated, is kept in the cache: the snapshot file may be gone
+    # since (a run in progress is committed without the snapshots it no longer needs).
+    chosen: dict[str, Any] = cache.setdefault("points", {})
+    fresh = {f"{b:g}": p for b, p in budget_points(stages, every)}
+    for name in sorted(set(chosen) | set(fresh), key=float):
+        if float(name) % every and name not in fresh:
+            continue  # recorded for another spacing
+        if name in chosen and float(name) % every == 0:
+            stage, iteration, steps, snapshot = (
+                chosen[name]["stage"], chosen[name]["iteration"], chosen[name]["env_steps"],
+                chosen[name]["snapshot"],
+            )  # fmt: skip
+        else:
+            p = fresh[name]
+            stage, iteration, steps, snapshot = p.stage, p.iteration, p.env_steps, p.snapshot
+        budget = float(name)
+        label = f"{budget / 1e6:g}M: {stage} @ {iteration}"
+        run_dir = Path(run) / "stages" / stage / "run"
+        row_ = row(label, run_dir, snapshot, f"{stage}/{iteration}", steps)
+        chosen[name] = {"stage": stage, "iteration": iteration, "env_steps": steps,
+                        "snapshot": snapshot}  # fmt: skip
+        _save(cache_path, cache)
+        rows.append({**row_, "budget": budget})
     final = final_policy(run)
     provenance = _json(run / "provenance.json") or {}
     if final is not None and provenance.get("complete"):

@@ -10,6 +10,15 @@ from models.presets import PRESETS, robot_from_cli
 from models.robot_spec import RobotSpec
 
 
+class DefaultsHelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
+    """``--help`` with each default shown, except where there is none (None, False, [])."""
+
+    def _get_help_string(self, action: argparse.Action) -> str | None:
+        if action.default in (None, False, []) or action.default is argparse.SUPPRESS:
+            return action.help
+        return super()._get_help_string(action)
+
+
 def add_robot_arguments(
     parser: argparse.ArgumentParser, default: str | None = "tron1", what: str = "robot preset"
 ) -> None:

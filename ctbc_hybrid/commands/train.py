@@ -8,7 +8,11 @@ import json
 from pathlib import Path
 from typing import Any
 
-from ctbc_hybrid.commands.common import add_override_arguments, add_robot_arguments
+from ctbc_hybrid.commands.common import (
+    DefaultsHelpFormatter,
+    add_override_arguments,
+    add_robot_arguments,
+)
 from models.errors import InvalidValueError
 
 
@@ -22,7 +26,7 @@ def register(commands: argparse._SubParsersAction) -> None:
         "run for --iterations or --minutes. Settings are one dotted syntax, --cfg ROOT.PATH=VALUE "
         "(ROOT: robot, env, train, instruction; see `ctbc recipe show`); the other flags are "
         "short forms of --cfg settings, and a setting not given keeps its config default.",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+        formatter_class=DefaultsHelpFormatter,
     )
     add_robot_arguments(parser, default=None, what="robot preset (default tron1; a recipe's own)")
     parser.add_argument(
@@ -80,8 +84,8 @@ def register(commands: argparse._SubParsersAction) -> None:
     parser.add_argument(
         "--anneal-iterations",
         type=int,
-        help="iterations over which k_ff anneals to 0 (the paper's N_ann; "
-        "train.anneal_iterations; default 2000)",
+        help="iterations over which k_ff anneals to 0, the paper's N_ann "
+        "(train.anneal_iterations; default 2000)",
     )
     parser.add_argument(
         "--stage2",

@@ -150,3 +150,28 @@ def test_progress_evaluates_the_latest_snapshot_at_each_budget_and_caches(
     monkeypatch.setattr(learning.evaluation, "evaluate", lambda *a, **k: calls.append(a))
     again = progress(run, every=every, seeds=(1,), envs=1, baseline=None, log=lambda _: None)
     assert calls == [] and again["rows"] == report["rows"]
+
+
+def test_train_help_states_the_config_defaults_it_does_not_set(capsys) -> None:
+    # A flag not given keeps the config's default; the help text names that default.
+    import re
+
+    from learning.env_config import EnvConfig
+    from learning.recipe import InstructionConfig
+    from learning.train import TrainConfig
+
+    assert exit_code(["train", "--help"]) == 0
+    text = " ".join(capsys.readouterr().out.split())
+    env, train, ins = EnvConfig(), TrainConfig(), InstructionConfig()
+    for path, value in {
+        "env.num_envs": env.num_envs,
+        "train.variant": train.variant,
+        "train.k_ff_schedule": train.k_ff_schedule,
+        "train.anneal_iterations": train.anneal_iterations,
+        "train.history_length": train.history_length,
+        "train.update_threads": train.update_threads,
+        "instruction.source": ins.source,
+        "instruction.design_step": ins.design_step,
+    }.items():
+        assert re.search(rf"\({re.escape(path)}; default {re.escape(str(value))}[;)]", text), path
+    assert f"(default {train.seed};" in text
