@@ -224,8 +224,13 @@ def override_config(config: _T, assignments: list[str] | tuple[str, ...], flag: 
         InvalidValueError: An unknown field (naming the valid ones at that level) or a value
             that does not parse.
     """
+    import difflib
+
     data = dataclasses.asdict(config)  # type: ignore[call-overload]
     top = type(config).__name__
+    # "--cfg env" names its fields as env.PATH under the flag --cfg.
+    flag, _, root = flag.partition(" ")
+    prefix = f"{root}." if root else ""
     for item in assignments:
         path, sep, text = item.partition("=")
         if not sep:
@@ -234,22 +239,28 @@ def override_config(config: _T, assignments: list[str] | tuple[str, ...], flag: 
         keys = path.split(".")
         for depth, key in enumerate(keys):
             if not isinstance(node, dict) or key not in node:
-                valid = ", ".join(sorted(node)) if isinstance(node, dict) else "no sub-fields"
-                where = ".".join(keys[:depth]) or top
-                raise InvalidValueError(flag, path, f"a field of {where}: {valid}")
+                if not isinstance(node, dict):
+                    raise InvalidValueError(flag, prefix + path, "a path with no sub-fields there")
+                close = difflib.get_close_matches(key, sorted(node), n=3)
+                hint = f"did you mean {', '.join(close)}?" if close else ""
+                where = prefix + ".".join(keys[:depth]) if depth else root or top
+                valid = ", ".join(sorted(node))
+                raise InvalidValueError(flag, prefix + path, f"a field of {where}: {valid}", hint)
             if depth < len(keys) - 1:
                 node = node[key]
         # A text field (e.g. randomization.airborne_gate) takes the text as it is.
-        is_text = isinstance(node[keys[-1]], str)
         current = node[keys[-1]]
-        node[keys[-1]] = (
-            text.strip() if is_text else _typed(current, _parse_value(item, text, flag))
-        )
+        if isinstance(current, str):
+            node[keys[-1]] = text.strip()
+        else:
+            value = _typed(current, _parse_value(prefix + item, text, flag))
+            _check_type(current, value, flag, prefix + item)
+            node[keys[-1]] = value
     try:
         return dataclass_from_dict(type(config), data)
     except (TypeError, ValueError) as exc:
         raise InvalidValueError(
-            flag, list(assignments), "values of the fields' types", str(exc)
+            flag, [prefix + a for a in assignments], "values of the fields' types", str(exc)
         ) from None
 
 
@@ -290,3 +301,22 @@ def _typed(current: Any, value: Any) -> Any:
     if ints and isinstance(value, list) and all(whole(v) for v in value):
         return [int(v) for v in value]
     return value
+
+
+def _check_type(current: Any, value: Any, flag: str, item: str) -> None:
+    """Refuse a value of another kind than the field's current one (None: any)."""
+    if current is None or value is None:
+        return
+    if isinstance(current, bool):
+        ok, kind = isinstance(value, bool), "true or false"
+    elif isinstance(current, int):
+        ok, kind = isinstance(value, int) and not isinstance(value, bool), "FIELD=INTEGER"
+    elif isinstance(current, float):
+        ok = isinstance(value, (int, float)) and not isinstance(value, bool)
+        kind = "FIELD=NUMBER"
+    elif isinstance(current, (list, tuple)):
+        ok, kind = isinstance(value, list), "comma-separated numbers"
+    else:
+        return
+    if not ok:
+        raise InvalidValueError(flag, item, kind)

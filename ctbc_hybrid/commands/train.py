@@ -166,6 +166,13 @@ def flag_settings(args: argparse.Namespace) -> list[str]:
         items.append("train.estimator=false")
     items += [f"env.rewards.{item}" for item in args.reward]
     items += [f"env.{item}" for item in args.env_overrides]
+    for item in args.ppo:
+        name = item.partition("=")[0]
+        if name in PPO_FIXED:
+            raise InvalidValueError(
+                "--ppo", name, "a PPO setting (its own flag sets this one)",
+                f"use --{name.replace('_', '-')} or --cfg train.{name}=VALUE",
+            )  # fmt: skip
     items += [f"train.{item}" for item in args.ppo]
     return items + list(args.cfg)
 

@@ -69,7 +69,7 @@ def test_export_refuses_to_overwrite_without_force(tmp_path, capsys) -> None:
         (["train", "--history-length", "0", "--iterations", "1", "--out", "r"], "history_length"),
         (["train", "--reward", "yaw_sharpness=4", "--iterations", "1", "--out", "r"], "did you"),
         (["train", "--env", "commands.vz=1", "--iterations", "1", "--out", "r"], "heading_gain"),
-        (["train", "--reward", "base_height=high", "--iterations", "1", "--out", "r"], "NUMBER"),
+        (["train", "--reward", "base_height=high", "--iterations", "1", "--out", "r"], "numbers"),
         (["train", "--ppo", "desird_kl=0.1", "--iterations", "1", "--out", "r"], "desired_kl"),
         (["train", "--ppo", "num_mini_batches=2.5", "--iterations", "1", "--out", "r"], "INTEGER"),
         (["train", "--ppo", "seed=3", "--iterations", "1", "--out", "r"], "--ppo='seed'"),
