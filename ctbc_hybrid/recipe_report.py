@@ -61,24 +61,28 @@ def stage_runs(run: Path) -> list[dict[str, Any]]:
     out, offset = [], 0
     for name in stages:
         run_dir = stage_dir(run, name) / "run"
-        if not (run_dir / CHECKPOINT).is_file():
+        done = _json(stage_dir(run, name) / "stage.json")
+        if done is not None:  # a packed run keeps a finished stage's record, not its checkpoint
+            iterations, seconds = int(done["iterations"]), float(done["wall_clock_s"])
+        elif (run_dir / CHECKPOINT).is_file():
+            state = load_checkpoint(run_dir / CHECKPOINT)
+            iterations, seconds = int(state["iter"]) + 1, float(state.get("train_seconds", 0.0))
+        else:
             break
         config = json.loads((run_dir / CONFIG).read_text())
         per = int(config["env"]["num_envs"]) * int(config["train"]["num_steps_per_env"])
-        state = load_checkpoint(run_dir / CHECKPOINT)
-        done = _json(stage_dir(run, name) / "stage.json")
         out.append(
             {
                 "name": name,
                 "run_dir": run_dir,
                 "samples_per_iteration": per,
                 "offset": offset,
-                "iterations": int(state["iter"]) + 1,
-                "wall_clock_s": float(state.get("train_seconds", 0.0)),
+                "iterations": iterations,
+                "wall_clock_s": seconds,
                 "done": done,
             }
         )
-        offset += (int(state["iter"]) + 1) * per
+        offset += iterations * per
     return out
 
 
@@ -182,6 +186,7 @@ def progress(
     # A budget's point, once evaluated, is kept in the cache: the snapshot file may be gone
     # since (a run in progress is committed without the snapshots it no longer needs).
     chosen: dict[str, Any] = cache.setdefault("points", {})
+    skipped: list[str] = []
     fresh = {f"{b:g}": p for b, p in budget_points(stages, every)}
     for name in sorted(set(chosen) | set(fresh), key=float):
         if float(name) % every and name not in fresh:
@@ -194,6 +199,9 @@ def progress(
         else:
             p = fresh[name]
             stage, iteration, steps, snapshot = p.stage, p.iteration, p.env_steps, p.snapshot
+            if not p.path.is_file():  # packed away before it was evaluated
+                skipped.append(f"{float(name) / 1e6:g}M ({stage} @ {iteration})")
+                continue
         budget = float(name)
         label = f"{budget / 1e6:g}M: {stage} @ {iteration}"
         run_dir = Path(run) / "stages" / stage / "run"
@@ -226,6 +234,7 @@ def progress(
         "rows": rows,
         "baseline": base,
         "paper_row": list(PAPER_CTBC_ROW),
+        "skipped": skipped,
         "paper_pooled": round(sum(PAPER_CTBC_ROW) / 100 * n),
         "stages": [
             {
@@ -263,6 +272,10 @@ def markdown(report: dict[str, Any]) -> str:
         lines.append(f"| {r['label']} | {steps} | {cells} | {r['total']} |")
     paper = " | ".join(f"{p} %" for p in report["paper_row"])
     lines.append(f"| paper, CTBC | | {paper} | ~{report['paper_pooled']} |")
+    if report.get("skipped"):
+        lines.append(
+            f"\nNot evaluated (their checkpoints were packed away): {', '.join(report['skipped'])}."
+        )
     lines += ["", "| stage | iterations | env steps | wall-clock | samples/s | done |",
               "|---|---|---|---|---|---|"]  # fmt: skip
     for s in report["stages"]:

@@ -28,7 +28,6 @@ import dataclasses
 import json
 import math
 import os
-import platform
 import re
 import shlex
 import shutil
@@ -833,26 +832,10 @@ def _read_json(path: Path) -> dict[str, Any] | None:
 
 
 def machine_info() -> dict[str, Any]:
-    """Platform, Python, CPU model (``/proc/cpuinfo``), logical cores, torch and mujoco."""
-    import mujoco
-    import torch
+    """Platform, Python, CPU model, logical cores, torch and mujoco (``learning.recipe_run``)."""
+    from learning.recipe_run import machine
 
-    cpu = ""
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.lower().startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    return {
-        "platform": platform.platform(),
-        "python": platform.python_version(),
-        "cpu": cpu or platform.processor() or "unknown",
-        "logical_cores": os.cpu_count(),
-        "torch": torch.__version__,
-        "mujoco": mujoco.__version__,
-    }
+    return machine()
 
 
 def machine_line(info: dict[str, Any]) -> str:

@@ -127,6 +127,19 @@ class StageSetup:
         """Env steps one PPO iteration collects."""
         return self.env.num_envs * self.train.num_steps_per_env
 
+    def instructions(self) -> dict[str, Any]:
+        """Both legs' instructions this setup's env plays (``learning.env.build_instructions``).
+
+        Raises:
+            InvalidValueError: An instruction file that does not load.
+        """
+        from controllers.instruction import Instruction
+        from learning.env import build_instructions
+
+        name = self.instruction.source
+        source = name if name in ("cosine", "optimized") else Instruction.load(Path(name))
+        return build_instructions(self.spec, self.env, source, self.instruction.design_step)
+
 
 @dataclass(frozen=True)
 class Recipe:

@@ -64,23 +64,23 @@ def package_version() -> str:
 
 
 def machine() -> dict[str, Any]:
-    """The machine a run trained on."""
+    """Platform, Python, CPU model (``/proc/cpuinfo``), logical cores, torch and mujoco."""
     import mujoco
     import torch
 
-    cpu = platform.processor()
+    cpu = ""
     try:
         for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
+            if line.lower().startswith("model name"):
                 cpu = line.split(":", 1)[1].strip()
                 break
     except OSError:
         pass
     return {
         "platform": platform.platform(),
-        "cpu": cpu,
-        "cpus": os.cpu_count(),
         "python": platform.python_version(),
+        "cpu": cpu or platform.processor() or "unknown",
+        "logical_cores": os.cpu_count(),
         "torch": torch.__version__,
         "mujoco": mujoco.__version__,
     }
@@ -378,7 +378,6 @@ def _train_stage(
     progress: bool,
 ) -> None:
     from controllers.instruction import Instruction
-    from learning.env import build_instructions
     from learning.env_config import env_config_from_dict
     from learning.train import CONFIG, train, train_config_from_dict
     from models.robot_spec import RobotSpec
@@ -405,9 +404,7 @@ def _train_stage(
             progress=progress,
         )
         return
-    name = setup.instruction.source
-    source = name if name in ("cosine", "optimized") else Instruction.load(Path(name))
-    instructions = build_instructions(setup.spec, setup.env, source, setup.instruction.design_step)
+    instructions = setup.instructions()
     train(
         setup.spec,
         setup.env,
@@ -573,3 +570,56 @@ def ship_run(
         "evaluations": evaluations,
     }
     return ship(policy_dir, name, record, force=force, root=root)
+
+
+def pack(run: Path, dest: Path, recipe: Recipe) -> list[Path]:
+    """Copy what ``--resume`` and ``ctbc recipe progress`` need of a recipe run to ``dest``.
+
+    Kept: the run's records (``recipe.json``, ``provenance.json``, a progress cache), every
+    stage's ``stage.json``, ``selection.json``, config, instructions and TensorBoard curves; the
+    kept snapshot of each finished stage another stage starts from (or the last one); the
+    latest checkpoint of a stage in progress, with the snapshots its selection will score.
+    Left out: console logs, the other snapshots and checkpoints. Returns the files written.
+
+    Raises:
+        InvalidValueError: ``run`` is not a recipe run, or ``dest`` exists and is not empty.
+    """
+    from learning.train import CHECKPOINT, CONFIG, SNAPSHOTS
+
+    run, dest = Path(run), Path(dest)
+    if not is_recipe_run(run):
+        raise InvalidValueError("RUN", str(run), "a recipe run folder (ctbc train --recipe)")
+    if dest.exists() and any(dest.iterdir()):
+        raise InvalidValueError("--out", str(dest), "a new or empty folder")
+    record = _read_json(run / RECORD) or {}
+    wanted: list[Path] = [Path(RECORD), Path(PROVENANCE), Path("progress.json")]
+    finished = [s.name for s in recipe.stages if (stage_dir(run, s.name) / "stage.json").is_file()]
+    parents = {s.parent for s in recipe.stages if s.parent and s.name not in finished}
+    for stage in recipe.stages:
+        folder = stage_dir(run, stage.name).relative_to(run)
+        if not (run / folder).is_dir():
+            continue
+        wanted += [folder / "stage.json", folder / "selection.json", folder / "run" / CONFIG]
+        wanted += [folder / "run" / "instructions" / f"{s}.json" for s in ("L", "R")]
+        wanted += [p.relative_to(run) for p in (run / folder / "run" / "tb").glob("*")]
+        if stage.name in finished:
+            if stage.name in parents or stage.name == finished[-1]:
+                wanted += [p.relative_to(run) for p in (run / folder / "kept").rglob("*")]
+            continue
+        wanted.append(folder / "run" / CHECKPOINT)
+        _, _, select = _stage_setup(
+            recipe, stage, int(record["seed"]), float(record["budget_scale"]),
+            tuple(record.get("extra", ())),
+        )  # fmt: skip
+        if select.rule == "best":
+            for snap in (run / folder / "run" / SNAPSHOTS).glob("model_*.pt"):
+                if int(snap.stem.split("_")[1]) % select.every == 0:
+                    wanted.append(snap.relative_to(run))
+    written = []
+    for rel in wanted:
+        source = run / rel
+        if source.is_file():
+            (dest / rel).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(source, dest / rel)
+            written.append(dest / rel)
+    return written

@@ -58,6 +58,16 @@ def register(commands: argparse._SubParsersAction) -> None:
         "--baseline", default="tron1", help="a policy evaluated on the same draws ('' for none)"
     )
     prog.set_defaults(handler=run_progress)
+    pack = actions.add_parser(
+        "pack",
+        help="copy what --resume and progress need of a recipe run (to commit or move it)",
+        description="Copy a recipe run's records, every stage's settings and curves, the kept "
+        "snapshots later stages start from, and the latest checkpoint of a stage in progress "
+        "with the snapshots its selection will score; no console logs or other snapshots.",
+    )
+    pack.add_argument("run", type=Path, help="a recipe run folder")
+    pack.add_argument("--out", type=Path, required=True, help="a new folder")
+    pack.set_defaults(handler=run_pack)
 
 
 def run_list(args: argparse.Namespace) -> int:
@@ -161,4 +171,22 @@ def run_progress(args: argparse.Namespace) -> int:
     plot(args.run, args.run / "progress.png")
     (args.run / "progress_report.json").write_text(json.dumps(report, indent=1) + "\n")
     print(text)
+    return 0
+
+
+def run_pack(args: argparse.Namespace) -> int:
+    """Copy the resumable part of a recipe run; print the files and their size."""
+    import json as json_
+
+    from learning.recipe import load_recipe
+    from learning.recipe_run import RECORD, pack
+
+    record_path = args.run / RECORD
+    if not record_path.is_file():
+        raise InvalidValueError("RUN", str(args.run), "a recipe run folder (ctbc train --recipe)")
+    record = json_.loads(record_path.read_text())
+    recipe = load_recipe(record["recipe"])
+    written = pack(args.run, args.out, recipe)
+    size = sum(p.stat().st_size for p in written)
+    print(f"{len(written)} files, {size / 1e6:.1f} MB in {args.out}")
     return 0

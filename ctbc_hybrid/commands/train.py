@@ -271,7 +271,6 @@ def ppo_overrides(items: list[str]) -> dict[str, Any]:
 def run(args: argparse.Namespace) -> int:
     """Run a recipe, or build one run's configuration (or reload it when resuming) and train."""
     from controllers.instruction import Instruction
-    from learning.env import build_instructions
     from learning.env_config import env_config_from_dict
     from learning.recipe import resolve_settings
     from learning.train import CONFIG, train, train_config_from_dict
@@ -312,9 +311,7 @@ def run(args: argparse.Namespace) -> int:
             args.robot or "tron1", settings, 0 if args.seed is None else args.seed
         )
         spec, env_config, train_config = setup.spec, setup.env, setup.train
-        name = setup.instruction.source
-        source = name if name in ("cosine", "optimized") else Instruction.load(Path(name))
-        instructions = build_instructions(spec, env_config, source, setup.instruction.design_step)
+        instructions = setup.instructions()
     summary = train(
         spec,
         env_config,

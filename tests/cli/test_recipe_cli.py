@@ -175,3 +175,32 @@ def test_train_help_states_the_config_defaults_it_does_not_set(capsys) -> None:
     }.items():
         assert re.search(rf"\({re.escape(path)}; default {re.escape(str(value))}[;)]", text), path
     assert f"(default {train.seed};" in text
+
+
+def test_a_packed_run_in_progress_resumes_and_selects_from_what_was_packed(
+    tmp_path, mini_run, capsys
+) -> None:
+    run = tmp_path / "run"
+    shutil.copytree(mini_run.path, run)
+    # stairs-refine as if killed after its last checkpoint, before its selection.
+    shutil.rmtree(run / "stages" / "stairs-refine" / "kept")
+    (run / "stages" / "stairs-refine" / "stage.json").unlink()
+    (run / "stages" / "stairs-refine" / "selection.json").unlink()
+    packed = tmp_path / "packed"
+    assert main(["recipe", "pack", str(run), "--out", str(packed)]) == 0
+    files = {p.relative_to(packed).as_posix() for p in packed.rglob("*") if p.is_file()}
+    assert not any(f.endswith("console.log") for f in files)
+    assert "stages/stairs-refine/run/checkpoint.pt" in files
+    assert "stages/stairs-curriculum/kept/checkpoint.pt" in files  # the refine stage's parent
+    assert "stages/flat-drive/kept/checkpoint.pt" not in files  # no stage left starts from it
+    assert "stages/stairs-curriculum/run/checkpoint.pt" not in files
+    candidates = json.loads((mini_run.path / "stages/stairs-refine/stage.json").read_text())
+    snapshots = {f for f in files if "/snapshots/" in f}
+    assert len(snapshots) == len(candidates["selection"]["candidates"]) - 1
+    capsys.readouterr()
+    argv = ["train", "--recipe", "tron1", "--out", str(packed), "--resume", "--no-progress"]
+    assert main(argv) == 0
+    stage = json.loads((packed / "stages" / "stairs-refine" / "stage.json").read_text())
+    assert stage["selection"] == candidates["selection"]
+    assert stage["kept_sha256"] == candidates["kept_sha256"]
+    assert main(["recipe", "pack", str(run), "--out", str(packed)]) == 2  # not empty
