@@ -34,7 +34,7 @@ def test_recipe_list_and_show_print_stages_budgets_and_settings(capsys) -> None:
         (["--recipe", "tron1", "--iterations", "5"], "not with --recipe"),
         (["--recipe", "tron1", "--robot", "r0"], "the recipe's robot"),
         (["--recipe", "tron1", "--cfg", "ppo.lr=1"], "ROOT.FIELD=VALUE"),
-        (["--recipe", "tron1", "--cfg", "env.terrain.wide=1"], "a field of terrain"),
+        (["--recipe", "tron1", "--cfg", "env.terrain.wide=1"], "a field of env.terrain"),
         (["--until", "flat-drive"], "only with --recipe"),
         ([], "--iterations/--minutes"),
     ],
