@@ -123,7 +123,9 @@ def run_show(args: argparse.Namespace) -> int:
         )
         if stage.cfg:
             print("  its settings: " + " ".join(stage.cfg))
-        inherited = [i for i in recipe.lineage_cfg(stage) if i not in stage.cfg]
+        own = {i.partition("=")[0] for i in stage.cfg}
+        effective = {i.partition("=")[0]: i for i in recipe.lineage_cfg(stage)}  # last wins
+        inherited = [i for path, i in effective.items() if path not in own]
         if inherited:
             print("  inherited: " + " ".join(inherited))
         select = stage.select
