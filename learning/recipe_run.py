@@ -218,9 +218,14 @@ def run_recipe(
     budget_scale: float | None = None,
     extra: tuple[str, ...] = (),
     progress: bool = True,
+    reuse: Path | None = None,
     log: Log = _stderr,
 ) -> dict[str, Any]:
     """Train every stage of ``recipe`` (up to ``until``) into ``out``; returns the provenance.
+
+    ``reuse`` names another recipe run whose finished stages are taken over, from the first
+    stage on, as long as each one trained exactly what this run's stage would (the same
+    resolved settings, seed, budget and parent): e.g. the flat stage several variants share.
 
     ``extra`` (``--cfg`` assignments) apply to every stage and are recorded; on ``--resume``
     the run's recorded seed, scale and settings are used (the runtime ones of
@@ -254,16 +259,62 @@ def run_recipe(
         _write_json(out / RECORD, record)
     seed, scale = int(record["seed"]), float(record["budget_scale"])
     done: list[dict[str, Any]] = []
+    reusing = reuse is not None
     for stage in stages:
         finished = _read_json(stage_dir(out, stage.name) / "stage.json")
+        if finished is not None:
+            log(f"recipe {recipe.name}: stage {stage.name} done already")
+        elif reusing:
+            finished = _reuse_stage(recipe, stage, out, Path(str(reuse)), seed, scale, extra, log)
+            reusing = finished is not None  # a stage after one trained anew is trained anew
         if finished is None:
             finished = _run_stage(recipe, stage, out, seed, scale, extra, progress, log)
-        else:
-            log(f"recipe {recipe.name}: stage {stage.name} done already")
         done.append(finished)
         provenance = _provenance(record, done, recipe)
         _write_json(out / PROVENANCE, provenance)
     return _provenance(record, done, recipe)
+
+
+def _reuse_stage(
+    recipe: Recipe,
+    stage: Stage,
+    out: Path,
+    source: Path,
+    seed: int,
+    scale: float,
+    extra: tuple[str, ...],
+    log: Log,
+) -> dict[str, Any] | None:
+    """Copy ``source``'s finished ``stage`` into ``out`` if it trained what this one would."""
+    from learning.train import CHECKPOINT
+
+    theirs = _read_json(stage_dir(source, stage.name) / "stage.json")
+    record = _read_json(source / RECORD)
+    if theirs is None or record is None:
+        return None
+    iterations, setup, _ = _stage_setup(recipe, stage, seed, scale, extra)
+    same = (
+        record.get("seed") == seed
+        and record.get("budget_scale") == scale
+        and _learning_settings(theirs.get("settings", [])) == _learning_settings(setup.assignments)
+        and theirs.get("budget_iterations") == iterations
+        and theirs.get("parent") == stage.parent
+        and theirs.get("init_levels") == stage.init_levels
+    )
+    kept = stage_dir(source, stage.name) / "kept" / CHECKPOINT
+    if not same or not kept.is_file() or sha256_file(kept) != theirs.get("kept_sha256"):
+        log(f"recipe {recipe.name}: stage {stage.name} differs from {source}'s: trained anew")
+        return None
+    if stage.parent is not None:
+        ours = _read_json(stage_dir(out, stage.parent) / "stage.json") or {}
+        if ours.get("kept_sha256") != theirs.get("parent_checkpoint_sha256"):
+            return None
+    folder = stage_dir(out, stage.name)
+    shutil.copytree(stage_dir(source, stage.name), folder, dirs_exist_ok=True)
+    reused = {**theirs, "reused_from": str(stage_dir(source, stage.name))}
+    _write_json(folder / "stage.json", reused)
+    log(f"recipe {recipe.name}: stage {stage.name} reused from {source}")
+    return reused
 
 
 def _provenance(

@@ -126,6 +126,13 @@ def register(commands: argparse._SubParsersAction) -> None:
     )
     parser.add_argument("--resume", action="store_true", help="continue the run in --out")
     parser.add_argument(
+        "--reuse",
+        type=Path,
+        metavar="RUN",
+        help="with --recipe: take over another recipe run's finished stages, from the first, "
+        "while each trained exactly what this run's would (settings, seed, budget, parent)",
+    )
+    parser.add_argument(
         "--init-from",
         type=Path,
         help="without --recipe: start from another run's weights at iteration 0",
@@ -283,7 +290,7 @@ def run(args: argparse.Namespace) -> int:
             raise InvalidValueError(f"--{name}", value, "> 0")
     if args.recipe is not None:
         return run_recipe_command(args)
-    for name in ("until", "budget_scale"):
+    for name in ("until", "budget_scale", "reuse"):
         if getattr(args, name) is not None:
             flag = "--" + name.replace("_", "-")
             raise InvalidValueError(flag, getattr(args, name), "only with --recipe")
@@ -364,6 +371,7 @@ def run_recipe_command(args: argparse.Namespace) -> int:
         budget_scale=args.budget_scale,
         extra=tuple(flag_settings(args)),
         progress=not args.no_progress,
+        reuse=args.reuse,
     )
     summary = {
         key: provenance[key]

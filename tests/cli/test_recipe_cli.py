@@ -204,3 +204,23 @@ def test_a_packed_run_in_progress_resumes_and_selects_from_what_was_packed(
     assert stage["selection"] == candidates["selection"]
     assert stage["kept_sha256"] == candidates["kept_sha256"]
     assert main(["recipe", "pack", str(run), "--out", str(packed)]) == 2  # not empty
+
+
+def test_reuse_takes_over_the_stages_that_trained_the_same(tmp_path, mini_run, capsys) -> None:
+    # The shared miniature's scale and settings (tests/conftest.py).
+    MINI_CFG = ["--cfg", "env.num_envs=16"]
+    base = ["train", "--recipe", "tron1", "--no-progress", "--budget-scale", "0.01"]
+    same = tmp_path / "same"
+    argv = [*base, *MINI_CFG, "--out", str(same), "--reuse", str(mini_run.path)]
+    assert main([*argv, "--until", "stairs-curriculum", "--update-threads", "1"]) == 0
+    for name in ("flat-drive", "stairs-curriculum"):
+        stage = json.loads((same / "stages" / name / "stage.json").read_text())
+        theirs = json.loads((mini_run.path / "stages" / name / "stage.json").read_text())
+        assert stage["reused_from"].endswith(f"stages/{name}")
+        assert stage["kept_sha256"] == theirs["kept_sha256"]
+    other = tmp_path / "other"  # another setting in every stage: nothing is taken over
+    argv = [*base, *MINI_CFG, "--cfg", "env.rewards.base_height=-19", "--out", str(other)]
+    assert main([*argv, "--reuse", str(mini_run.path), "--until", "flat-drive"]) == 0
+    stage = json.loads((other / "stages" / "flat-drive" / "stage.json").read_text())
+    assert "reused_from" not in stage
+    capsys.readouterr()

@@ -36,7 +36,9 @@ def test_a_stage_inherits_its_parents_settings_and_extra_settings_come_last() ->
     curriculum = recipe.resolve(recipe.stage("stairs-curriculum"))
     # Its own change, and the curriculum's settings it does not restate.
     assert refine.env.randomization.friction_range == (0.2, 1.0)
-    assert curriculum.env.randomization.friction_range == (0.2, 1.6)
+    assert curriculum.env.randomization.friction_range == (0.2, 1.0)
+    flat_env = recipe.resolve(recipe.stage("flat-drive")).env
+    assert flat_env.randomization.friction_range == (0.2, 1.6)
     assert refine.env.terrain == curriculum.env.terrain
     assert refine.train.desired_kl == 0.003 and curriculum.train.desired_kl == 0.01
     # Shared settings reach every stage; --cfg applies after the recipe's.
