@@ -150,7 +150,7 @@ def progress(
     Raises:
         InvalidValueError: Not a recipe run, ``every`` <= 0, ``envs`` < 1, no seeds.
     """
-    from learning.evaluation import PAPER_CTBC_ROW, PAPER_HEIGHTS, wilson_interval
+    from learning.evaluation import PAPER_CTBC_ROW, PAPER_HEIGHTS, pooled_rows
     from learning.recipe_run import final_policy
 
     if not every > 0:
@@ -171,15 +171,14 @@ def progress(
                 log(f"progress: evaluating {label}, seed {seed}")
             per_seed[seed] = _evaluate_cached(cache, k, policy_dir, iteration, seed, envs)
             _save(cache_path, cache)
-        pooled = [sum(v[i] for v in per_seed.values()) for i in range(len(PAPER_HEIGHTS))]
-        n = envs * len(seeds)
+        pooled = pooled_rows(PAPER_HEIGHTS, list(per_seed.values()), envs)
         return {
             "label": label,
             "env_steps": steps,
-            "successes": pooled,
-            "total": sum(pooled),
-            "of": n * len(PAPER_HEIGHTS),
-            "ci95": [[round(x, 3) for x in wilson_interval(k, n)] for k in pooled],
+            "successes": [r["successes"] for r in pooled],
+            "total": sum(r["successes"] for r in pooled),
+            "of": envs * len(seeds) * len(PAPER_HEIGHTS),
+            "ci95": [r["ci95"] for r in pooled],
             "per_seed": {str(s): v for s, v in per_seed.items()},
         }
 

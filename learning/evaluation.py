@@ -132,6 +132,25 @@ def wilson_interval(successes: int, n: int, z: float = 1.96) -> tuple[float, flo
     return (max(0.0, centre - half), min(1.0, centre + half))
 
 
+def pooled_rows(
+    heights: tuple[float, ...] | list[float], per_seed: list[list[int]], envs: int
+) -> list[dict[str, Any]]:
+    """Rows as :func:`evaluate` gives them, of successes pooled over seeds.
+
+    ``per_seed`` holds one list of successes per height for each seed, each of ``envs`` envs.
+    """
+    n = envs * len(per_seed)
+    rows = []
+    for i, height in enumerate(heights):
+        k = sum(seed[i] for seed in per_seed)
+        lo, hi = wilson_interval(k, n)
+        rows.append(
+            {"height_m": height, "successes": k, "envs": n, "rate": k / n,
+             "ci95": [round(lo, 3), round(hi, 3)]}
+        )  # fmt: skip
+    return rows
+
+
 @dataclass
 class LoadedPolicy:
     """A trained run, ready to act: spec, configs, instructions, actor, k_ff in force.

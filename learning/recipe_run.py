@@ -566,7 +566,7 @@ def ship_run(
         Protocol,
         evaluate,
         load_policy,
-        wilson_interval,
+        pooled_rows,
     )
     from learning.policies import ship
 
@@ -592,27 +592,18 @@ def ship_run(
     evaluations: dict[str, Any] = {}
     if envs > 0:
         policy = load_policy(policy_dir)
-        pooled = [0] * len(PAPER_HEIGHTS)
+        per_seed = []
         for seed in seeds:
             log(f"ship {name}: paper protocol, seed {seed}, {envs} envs per height")
             result = evaluate(policy, PAPER_HEIGHTS, Protocol(envs=envs), seed=seed)
             evaluations[f"paper_seed{seed}"] = result
-            pooled = [p + row["successes"] for p, row in zip(pooled, result["rows"], strict=True)]
-        n = envs * len(seeds)
+            per_seed.append([row["successes"] for row in result["rows"]])
+        rows = pooled_rows(PAPER_HEIGHTS, per_seed, envs)
         evaluations["paper_pooled"] = {
             "seeds": list(seeds),
-            "rows": [
-                {
-                    "height_m": h,
-                    "successes": k,
-                    "envs": n,
-                    "rate": k / n,
-                    "ci95": [round(v, 3) for v in wilson_interval(k, n)],
-                }
-                for h, k in zip(PAPER_HEIGHTS, pooled, strict=True)
-            ],
-            "successes": sum(pooled),
-            "of": n * len(PAPER_HEIGHTS),
+            "rows": rows,
+            "successes": sum(row["successes"] for row in rows),
+            "of": envs * len(seeds) * len(PAPER_HEIGHTS),
         }
     record = {
         **provenance,
