@@ -13,7 +13,8 @@ def register(commands: argparse._SubParsersAction) -> None:
     """Add ``export``."""
     parser = commands.add_parser(
         "export",
-        help="write a trained policy as ONNX (estimator + actor) plus deploy.json",
+        help="write a trained policy as ONNX (estimator + actor) plus deploy.json (the deploy "
+        "contract, validated against its JSON Schema)",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
     parser.add_argument("--policy", required=True, help="run directory (ctbc train)")
@@ -23,7 +24,7 @@ def register(commands: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Load the run, export it and print the files written."""
+    """Load the run, export and validate it, and print the files written."""
     from learning.evaluation import load_policy, resolve_policy
     from learning.export import DEPLOY_JSON, check_output_dir, export_policy
 
@@ -31,11 +32,13 @@ def run(args: argparse.Namespace) -> int:
     check_output_dir(args.out, args.force)
     record = export_policy(load_policy(run_dir), args.out, force=args.force)
     files = [args.out / f["file"] for f in record["onnx"].values()]
-    files += [args.out / p for p in record["feedforward"]["instructions"].values()]
+    files += sorted((args.out / "instructions").glob("*.json"))
     summary = {
         "policy": str(run_dir),
         "iteration": record["policy"]["iteration"],
-        "k_ff": record["feedforward"]["k_ff"],
+        "format": record["format"],
+        "contract_sha256": record["contract_sha256"],
+        "k_ff": record["actions"]["k_ff"],
         "files": [str(p) for p in [args.out / DEPLOY_JSON, *files]],
         "onnx_max_abs_error": record["onnx_max_abs_error"],
     }

@@ -19,10 +19,17 @@ from learning.env import make_env
 from learning.env_config import EnvConfig
 from learning.estimator import HISTORY_GROUP, VELOCITY_GROUP
 from learning.evaluation import load_policy
-from learning.export import ACTOR_ONNX, DEPLOY_JSON, ESTIMATOR_ONNX
+from learning.export import (
+    ACTOR_ONNX,
+    DEPLOY_JSON,
+    ESTIMATOR_ONNX,
+    contract_hash,
+    validate_deploy,
+)
 from learning.observations import ACTOR_LAYOUT
 from learning.train import TrainConfig, train
 from models import names
+from models.errors import InvalidValueError
 from models.presets import get_robot
 
 SPEC = get_robot("tron1")
@@ -79,15 +86,45 @@ def test_deploy_json_describes_the_controller(exported) -> None:
     run, out = exported
     deploy = json.loads((out / DEPLOY_JSON).read_text())
     policy = load_policy(run)
-    assert deploy["joints"]["order"] == list(names.JOINT_NAMES)
-    assert len(deploy["joints"]["default_position_rad"]) == 8
-    assert deploy["actions"]["leg_action_scale"] == SPEC.leg_action_scale
-    assert deploy["actions"]["wheel_action_scale"] == SPEC.wheel_action_scale
-    assert deploy["pd"] == deploy["pd"] | {"leg_kp": SPEC.leg_kp, "leg_kd": SPEC.leg_kd}
+    validate_deploy(deploy)
+    assert deploy["format"] == "ctbc-deploy/2"
+    assert deploy["contract_sha256"] == contract_hash(deploy)
+    joints = {j["name"]: j for j in deploy["joints"]}
+    assert [j["name"] for j in deploy["joints"]] == list(names.JOINT_NAMES)
+    assert deploy["actions"]["order"] == list(names.JOINT_NAMES)
+    hip, wheel = joints["hip_L_Joint"], joints["wheel_R_Joint"]
+    assert (hip["control"], hip["kp"], hip["kd"]) == ("position", SPEC.leg_kp, SPEC.leg_kd)
+    assert hip["action_scale"] == SPEC.leg_action_scale
+    assert hip["velocity_limit_rad_s"] == SPEC.hip_velocity_limit
+    assert (wheel["control"], wheel["kd"]) == ("velocity", SPEC.wheel_kd)
+    assert wheel["action_scale"] == SPEC.wheel_action_scale
+    assert deploy["pd"]["rate"] == "physics_step"
     assert deploy["control"]["rate_hz"] == pytest.approx(50.0)
+    assert deploy["latency"]["actuation_delay_physics_steps"] == 0
     assert deploy["history"]["length"] == 5
-    assert deploy["feedforward"]["k_ff"] == pytest.approx(policy.k_ff)
-    assert deploy["feedforward"]["trigger"]["threshold"] == 30.0
+    assert deploy["history"]["flatten"] == "whole_frames_oldest_first"
+    assert deploy["estimator"] | {"frame": "base", "units": "m/s"} == deploy["estimator"]
+    assert deploy["actions"]["k_ff"] == pytest.approx(policy.k_ff)
+    # The env's heading commands: gain and clip as data.
+    c = policy.env_config.commands
+    assert deploy["commands"]["mode"] == "heading"
+    assert deploy["commands"]["heading_gain_per_s"] == c.heading_gain
+    assert deploy["commands"]["yaw_rate_clip_rad_s"] == list(c.yaw_rate)
+    # The trigger's rules as data, and one table per leg (what the env plays).
+    trigger = deploy["trigger"]
+    assert trigger["kind"] == "contact" and trigger["threshold_n"] == 30.0
+    assert (trigger["compare"], trigger["window_frames"], trigger["lift_steps"]) == (">", 3, 30)
+    assert trigger["tie_break"] == {"rule": "larger_force_this_frame", "equal": "left"}
+    table = deploy["instruction"]["legs"]["L"]
+    ins = policy.instructions["L"]
+    np.testing.assert_array_equal(table["t_s"], ins.t)
+    np.testing.assert_array_equal(table["hip_target_offset_rad"], ins.hip_target)
+    assert deploy["instruction"]["after_end"] == "hold_last"
+    # The ONNX files carry the contract's essentials and its hash.
+    meta = ort.InferenceSession(str(out / ACTOR_ONNX)).get_modelmeta().custom_metadata_map
+    assert meta["ctbc_contract_sha256"] == deploy["contract_sha256"]
+    assert meta["joint_names"].split(",") == list(names.JOINT_NAMES)
+    assert meta["history_length"] == "5"
     # The observation terms tile the 31 inputs in order, with Table I's scales.
     terms = deploy["observation"]["terms"]
     assert [t["name"] for t in terms] == ACTOR_LAYOUT.names()
@@ -95,10 +132,10 @@ def test_deploy_json_describes_the_controller(exported) -> None:
     assert starts[0] == 0 and all(
         t["slice"][1] == s for t, s in zip(terms, starts[1:], strict=True)
     )
-    assert next(t for t in terms if t["name"] == "joint_vel")["scale"] == 0.05
-    # The instructions travel with the networks, unchanged.
-    for side, rel in deploy["feedforward"]["instructions"].items():
-        copied = Instruction.load(out / rel)
+    assert next(t for t in terms if t["name"] == "joint_vel")["scale"] == [0.05] * 8
+    # The instructions travel with the networks, unchanged (provenance).
+    for side in ("L", "R"):
+        copied = Instruction.load(out / "instructions" / f"{side}.json")
         assert copied.to_dict() == policy.instructions[side].to_dict()
     # The ONNX names and shapes in the file are the files' own.
     for key, spec in deploy["onnx"].items():
@@ -155,3 +192,15 @@ def test_bad_policy_is_one_line_and_exit_2(tmp_path) -> None:
     lines = result.stderr.strip().splitlines()
     assert len(lines) == 1 and "--policy" in lines[0] and "no-such-run" in lines[0]
     assert not (tmp_path / "out").exists()
+
+
+def test_the_schema_refuses_a_record_that_breaks_it(exported) -> None:
+    _, out = exported
+    deploy = json.loads((out / DEPLOY_JSON).read_text())
+    broken = json.loads(json.dumps(deploy))
+    broken["trigger"]["compare"] = "about"
+    with pytest.raises(InvalidValueError, match="trigger"):
+        validate_deploy(broken)
+    del broken["trigger"]
+    with pytest.raises(InvalidValueError, match="trigger"):
+        validate_deploy(broken)

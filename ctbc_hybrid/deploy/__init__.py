@@ -1,0 +1,1 @@
+"""The deploy runner: an exported policy run in plain MuJoCo from its files alone."""
