@@ -16,6 +16,7 @@ from ctbc_hybrid.commands import (
     bench,
     compare,
     demo,
+    deploy,
     evaluate,
     export,
     jig,
@@ -54,7 +55,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"ctbc-hybrid {__version__}")
     commands = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=OneLineParser)
     commands.required = True
-    for module in (model, profile, jig, terrain, recipe, train, evaluate, export, compare, demo):
+    first = (model, profile, jig, terrain, recipe, train, evaluate, export, deploy, compare, demo)
+    for module in first:
         module.register(commands)
     ship.register(commands)
     bench.register(commands)

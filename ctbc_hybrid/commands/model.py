@@ -37,6 +37,14 @@ def register(commands: argparse._SubParsersAction) -> None:
     )
     add_robot_arguments(export)
     export.add_argument("--out", type=Path, required=True, help="output folder")
+    export.add_argument(
+        "--stairs",
+        default=None,
+        metavar="HEIGHT[,TREAD]",
+        help="also write DIR/NAME-stairs.xml: the robot on the evaluation staircase (5 steps of "
+        "HEIGHT m, TREAD m deep, default 0.30) with the env's PD servos and spawn pose and the "
+        "trial's rules, the scene ctbc deploy run takes",
+    )
     add_force_argument(export)
     export.set_defaults(handler=run_export)
     check = sub.add_parser(
@@ -65,7 +73,21 @@ def run_export(args: argparse.Namespace) -> int:
     spec = robot_from_args(args)
     out: Path = args.out
     paths = {ext: out / f"{spec.name}.{ext}" for ext in ("urdf", "xml", "json")}
+    scene = None
+    if args.stairs is not None:
+        from learning.deploy_scene import stairs_scene
+
+        try:
+            values = [float(v) for v in args.stairs.split(",")]
+        except ValueError:
+            values = []
+        if len(values) not in (1, 2):
+            raise InvalidValueError("--stairs", args.stairs, "HEIGHT or HEIGHT,TREAD [m]")
+        scene = stairs_scene(spec, values[0], values[1] if len(values) == 2 else None)
+        paths["scene"] = out / f"{spec.name}-stairs.xml"
     check_writable(list(paths.values()), args.force)
+    if scene is not None:
+        write_text_atomic(paths["scene"], scene)
     write_text_atomic(paths["urdf"], build_urdf(spec))
     write_text_atomic(paths["xml"], build_mjcf(spec, floor=True))
     write_text_atomic(paths["json"], json.dumps(spec.to_dict(), indent=2) + "\n")

@@ -1,0 +1,119 @@
+"""The deploy runner: the exported files alone in plain MuJoCo, step by step as the env."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from ctbc_hybrid.cli import main
+from ctbc_hybrid.deploy.agreement import compare
+from ctbc_hybrid.deploy.runner import Controller, Deploy, DeployError, load_scene
+
+REPO = Path(__file__).resolve().parents[2]
+#: Largest differences allowed per control step, runner against env (torch actor vs ONNX).
+OBS_TOL, ACTION_TOL, TORQUE_TOL = 1e-4, 1e-4, 1e-3
+
+
+@pytest.fixture(scope="module")
+def deployed(tmp_path_factory) -> tuple[Path, Path]:
+    """The shipped tron1 exported, and a 15 cm stairs scene, through the CLI."""
+    root = tmp_path_factory.mktemp("deploy")
+    out, models = root / "deploy", root / "models"
+    assert main(["export", "--policy", "tron1", "--out", str(out)]) == 0
+    assert main(["model", "export", "--out", str(models), "--stairs", "0.15,0.30"]) == 0
+    return out, models / "tron1-stairs.xml"
+
+
+def test_the_runner_imports_no_library_code() -> None:
+    code = (
+        "import sys, ctbc_hybrid.deploy.runner as r; "
+        "print(sorted({m.split('.')[0] for m in sys.modules} & "
+        "{'learning', 'controllers', 'models', 'torch', 'jsonschema'}))"
+    )
+    result = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, cwd=REPO, check=True
+    )
+    assert result.stdout.strip() == "[]"
+
+
+def test_runner_and_env_agree_step_by_step_with_the_trigger_firing(deployed) -> None:
+    out, _ = deployed
+    # 15 cm: the wheels push on the risers, the trigger lifts the legs and the instruction plays
+    # (k_ff = 1); each control step starts from the env's physics state, the runner's trigger
+    # keeps its own.
+    result = compare("tron1", (0.15,), episodes=1, deploy_dir=out, max_steps=260, sync=True)
+    (row,) = result["rows"]
+    d = row["max_abs_diff"]
+    assert row["compared_steps"] == 260 and d["start_obs"] == 0.0
+    assert d["obs"] < OBS_TOL and d["actions"] < ACTION_TOL and d["fused"] < ACTION_TOL
+    assert d["torques"] < TORQUE_TOL
+    lifts = row["lift_steps"][0]
+    assert len(lifts["env"]) >= 2 and lifts["runner"] == lifts["env"]
+
+
+def test_free_running_runner_and_env_are_equal_to_the_bit_before_the_stairs(deployed) -> None:
+    out, _ = deployed
+    result = compare("tron1", (0.15,), episodes=1, deploy_dir=out, max_steps=120, sync=False)
+    d = result["rows"][0]["max_abs_diff"]
+    # The same actor network (ONNX vs torch) differs by ~1e-6; nothing else does yet.
+    assert d["obs"] < 1e-5 and d["torques"] < 1e-4
+
+
+def test_deploy_run_climbs_the_scene(deployed, capsys) -> None:
+    out, scene = deployed
+    capsys.readouterr()
+    assert main(["deploy", "run", "--deploy", str(out), "--scene", str(scene)]) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert result["successes"] == 1 and result["trials"][0]["outcome"] == "success"
+    assert result["trials"][0]["lift_steps"]["R"]
+
+
+def _error(argv: list[str]) -> str:
+    result = subprocess.run(
+        [sys.executable, "-m", "ctbc_hybrid.cli", *argv], capture_output=True, text=True, cwd=REPO
+    )
+    assert result.returncode == 2, result.stderr
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in result.stderr
+    return lines[0]
+
+
+def test_bad_deploy_input_is_one_line_naming_what_differs(deployed, tmp_path) -> None:
+    out, scene = deployed
+    old = tmp_path / "old"
+    shutil.copytree(out, old)
+    record = json.loads((old / "deploy.json").read_text())
+    (old / "deploy.json").write_text(json.dumps(record | {"format": "ctbc-deploy/1"}))
+    line = _error(["deploy", "run", "--deploy", str(old), "--scene", str(scene)])
+    assert "ctbc-deploy/1" in line and "ctbc-deploy/2" in line
+    (old / "deploy.json").write_text(json.dumps(record | {"robot": "another"}))
+    assert "edited" in _error(["deploy", "run", "--deploy", str(old), "--scene", str(scene)])
+    (old / "deploy.json").unlink()
+    line = _error(["deploy", "run", "--deploy", str(old), "--scene", str(scene)])
+    assert "missing deploy.json" in line
+    renamed = tmp_path / "renamed.xml"
+    renamed.write_text(scene.read_text().replace('"knee_L_Joint"', '"knee_left"'))
+    line = _error(["deploy", "run", "--deploy", str(out), "--scene", str(renamed)])
+    assert "knee_L_Joint" in line and "missing" in line
+
+
+def test_an_onnx_file_of_another_export_is_refused(deployed, tmp_path) -> None:
+    out, scene = deployed
+    other = tmp_path / "other"
+    shutil.copytree(out, other)
+    record = json.loads((other / "deploy.json").read_text())
+    record["commands"]["vx_mps"] = 0.4
+    from ctbc_hybrid.deploy.runner import contract_hash
+
+    record["contract_sha256"] = contract_hash(record)
+    (other / "deploy.json").write_text(json.dumps(record))
+    with pytest.raises(DeployError, match="another export"):
+        Deploy.load(other)
+    # The scene's joints are bound by name; its sensors are checked.
+    model = load_scene(scene)
+    assert Controller(Deploy.load(out), model).servo
