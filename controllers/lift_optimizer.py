@@ -13,7 +13,10 @@ Planning model (sagittal plane, world frame, x forward, z up, base pitch zero):
 - Wheel centre :math:`c(t) = (x_b(t), z_b) + P_{xz}\, p(q_h(t), q_k(t))` with :math:`p` the
   leg's CasADi forward kinematics (:mod:`controllers.leg_kinematics`).
 - Touchdown: at :math:`T` the wheel rests on the tread (:math:`c_z(T) = h + r`) with zero joint
-  velocity, so it rolls on with the base; what happens after (the base climbing) is the policy's.
+  velocity, its centre over the tread (:math:`x_e + m_o \le c_x(T) \le x_e + \text{tread}`,
+  ``OVER_TREAD_MARGIN``, as the jig scores a landing), so it rolls on with the base; what happens
+  after (the base climbing) is the policy's. Without the over-the-tread row a 60 cm "step" had
+  a plan that met every other row with the wheel swung behind and above the hip.
 
 Transcription: :math:`N` intervals of :math:`\Delta t = T/N`, states :math:`(q_k, \dot q_k)`,
 piecewise-constant accelerations :math:`a_k`:
@@ -70,6 +73,8 @@ PHI_SMOOTHING = 0.1
 #: Penetration allowed between knots by :func:`check_profile` [m] (the chord of a 30-knot lift
 #: of R0's 5.5 cm wheel cuts up to 1.5 mm into a corner the knots clear).
 CHORD_SLACK = 2e-3
+#: How far past the riser the wheel centre must end [m]: on the tread, as the jig checks it.
+OVER_TREAD_MARGIN = 0.01
 
 
 @dataclass(frozen=True)
@@ -325,6 +330,8 @@ def build_lift_problem(leg: Leg, knots: int, cost: Cost, free_time: bool) -> _Nl
     add("start_qd", qd[:, 0], 0.0, 0.0)
     add("end_qd", qd[:, n], 0.0, 0.0)
     add("touchdown", centre[n][1] - (h + r), 0.0, 0.0)
+    add("over_tread", centre[n][0] - edge - OVER_TREAD_MARGIN, 0.0, np.inf)
+    add("on_first_tread", edge + par["tread"] - centre[n][0], 0.0, np.inf)
     torques = ca.vertcat(*[dyn(q[:, k], qd[:, k], a[:, k]) for k in range(n)])
     add("torque", torques, -np.inf, np.inf)  # bounds set per solve from the leg's limits
     floor = ca.vertcat(*[centre[k][1] - r for k in range(1, n + 1)])
@@ -696,7 +703,8 @@ def check_profile(instruction: Instruction, leg: Leg, problem: LiftProblem) -> f
     """Largest violation [m or rad or rad/s] of the lift's constraints, evaluated independently.
 
     Checks joint positions and velocities on the knots against the leg's limits, zero end
-    velocities, touchdown height, and the wheel-step clearance (>= 0 everywhere after contact,
+    velocities, touchdown height, the wheel centre ending over the first tread, and the
+    wheel-step clearance (>= 0 everywhere after contact,
     corner margin after the ramp) on a grid 10x finer than the knots, interpolating joint angles
     and recomputing the wheel centre with Pinocchio (not the NLP's expressions).
     """
@@ -731,4 +739,8 @@ def check_profile(instruction: Instruction, leg: Leg, problem: LiftProblem) -> f
     ramp = problem.margin * np.minimum(1.0, (fine / problem.margin_ramp) ** 2)
     violations.append(float(np.max((ramp - corner)[after_contact])) - CHORD_SLACK)
     violations.append(abs(float(instruction.wheel_z[-1]) - (step.height + r)))
+    past_edge = cx[-1] - step.edge_x
+    violations.append(OVER_TREAD_MARGIN - past_edge)
+    if math.isfinite(step.tread):
+        violations.append(past_edge - step.tread)
     return max(violations)

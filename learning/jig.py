@@ -97,6 +97,11 @@ class JigResult:
         tread: Tread depth [m].
         speed: Base speed [m/s].
         sim_time: Simulated time [s].
+        on_tread: The lifted wheel ends over the first tread, resting on it (centre within the
+            height tolerance of ``h + r``, past the edge).
+        touchdown_speed: Downward speed of the lifted wheel's centre [m/s] in the physics step
+            before it first touches the tread (a contact past the riser plane by more than
+            ``EDGE_BAND``) after the trigger; ``None`` if it never does.
     """
 
     cleared: bool
@@ -116,6 +121,8 @@ class JigResult:
     tread: float
     speed: float
     sim_time: float
+    on_tread: bool = False
+    touchdown_speed: float | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready dict (an endless tread is written as ``None``)."""
@@ -208,6 +215,16 @@ def _riser_force_xy(
     return float(np.hypot(total[0], total[1]))
 
 
+def _touches_tread(data: mujoco.MjData, wheel_geom: int, ground: int, edge_x: float) -> bool:
+    """Whether the wheel touches a step box past the riser plane (the tread, not the edge)."""
+    for i in range(data.ncon):
+        contact = data.contact[i]
+        pair = (contact.geom1, contact.geom2)
+        if wheel_geom in pair and ground not in pair and contact.pos[0] > edge_x + EDGE_BAND:
+            return True
+    return False
+
+
 def run_jig(
     spec: RobotSpec,
     instruction: Instruction,
@@ -279,6 +296,8 @@ def run_jig(
     frames_on, t_trigger, end, step = 0, None, time_limit, 0
     before, riser, horizontal, speeds, torques = 0.0, 0.0, 0.0, np.zeros(2), np.zeros(2)
     path: list[tuple[float, float]] = []
+    touchdown: float | None = None
+    z_before = float(data.xpos[wheel, 2])
     x_stop = edge_x + tread - contact_offset(r, h) - STOP_MARGIN
     while data.time < end - 0.5 * model.opt.timestep and data.xpos[wheel, 0] < x_stop:
         force_xy = float(np.hypot(*data.sensordata[sensor : sensor + 2]))
@@ -303,6 +322,10 @@ def run_jig(
                 riser = max(riser, _riser_force_xy(model, data, wheel_geom, ground, edge_x))
                 horizontal = max(horizontal, force_xy)
                 path.append((data.xpos[wheel, 0], data.xpos[wheel, 2]))
+            if touchdown is None and _touches_tread(data, wheel_geom, ground, edge_x):
+                speed_z = (float(data.xpos[wheel, 2]) - z_before) / model.opt.timestep
+                touchdown = max(0.0, -speed_z)
+        z_before = float(data.xpos[wheel, 2])
         mujoco.mj_step(model, data)
         data.qpos[base_q], data.qvel[base_v] = v * data.time, v  # exact kinematic drive
         mujoco.mj_forward(model, data)  # sensors of the new state: no one-step lag
@@ -337,7 +360,31 @@ def run_jig(
         tread=tread,
         speed=v,
         sim_time=float(data.time),
+        on_tread=bool(on_tread and stable),
+        touchdown_speed=touchdown,
     )
+
+
+def at_step(
+    instruction: Instruction, step_height: float | None = None, speed: float | None = None
+) -> Instruction:
+    """The same profile met at another step height [m] and/or base speed [m/s] on the jig.
+
+    The jig builds its staircase from the instruction's step and drives at its speed; a blind
+    profile (or any profile, as a what-if) is played unchanged against another riser this way.
+    """
+    import dataclasses
+
+    from controllers.instruction import StepGeometry
+
+    step = instruction.step
+    if step_height is not None:
+        _check("step_height", step_height, 0 < step_height <= 2.0, "0 < h <= 2 m")
+        step = StepGeometry(float(step_height), step.tread, step.edge_x)
+    changes: dict[str, Any] = {"step": step}
+    if speed is not None:
+        changes["speed"] = float(speed)
+    return dataclasses.replace(instruction, **changes)
 
 
 def highest_cleared_step(

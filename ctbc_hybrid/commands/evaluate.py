@@ -72,6 +72,12 @@ def register(commands: argparse._SubParsersAction) -> None:
         "RandomizationConfig field, e.g. --dr friction_range=0.6,1.3 --dr restitution=false "
         "--dr bounce_threshold=none), or 'off' for none; repeatable",
     )
+    parser.add_argument(
+        "--k-ff",
+        type=float,
+        help="feedforward gain k_ff of the fused action (default: the value the run's schedule "
+        "had reached at the loaded checkpoint; 0 removes the instruction)",
+    )
     parser.add_argument("--envs", type=int, default=100)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--json", type=Path, help="write the result here")
@@ -111,7 +117,13 @@ def run(args: argparse.Namespace) -> int:
         raise InvalidValueError(
             "--dr-rows", True, "the paper protocol on one checkpoint", "drop --snapshots/tracking"
         )
+    if args.k_ff is not None and not (0.0 <= args.k_ff <= 10.0):
+        raise InvalidValueError("--k-ff", args.k_ff, "0 <= k_ff <= 10")
+    if args.k_ff is not None and args.snapshots:
+        raise InvalidValueError("--k-ff", args.k_ff, "one checkpoint", "drop --snapshots")
     policy = load_policy(args.policy, args.iteration)
+    if args.k_ff is not None:
+        policy = dataclasses.replace(policy, k_ff=float(args.k_ff))
     if args.robot or args.overrides:
         from models.presets import robot_from_cli
         from models.robot_spec import parse_overrides, validate

@@ -24,7 +24,7 @@ from ctbc_hybrid.commands.common import (
     robot_from_args,
 )
 from ctbc_hybrid.commands.profile import METHODS, make_instruction, parse_range
-from learning.jig import JIG_TRIGGER_THRESHOLD, highest_cleared_step, run_jig
+from learning.jig import JIG_TRIGGER_THRESHOLD, at_step, highest_cleared_step, run_jig
 
 
 def register(commands: argparse._SubParsersAction) -> None:
@@ -38,6 +38,14 @@ def register(commands: argparse._SubParsersAction) -> None:
     add_robot_arguments(parser)
     parser.add_argument("--leg", choices=["L", "R"], default="L")
     parser.add_argument("--instruction", type=Path, help="instruction JSON (ctbc profile)")
+    parser.add_argument(
+        "--step-height",
+        type=float,
+        help="play the instruction against this riser height [m] instead of its own step",
+    )
+    parser.add_argument(
+        "--at-speed", type=float, help="drive the base at this speed [m/s] instead of its own"
+    )
     parser.add_argument("--heights", help="compare: step heights LO:HI:STEP [m]")
     parser.add_argument("--tread", type=float, default=0.30, help="compare: tread [m]")
     parser.add_argument("--speed", type=float, default=0.5, help="compare: base speed [m/s]")
@@ -61,7 +69,8 @@ def run(args: argparse.Namespace) -> int:
             from models.errors import InvalidValueError
 
             raise InvalidValueError("--instruction", None, "an instruction JSON file")
-        result = run_jig(spec, Instruction.load(args.instruction), trigger_threshold=args.threshold)
+        instruction = at_step(Instruction.load(args.instruction), args.step_height, args.at_speed)
+        result = run_jig(spec, instruction, trigger_threshold=args.threshold)
         print(json.dumps(result.to_dict(), indent=2))
         return 0
     heights = parse_range("--heights", args.heights)

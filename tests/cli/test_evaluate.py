@@ -64,6 +64,7 @@ def test_cli_terrains_are_the_protocols() -> None:
         (["--protocol", "tracking", "--dr", "off"], "no --dr with --protocol tracking"),
         (["--dr-rows", "--dr", "off"], "no --dr off with --dr-rows"),
         (["--dr-rows", "--snapshots"], "--dr-rows"),
+        (["--k-ff", "-1"], "--k-ff=-1.0"),
     ],
 )
 def test_bad_terrain_is_one_line_and_exit_2(
@@ -118,3 +119,10 @@ def test_dr_rows_sweeps_each_row_alone_and_without(tiny_run, tmp_path, capsys) -
         [row] = case
         assert row["envs"] == 1 and row["successes"] in (0, 1)
     assert len(table.strip().splitlines()) == 2 + 2 + len(ROWS) + 1
+
+
+def test_k_ff_is_the_one_evaluated_and_recorded(tiny_run, tmp_path, capsys) -> None:
+    out = tmp_path / "kff.json"
+    argv = ["eval", "--policy", str(tiny_run), "--envs", "2", "--heights", "0.08"]
+    assert main([*argv, "--k-ff", "0", "--json", str(out)]) == 0
+    assert json.loads(out.read_text())["k_ff"] == 0.0

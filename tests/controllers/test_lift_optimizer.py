@@ -19,6 +19,7 @@ from controllers.instruction_builders import (
 )
 from controllers.lift_optimizer import (
     CHORD_SLACK,
+    OVER_TREAD_MARGIN,
     InfeasibleStepError,
     LiftPlanner,
     LiftProblem,
@@ -151,11 +152,12 @@ def test_infeasible_step_names_the_highest_feasible_one(tron1_planner) -> None:
     with pytest.raises(InfeasibleStepError) as info:
         optimized_instruction(tron1_planner, LiftProblem(step_height=1.0))
     highest = info.value.highest_feasible
-    # The planning model keeps the base at standing height: Tron1's leg can place the wheel on
-    # a tread up to about 0.6 m (above its hip), though no policy would climb that.
-    assert highest is not None and 0.3 < highest < 1.0
+    # The planning model keeps the base at standing height; with the wheel required to end over
+    # the tread (not swung behind the hip, issue 21), Tron1 reaches about 0.29 m at 0.5 m/s.
+    assert highest is not None and 0.2 < highest < 0.6
     assert "highest feasible" in str(info.value) and info.value.field == "step_height"
-    assert tron1_planner.solve(LiftProblem(step_height=highest), warm=False).success
+    # Found by warm-started bisection; the same route (warm, then cold) plans it again.
+    assert optimized_instruction(tron1_planner, LiftProblem(step_height=highest)).step.height
 
 
 def test_free_duration_is_shorter_than_the_paper_period(tron1_planner) -> None:
@@ -204,3 +206,12 @@ def test_safety_pass_keeps_a_valid_lift_and_fixes_a_fast_one(tron1_planner, r0_p
     fixed, change = safety_project(cosine, r0_planner.leg)
     assert change > 0.01
     assert np.abs(np.diff(fixed.q_knee) / np.diff(fixed.t)).max() <= 2.0 + 1e-5
+
+
+def test_a_feasible_plan_ends_with_the_wheel_over_the_tread(tron1_planner) -> None:
+    # Issue 21: a 60 cm "step" had a plan meeting every other row with the wheel swung behind
+    # and above the hip, never over the tread; the jig failed it.
+    assert not tron1_planner.solve(LiftProblem(step_height=0.6), warm=False).success
+    ins = tron1_planner.solve(LiftProblem(step_height=0.15)).instruction
+    past = ins.wheel_x[-1] - ins.step.edge_x
+    assert OVER_TREAD_MARGIN - 1e-6 <= past <= ins.step.tread

@@ -7,7 +7,7 @@ import pytest
 from controllers.instruction import Instruction
 from controllers.instruction_builders import cosine_instruction
 from controllers.lift_optimizer import LiftPlanner, LiftProblem
-from learning.jig import build_jig_model, highest_cleared_step, run_jig
+from learning.jig import at_step, build_jig_model, highest_cleared_step, run_jig
 from models.errors import InvalidValueError
 from models.presets import get_robot
 
@@ -124,3 +124,14 @@ def test_bad_inputs_raise_typed_errors(spec, optimized):
         run_jig(spec.replace(wheel_radius=0.10), optimized)
     with pytest.raises(InvalidValueError, match="trigger_frames"):
         run_jig(spec, optimized, trigger_frames=0)
+
+
+def test_one_profile_played_at_another_height_reports_its_landing(spec, optimized):
+    own = run_jig(spec, optimized)
+    assert own.cleared and own.on_tread
+    # A wheel dropped onto the tread from the plan's rest height: a bounded touchdown speed.
+    assert own.touchdown_speed is not None and 0.0 <= own.touchdown_speed < 1.5
+    lower = run_jig(spec, at_step(optimized, 0.10))
+    assert lower.step_height == 0.10 and lower.triggered
+    with pytest.raises(InvalidValueError, match="step_height"):
+        at_step(optimized, -0.1)
