@@ -80,6 +80,21 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path, argv, needle, one_line_exit_
     one_line_exit_2(argv, needle, tmp_path)
 
 
+@pytest.mark.parametrize(
+    ("argv", "needle"),
+    [
+        (["eval", "--policy", "tron1", "--terrain", "lava"], "invalid choice: 'lava'"),
+        (["train", "--ppo", "gamma=1.5", "--iterations", "1", "--out", "r"], "gamma=1.5"),
+    ],
+)
+def test_a_real_process_prints_one_line_and_exits_2(
+    tmp_path, argv, needle, one_line_exit_2
+) -> None:
+    # The other bad-input cases call main() in this process; these go through the interpreter
+    # (an argparse usage error and a typed error from a command's handler).
+    one_line_exit_2(argv, needle, tmp_path, real_process=True)
+
+
 def test_profile_writes_a_loadable_instruction_and_plot(tmp_path, capsys) -> None:
     path, png = tmp_path / "lift.json", tmp_path / "lift.png"
     code, out, _ = run(
