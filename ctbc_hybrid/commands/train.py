@@ -37,6 +37,13 @@ def register(commands: argparse._SubParsersAction) -> None:
         "--until", metavar="STAGE", help="with --recipe: stop after this stage (resume later)"
     )
     parser.add_argument(
+        "--stage",
+        metavar="STAGE",
+        help="with --recipe: train only this stage's settings (the recipe's, its ancestors' and "
+        "its own) as one plain run into --out, from --init-from or from nothing, for --iterations "
+        "(default: the stage's budget): a screen of a stage from another start",
+    )
+    parser.add_argument(
         "--budget-scale",
         type=float,
         metavar="F",
@@ -135,7 +142,8 @@ def register(commands: argparse._SubParsersAction) -> None:
     parser.add_argument(
         "--init-from",
         type=Path,
-        help="without --recipe: start from another run's weights at iteration 0",
+        help="without --recipe, or with --recipe --stage: start from another run's weights at "
+        "iteration 0",
     )
     parser.add_argument(
         "--init-levels",
@@ -288,17 +296,27 @@ def run(args: argparse.Namespace) -> int:
         value = getattr(args, name)
         if value is not None and value <= 0:
             raise InvalidValueError(f"--{name}", value, "> 0")
-    if args.recipe is not None:
+    recipe_stage = None
+    if args.recipe is not None and args.stage is None:
         return run_recipe_command(args)
+    if args.recipe is not None:
+        recipe_stage = recipe_stage_settings(args)
+    elif args.stage is not None:
+        raise InvalidValueError("--stage", args.stage, "only with --recipe")
     for name in ("until", "budget_scale", "reuse"):
         if getattr(args, name) is not None:
             flag = "--" + name.replace("_", "-")
             raise InvalidValueError(flag, getattr(args, name), "only with --recipe")
+    if recipe_stage is not None and args.iterations is None and args.minutes is None:
+        args.iterations = recipe_stage[2]
     if args.iterations is None and args.minutes is None:
         raise InvalidValueError(
             "--iterations/--minutes", None, "one of them (or --recipe NAME)", "ctbc recipe list"
         )
     settings = flag_settings(args)
+    robot = args.robot or "tron1"
+    if recipe_stage is not None:
+        robot, settings = recipe_stage[0], [*recipe_stage[1], *settings]
     if args.resume:
         # The exact configuration of the run, not the command line's.
         from models.robot_spec import RobotSpec
@@ -314,9 +332,7 @@ def run(args: argparse.Namespace) -> int:
             for side in ("L", "R")
         }
     else:
-        setup = resolve_settings(
-            args.robot or "tron1", settings, 0 if args.seed is None else args.seed
-        )
+        setup = resolve_settings(robot, settings, 0 if args.seed is None else args.seed)
         spec, env_config, train_config = setup.spec, setup.env, setup.train
         instructions = setup.instructions()
     summary = train(
@@ -334,6 +350,41 @@ def run(args: argparse.Namespace) -> int:
     )
     print(json.dumps(summary, indent=2))
     return 0
+
+
+def recipe_stage_settings(args: argparse.Namespace) -> tuple[str, tuple[str, ...], int]:
+    """The recipe's robot, a stage's assignments and its budget, for ``--recipe --stage``.
+
+    The assignments are the recipe's shared ones, the stage's ancestors' and its own, in that
+    order; the budget is in iterations.
+
+    Raises:
+        UnknownNameError: No such recipe or stage.
+        InvalidValueError: Another robot than the recipe's, or a recipe-run flag (``--until``,
+            ``--budget-scale``, ``--reuse``) with ``--stage``.
+    """
+    from learning.recipe import load_recipe
+
+    for name in ("until", "budget_scale", "reuse"):
+        if getattr(args, name) is not None:
+            flag = "--" + name.replace("_", "-")
+            raise InvalidValueError(
+                flag, getattr(args, name), "not with --stage", "--stage trains one plain run"
+            )
+    recipe = load_recipe(args.recipe)
+    _check_recipe_robot(args, recipe.robot)
+    stage = recipe.stage(args.stage)
+    return recipe.robot, (*recipe.cfg, *recipe.lineage_cfg(stage)), stage.iterations
+
+
+def _check_recipe_robot(args: argparse.Namespace, robot: str) -> None:
+    if args.robot not in (None, robot):
+        raise InvalidValueError(
+            "--robot",
+            args.robot,
+            f"the recipe's robot {robot!r}",
+            "change it with --cfg robot.FIELD=VALUE or write a recipe for that robot",
+        )
 
 
 def run_recipe_command(args: argparse.Namespace) -> int:
@@ -355,13 +406,7 @@ def run_recipe_command(args: argparse.Namespace) -> int:
             "--init-levels", True, "not with --recipe", "a recipe stage declares init_levels"
         )
     recipe = load_recipe(args.recipe)
-    if args.robot not in (None, recipe.robot):
-        raise InvalidValueError(
-            "--robot",
-            args.robot,
-            f"the recipe's robot {recipe.robot!r}",
-            "change it with --cfg robot.FIELD=VALUE or write a recipe for that robot",
-        )
+    _check_recipe_robot(args, recipe.robot)
     provenance = run_recipe(
         recipe,
         args.out,

@@ -36,6 +36,9 @@ def test_recipe_list_and_show_print_stages_budgets_and_settings(capsys) -> None:
         (["--recipe", "tron1", "--cfg", "ppo.lr=1"], "ROOT.FIELD=VALUE"),
         (["--recipe", "tron1", "--cfg", "env.terrain.wide=1"], "a field of env.terrain"),
         (["--until", "flat-drive"], "only with --recipe"),
+        (["--stage", "flat-drive", "--iterations", "1"], "only with --recipe"),
+        (["--recipe", "tron1", "--stage", "stairs"], "stairs-curriculum"),
+        (["--recipe", "tron1", "--stage", "flat-drive", "--budget-scale", "0.5"], "--stage"),
         ([], "--iterations/--minutes"),
     ],
 )
@@ -224,3 +227,31 @@ def test_reuse_takes_over_the_stages_that_trained_the_same(tmp_path, mini_run, c
     stage = json.loads((other / "stages" / "flat-drive" / "stage.json").read_text())
     assert "reused_from" not in stage
     capsys.readouterr()
+
+
+def test_a_stage_screen_trains_the_stage_settings_from_another_start(
+    tmp_path, mini_run, capsys
+) -> None:
+    # --recipe --stage: one plain run with the stage's resolved settings (the recipe's, its
+    # ancestors', its own, then --cfg), from --init-from: what the recipe's own stage trained.
+    from learning.train import CHECKPOINT, load_checkpoint
+
+    stages = mini_run.path / "stages"
+    out = tmp_path / "screen"
+    argv = ["train", "--recipe", "tron1", "--stage", "stairs-curriculum", "--out", str(out)]
+    source = stages / "flat-drive" / "kept"
+    cfg = json.loads((mini_run.path / "recipe.json").read_text())["extra"]  # the run's --cfg
+    extra = [f"--cfg={item}" for item in cfg]
+    extra += ["--init-from", str(source), "--iterations", "2", "--no-progress"]
+    assert main([*argv, *extra]) == 0
+    capsys.readouterr()
+    screen = json.loads((out / "config.json").read_text())
+    recipe_stage = json.loads((stages / "stairs-curriculum" / "run" / "config.json").read_text())
+    assert screen["env"] == recipe_stage["env"] and screen["robot"] == recipe_stage["robot"]
+    scaled = {"save_interval", "snapshot_interval"}  # --budget-scale changes only these
+    for key, value in recipe_stage["train"].items():
+        if key not in scaled:
+            assert screen["train"][key] == value, key
+    assert (
+        screen["init_from"] == str(source) and load_checkpoint(out / CHECKPOINT)["iter"] == 1
+    )  # the last of 2, from 0
