@@ -23,7 +23,7 @@ import xml.etree.ElementTree as ET
 from learning.env import SPAWN_DROP
 from learning.env_config import EnvConfig
 from learning.evaluation import Protocol
-from learning.terrain_batch import BOX_BOTTOM, TerrainConfig
+from learning.terrain_batch import TerrainConfig, box_geom
 from models import names
 from models.errors import InvalidValueError
 from models.kinematic_tree import default_joint_angles, robot_tree, standing_height
@@ -38,18 +38,6 @@ TERMINATION_BODIES = (
     names.link_name("abad", "L"),
     names.link_name("abad", "R"),
 )
-
-
-def _box(name: str, x0: float, x1: float, half_y: float, top: float) -> ET.Element:
-    half_z = (top - BOX_BOTTOM) / 2
-    return ET.Element(
-        "geom",
-        name=name,
-        type="box",
-        size=f"{(x1 - x0) / 2!r} {half_y!r} {half_z!r}",
-        pos=f"{(x0 + x1) / 2!r} 0 {half_z + BOX_BOTTOM!r}",
-        rgba="0.55 0.5 0.45 1",
-    )
 
 
 def stairs_scene(
@@ -81,7 +69,7 @@ def stairs_scene(
     for k in range(protocol.step_count):
         x0 = protocol.start_x + k * tread
         length = tread if k < protocol.step_count - 1 else platform
-        geoms.append(_box(f"stair_{k}", x0, x0 + length, width / 2, (k + 1) * height))
+        geoms.append(box_geom(f"stair_{k}", (x0, x0 + length), width / 2, (k + 1) * height))
     xml = build_mjcf(
         spec,
         floor=True,

@@ -150,7 +150,11 @@ class TerrainConfig:
         )
 
 
-def _box(name: str, x: tuple[float, float], half_y: float, top: float) -> ET.Element:
+def box_geom(name: str, x: tuple[float, float], half_y: float, top: float) -> ET.Element:
+    """A terrain box geom over ``x`` [m], ``half_y`` [m] to each side, ``BOX_BOTTOM`` to ``top``.
+
+    The env's terrain and the deploy scene's stairs (``learning.deploy_scene``) are built from it.
+    """
     half_z = (top - BOX_BOTTOM) / 2
     return ET.Element(
         "geom",
@@ -199,19 +203,19 @@ class BatchTerrain:
         for k in range(mix.step_count):
             length = MAX_TREAD if k < mix.step_count - 1 else mix.platform_length
             x = (START_RANGE[0] + k * MIN_TREAD, START_RANGE[1] + k * MAX_TREAD + length)
-            out.append(_box(f"{PREFIX}stair_{k}", x, mix.width / 2, (k + 1) * MAX_STEP_HEIGHT))
+            out.append(box_geom(f"{PREFIX}stair_{k}", x, mix.width / 2, (k + 1) * MAX_STEP_HEIGHT))
         top = MAX_RAMP_LENGTH * MAX_GRADE
         ramp_x = (START_RANGE[0] - 0.5, START_RANGE[1] + MAX_RAMP_LENGTH + 0.5)
-        ramp = _box(f"{PREFIX}ramp", ramp_x, mix.width / 2, top + 0.5)
+        ramp = box_geom(f"{PREFIX}ramp", ramp_x, mix.width / 2, top + 0.5)
         # A non-identity compiled rotation: MuJoCo marks an unrotated geom "same rotation as its
         # body" and would then ignore the per-simulation geom_quat the ramp needs.
         ramp.set("quat", "1 0 -0.001 0")
         out.append(ramp)
         plat_x = (START_RANGE[0], START_RANGE[1] + MAX_RAMP_LENGTH + mix.platform_length)
-        out.append(_box(f"{PREFIX}platform", plat_x, mix.width / 2, top))
+        out.append(box_geom(f"{PREFIX}platform", plat_x, mix.width / 2, top))
         x0, x1, y0, y1 = OBSTACLE_AREA
         for k in range(mix.obstacle_count):
-            box = _box(f"{PREFIX}obstacle_{k}", (x0, x1), (y1 - y0) / 2, MAX_OBSTACLE_HEIGHT)
+            box = box_geom(f"{PREFIX}obstacle_{k}", (x0, x1), (y1 - y0) / 2, MAX_OBSTACLE_HEIGHT)
             out.append(box)
         return out
 
