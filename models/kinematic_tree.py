@@ -1,4 +1,4 @@
-"""The robot as a neutral tree of bodies, built once from a ``RobotSpec``.
+"""The robot as a neutral tree of bodies, built once from a spec's fields (``RobotFields``).
 
 Both writers (:mod:`models.urdf` for Pinocchio, :mod:`models.mjcf` for MuJoCo) serialise this
 tree and nothing else, so the two models cannot drift apart. Frames: every body frame sits at its
@@ -13,17 +13,13 @@ centre, so it never touches a step edge the wheel rolls over) and the wheel cyli
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Literal
+from typing import Literal
 
 import numpy as np
 
 from models import names
 from models.names import Side
-
-if TYPE_CHECKING:  # robot_spec imports this module to validate a spec
-    from models.robot_spec import RobotSpec
-
-Vec3 = tuple[float, float, float]
+from models.robot_fields import RobotFields, Vec3
 
 
 @dataclass(frozen=True)
@@ -89,7 +85,7 @@ def _mirror(v: Vec3, side: Side) -> Vec3:
     return v if side == "L" else (v[0], -v[1], v[2])
 
 
-def leg_bodies(spec: RobotSpec, side: Side) -> tuple[Body, ...]:
+def leg_bodies(spec: RobotFields, side: Side) -> tuple[Body, ...]:
     """The abad, hip, knee and wheel bodies of one leg, mirrored for ``side == "R"``."""
     r = spec.leg_link_radius
 
@@ -180,7 +176,7 @@ def leg_bodies(spec: RobotSpec, side: Side) -> tuple[Body, ...]:
     )
 
 
-def robot_tree(spec: RobotSpec) -> tuple[Body, ...]:
+def robot_tree(spec: RobotFields) -> tuple[Body, ...]:
     """Every body of the robot, parents before children: base, left leg, right leg."""
     base = Body(
         names.BASE_LINK,
@@ -193,7 +189,7 @@ def robot_tree(spec: RobotSpec) -> tuple[Body, ...]:
     return (base, *leg_bodies(spec, "L"), *leg_bodies(spec, "R"))
 
 
-def default_joint_angles(spec: RobotSpec) -> dict[str, float]:
+def default_joint_angles(spec: RobotFields) -> dict[str, float]:
     """Joint name -> default angle [rad] for both legs (wheels 0), mirrored per side."""
     q = {}
     for side in names.SIDES:
@@ -245,7 +241,7 @@ def _geom_lowest_z(geom: Geom, rot: np.ndarray, pos: np.ndarray) -> float:
     return float(centre[2] - geom.length / 2 * az - geom.radius * np.sqrt(max(0.0, 1.0 - az * az)))
 
 
-def lowest_points_at_default_pose(spec: RobotSpec) -> dict[str, float]:
+def lowest_points_at_default_pose(spec: RobotFields) -> dict[str, float]:
     """Lowest z [m] in the base frame at the default pose of each collision shape.
 
     Keyed by geom name, with both wheels together under ``"wheel"``.
@@ -266,6 +262,6 @@ def lowest_points_at_default_pose(spec: RobotSpec) -> dict[str, float]:
     return lowest
 
 
-def standing_height(spec: RobotSpec) -> float:
+def standing_height(spec: RobotFields) -> float:
     """Base-origin height above flat ground with both wheels touching, default pose [m]."""
     return -lowest_points_at_default_pose(spec)["wheel"]
