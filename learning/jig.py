@@ -102,6 +102,8 @@ class JigResult:
         touchdown_speed: Downward speed of the lifted wheel's centre [m/s] in the physics step
             before it first touches the tread (a contact past the riser plane by more than
             ``EDGE_BAND``) after the trigger; ``None`` if it never does.
+        touchdown_past_edge: The lifted wheel centre's x minus the first riser's x at that
+            first tread touch [m] (> 0: over the tread); ``None`` if it never does.
     """
 
     cleared: bool
@@ -123,6 +125,7 @@ class JigResult:
     sim_time: float
     on_tread: bool = False
     touchdown_speed: float | None = None
+    touchdown_past_edge: float | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready dict (an endless tread is written as ``None``)."""
@@ -297,6 +300,7 @@ def run_jig(
     before, riser, horizontal, speeds, torques = 0.0, 0.0, 0.0, np.zeros(2), np.zeros(2)
     path: list[tuple[float, float]] = []
     touchdown: float | None = None
+    touchdown_x: float | None = None
     z_before = float(data.xpos[wheel, 2])
     x_stop = edge_x + tread - contact_offset(r, h) - STOP_MARGIN
     while data.time < end - 0.5 * model.opt.timestep and data.xpos[wheel, 0] < x_stop:
@@ -325,6 +329,7 @@ def run_jig(
             if touchdown is None and _touches_tread(data, wheel_geom, ground, edge_x):
                 speed_z = (float(data.xpos[wheel, 2]) - z_before) / model.opt.timestep
                 touchdown = max(0.0, -speed_z)
+                touchdown_x = float(data.xpos[wheel, 0]) - edge_x
         z_before = float(data.xpos[wheel, 2])
         mujoco.mj_step(model, data)
         data.qpos[base_q], data.qvel[base_v] = v * data.time, v  # exact kinematic drive
@@ -362,6 +367,7 @@ def run_jig(
         sim_time=float(data.time),
         on_tread=bool(on_tread and stable),
         touchdown_speed=touchdown,
+        touchdown_past_edge=touchdown_x,
     )
 
 
@@ -418,3 +424,65 @@ def highest_cleared_step(
         if result.cleared:
             cleared.append(height)
     return {"results": results, "cleared": cleared, "highest_cleared": max(cleared, default=None)}
+
+
+def sweep_heights(
+    spec: RobotSpec,
+    instruction: Instruction,
+    heights: Sequence[float],
+    speeds: Sequence[float] | None = None,
+    **jig_options: Any,
+) -> dict[str, Any]:
+    """Play one profile against every step height (and base speed): a blind profile's table.
+
+    Args:
+        spec: The robot.
+        instruction: The profile, played unchanged (:func:`at_step`) at each height.
+        heights: Riser heights [m].
+        speeds: Base speeds [m/s] (default: the instruction's own).
+        **jig_options: Keyword arguments of :func:`run_jig`.
+
+    Returns:
+        JSON-ready ``{"rows": [{"height", "speed", "cleared", "on_tread", "touchdown_speed",
+        "touchdown_past_edge", "max_riser_force", "end_reason"}], "cleared": count,
+        "runs": count}`` (lengths in m, speeds in m/s, forces in N).
+    """
+    rows: list[dict[str, Any]] = []
+    for speed in [instruction.speed] if speeds is None else [float(v) for v in speeds]:
+        for height in map(float, heights):
+            result = run_jig(spec, at_step(instruction, height, speed), **jig_options)
+            rows.append(
+                {
+                    "height": height,
+                    "speed": speed,
+                    "cleared": result.cleared,
+                    "on_tread": result.on_tread,
+                    "touchdown_speed": result.touchdown_speed,
+                    "touchdown_past_edge": result.touchdown_past_edge,
+                    "max_riser_force": result.max_riser_force,
+                    "end_reason": result.end_reason,
+                }
+            )
+    return {"rows": rows, "cleared": sum(r["cleared"] for r in rows), "runs": len(rows)}
+
+
+def sweep_markdown(sweep: dict[str, Any]) -> str:
+    """The sweep as a Markdown table, one row per height and speed."""
+
+    def number(value: float | None, digits: int = 3) -> str:
+        return "-" if value is None else f"{value:.{digits}f}"
+
+    lines = [
+        "| height [m] | speed [m/s] | cleared | on tread | touchdown speed [m/s] "
+        "| past edge at touchdown [m] | riser force [N] | end |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for r in sweep["rows"]:
+        lines.append(
+            f"| {r['height']:g} | {r['speed']:g} | {'yes' if r['cleared'] else 'no'} | "
+            f"{'yes' if r['on_tread'] else 'no'} | {number(r['touchdown_speed'], 2)} | "
+            f"{number(r['touchdown_past_edge'])} | {r['max_riser_force']:.1f} | "
+            f"{r['end_reason']} |"
+        )
+    lines.append(f"\n{sweep['cleared']} of {sweep['runs']} runs cleared.")
+    return "\n".join(lines) + "\n"

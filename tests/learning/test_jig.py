@@ -4,10 +4,20 @@ import json
 import numpy as np
 import pytest
 
+from controllers.blind_lift import BlindLiftPlanner, BlindLiftProblem
 from controllers.instruction import Instruction
 from controllers.instruction_builders import cosine_instruction
 from controllers.lift_optimizer import LiftPlanner, LiftProblem
-from learning.jig import at_step, build_jig_model, highest_cleared_step, run_jig
+from learning.evaluation import load_policy
+from learning.free_jig import FreeJigConfig, markdown, run_free_jig
+from learning.jig import (
+    at_step,
+    build_jig_model,
+    highest_cleared_step,
+    run_jig,
+    sweep_heights,
+    sweep_markdown,
+)
 from models.errors import InvalidValueError
 from models.presets import get_robot
 
@@ -135,3 +145,70 @@ def test_one_profile_played_at_another_height_reports_its_landing(spec, optimize
     assert lower.step_height == 0.10 and lower.triggered
     with pytest.raises(InvalidValueError, match="step_height"):
         at_step(optimized, -0.1)
+
+
+# --- the blind profile on the jig, and the free-base jig ------------------------------------
+
+BLIND = BlindLiftProblem(
+    height_range=(0.0, 0.15),
+    speed_range=(0.45, 0.55),
+    scenario_heights=5,
+    scenario_speeds=2,
+    lift_knots=10,
+    segment_knots=2,
+)
+
+
+@pytest.fixture(scope="module")
+def blind(spec):
+    result = BlindLiftPlanner.for_robot(spec, "L").solve(BLIND)
+    assert result.success, result.check.violations
+    return result.instruction
+
+
+def test_one_blind_profile_clears_every_height_of_its_range(spec, blind):
+    heights = [0.03, 0.07, 0.11, 0.15]
+    sweep = sweep_heights(spec, blind, heights, speeds=list(BLIND.speed_range))
+    assert sweep["runs"] == 8 and sweep["cleared"] == 8, sweep_markdown(sweep)
+    window = BLIND.tread - spec.wheel_radius
+    for row in sweep["rows"]:
+        assert row["on_tread"] and row["max_riser_force"] <= 20.0, row
+        # Over the tread when it touches down, whatever height it met, and not struck hard.
+        assert 0.0 < row["touchdown_past_edge"] < window, row
+        assert row["touchdown_speed"] <= BLIND.descent_speed_limit + 0.5, row
+    assert "8 of 8 runs cleared" in sweep_markdown(sweep)
+
+
+def test_the_blind_profile_at_a_much_higher_step_does_not_clear(spec, blind):
+    # Above its range it swings into the riser: the sweep tells the range from the rest.
+    sweep = sweep_heights(spec, blind, [0.24])
+    assert sweep["cleared"] == 0
+
+
+@pytest.fixture(scope="module")
+def flat_policy():
+    return load_policy("tron1-flat")
+
+
+def test_free_jig_reports_triggers_falls_and_landing(flat_policy, blind):
+    config = FreeJigConfig(envs_per_height=1, seconds=2.6, randomization=False)
+    zero = zero_lift(blind)
+    result = run_free_jig(flat_policy, zero, [0.04, 0.15], config)
+    low, high = result["rows"]
+    assert low["height_m"] == 0.04 and high["height_m"] == 0.15
+    assert low["triggered"] == high["triggered"] == 1
+    # Without a lift the wheel does not get onto a 15 cm tread.
+    assert high["onto_tread"] == 0
+    assert high["pitch_excursion_max_rad"] > 0
+    assert json.loads(json.dumps(result)) == result
+    # No randomisation: the same run twice.
+    assert run_free_jig(flat_policy, zero, [0.04, 0.15], config)["rows"] == result["rows"]
+    table = markdown({"zero": result})
+    assert "| 0.15 | zero | 1/1 |" in table
+
+
+def test_free_jig_bad_input(flat_policy, blind):
+    with pytest.raises(InvalidValueError, match="heights"):
+        run_free_jig(flat_policy, blind, [0.0])
+    with pytest.raises(InvalidValueError, match="envs_per_height"):
+        FreeJigConfig(envs_per_height=0)

@@ -1,0 +1,236 @@
+"""Free-base jig: an instruction played at the trigger on a free robot balanced by a policy.
+
+The kinematic jig (:mod:`learning.jig`) drives the base and asks only whether an instruction
+alone lifts the wheel. Here the robot is free in the env (:class:`learning.env.ClimbEnv`,
+the run's own physics, trigger and PD law), balanced and driven by a trained policy (the
+shipped flat-driving one, ``tron1-flat``, by default), towards one staircase per env; when
+the contact trigger fires, the instruction is played on the lifted leg as in training
+(``a = k_fb a_pi + k_ff a_ff``, the policy's k_ff). Per step height it reports what the
+instruction does to the balance and whether it gets the wheel onto the tread:
+
+- ``pitch_excursion``: the largest |base pitch - base pitch at the first trigger| from the
+  first trigger on [rad] (the kick a profile gives a balancing robot);
+- ``fell``: the env terminated (tilt, base or abad contact, too low, non-finite) after the
+  first trigger;
+- ``onto_tread``: the first-lifted wheel rested on the first tread (bottom within
+  ``ON_TREAD_TOLERANCE`` of the tread, centre past the edge, in contact) within
+  ``ONTO_TREAD_WINDOW`` of the trigger.
+
+Every env of a height sees the same staircase; they differ by the evaluation protocol's
+domain randomisation (on by default, seeded), so a table row is a small sample, not one
+deterministic run.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import torch
+
+from controllers.instruction import Instruction
+from learning.env import ClimbEnv, build_instructions
+from learning.evaluation import LoadedPolicy, Protocol, protocol_env_config
+from models.errors import InvalidValueError
+
+#: How close to the tread the lifted wheel's bottom must come to count as on it [m].
+ON_TREAD_TOLERANCE = 0.01
+#: Time after the first trigger within which the wheel must get onto the tread [s].
+ONTO_TREAD_WINDOW = 1.2
+
+
+@dataclass(frozen=True)
+class FreeJigConfig:
+    """Settings of :func:`run_free_jig`.
+
+    Attributes:
+        envs_per_height: Simulations per step height.
+        speed: Commanded forward speed [m/s].
+        start_x: First riser ahead of the spawn [m] (the trigger arms 1 s after a reset).
+        seconds: Simulated time per run [s].
+        step_count: Steps of each staircase.
+        tread: Tread depth [m].
+        randomization: The evaluation protocol's domain randomisation on (off: every env of a
+            height is the same run).
+        seed: Seed of the env's random draws.
+    """
+
+    envs_per_height: int = 16
+    speed: float = 0.5
+    start_x: float = 0.9
+    seconds: float = 3.5
+    step_count: int = 3
+    tread: float = 0.30
+    randomization: bool = True
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        checks = [
+            ("envs_per_height", self.envs_per_height, 1 <= self.envs_per_height <= 1024, "1..1024"),
+            ("speed", self.speed, 0 < self.speed <= 3, "0 < v <= 3 m/s"),
+            ("start_x", self.start_x, 0.3 <= self.start_x <= 10, "0.3..10 m"),
+            ("seconds", self.seconds, 0.5 <= self.seconds <= 30, "0.5..30 s"),
+            ("step_count", self.step_count, 1 <= self.step_count <= 20, "1..20"),
+            ("tread", self.tread, 0.1 <= self.tread <= 2, "0.1..2 m"),
+        ]
+        for name, value, ok, valid in checks:
+            if not ok or (isinstance(value, float) and math.isnan(value)):
+                raise InvalidValueError(name, value, valid)
+
+
+def _pitch(quat: np.ndarray) -> np.ndarray:
+    """Base pitch [rad] (rotation about y, nose down positive) of (w, x, y, z) quaternions."""
+    w, x, y, z = quat.T
+    return np.arcsin(np.clip(2.0 * (w * y - z * x), -1.0, 1.0))
+
+
+def run_free_jig(
+    policy: LoadedPolicy,
+    instruction: Instruction,
+    heights: Sequence[float],
+    config: FreeJigConfig | None = None,
+) -> dict[str, Any]:
+    """Drive the policy at one staircase per env; play ``instruction`` at the trigger.
+
+    Args:
+        policy: The balancing policy (its env settings, trigger and k_ff are used).
+        instruction: One leg's profile (mirrored for the other, as in training).
+        heights: Step heights [m], ``config.envs_per_height`` envs each.
+        config: Run settings.
+
+    Returns:
+        JSON-ready ``{"rows": [per height: envs, triggered, fell, onto_tread, pitch excursion
+        mean/max], "config": ...}``.
+
+    Raises:
+        InvalidValueError: A height outside (0, 1] m, or an instruction another length than
+            the trigger's lift (the env's own check).
+    """
+    config = config or FreeJigConfig()
+    heights = [float(h) for h in heights]
+    if not heights or any(not 0 < h <= 1.0 for h in heights):
+        raise InvalidValueError("heights", heights, "step heights in (0, 1] m")
+    per, n = config.envs_per_height, config.envs_per_height * len(heights)
+    protocol = Protocol(
+        name="free-jig",
+        envs=n,
+        step_count=config.step_count,
+        tread=config.tread,
+        speed=config.speed,
+        start_x=config.start_x,
+        time_limit=config.seconds,
+        randomization=config.randomization,
+    )
+    env_config = protocol_env_config(policy, protocol, config.seed)
+    both = build_instructions(policy.spec, env_config, instruction)
+    env = ClimbEnv(policy.spec, env_config, both)
+    env.set_k_ff(policy.k_ff)
+    torch.set_num_threads(1)
+    height = np.repeat(heights, per)
+    env.reset()
+    ids = np.arange(n)
+    env.set_stairs(ids, height, np.full(n, config.tread), np.full(n, config.start_x))
+    trace = _rollout(policy, env, height, config)
+    rows = []
+    for i, h in enumerate(heights):
+        part = slice(i * per, (i + 1) * per)
+        rows.append(_row(h, {key: value[part] for key, value in trace.items()}))
+    return {"rows": rows, "config": dataclasses.asdict(config), "k_ff": policy.k_ff}
+
+
+def _rollout(
+    policy: LoadedPolicy, env: ClimbEnv, height: np.ndarray, config: FreeJigConfig
+) -> dict[str, np.ndarray]:
+    """Step the batch; per env: first trigger, pitch excursion after it, fall, onto tread."""
+    n = env.num_envs
+    r = policy.spec.wheel_radius
+    history = policy.new_history(n)
+    groups = history.start(env.observations(), env.state.base_lin_vel)
+    t_first = np.full(n, np.nan)
+    side = np.zeros(n, dtype=np.int64)
+    pitch0 = np.zeros(n)
+    excursion = np.zeros(n)
+    fell = np.zeros(n, dtype=bool)
+    onto = np.zeros(n, dtype=bool)
+    done_any = np.zeros(n, dtype=bool)
+    rows = np.arange(n)
+    steps = round(config.seconds / env.config.dt)
+    for k in range(steps):
+        obs, _, done, info = env.step(policy.act(groups))
+        groups = history.step(obs, env.state.base_lin_vel)
+        t = (k + 1) * env.config.dt
+        s = env.state
+        pitch = _pitch(s.base_quat)
+        first = np.isnan(t_first) & env.trigger.started.any(axis=1) & ~done_any
+        side[first] = np.argmax(env.trigger.started[first], axis=1)
+        t_first[first], pitch0[first] = t, pitch[first]
+        live = ~np.isnan(t_first) & ~done_any
+        excursion[live] = np.maximum(excursion[live], np.abs(pitch[live] - pitch0[live]))
+        fell |= live & done & ~info["time_outs"]
+        wheel = s.wheel_pos[rows, side]
+        on = (
+            (np.abs(wheel[:, 2] - r - height) < ON_TREAD_TOLERANCE)
+            & (wheel[:, 0] > config.start_x)
+            & (wheel[:, 0] < config.start_x + config.tread)
+            & s.wheel_contact[rows, side]
+        )
+        onto |= live & on & (t - t_first <= ONTO_TREAD_WINDOW)
+        done_any |= done
+    return {
+        "triggered": ~np.isnan(t_first),
+        "fell": fell,
+        "onto_tread": onto,
+        "pitch_excursion": excursion,
+    }
+
+
+def _row(height: float, trace: Mapping[str, np.ndarray]) -> dict[str, Any]:
+    triggered = trace["triggered"]
+    excursion = trace["pitch_excursion"][triggered]
+    return {
+        "height_m": height,
+        "envs": int(triggered.size),
+        "triggered": int(triggered.sum()),
+        "fell": int(trace["fell"].sum()),
+        "onto_tread": int(trace["onto_tread"].sum()),
+        "pitch_excursion_mean_rad": round(float(excursion.mean()), 4) if excursion.size else None,
+        "pitch_excursion_max_rad": round(float(excursion.max()), 4) if excursion.size else None,
+    }
+
+
+def compare_instructions(
+    policy: LoadedPolicy,
+    instructions: Mapping[str, Instruction],
+    heights: Sequence[float],
+    config: FreeJigConfig | None = None,
+) -> dict[str, Any]:
+    """:func:`run_free_jig` per named instruction, same seeds; ``{name: result}``."""
+    return {name: run_free_jig(policy, ins, heights, config) for name, ins in instructions.items()}
+
+
+def markdown(results: Mapping[str, Mapping[str, Any]]) -> str:
+    """One table: per height and instruction, falls, onto-tread and pitch excursion."""
+    lines = [
+        "| height [m] | instruction | triggered | fell | onto tread | pitch excursion "
+        "mean / max [rad] |",
+        "|---|---|---|---|---|---|",
+    ]
+    names = list(results)
+    first = results[names[0]]["rows"]
+    for i, row in enumerate(first):
+        for name in names:
+            r = results[name]["rows"][i]
+            pitch = (
+                "-"
+                if r["pitch_excursion_mean_rad"] is None
+                else f"{r['pitch_excursion_mean_rad']:.3f} / {r['pitch_excursion_max_rad']:.3f}"
+            )
+            lines.append(
+                f"| {row['height_m']:g} | {name} | {r['triggered']}/{r['envs']} | {r['fell']} | "
+                f"{r['onto_tread']} | {pitch} |"
+            )
+    return "\n".join(lines) + "\n"
