@@ -1,43 +1,43 @@
-"""The paper's 30 reward terms (Table II), and one of ours, as a ``{name: function}`` table.
+"""Reward weights and parameters (:class:`RewardConfig`), and the weighted total of the terms.
 
-The terms are functions of an ``EnvState``. Ours, ``landing_speed`` (off by default, weight 0),
-charges the downward speed of wheels touching down, since a wheel that lands fast bounces
-with its sampled restitution (``DomainRandomizer.gate_restitution``).
-
-Every function in :data:`REWARD_TERMS` maps a whole batch to one *unweighted* term per env,
-shape ``(N,)``; :func:`compute_rewards` weights them with :class:`RewardConfig` and returns the
-total with the weighted terms, so the logged terms sum to the reward exactly.
+The terms themselves are the table :data:`learning.reward_terms.REWARD_TERMS`, one row per term
+(name, numpy definition, parameters; the paper's Table II and one of ours, re-exported here),
+with their compiled pass. Every weight field of :class:`RewardConfig` is a row's name and every
+other field a parameter (:data:`PARAMETER_FIELDS`). :func:`compute_rewards` weights the terms
+and returns the total with the weighted terms, so the logged terms sum to the reward exactly.
 
 Scaling: nothing here multiplies by ``dt``. legged_gym (and LimX's code built on it) multiplies
-every weight by the policy step; to reproduce that, scale total and terms by ``state.dt`` in the
-env. Either way the terms' relative sizes are the same.
-
-Conditioned terms (paper, "Conditioned Reward Formulation"): the four :data:`LIFTING_TERMS` are
-multiplied by the per-env ``state.lift_active`` inside their functions. Where a term is per foot,
-"swing" means the leg is lifting (``state.lifting``, per leg) and "stance" that it is not.
-Feet air time uses the per-env gate only: the touchdown that ends a lift may come on the step
-the leg stops lifting.
-
-Frames: foot positions for the foot-pose terms (nominal foot position, feet distance, same foot x)
-are wheel centres relative to the base origin, rotated into the base frame.
+every weight by the policy step; the env does the same (``ClimbEnv``). Either way the terms'
+relative sizes are the same.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Callable
+from collections import namedtuple
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 
-from learning.env_state import (
-    HIP_KNEE_INDEX,
-    LEG_INDEX,
-    WHEEL_INDEX,
-    EnvState,
-    quat_rotate_inverse,
+from learning.env_state import LEG_INDEX, EnvState
+from learning.reward_terms import (
+    AIR_TIME_CAP,
+    COLLISION_FORCE,
+    CONTACT_MISMATCH_PENALTY,
+    LIFTING_TERMS,
+    REWARD_TERMS,
+    SHAPING_TERMS,
+    TARGET_POS_SHARPNESS,
+    TARGET_POS_SLOPE,
+    TRACKING_SHARPNESS,
+    UNCLIPPED_TERMS,
+    WHEEL_SPIN_MARGIN,
+    WHEEL_SPIN_RATIO,
+    KernelState,
+    RewardTerm,
+    weighted_terms,
 )
 from models.errors import InvalidValueError
 from models.names import LEG_JOINT_KINDS, SIDES, side_range
@@ -45,23 +45,54 @@ from models.names import LEG_JOINT_KINDS, SIDES, side_range
 if TYPE_CHECKING:
     from models.robot_spec import RobotSpec
 
-# Fixed numbers of the paper's formulas (Table II).
-TRACKING_SHARPNESS = 20.0  # exp(-20 e^2) velocity kernels, exp(-20 |e|) for yaw
-TARGET_POS_SHARPNESS = 2.0  # exp(-2 |e|) - 0.2 |e|
-TARGET_POS_SLOPE = 0.2
-AIR_TIME_CAP = 0.5  # [s]
-CONTACT_MISMATCH_PENALTY = 1.3
-WHEEL_SPIN_RATIO = 0.8
-WHEEL_SPIN_MARGIN = 0.1  # [m/s]
-COLLISION_FORCE = 1.0  # [N]
+__all__ = [
+    "AIR_TIME_CAP",
+    "COLLISION_FORCE",
+    "CONTACT_MISMATCH_PENALTY",
+    "LIFTING_TERMS",
+    "PARAMETER_FIELDS",
+    "REWARD_TERMS",
+    "SHAPING_TERMS",
+    "STAGE2_SAME_FOOT_X",
+    "TARGET_POS_SHARPNESS",
+    "TARGET_POS_SLOPE",
+    "TRACKING_SHARPNESS",
+    "TRON1_LEG_LOWER",
+    "TRON1_LEG_UPPER",
+    "UNCLIPPED_TERMS",
+    "WHEEL_SPIN_MARGIN",
+    "WHEEL_SPIN_RATIO",
+    "RewardConfig",
+    "RewardTerm",
+    "compute_rewards",
+    "leg_limits",
+    "reference_rewards",
+    "tracking_potentials",
+]
+
 #: Weight of "same foot x position" in Stage II (paper, Table II); 0 in Stage I.
 STAGE2_SAME_FOOT_X = -2.0
 
-_TRON1_LEFT = {"abad": (-0.384, 1.396), "hip": (-1.012, 1.396), "knee": (-0.873, 1.361)}
-_TRON1_RANGES = [side_range(k, s, _TRON1_LEFT[k]) for s in SIDES for k in LEG_JOINT_KINDS]
-#: Tron1 leg joint limits in the 6-leg-joint order [rad] (FACTS.md; R mirrored as in LimX's URDF).
-TRON1_LEG_LOWER: tuple[float, ...] = tuple(lo for lo, _ in _TRON1_RANGES)
-TRON1_LEG_UPPER: tuple[float, ...] = tuple(hi for _, hi in _TRON1_RANGES)
+
+def leg_limits(spec: RobotSpec) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """``(lower, upper)`` of the 6 leg joints in LimX order [rad]: ``spec``'s ranges, R mirrored."""
+    ranges = [
+        side_range(kind, side, getattr(spec, f"{kind}_range"))
+        for side in SIDES
+        for kind in LEG_JOINT_KINDS
+    ]
+    return tuple(lo for lo, _ in ranges), tuple(hi for _, hi in ranges)
+
+
+def _tron1_leg_limits() -> tuple[tuple[float, ...], tuple[float, ...]]:
+    from models.presets import get_robot
+
+    return leg_limits(get_robot("tron1"))
+
+
+#: The ``tron1`` preset's leg joint limits in the 6-leg-joint order [rad] (R mirrored as in
+#: LimX's URDF): ``RewardConfig``'s defaults.
+TRON1_LEG_LOWER, TRON1_LEG_UPPER = _tron1_leg_limits()
 
 
 @dataclass(frozen=True)
@@ -80,8 +111,8 @@ class RewardConfig:
             standing at a 0.65 m/s command exp(-8.5) = 2e-4: no gradient toward driving.
         yaw_tracking_sharpness: The 20 of the yaw-rate kernel exp(-20 |e|) (paper, Table II).
             At 20 a robot yawing at 0.5 rad/s earns exp(-10) = 5e-5 whether it corrects or
-            not, so yaw control is never discovered on a CPU budget (measured: 0.5 rad/s mean
-            |yaw rate| after 10 min on flat ground); 4 gives 0.14 there and 0.67 at 0.1 rad/s.
+            not, so the kernel gives almost no gradient toward correcting a yaw error; 4 gives
+            exp(-2) = 0.14 there and 0.67 at 0.1 rad/s.
         nominal_foot_sigma_z: sigma_z of "nominal foot position" [m]; sqrt(0.005), LimX's
             wheel-foot config (their sigma is sigma^2).
         nominal_foot_sigma_v: sigma_v [command units]; sqrt(0.5), LimX's wheel-foot config.
@@ -98,8 +129,9 @@ class RewardConfig:
         feet_clearance_max: h_max [m]; covers the paper's tallest 22 cm steps.
         soft_dof_pos_limit: Fraction of each leg joint range, about its middle, beyond which
             "dof pos limits" counts (0.95, LimX's wheel-foot config).
-        leg_lower: Leg joint lower limits, 6 leg joints in LimX order [rad] (Tron1 default).
-        leg_upper: Leg joint upper limits [rad].
+        leg_lower: Leg joint lower limits, 6 leg joints in LimX order [rad] (default: the
+            ``tron1`` preset's, :data:`TRON1_LEG_LOWER`; :meth:`for_robot` takes the robot's).
+        leg_upper: Leg joint upper limits [rad] (:data:`TRON1_LEG_UPPER`).
     """
 
     # Task
@@ -201,11 +233,7 @@ class RewardConfig:
         mass = spec.total_mass / reference.total_mass
         radius = spec.wheel_radius / reference.wheel_radius
         base = cls()
-        ranges = [
-            side_range(kind, side, getattr(spec, f"{kind}_range"))
-            for side in SIDES
-            for kind in LEG_JOINT_KINDS
-        ]
+        lower, upper = leg_limits(spec)
         fitted: dict[str, Any] = {
             "base_height_target": base.base_height_target * height,
             "feet_distance_min": base.feet_distance_min * width,
@@ -213,8 +241,8 @@ class RewardConfig:
             "feet_contact_force_max": base.feet_contact_force_max * mass,
             "feet_contact_forces": base.feet_contact_forces / mass,
             "opposite_wheel_vel": base.opposite_wheel_vel * radius,
-            "leg_lower": tuple(lo for lo, _ in ranges),
-            "leg_upper": tuple(hi for _, hi in ranges),
+            "leg_lower": lower,
+            "leg_upper": upper,
         }
         return cls(**{**fitted, **changes})
 
@@ -258,251 +286,54 @@ def tracking_potentials(
     return np.column_stack([phi_xy, phi_w])
 
 
-#: The potential-based ("pb") terms: weight x (phi_t - phi_{t-1}) / dt, a shaping whose
-#: per-step reward (x dt) sums over an episode to weight x (phi_end - phi_start). The env keeps
-#: them outside its only-positive clip (``EnvConfig.only_positive_rewards``): inside it, the
-#: clip cuts off their negative steps and a policy that shakes its base earns the rectified
-#: differences.
-SHAPING_TERMS = ("lin_vel_tracking_x_pb", "lin_vel_tracking_y_pb", "ang_vel_tracking_pb")
-#: Terms the env adds after the only-positive clip: the shaping terms, and ``landing_speed``,
-#: whose one-step charge at a touchdown would otherwise be cut to that step's positive reward
-#: (a landing at 0.3 m/s and one at 1 m/s would cost the same).
-UNCLIPPED_TERMS = (*SHAPING_TERMS, "landing_speed")
+#: ``RewardConfig``'s fields that are not weights: the formula parameters the compiled terms read
+#: by name (with ``dt``), in field order.
+PARAMETER_FIELDS: tuple[str, ...] = tuple(
+    f.name for f in dataclasses.fields(RewardConfig) if f.name not in REWARD_TERMS
+)
+# A namedtuple class built from the fields (numba reads it as a struct, by field name).
+_KernelParams = cast(Any, namedtuple)("_KernelParams", [*PARAMETER_FIELDS, "dt"])
+_BOOL_FIELDS = frozenset(
+    name
+    for name, value in vars(EnvState.zeros(1)).items()
+    if isinstance(value, np.ndarray) and value.dtype == np.bool_
+)
 
 
-def _pb(state: EnvState, axis: int) -> np.ndarray:
+def _kernel_params(config: RewardConfig, dt: float) -> Any:
+    """The parameters by name as :func:`learning.reward_terms.weighted_terms` reads them."""
+    values: list[Any] = []
+    for name in PARAMETER_FIELDS:
+        value = getattr(config, name)
+        if isinstance(value, tuple):
+            values.append(np.array(value, dtype=float))
+        else:
+            values.append(np.nan if value is None else float(value))
+    return _KernelParams(*values, float(dt))
+
+
+def _kernel_state(state: EnvState) -> Any:
+    """The state's arrays as contiguous float64 / bool, by name."""
+    arrays: list[np.ndarray] = []
+    for name in KernelState._fields:
+        dtype = bool if name in _BOOL_FIELDS else float
+        arrays.append(np.ascontiguousarray(getattr(state, name), dtype=dtype))
+    return KernelState(*arrays)
+
+
+def _check_potentials(state: EnvState) -> None:
     n = state.num_envs
     for name in ("potential", "potential_prev"):
         if getattr(state, name).shape != (n, 3):
             shape = getattr(state, name).shape
             fix = "fill it with tracking_potentials(state) every step"
             raise InvalidValueError(f"state.{name}", shape, f"shape ({n}, 3)", fix)
-    return (state.potential[:, axis] - state.potential_prev[:, axis]) / state.dt
 
 
-def _wheels_in_base(state: EnvState) -> np.ndarray:
-    """Wheel centres relative to the base origin in the base frame, (N, 2, 3) [m]."""
-    v = state.wheel_pos - state.base_pos[:, None, :]
-    return quat_rotate_inverse(state.base_quat[:, None, :], v)
-
-
-def _sq_sum(x: np.ndarray) -> np.ndarray:
-    return np.sum(x**2, axis=1)
-
-
-# --- Task -------------------------------------------------------------------------------------
-def _tracking_target_pos(s: EnvState, c: RewardConfig) -> np.ndarray:
-    """exp(-2 e) - 0.2 e, e = |q - q_target| over the hip/knee of the lifting legs."""
-    err = (s.q[:, HIP_KNEE_INDEX] - s.instruction_targets) * s.lifting[:, :, None]
-    e = np.sqrt(np.sum(err**2, axis=(1, 2)))
-    gate = s.lift_active & s.lifting.any(axis=1)  # no lifting leg: nothing to track
-    return gate * (np.exp(-TARGET_POS_SHARPNESS * e) - TARGET_POS_SLOPE * e)
-
-
-def _feet_air_time(s: EnvState, c: RewardConfig) -> np.ndarray:
-    """sum_i min(t_air_i, 0.5) on first contact; t_air is the air phase just ended."""
-    return s.lift_active * np.sum(np.minimum(s.air_time, AIR_TIME_CAP) * s.first_contact, axis=1)
-
-
-def _feet_contact_number(s: EnvState, c: RewardConfig) -> np.ndarray:
-    """sum_i [contact_i == stance_i] - 1.3 [contact_i != stance_i], stance = not lifting."""
-    match = s.wheel_contact == ~s.lifting
-    return s.lift_active * np.sum(np.where(match, 1.0, -CONTACT_MISMATCH_PENALTY), axis=1)
-
-
-def _feet_clearance(s: EnvState, c: RewardConfig) -> np.ndarray:
-    """Number of swing (lifting) wheels with h_min < clearance < h_max."""
-    h = s.wheel_clearance
-    band = (h > c.feet_clearance_min) & (h < c.feet_clearance_max)
-    return s.lift_active * np.sum(s.lifting & band, axis=1)
-
-
-# --- Style ------------------------------------------------------------------------------------
-def _nominal_foot_position(s: EnvState, c: RewardConfig) -> np.ndarray:
-    """mean_i exp(-((z_i - z_nom)^2 / sigma_z^2 + |cmd|^2 / sigma_v^2)), z in the base frame."""
-    default_z = -(c.base_height_target - s.wheel_radius[:, None])
-    z_nom = default_z if c.nominal_foot_z is None else c.nominal_foot_z
-    dz = _wheels_in_base(s)[:, :, 2] - z_nom
-    speed = _sq_sum(s.commands) / c.nominal_foot_sigma_v**2  # all 3 commands, as LimX do
-    return np.mean(np.exp(-(dz**2 / c.nominal_foot_sigma_z**2 + speed[:, None])), axis=1)
-
-
-def _feet_distance(s: EnvState, c: RewardConfig) -> np.ndarray:
-    """max(0, d_min - d) + max(0, d - d_max), d = y_L - y_R in the base frame (signed)."""
-    feet = _wheels_in_base(s)
-    d = feet[:, 0, 1] - feet[:, 1, 1]
-    return np.maximum(0.0, c.feet_distance_min - d) + np.maximum(0.0, d - c.feet_distance_max)
-
-
-def _same_foot_x_position(s: EnvState, c: RewardConfig) -> np.ndarray:
-    """|x_L - x_R| in the base frame [m]."""
-    feet = _wheels_in_base(s)
-    return np.abs(feet[:, 0, 0] - feet[:, 1, 0])
-
-
-def _wheel_zero_velocity(s: EnvState, c: RewardConfig) -> np.ndarray:
-    """exp(-sum_j [swing_j] wheel_speed_j^2): swing wheels should stop spinning."""
-    return np.exp(-np.sum(s.lifting * s.qd[:, WHEEL_INDEX] ** 2, axis=1))
-
-
-def _wheel_spin(s: EnvState, c: RewardConfig) -> np.ndarray:
-    """sum_j max(0, 0.8 |r wheel_speed_j| - |v_wheel_j| - 0.1): rim faster than the wheel moves."""
-    rim = np.abs(s.wheel_radius[:, None] * s.qd[:, WHEEL_INDEX])
-    slip = WHEEL_SPIN_RATIO * rim - np.linalg.norm(s.wheel_vel, axis=2) - WHEEL_SPIN_MARGIN
-    return np.sum(np.maximum(0.0, slip), axis=1)
-
-
-def _opposite_base_vel(s: EnvState, c: RewardConfig) -> np.ndarray:
-    """max(0, -sgn(cmd_x) v_x): 0 for a zero command."""
-    return np.maximum(0.0, -np.sign(s.commands[:, 0]) * s.base_lin_vel[:, 0])
-
-
-def _opposite_wheel_vel(s: EnvState, c: RewardConfig) -> np.ndarray:
-    """sum_j max(0, -sgn(cmd_x) wheel_speed_j); positive wheel speed drives forward."""
-    sign = np.sign(s.commands[:, :1])
-    return np.sum(np.maximum(0.0, -sign * s.qd[:, WHEEL_INDEX]), axis=1)
-
-
-# --- Regularisation ---------------------------------------------------------------------------
-def _collision(s: EnvState, c: RewardConfig) -> np.ndarray:
-    """Number of penalised bodies with a contact force above 1 N."""
-    return np.sum(s.penalised_contact > COLLISION_FORCE, axis=1).astype(float)
-
-
-def _feet_contact_forces(s: EnvState, c: RewardConfig) -> np.ndarray:
-    """max(0, mean_i F_z,i - F_max) [N], F_z the world-vertical wheel contact force."""
-    return np.maximum(0.0, np.mean(s.wheel_force[:, :, 2], axis=1) - c.feet_contact_force_max)
-
-
-def _landing_speed(s: EnvState, c: RewardConfig) -> np.ndarray:
-    """sum_i [first contact_i] max(0, -v_z,i) [m/s]: downward speed of wheels touching down.
-
-    Not in Table II: a wheel that lands faster than PhysX's bounce threshold bounces with its
-    sampled restitution (docs/EXPERIMENTS.md run 16: with restitution off the shipped policy
-    climbs 8 / 10 cm in 92 / 95 % instead of 79 / 85 %), so this term rewards landing softly.
-    ``v_z`` is the wheel centre's world velocity over the policy step that ends on the landing.
-    """
-    return np.sum(s.first_contact * np.maximum(0.0, -s.wheel_vel[:, :, 2]), axis=1)
-
-
-def _dof_pos_limits(s: EnvState, c: RewardConfig) -> np.ndarray:
-    """sum_j distance of leg joint j outside its soft range [rad] (legged_gym's form)."""
-    lower, upper = np.asarray(c.leg_lower), np.asarray(c.leg_upper)
-    mid, half = (lower + upper) / 2, (upper - lower) / 2 * c.soft_dof_pos_limit
-    q = s.q[:, LEG_INDEX]
-    return np.sum(np.maximum(0.0, (mid - half) - q) + np.maximum(0.0, q - (mid + half)), axis=1)
-
-
-RewardTerm = Callable[[EnvState, RewardConfig], np.ndarray]
-
-#: Table II, in its order, then ours: name -> unweighted term per env, (N,).
-REWARD_TERMS: dict[str, RewardTerm] = {
-    "lin_vel_tracking_x": lambda s, c: c.potentials(s)[:, 0],
-    "lin_vel_tracking_y": lambda s, c: c.potentials(s)[:, 1],
-    "lin_vel_tracking_x_pb": lambda s, c: _pb(s, 0),
-    "lin_vel_tracking_y_pb": lambda s, c: _pb(s, 1),
-    "ang_vel_tracking": lambda s, c: c.potentials(s)[:, 2],
-    "ang_vel_tracking_pb": lambda s, c: _pb(s, 2),
-    "tracking_target_pos": _tracking_target_pos,
-    "feet_air_time": _feet_air_time,
-    "feet_contact_number": _feet_contact_number,
-    "feet_clearance": _feet_clearance,
-    "nominal_foot_position": _nominal_foot_position,
-    "default_pose": lambda s, c: np.sum(np.abs(s.q - s.default_q)[:, LEG_INDEX], axis=1),
-    "feet_distance": _feet_distance,
-    "wheel_zero_velocity": _wheel_zero_velocity,
-    "same_foot_x_position": _same_foot_x_position,
-    "base_height": lambda s, c: np.abs(s.base_height - c.base_height_target),
-    "orientation": lambda s, c: _sq_sum(s.projected_gravity[:, :2]),
-    "wheel_spin": _wheel_spin,
-    "opposite_base_vel": _opposite_base_vel,
-    "opposite_wheel_vel": _opposite_wheel_vel,
-    "lin_vel_z": lambda s, c: s.base_lin_vel[:, 2] ** 2,
-    "ang_vel_xy": lambda s, c: _sq_sum(s.base_ang_vel[:, :2]),
-    "torques": lambda s, c: _sq_sum(s.tau),
-    "dof_acc": lambda s, c: _sq_sum(s.qdd),
-    "dof_vel": lambda s, c: _sq_sum(s.qd),
-    "action_rate": lambda s, c: _sq_sum(s.actions - s.last_actions),
-    "action_smooth": lambda s, c: _sq_sum(s.actions - 2 * s.last_actions + s.last_last_actions),
-    "collision": _collision,
-    "feet_contact_forces": _feet_contact_forces,
-    "dof_pos_limits": _dof_pos_limits,
-    "landing_speed": _landing_speed,
-}
-#: The conditioned terms, gated by ``state.lift_active`` (paper, "Conditioned Reward Formulation").
-LIFTING_TERMS: tuple[str, ...] = (
-    "tracking_target_pos",
-    "feet_air_time",
-    "feet_contact_number",
-    "feet_clearance",
-)
-
-
-def _kernel_constants(
-    config: RewardConfig,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """``(params, leg_lower, leg_upper, weights)`` of :func:`learning.kernels.reward_terms`.
-
-    ``weights`` in :data:`REWARD_TERMS` order, before the penalty scale; built once per config.
-    """
-    cached = _KERNEL_CONSTANTS.get(config)
-    if cached is None:
-        from learning.kernels import REWARD_PARAMS
-
-        fixed = {
-            "target_pos_sharpness": TARGET_POS_SHARPNESS,
-            "target_pos_slope": TARGET_POS_SLOPE,
-            "air_time_cap": AIR_TIME_CAP,
-            "contact_mismatch_penalty": CONTACT_MISMATCH_PENALTY,
-            "wheel_spin_ratio": WHEEL_SPIN_RATIO,
-            "wheel_spin_margin": WHEEL_SPIN_MARGIN,
-            "collision_force": COLLISION_FORCE,
-        }
-        values = [fixed[name] if name in fixed else getattr(config, name) for name in REWARD_PARAMS]
-        params = np.array([np.nan if v is None else float(v) for v in values])
-        weights = np.array([getattr(config, name) for name in REWARD_TERMS], dtype=float)
-        cached = (params, np.array(config.leg_lower), np.array(config.leg_upper), weights)
-        _KERNEL_CONSTANTS[config] = cached
-    return cached
-
-
-_KERNEL_CONSTANTS: dict[RewardConfig, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = {}
-
-
-#: The EnvState fields :func:`learning.kernels.reward_terms` reads, in its argument order.
-_KERNEL_FIELDS = (
-    "base_pos",
-    "base_quat",
-    "base_lin_vel",
-    "base_ang_vel",
-    "projected_gravity",
-    "base_height",
-    "q",
-    "qd",
-    "qdd",
-    "tau",
-    "default_q",
-    "actions",
-    "last_actions",
-    "last_last_actions",
-    "instruction_targets",
-    "commands",
-    "wheel_pos",
-    "wheel_vel",
-    "wheel_force",
-    "wheel_contact",
-    "air_time",
-    "first_contact",
-    "wheel_clearance",
-    "lifting",
-    "lift_active",
-    "penalised_contact",
-    "wheel_radius",
-    "potential",
-    "potential_prev",
-)
-_BOOL_FIELDS = ("wheel_contact", "first_contact", "lifting", "lift_active")
-_FLOAT_FIELDS = tuple(name for name in _KERNEL_FIELDS if name not in _BOOL_FIELDS)
+def _weights(config: RewardConfig, penalty_scale: float) -> np.ndarray:
+    """The weights in table order, penalties (negative weights) scaled."""
+    weights = np.array([getattr(config, name) for name in REWARD_TERMS], dtype=float)
+    return np.where(weights < 0, weights * penalty_scale, weights)
 
 
 def compute_rewards(
@@ -510,9 +341,10 @@ def compute_rewards(
 ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
     """Weighted reward terms and their sum, not scaled by ``dt``, in one compiled pass.
 
-    :func:`learning.kernels.reward_terms` computes every term of :data:`REWARD_TERMS` (the
-    definition) in one loop over the envs; :func:`reference_rewards` is the same through the
-    numpy functions, and the two agree to rounding (tests/learning/test_rewards.py).
+    Every row of :data:`REWARD_TERMS` through its compiled definition, in one loop over the
+    envs (:func:`learning.reward_terms.weighted_terms`); :func:`reference_rewards` is the same
+    through the numpy definitions, and the two agree to rounding
+    (tests/learning/test_rewards.py).
 
     Args:
         state: The batch after a policy step, with ``potential``/``potential_prev`` filled
@@ -522,40 +354,30 @@ def compute_rewards(
             Hwangbo et al. 2019's "curriculum factor" on cost terms); 1 is the paper's table.
 
     Returns:
-        ``(total, terms)``: the reward per env, (N,), and ``weight * term`` per name, (N,) each;
-        ``total`` is their sum, left to right.
+        ``(total, terms)``: the reward per env, (N,), and ``weight * term`` per name, (N,) each,
+        in table order; ``total`` is their sum, left to right.
 
     Raises:
         InvalidValueError: ``state.potential`` or ``potential_prev`` is not (N, 3).
     """
-    from learning.kernels import REWARD_TERM_ORDER, reward_terms
-
-    _pb(state, 0)  # the potentials' shape check
-    params, lower, upper, weights = _kernel_constants(config)
-    f, b = _FLOAT_FIELDS, _BOOL_FIELDS
-    arrays = {name: np.ascontiguousarray(getattr(state, name), dtype=float) for name in f}
-    arrays.update({name: np.ascontiguousarray(getattr(state, name), dtype=bool) for name in b})
-    weighted, total = reward_terms(
-        *(arrays[name] for name in _KERNEL_FIELDS),
-        float(state.dt),
-        params,
-        lower,
-        upper,
-        float(config.soft_dof_pos_limit),
-        np.where(weights < 0, weights * penalty_scale, weights),  # penalties scaled
+    _check_potentials(state)
+    weighted, total = weighted_terms(
+        _kernel_state(state),
+        _kernel_params(config, state.dt),
+        _weights(config, penalty_scale),
     )
-    return total, {name: weighted[:, k] for k, name in enumerate(REWARD_TERM_ORDER)}
+    return total, {name: weighted[:, k] for k, name in enumerate(REWARD_TERMS)}
 
 
 def reference_rewards(
     state: EnvState, config: RewardConfig, penalty_scale: float = 1.0
 ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
-    """:func:`compute_rewards` through the numpy term functions of :data:`REWARD_TERMS`."""
-    terms = {}
-    for name, fn in REWARD_TERMS.items():
-        weight = getattr(config, name)
-        if weight < 0:
-            weight *= penalty_scale
-        terms[name] = weight * np.asarray(fn(state, config), dtype=float)
+    """:func:`compute_rewards` through the numpy definitions of :data:`REWARD_TERMS`."""
+    _check_potentials(state)
+    weights = _weights(config, penalty_scale)
+    terms = {
+        name: weight * np.asarray(row(state, config), dtype=float)
+        for weight, (name, row) in zip(weights, REWARD_TERMS.items(), strict=True)
+    }
     total = sum(terms.values(), np.zeros(state.num_envs))
     return total, terms

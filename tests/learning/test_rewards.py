@@ -5,19 +5,25 @@ import numpy as np
 import pytest
 
 from learning.env_state import EnvState
+from learning.reward_terms import SLOT
 from learning.rewards import (
     LIFTING_TERMS,
+    PARAMETER_FIELDS,
     REWARD_TERMS,
     STAGE2_SAME_FOOT_X,
     TRON1_LEG_LOWER,
     TRON1_LEG_UPPER,
     RewardConfig,
     compute_rewards,
+    reference_rewards,
     tracking_potentials,
 )
 from models.errors import InvalidValueError
+from models.names import LEG_JOINT_KINDS, SIDES, side_range
+from models.presets import get_robot
 
 CFG = RewardConfig()
+TRON1 = get_robot("tron1")
 
 TABLE_II = [
     "lin_vel_tracking_x", "lin_vel_tracking_y", "lin_vel_tracking_x_pb", "lin_vel_tracking_y_pb",
@@ -66,6 +72,19 @@ def random_state(n, seed):
     return state
 
 
+def busy_state(n=200, seed=7):
+    """A random state where every term is non-zero somewhere (every gate open in some envs)."""
+    state = random_state(n, seed)
+    state.lifting[: n // 4] = state.lift_active[: n // 4] = True
+    state.first_contact[:5] = True
+    state.wheel_clearance[:] = np.linspace(-0.05, 0.4, 2 * n).reshape(n, 2)  # across the band
+    state.wheel_clearance[:5] = 0.1
+    state.commands[5] = 0.0  # sign(0) of the opposite-velocity terms
+    state.qd[6:12, [3, 7]] *= 30.0  # wheels spinning faster than they move
+    state.wheel_force[12:20, :, 2] = 500.0  # above feet_contact_force_max
+    return state
+
+
 # --- The table ---------------------------------------------------------------------------------
 def test_table_ii_terms_in_order_each_with_a_weight():
     # Table II has 30 rows (the brief and FACTS.md say 28); ours follow, off by default.
@@ -90,10 +109,32 @@ def test_paper_coefficients_and_stage2():
     assert CFG.stage2().lin_vel_tracking_x == 1.2
 
 
-def test_tron1_limits_mirrored_on_the_right_leg():
+def test_tron1_limits_are_the_presets_mirrored_on_the_right_leg():
     # abad keeps its sign, hip and knee flip: R hip range is -(L hip range) reversed.
-    assert TRON1_LEG_LOWER == (-0.384, -1.012, -0.873, -0.384, -1.396, -1.361)
-    assert TRON1_LEG_UPPER == (1.396, 1.396, 1.361, 1.396, 1.012, 0.873)
+    ranges = [getattr(TRON1, f"{kind}_range") for kind in LEG_JOINT_KINDS]
+    mirrored = [(lo, hi) for lo, hi in ranges]
+    mirrored += [(ranges[0][0], ranges[0][1]), (-ranges[1][1], -ranges[1][0])]
+    mirrored += [(-ranges[2][1], -ranges[2][0])]
+    assert TRON1_LEG_LOWER == tuple(lo for lo, _ in mirrored)
+    assert TRON1_LEG_UPPER == tuple(hi for _, hi in mirrored)
+    assert (CFG.leg_lower, CFG.leg_upper) == (TRON1_LEG_LOWER, TRON1_LEG_UPPER)
+    expected = [
+        side_range(k, side, getattr(TRON1, f"{k}_range")) for side in SIDES for k in LEG_JOINT_KINDS
+    ]
+    assert mirrored == expected
+
+
+def test_every_row_has_a_weight_field_and_every_other_field_is_a_parameter():
+    fields = {f.name: f for f in dataclasses.fields(RewardConfig)}
+    for name in REWARD_TERMS:
+        assert isinstance(getattr(CFG, name), float), name
+    assert set(fields) == set(REWARD_TERMS) | set(PARAMETER_FIELDS)
+    assert not set(REWARD_TERMS) & set(PARAMETER_FIELDS)
+    for name, row in REWARD_TERMS.items():
+        assert row.name == name and set(row.params) <= set(PARAMETER_FIELDS), name
+    # The compiled pass's columns are the table's order.
+    assert list(SLOT._fields) == list(REWARD_TERMS)
+    assert list(SLOT) == list(range(len(REWARD_TERMS)))
 
 
 @pytest.mark.parametrize(
@@ -143,24 +184,45 @@ def test_total_is_exactly_the_sum_of_weighted_terms(seed):
 )
 @pytest.mark.parametrize("penalty_scale", [1.0, 0.3])
 def test_compiled_rewards_agree_with_the_numpy_reference(config, penalty_scale):
-    from learning.kernels import REWARD_TERM_ORDER
-    from learning.rewards import reference_rewards
-
-    assert REWARD_TERM_ORDER == tuple(REWARD_TERMS)
-    state = random_state(200, 7)
-    state.lifting[:5] = state.lift_active[:5] = True  # every gate open somewhere
-    state.first_contact[:5] = True
-    state.wheel_clearance[:5] = 0.1
-    state.commands[5] = 0.0  # sign(0) of the opposite-velocity terms
-    state.qd[6:12, [3, 7]] *= 30.0  # wheels spinning faster than they move
-    state.wheel_force[12:20, :, 2] = 500.0  # above feet_contact_force_max
+    state = busy_state()
     total, terms = compute_rewards(state, config, penalty_scale)
     ref_total, ref_terms = reference_rewards(state, config, penalty_scale)
+    assert list(terms) == list(ref_terms) == list(REWARD_TERMS)
     np.testing.assert_allclose(total, ref_total, rtol=1e-12, atol=1e-12)
+    np.testing.assert_array_equal(total, sum(terms.values(), np.zeros(state.num_envs)))
     for name in REWARD_TERMS:
         np.testing.assert_allclose(terms[name], ref_terms[name], rtol=1e-13, atol=1e-300)
         if getattr(config, name) != 0:  # not vacuous
             assert np.any(terms[name] != 0), name
+
+
+def _changed_by(name: str, value: object) -> tuple[set[str], set[str]]:
+    """Terms whose (unit-weight) value changes when parameter ``name`` becomes ``value``:
+    through the numpy rows and through the compiled pass."""
+    ones = {row: 1.0 for row in REWARD_TERMS}
+    base = RewardConfig(**ones)
+    other = dataclasses.replace(base, **{name: value})
+    state = busy_state(200, 3)
+    out = []
+    for fn in (reference_rewards, compute_rewards):
+        _, a = fn(state, base)
+        _, b = fn(state, other)
+        out.append({row for row in REWARD_TERMS if not np.array_equal(a[row], b[row])})
+    return out[0], out[1]
+
+
+@pytest.mark.parametrize("name", PARAMETER_FIELDS)
+def test_each_rows_parameters_are_exactly_those_that_change_it(name):
+    current = getattr(CFG, name)
+    if isinstance(current, tuple):  # a joint limit vector: widen every range by 0.1 rad
+        value: object = tuple(v + (0.1 if name == "leg_upper" else -0.1) for v in current)
+    elif current is None:  # nominal_foot_z: a fixed height instead of the derived one
+        value = -0.6
+    else:
+        value = current * (1.5 if name.endswith("_max") else 0.5)  # stays valid
+    declared = {row for row, term in REWARD_TERMS.items() if name in term.params}
+    numpy_changed, compiled_changed = _changed_by(name, value)
+    assert numpy_changed == compiled_changed == declared
 
 
 def test_weights_are_not_scaled_by_dt():
@@ -454,12 +516,19 @@ def test_tracking_sharpness_sets_the_kernel_of_terms_and_potentials():
 
 
 def test_for_robot_is_the_default_for_tron1_and_scales_for_r0():
-    from models.presets import get_robot
-
-    assert RewardConfig.for_robot(get_robot("tron1")) == CFG
+    assert RewardConfig.for_robot(TRON1) == CFG
     r0 = get_robot("r0")  # 65 kg, wheels 0.40 m apart (Tron1: 22.3 kg, 0.297 m)
     config = RewardConfig.for_robot(r0, feet_clearance_max=0.2)
-    assert config.feet_contact_force_max == pytest.approx(CFG.feet_contact_force_max * 65 / 22.263)
+    mass_ratio = r0.total_mass / TRON1.total_mass
+    assert config.feet_contact_force_max == pytest.approx(CFG.feet_contact_force_max * mass_ratio)
+    assert (config.leg_lower, config.leg_upper) == tuple(
+        tuple(
+            side_range(k, side, getattr(r0, f"{k}_range"))[i]
+            for side in SIDES
+            for k in LEG_JOINT_KINDS
+        )
+        for i in (0, 1)
+    )
     assert config.feet_distance_min < 0.40 < config.feet_distance_max  # r0's own stance inside
     assert not CFG.feet_distance_min < 0.40 < CFG.feet_distance_max  # Tron1's band excludes it
     assert config.feet_clearance_max == 0.2  # overrides come last
@@ -467,11 +536,11 @@ def test_for_robot_is_the_default_for_tron1_and_scales_for_r0():
     rim, overload = 0.3, 0.5  # m/s backwards; fraction of F_max above F_max
     for spec, cfg in ((get_robot("tron1"), CFG), (r0, config)):
         cost = cfg.opposite_wheel_vel * rim / spec.wheel_radius
-        assert cost == pytest.approx(CFG.opposite_wheel_vel * rim / 0.127)
+        assert cost == pytest.approx(CFG.opposite_wheel_vel * rim / TRON1.wheel_radius)
         cost = cfg.feet_contact_forces * overload * cfg.feet_contact_force_max
         assert cost == pytest.approx(
             CFG.feet_contact_forces * overload * CFG.feet_contact_force_max
         )
-    lower = get_robot("tron1", hip_range=(-0.5, 1.0))
+    lower = get_robot("tron1", hip_range=(-0.5, 1.0))  # a changed preset moves the limits
     assert RewardConfig.for_robot(lower).leg_lower[1] == -0.5
     assert RewardConfig.for_robot(lower).leg_upper[4] == 0.5  # the right hip mirrored
