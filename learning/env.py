@@ -1,16 +1,22 @@
 """``ClimbEnv``: a batch of MuJoCo simulations of one robot climbing per-env staircases.
 
-One policy step (``step(actions)``), all whole-batch numpy on live views, no per-env loop:
+One policy step (``step(actions)``), in legged_gym's phases, all whole-batch numpy on live
+views, no per-env loop:
 
-1. fused action ``a = k_fb a_pi + k_ff a_ff``: ``a_ff`` is the instruction's PD-target offset
-   at each lifted leg's ``lift_time`` (hip and knee only), in action units (/ leg scale);
-2. ``decimation`` physics steps in one call (:mod:`mujoco.batch`, C threads, GIL released),
-   the PD law inside MuJoCo at every step as position / velocity servos,
+1. ``_apply_actions``: the fused action ``a = k_fb a_pi + k_ff a_ff`` (``a_ff`` is the
+   instruction's PD-target offset at each lifted leg's ``lift_time``, hip and knee only, in
+   action units, / leg scale), this step's pushes and restitution gate, the PD targets;
+2. ``_simulate``: ``decimation`` physics steps in one call (:mod:`mujoco.batch`, C threads, GIL
+   released), the PD law inside MuJoCo at every step as position / velocity servos,
    ``tau_leg = kp (q_default + s_leg a - q) - kd qd``, ``tau_wheel = kd_w (s_wheel a - qd)``,
    clamped to the torque limits, with per-env randomised gains and latency;
-3. the state (:class:`learning.env_state.EnvState`), the contact trigger's update from the
-   wheels' xy contact forces, rewards (:mod:`learning.rewards`), terminations;
-4. resets of finished envs (curriculum, commands, spawn) and the observations (Table I).
+3. ``_post_physics_step``: the state (:class:`learning.env_state.EnvState`) and the contact
+   trigger's update from the wheels' xy contact forces, then ``_terminations``, ``_rewards``
+   (:mod:`learning.rewards`), ``_reset_finished`` (curriculum, commands, spawn) and the
+   observations (Table I).
+
+Rewards left unset in the config are the robot's (:func:`config_for_robot`); the instructions
+last as long as a lift (:func:`lift_duration`), which the env checks.
 
 Terrain: :class:`learning.terrain_batch.BatchTerrain`, a handful of box geoms per sim re-placed
 per simulation (stairs, slope, discrete obstacles or flat, on a curriculum of levels), with
@@ -19,6 +25,7 @@ analytic heights for the height scan, wheel clearance and base height.
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any
 
 import mujoco
@@ -46,6 +53,7 @@ from learning.observations import (
     scan_points,
 )
 from learning.randomization import DomainRandomizer
+from learning.rewards import RewardConfig
 from learning.terrain_batch import STAIRS, BatchTerrain
 from models import names
 from models.errors import InvalidValueError
@@ -90,20 +98,13 @@ class ClimbEnv:
                 ``config.use_instruction``.
         """
         self.spec = spec
-        self.config = cfg = config or EnvConfig()
+        self.config = cfg = config_for_robot(spec, config or EnvConfig())
         # The x offsets of the terrain columns the airborne restitution gate reads (0 among them).
         half = int(np.ceil((spec.wheel_radius + AIRBORNE_SCAN_REACH) / AIRBORNE_SCAN_STEP))
         self._airborne_offsets = AIRBORNE_SCAN_STEP * np.arange(-half, half + 1)
         self.num_envs = n = cfg.num_envs
         self.actor_layout, self.critic_layout = ACTOR_LAYOUT, CRITIC_LAYOUT
-        if cfg.use_instruction and not instructions:
-            raise InvalidValueError(
-                "instructions",
-                None,
-                '{"L": Instruction, "R": Instruction}',
-                "pass instructions or set use_instruction=False",
-            )
-        self.instructions = instructions or {}
+        self.instructions = _checked_instructions(cfg, instructions)
         terrain = cfg.terrain
         self.terrain = BatchTerrain(terrain, n)
         xml = build_mjcf(
@@ -135,8 +136,8 @@ class ClimbEnv:
             ContactTrigger(n, cfg.trigger) if cfg.use_trigger else PeriodicSchedule(n, cfg.periodic)
         )
         self.k_ff = 1.0
+        assert cfg.rewards is not None  # config_for_robot filled it
         self.reward_config = cfg.rewards.stage2() if cfg.stage2 else cfg.rewards
-        self.penalty_scale = cfg.penalty_scale
         self.terrain.level[:] = np.minimum(
             self.rng.integers(0, terrain.max_init_level + 1, n), terrain.num_levels - 1
         )
@@ -173,6 +174,10 @@ class ClimbEnv:
         )
         self._body_sensor = np.array(
             [m.sensor(names.body_contact_sensor(b)).adr[0] for b in names.PENALISED_BODIES]
+        )
+        #: Columns of ``state.penalised_contact`` whose contact ends an episode.
+        self._termination_contacts = np.array(
+            [names.PENALISED_BODIES.index(b) for b in names.TERMINATION_BODIES]
         )
         self.terrain.bind(m, b)
         self.gainprm = b.expand("actuator_gainprm")
@@ -282,12 +287,6 @@ class ClimbEnv:
         """Feedforward gain k_ff of the fused action (annealed by the runner)."""
         self.k_ff = float(value)
 
-    def set_penalty_scale(self, value: float) -> None:
-        """Factor on the penalty terms (a penalty curriculum, raised by the trainer)."""
-        if not 0 <= value <= 1:
-            raise InvalidValueError("penalty_scale", value, "in [0, 1]")
-        self.penalty_scale = float(value)
-
     def feedforward(self) -> np.ndarray:
         """a_ff (N, 8) in action units from the trigger's current lifts."""
         a_ff = np.zeros((self.num_envs, 8))
@@ -321,19 +320,31 @@ class ClimbEnv:
     def step(
         self, actions: np.ndarray
     ) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray, dict[str, Any]]:
-        """Advance one policy step.
+        """Advance one policy step: actions, ``decimation`` physics steps, then the step's state.
+
+        The phases in legged_gym's order: :meth:`_apply_actions`, :meth:`_simulate`, then
+        :meth:`_post_physics_step` (state and trigger, terminations, rewards, resets,
+        observations).
 
         Args:
             actions: Policy actions (N, 8).
 
         Returns:
-            observations ``{"policy": (N, 31), "critic": (N, 120)}``, reward (N,), done (N,)
+            observations ``{"policy": (N, 31), "critic": (N, 117)}``, reward (N,), done (N,)
             bool, and info with ``time_outs`` (N,) bool, ``reward_terms`` {name: (N,)},
             ``nonfinite_resets`` (total so far), ``stairs_episodes`` (stairs episodes that
             ended this step, those of them that passed the top; auto-reset only).
         """
-        from learning.rewards import UNCLIPPED_TERMS, compute_rewards
+        target = self._apply_actions(actions)
+        avg_force = self._simulate()
+        return self._post_physics_step(target, avg_force)
 
+    def _apply_actions(self, actions: np.ndarray) -> np.ndarray:
+        """Fuse the action, keep its history, randomise this step, write the PD targets.
+
+        Returns:
+            The joint targets (N, 8): leg angles [rad], wheel speeds [rad/s].
+        """
         cfg, s = self.config, self.state
         a_pi = np.clip(np.asarray(actions, dtype=float), -cfg.action_clip, cfg.action_clip)
         self._a_ff = self.feedforward()
@@ -342,7 +353,6 @@ class ClimbEnv:
         s.last_last_actions[:] = s.last_actions
         s.last_actions[:] = s.actions
         s.actions[:] = a
-        qd_before = self.qvel[:, self._jv].copy()
         dr = self.randomizer
         dr.push(self.episode_step, cfg.dt)
         if dr.config.on("restitution") and dr.config.bounce_threshold is not None:
@@ -353,6 +363,17 @@ class ClimbEnv:
         self.ctrl[:, self._act] = np.where(
             self._is_wheel, target - self._default_q, target + dr.default_offset
         )
+        return target
+
+    def _simulate(self) -> np.ndarray:
+        """``decimation`` physics steps; fills the torques and accelerations of the state.
+
+        Returns:
+            The wheels' contact forces (N, 2, 3) [N] the critic reads: the mean over the
+            physics steps (``average_contact_forces``) or the last step's.
+        """
+        cfg, s = self.config, self.state
+        qd_before = self.qvel[:, self._jv].copy()
         if cfg.average_contact_forces:
             # One call per physics step so the wheel forces of every substep can be averaged
             # (Table I's "avg contact forces"); each reading is that substep's mj_forward.
@@ -366,51 +387,75 @@ class ClimbEnv:
             avg_force = self._wheel_forces()  # the last physics step's
         s.tau[:] = self.actuator_force[:, self._act]
         s.qdd[:] = (self.qvel[:, self._jv] - qd_before) / cfg.dt
+        return avg_force
+
+    def _post_physics_step(
+        self, target: np.ndarray, avg_force: np.ndarray
+    ) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray, dict[str, Any]]:
+        """The step's state and trigger, terminations, rewards, resets and observations."""
+        s = self.state
         s.leg_targets[:] = target[:, LEG_INDEX]
         self.episode_step += 1
         finite = np.all(np.isfinite(self.qpos), axis=1) & np.all(np.isfinite(self.qvel), axis=1)
         self._read_state(avg_force)
         force_xy = self.obstacle_force_xy()
         self.trigger.step(np.where(finite[:, None], force_xy, 0.0), self._practice_lifts())
+        done, time_out = self._terminations(finite)
+        reward, terms = self._rewards()
+        reward = np.where(finite, reward, 0.0)
+        self.nonfinite_resets += int((~finite).sum())
+        stairs_episodes = self._reset_finished(done, finite)
+        info = {
+            "time_outs": time_out,
+            "reward_terms": terms,
+            "nonfinite_resets": self.nonfinite_resets,
+            "stairs_episodes": stairs_episodes,
+        }
+        return self.observations(avg_force), reward, done, info
+
+    def _rewards(self) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        """The step's reward and its logged terms (which sum to it), per policy step.
+
+        Per-step rewards are weight x term x dt (legged_gym's convention, which the paper's
+        coefficients come from), so episode returns do not depend on the control rate.
+        """
+        from learning.rewards import UNCLIPPED_TERMS, compute_rewards
+
+        cfg, s = self.config, self.state
         s.potential_prev[:] = s.potential
         s.potential[:] = self.reward_config.potentials(s)
-        reward, terms = compute_rewards(s, self.reward_config, self.penalty_scale)
-        # Per-step rewards are weight x term x dt (legged_gym's convention, which the paper's
-        # coefficients come from), so episode returns do not depend on the control rate.
+        reward, terms = compute_rewards(s, self.reward_config, cfg.penalty_scale)
         reward = reward * cfg.dt
         terms = {name: value * cfg.dt for name, value in terms.items()}
         if cfg.only_positive_rewards:
             # legged_gym's only_positive_rewards: while penalties outweigh the task terms,
             # ending an episode early would pay; the lift to 0 is logged as its own term. The
-            # potential-based terms stay outside the clip (rewards.SHAPING_TERMS): clipped,
-            # their negative half was cut off and shaking paid (measured: the clip added
-            # +39/s against ~2/s of tracking for a policy whose pitch rate swung +-5 rad/s).
-            # So does landing_speed (rewards.UNCLIPPED_TERMS), charged in full.
+            # potential-based terms and landing_speed stay outside the clip
+            # (rewards.UNCLIPPED_TERMS, see EnvConfig.only_positive_rewards).
             unclipped = sum(terms[name] for name in UNCLIPPED_TERMS)
             terms["clip_to_positive"] = np.maximum(0.0, unclipped - reward)
             reward = reward + terms["clip_to_positive"]
+        # The feet-air-time term has read the finished air phases; touching wheels restart.
         s.air_time[s.wheel_contact] = 0.0
-        done, time_out = self._terminations(finite)
-        reward = np.where(finite, reward, 0.0)
-        self.nonfinite_resets += int((~finite).sum())
+        return reward, terms
+
+    def _reset_finished(self, done: np.ndarray, finite: np.ndarray) -> tuple[int, int]:
+        """Curriculum and reset of the finished envs (``auto_reset``).
+
+        Returns:
+            The stairs episodes that ended, and those of them that passed the top.
+        """
+        cfg = self.config
         ids = np.flatnonzero(done)
-        stairs_finished = stairs_passed = 0
-        if ids.size and cfg.auto_reset:
-            ok = ids[finite[ids]]
-            on_stairs = self.terrain.kind[ok] == STAIRS
-            passed = self.terrain.update_levels(
-                ok, self.qpos[ok, 0], self.qpos[ok, 1], cfg.terrain.promote_margin, self.rng
-            )
-            stairs_finished, stairs_passed = int(on_stairs.sum()), int((passed & on_stairs).sum())
-            self._reset_envs(ids)
-        obs = self.observations(avg_force)
-        info = {
-            "time_outs": time_out,
-            "reward_terms": terms,
-            "nonfinite_resets": self.nonfinite_resets,
-            "stairs_episodes": (stairs_finished, stairs_passed),
-        }
-        return obs, reward, done, info
+        if not (ids.size and cfg.auto_reset):
+            return 0, 0
+        ok = ids[finite[ids]]
+        on_stairs = self.terrain.kind[ok] == STAIRS
+        passed = self.terrain.update_levels(
+            ok, self.qpos[ok, 0], self.qpos[ok, 1], cfg.terrain.promote_margin, self.rng
+        )
+        self._reset_envs(ids)
+        return int(on_stairs.sum()), int((passed & on_stairs).sum())
 
     def obstacle_force_xy(self) -> np.ndarray:
         """Horizontal part of each wheel's normal contact forces (N, 2) [N], the trigger's input.
@@ -595,8 +640,8 @@ class ClimbEnv:
         tilted = s.projected_gravity[:, 2] > cfg.tilt_termination
         self.tilt_steps = np.where(tilted, self.tilt_steps + 1, 0)
         fell = self.tilt_steps * cfg.dt >= cfg.tilt_time
-        # Base and abad bodies (LimX's termination contacts): sensors 0, 1, 4.
-        hard = s.penalised_contact[:, [0, 1, 4]].max(axis=1) > cfg.contact_termination
+        contact = s.penalised_contact[:, self._termination_contacts]
+        hard = contact.max(axis=1) > cfg.contact_termination
         low = s.base_height < cfg.min_base_height
         time_out = self.episode_step >= cfg.max_episode_steps
         done = fell | hard | low | time_out | ~finite
@@ -624,6 +669,54 @@ class ClimbEnv:
         self.batch.step(nstep=self.config.decimation, stage=mujoco.mjtStage.mjSTAGE_VEL)
 
 
+def config_for_robot(spec: RobotSpec, config: EnvConfig) -> EnvConfig:
+    """``config`` with the robot's rewards (:meth:`RewardConfig.for_robot`) where it has none.
+
+    ``EnvConfig.rewards`` left at ``None`` means the robot's; a config that gives rewards (a
+    user's, or a saved run's recorded values) keeps them as given.
+    """
+    if config.rewards is not None:
+        return config
+    return dataclasses.replace(config, rewards=RewardConfig.for_robot(spec))
+
+
+def lift_duration(config: EnvConfig) -> float:
+    """How long one lift lasts [s]: the trigger's, or the periodic schedule's without trigger."""
+    schedule = config.trigger if config.use_trigger else config.periodic
+    return schedule.lift_duration
+
+
+def _checked_instructions(
+    config: EnvConfig, instructions: dict[str, Instruction] | None
+) -> dict[str, Instruction]:
+    """The instructions an env of ``config`` plays: both legs, as long as a lift.
+
+    Raises:
+        InvalidValueError: ``config.use_instruction`` and a leg has none, or an instruction
+            lasts another number of policy steps than the lift that plays it.
+    """
+    if not config.use_instruction:
+        return instructions or {}
+    if not instructions or set(instructions) != set(names.SIDES):
+        raise InvalidValueError(
+            "instructions",
+            None if not instructions else sorted(instructions),
+            '{"L": Instruction, "R": Instruction}',
+            "pass instructions or set use_instruction=False",
+        )
+    lift, dt = lift_duration(config), config.dt
+    field = "trigger.lift_duration" if config.use_trigger else "periodic.lift_duration"
+    for side, instruction in instructions.items():
+        if round(instruction.duration / dt) != round(lift / dt):
+            raise InvalidValueError(
+                f"instructions[{side!r}].duration",
+                instruction.duration,
+                f"the lift's {lift:g} s ({field}), to a policy step of {dt:g} s",
+                f"plan the instruction for {lift:g} s or set {field}={instruction.duration:g}",
+            )
+    return instructions
+
+
 def make_env(
     spec: RobotSpec,
     config: EnvConfig | None = None,
@@ -644,8 +737,8 @@ def build_instructions(
     """The instructions of both legs an env of ``config`` plays.
 
     ``"optimized"`` is planned for ``design_step_height`` at the commands' mean speed;
-    ``"cosine"`` is the paper's; an ``Instruction`` for one leg is mirrored onto the other by the
-    legs' lift signs.
+    ``"cosine"`` is the paper's; both last one lift (:func:`lift_duration`). An ``Instruction``
+    for one leg is mirrored onto the other by the legs' lift signs.
 
     Raises:
         InvalidValueError: ``instruction`` is none of those.
@@ -655,18 +748,25 @@ def build_instructions(
     from models.leg import leg_from_spec
 
     speed = float(np.mean(config.commands.vx))
+    duration = lift_duration(config)
     instructions: dict[str, Instruction] = {}
     for side in names.SIDES:
         if instruction == "cosine":
             leg = leg_from_spec(spec, side)
             instructions[side] = cosine_instruction(
-                leg, step_height=design_step_height, speed=speed, robot=spec.name, side=side
+                leg,
+                step_height=design_step_height,
+                speed=speed,
+                period=duration,
+                robot=spec.name,
+                side=side,
             )
         elif instruction == "optimized":
             planner = LiftPlanner.for_robot(spec, side)
-            result = planner.solve(LiftProblem(design_step_height, speed=speed))
+            problem = LiftProblem(design_step_height, speed=speed, duration=duration)
+            result = planner.solve(problem)
             if not result.success:
-                result = planner.solve(LiftProblem(design_step_height, speed=speed), warm=False)
+                result = planner.solve(problem, warm=False)
             instructions[side] = result.instruction
         elif isinstance(instruction, Instruction):
             instructions[side] = _for_side(instruction, spec, side)
@@ -677,8 +777,6 @@ def build_instructions(
 
 def _for_side(instruction: Instruction, spec: RobotSpec, side: str) -> Instruction:
     """The same lift on ``side``: offsets scaled by the ratio of the legs' lift signs."""
-    import dataclasses
-
     from models.leg import leg_from_spec
 
     if instruction.leg == side:

@@ -7,8 +7,11 @@ rest are stated choices.
 from __future__ import annotations
 
 import dataclasses
+import math
+import types
+import typing
 from dataclasses import dataclass, field
-from typing import Any, TypeVar, get_type_hints
+from typing import Any, ClassVar, TypeVar, get_type_hints
 
 from controllers.contact_trigger import PeriodicConfig, TriggerConfig
 from learning.randomization import RandomizationConfig
@@ -32,8 +35,7 @@ class CommandConfig:
             or None for a fixed yaw-rate command. legged_gym's ``heading_command``: every step
             the yaw-rate command is ``heading_gain * wrap(heading - yaw)`` clipped to
             ``yaw_rate``. A fixed zero yaw rate in the base frame lets a policy turn around and
-            drive "forward" away from the stairs at no cost (measured: |yaw rate| 0.5 rad/s,
-            most envs ending behind their spawn).
+            drive "forward" away from the stairs at no cost.
         heading_gain: [1/s].
     """
 
@@ -57,8 +59,11 @@ class EnvConfig:
         k_fb: Policy gain in a = k_fb a_pi + k_ff a_ff (paper: constant).
         use_instruction: Add the instruction (False: the paper's "w/o feedforward").
         use_trigger: Lift on contact (False: periodic lifting, the "w/o contact-trigger").
-        trigger: Contact-trigger settings (paper: 30 N, 3 frames).
-        periodic: Schedule used when ``use_trigger`` is False.
+        trigger: Contact-trigger settings (paper: 30 N, 3 frames); its ``dt`` must be the
+            policy step ``sim_dt x decimation``, and its ``lift_duration`` is how long the
+            instruction plays (``ClimbEnv`` refuses instructions of another duration).
+        periodic: Schedule used when ``use_trigger`` is False (``dt`` and ``lift_duration`` as
+            ``trigger``'s).
         terrain: Terrain kinds, geometry and curriculum.
         commands: Velocity commands.
         randomization: Domain randomisation, every row of the paper's Table III with on/off.
@@ -73,12 +78,14 @@ class EnvConfig:
         auto_reset: Reset finished envs inside ``step`` (False: the caller resets them, as a
             Gymnasium env does).
         stage2: The paper's Stage II: adds the "same foot x position" reward (-2.0).
-        rewards: Reward weights and formula parameters (default: the paper's Table II).
+        rewards: Reward weights and formula parameters; ``None`` (the default): the paper's
+            Table II fitted to the env's robot (``RewardConfig.for_robot``, which the env fills
+            in). A config that gives them keeps them as given.
         average_contact_forces: The critic's wheel contact forces are the mean over the
-            policy step's physics steps (paper, Table I "avg contact forces"; one physics call
-            per substep). Off by default: measured with ``ctbc bench env --envs 256`` on the
-            2-core machine, the four calls cut the env from 17.8k to 14.0k env steps/s (ratio
-            0.50 vs 0.73); the critic then reads the last physics step's forces.
+            policy step's physics steps (paper, Table I "avg contact forces"). Off by default:
+            it takes one physics call per substep instead of one per policy step, which costs
+            env throughput (``ctbc bench env`` measures it); the critic then reads the last
+            physics step's forces.
         instruction_release: Time over which a finished lift's last instruction offset is
             released linearly to 0 [s], within the trigger's ``refractory``. 0 (the default,
             and the paper's cosine, which ends at 0 anyway): the offset ends with the lift. An
@@ -90,23 +97,20 @@ class EnvConfig:
             each policy step, an env with no lift under way (and an armed trigger) starts a
             lift of a random leg with probability ``practice_lift_rate * dt``, as if that wheel
             were in stable contact (``ContactTrigger.step``'s ``forced``; the other leg follows
-            by the trigger's rules). On open ground the policy then learns to drive on one
-            wheel while the instruction lifts the other, the skill a riser calls for; without
-            it, measured with the flat-ground policy of ``checkpoints/tron1-y-s0``, every lift
-            made the robot fall (20/20 robots roll over 2 cm steps with the instruction off,
-            0-10/20 with it on). 0 disables; never active in evaluation protocols.
-        penalty_scale: Initial factor on the penalty terms (1: the paper's weights); a trainer
-            may raise it over iterations with ``ClimbEnv.set_penalty_scale``.
+            by the trigger's rules). On open ground the policy then practises driving on one
+            wheel while the instruction lifts the other, the skill a riser calls for, before
+            it meets risers (docs/EXPERIMENTS.md has the runs that motivated it). 0 disables;
+            never active in evaluation protocols.
+        penalty_scale: Factor on the penalty terms (the negative weights; 1: the paper's).
         only_positive_rewards: Clip each step's total reward at 0 (legged_gym's default, in
             LimX's config too): with the paper's penalties outweighing the tracking terms early
             in training, a falling robot would otherwise earn more than a standing one. The
             clip is logged as the reward term ``clip_to_positive``. The potential-based
             terms (``learning.rewards.SHAPING_TERMS``) are added after the clip: clipped with
-            the rest, their negative steps were cut off and a shaking base earned +39/s
-            against ~2/s of tracking (measured on the session-2 policies, which vibrated
-            at 12.5 Hz with pitch rates of +-5 rad/s). So is ``landing_speed`` (ours, off by
-            default; ``learning.rewards.UNCLIPPED_TERMS``), so a hard landing costs more than
-            a soft one.
+            the rest, their negative steps would be cut off and their positive ones kept, so a
+            base that shakes would earn the rectified differences. So is ``landing_speed``
+            (ours, off by default; ``learning.rewards.UNCLIPPED_TERMS``), so a hard landing
+            costs more than a soft one.
     """
 
     num_envs: int = 256
@@ -132,11 +136,16 @@ class EnvConfig:
     auto_reset: bool = True
     only_positive_rewards: bool = True
     stage2: bool = False
-    rewards: RewardConfig = field(default_factory=RewardConfig)
+    rewards: RewardConfig | None = None
     penalty_scale: float = 1.0
     average_contact_forces: bool = False
     practice_lift_rate: float = 0.0
     instruction_release: float = 0.0
+
+    #: What a saved config without a field meant before the field existed
+    #: (:func:`dataclass_from_dict`): runs recorded before ``rewards`` was saved used the
+    #: default ``RewardConfig()``.
+    LEGACY_DEFAULTS: ClassVar[dict[str, Any]] = {"rewards": RewardConfig()}
 
     def __post_init__(self) -> None:
         if self.num_envs < 1:
@@ -145,6 +154,17 @@ class EnvConfig:
             raise InvalidValueError("decimation", self.decimation, ">= 1")
         if not self.sim_dt > 0:
             raise InvalidValueError("sim_dt", self.sim_dt, "> 0 s")
+        for name in ("trigger", "periodic"):
+            # The lift schedules count policy steps of their own dt: another dt than the env's
+            # would rescale every trigger timing (window, delays, lift and refractory times).
+            schedule_dt = getattr(self, name).dt
+            if not math.isclose(schedule_dt, self.dt, rel_tol=1e-9):
+                raise InvalidValueError(
+                    f"{name}.dt",
+                    schedule_dt,
+                    f"the policy step sim_dt x decimation = {self.dt:g} s",
+                    f"set {name}.dt={self.dt:g} with decimation and sim_dt",
+                )
         if not 0 <= self.instruction_release <= self.trigger.refractory:
             raise InvalidValueError(
                 "instruction_release",
@@ -186,13 +206,22 @@ def dataclass_from_dict(cls: type[_T], data: dict[str, Any]) -> _T:
             if f.name in legacy:
                 values[f.name] = legacy[f.name]
             continue
-        value, hint = data[f.name], hints[f.name]
+        value, hint = data[f.name], _dataclass_hint(hints[f.name])
         if dataclasses.is_dataclass(hint) and isinstance(value, dict):
             value = dataclass_from_dict(hint, value)  # type: ignore[arg-type]
         elif isinstance(value, list):
             value = tuple(tuple(v) if isinstance(v, list) else v for v in value)
         values[f.name] = value
     return cls(**values)
+
+
+def _dataclass_hint(hint: Any) -> Any:
+    """The dataclass of an optional dataclass field (``RewardConfig | None``), else ``hint``."""
+    if typing.get_origin(hint) in (typing.Union, types.UnionType):
+        classes = [a for a in typing.get_args(hint) if dataclasses.is_dataclass(a)]
+        if len(classes) == 1:
+            return classes[0]
+    return hint
 
 
 def env_config_from_dict(data: dict[str, Any]) -> EnvConfig:
@@ -239,6 +268,10 @@ def override_config(config: _T, assignments: list[str] | tuple[str, ...], flag: 
         keys = path.split(".")
         for depth, key in enumerate(keys):
             if not isinstance(node, dict) or key not in node:
+                if node is None and depth:  # an optional sub-config left unset
+                    unset = prefix + ".".join(keys[:depth])
+                    fix = f"set {unset} first (EnvConfig.rewards: RewardConfig.for_robot(spec))"
+                    raise InvalidValueError(flag, prefix + path, f"a set {unset}", fix)
                 if not isinstance(node, dict):
                     raise InvalidValueError(flag, prefix + path, "a path with no sub-fields there")
                 close = difflib.get_close_matches(key, sorted(node), n=3)

@@ -13,11 +13,15 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from models.names import JOINT_NAMES, LEG_JOINT_NAMES, SIDES, WHEEL_JOINT_NAMES, joint_name
+
 #: Indices of the 6 leg joints and the 2 wheels in the 8-joint order.
-LEG_INDEX = np.array([0, 1, 2, 4, 5, 6])
-WHEEL_INDEX = np.array([3, 7])
+LEG_INDEX = np.array([JOINT_NAMES.index(j) for j in LEG_JOINT_NAMES])
+WHEEL_INDEX = np.array([JOINT_NAMES.index(j) for j in WHEEL_JOINT_NAMES])
 #: Indices of hip and knee pitch of (L, R) in the 8-joint order, shape (2, 2): [side, (hip, knee)].
-HIP_KNEE_INDEX = np.array([[1, 2], [5, 6]])
+HIP_KNEE_INDEX = np.array(
+    [[JOINT_NAMES.index(joint_name(kind, side)) for kind in ("hip", "knee")] for side in SIDES]
+)
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:

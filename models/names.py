@@ -89,6 +89,10 @@ PENALISED_BODIES: tuple[str, ...] = (
 )
 
 
+#: Penalised bodies whose contact ends an episode (LimX: the base and the abad links).
+TERMINATION_BODIES: tuple[str, ...] = (BASE_LINK, *(link_name("abad", side) for side in SIDES))
+
+
 def body_contact_sensor(body: str) -> str:
     """Name of the net contact-force sensor of a penalised body (3 values, world frame) [N]."""
     return sensor_name("contact_force", body)

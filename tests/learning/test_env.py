@@ -602,3 +602,65 @@ def test_compiled_airborne_approach_equals_the_numpy_reference() -> None:
     )
     np.testing.assert_allclose(compiled, reference, rtol=1e-12, atol=1e-12)
     assert np.count_nonzero(compiled) > n / 2
+
+
+def test_an_env_without_rewards_gets_its_robots_and_keeps_given_ones() -> None:
+    import gymnasium
+
+    import learning  # noqa: F401 - registers the id
+    from learning.rewards import RewardConfig
+
+    r0 = get_robot("r0")
+    fitted = RewardConfig.for_robot(r0)
+    assert fitted.feet_contact_force_max > 2 * RewardConfig().feet_contact_force_max  # 65 kg
+    config = EnvConfig(num_envs=1, use_instruction=False)
+    assert config.rewards is None
+    env = ClimbEnv(r0, config)
+    assert env.reward_config == fitted and env.config.rewards == fitted  # recorded as run
+    given = RewardConfig(base_height=-3.0)  # a user's (or a saved run's) values stay
+    kept = ClimbEnv(r0, dataclasses.replace(config, rewards=given))
+    assert kept.reward_config == given
+    staged = ClimbEnv(r0, dataclasses.replace(config, stage2=True))
+    assert staged.reward_config == fitted.stage2()
+    gym_env = gymnasium.make("ctbc/Tron1Climb-v0", instruction="cosine", robot="r0")
+    rewards = gym_env.unwrapped._env.reward_config  # type: ignore[attr-defined]
+    assert rewards.feet_contact_force_max == pytest.approx(fitted.feet_contact_force_max)
+
+
+def test_only_the_base_and_abad_contacts_terminate() -> None:
+    from models import names
+
+    env = ClimbEnv(SPEC, EnvConfig(num_envs=len(names.PENALISED_BODIES), use_instruction=False))
+    env.reset()
+    force = np.zeros((env.num_envs, len(names.PENALISED_BODIES)))
+    np.fill_diagonal(force, 2 * env.config.contact_termination)  # env k: body k pushed
+    env.state.penalised_contact[:] = force
+    env.state.base_height[:] = 1.0
+    done, _ = env._terminations(np.ones(env.num_envs, dtype=bool))
+    ends = {b for b, d in zip(names.PENALISED_BODIES, done, strict=True) if d}
+    assert ends == set(names.TERMINATION_BODIES) == {"base_Link", "abad_L_Link", "abad_R_Link"}
+
+
+def test_an_instruction_of_another_length_than_the_lift_is_refused() -> None:
+    from controllers.instruction_builders import cosine_instruction
+    from models.errors import InvalidValueError
+    from models.leg import leg_from_spec
+
+    short = {
+        side: cosine_instruction(leg_from_spec(SPEC, side), step_height=0.1, period=0.5, side=side)
+        for side in ("L", "R")
+    }
+    config = EnvConfig(num_envs=1)
+    with pytest.raises(InvalidValueError, match=r"trigger\.lift_duration") as error:
+        ClimbEnv(SPEC, config, short)
+    assert error.value.value == pytest.approx(0.5)
+    matched = dataclasses.replace(config, trigger=TriggerConfig(lift_duration=0.5))
+    assert ClimbEnv(SPEC, matched, short).instructions == short
+    periodic = dataclasses.replace(config, use_trigger=False)
+    with pytest.raises(InvalidValueError, match=r"periodic\.lift_duration"):
+        ClimbEnv(SPEC, periodic, short)
+    with pytest.raises(InvalidValueError, match="instructions"):
+        ClimbEnv(SPEC, config, {"L": short["L"]})
+    # make_env plans its instructions for the lift it plays them in.
+    built = make_env(SPEC, matched, "cosine")
+    assert all(i.duration == pytest.approx(0.5) for i in built.instructions.values())

@@ -33,7 +33,34 @@ def test_env_config_round_trips_through_json_with_nested_configs():
 
 def test_missing_keys_keep_defaults_and_unknown_keys_are_ignored():
     config = env_config_from_dict({"num_envs": 5, "no_such_field": 1})
-    assert config == EnvConfig(num_envs=5)
+    # A record without rewards ran with the then-default RewardConfig(), and keeps it.
+    assert config == EnvConfig(num_envs=5, rewards=RewardConfig())
+
+
+def test_recorded_rewards_load_as_recorded_and_unset_ones_stay_unset():
+    recorded = RewardConfig(feet_contact_force_max=642.3, base_height=-3.0)
+    data = json.loads(json.dumps(dataclasses.asdict(EnvConfig(rewards=recorded))))
+    assert env_config_from_dict(data).rewards == recorded
+    unset = json.loads(json.dumps(dataclasses.asdict(EnvConfig())))
+    assert unset["rewards"] is None and env_config_from_dict(unset).rewards is None
+
+
+@pytest.mark.parametrize("name", ["trigger", "periodic"])
+def test_a_lift_schedule_on_another_step_than_the_env_is_refused(name):
+    from controllers.contact_trigger import PeriodicConfig
+
+    # decimation=2 halves the policy step; a schedule left at 0.02 s would halve every timing.
+    schedules = {"trigger": TriggerConfig(dt=0.01), "periodic": PeriodicConfig(dt=0.01)}
+    schedules.pop(name)
+    with pytest.raises(InvalidValueError, match=rf"{name}\.dt") as error:
+        EnvConfig(decimation=2, **schedules)
+    assert error.value.value == 0.02
+    both = EnvConfig(decimation=2, trigger=TriggerConfig(dt=0.01), periodic=PeriodicConfig(dt=0.01))
+    assert both.dt == both.trigger.dt == both.periodic.dt == 0.01
+    overridden = override_env_config(
+        EnvConfig(), ["decimation=2", "trigger.dt=0.01", "periodic.dt=0.01"]
+    )
+    assert overridden == both
 
 
 def test_penalty_scale_out_of_range_names_the_field():
@@ -43,12 +70,15 @@ def test_penalty_scale_out_of_range_names_the_field():
 
 def test_dotted_overrides_reach_nested_fields_and_name_the_valid_ones():
     config = override_env_config(
-        EnvConfig(),
+        EnvConfig(rewards=RewardConfig()),
         ["commands.vx=0.3,0.6", "terrain.easiest=0.05,0.5", "rewards.base_height=-5", "k_fb=0.5"],
     )
     assert config.commands.vx == (0.3, 0.6) and config.terrain.easiest == (0.05, 0.5)
-    assert config.rewards.base_height == -5 and config.k_fb == 0.5
-    assert config.trigger == EnvConfig().trigger
+    assert config.rewards is not None and config.rewards.base_height == -5
+    assert config.k_fb == 0.5 and config.trigger == EnvConfig().trigger
+    # Unset rewards are the robot's, which the config does not know: say what to set.
+    with pytest.raises(InvalidValueError, match="set rewards first"):
+        override_env_config(EnvConfig(), ["rewards.base_height=-5"])
     with pytest.raises(InvalidValueError, match="heading_gain"):
         override_env_config(EnvConfig(), ["commands.vz=1"])
     with pytest.raises(InvalidValueError, match="comma-separated numbers"):

@@ -66,11 +66,14 @@ RTOL, ATOL_OBS, ATOL_REWARD = 1e-6, 1e-6, 1e-9
 
 def _config(case: str) -> Any:
     from learning.env_config import EnvConfig, override_env_config
+    from learning.rewards import RewardConfig
+    from models.presets import get_robot
 
-    config = EnvConfig(num_envs=NUM_ENVS)
-    if case == "stairs":
-        config = override_env_config(config, STAIRS_OVERRIDES)
-    return config
+    if case == "default":
+        return EnvConfig(num_envs=NUM_ENVS)
+    # As a recipe builds it: the robot's rewards, then the stage's overrides.
+    config = EnvConfig(num_envs=NUM_ENVS, rewards=RewardConfig.for_robot(get_robot("tron1")))
+    return override_env_config(config, STAIRS_OVERRIDES)
 
 
 class _Recorder:
@@ -148,6 +151,7 @@ def rollout(
     out: dict[str, Any] = {k: np.array(v) for k, v in records.items()}
     out["term_names"] = names
     out["nonfinite_resets"] = env.nonfinite_resets
+    out["config"] = dataclasses.asdict(env.config)  # as the env resolved it
     return out
 
 
@@ -174,7 +178,7 @@ def generate(path: Path = FIXTURE) -> None:
             "term_names": trace["term_names"],
             "nonfinite_resets": trace["nonfinite_resets"],
             "shapes": {k: list(trace[k].shape) for k in ("done", "time_out", "lifting", "started")},
-            "config": dataclasses.asdict(_config(case)),
+            "config": trace["config"],
         }
     arrays["meta"] = np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -231,16 +235,17 @@ def test_env_reproduces_the_golden_trace(case: str, golden) -> None:
 
     meta, arrays = golden
     info = meta["cases"][case]
-    # The recorded config's values are today's (fields added since are ignored here).
-    recorded, current = _flat(info["config"]), _flat(dataclasses.asdict(_config(case)))
+    instructions = {s: Instruction.from_dict(d) for s, d in info["instructions"].items()}
+    trace = rollout(case, instructions, arrays[f"{case}/actions"])
+    # The env's config (defaults resolved) is the recorded one; fields added since are ignored.
+    recorded, current = _flat(info["config"]), _flat(trace["config"])
     changed = {
-        k: (v, current[k])
+        k: (v, current.get(k))
         for k, v in recorded.items()
         if k in current and json.loads(json.dumps(current[k])) != v
     }
-    assert not changed, f"the {case} config's defaults changed: {changed}"
-    instructions = {s: Instruction.from_dict(d) for s, d in info["instructions"].items()}
-    trace = rollout(case, instructions, arrays[f"{case}/actions"])
+    missing = sorted(k for k in recorded if k not in current)
+    assert not changed and not missing, f"the {case} config changed: {changed} {missing}"
     assert trace["term_names"] == info["term_names"]
     for key in ("done", "time_out", "lifting", "started"):
         want = _unpack(arrays[f"{case}/{key}"], info["shapes"][key])
