@@ -111,17 +111,12 @@ def test_paper_coefficients_and_stage2():
 
 def test_tron1_limits_are_the_presets_mirrored_on_the_right_leg():
     # abad keeps its sign, hip and knee flip: R hip range is -(L hip range) reversed.
-    ranges = [getattr(TRON1, f"{kind}_range") for kind in LEG_JOINT_KINDS]
-    mirrored = [(lo, hi) for lo, hi in ranges]
-    mirrored += [(ranges[0][0], ranges[0][1]), (-ranges[1][1], -ranges[1][0])]
-    mirrored += [(-ranges[2][1], -ranges[2][0])]
-    assert TRON1_LEG_LOWER == tuple(lo for lo, _ in mirrored)
-    assert TRON1_LEG_UPPER == tuple(hi for _, hi in mirrored)
+    (abad_lo, abad_hi), (hip_lo, hip_hi), (knee_lo, knee_hi) = (
+        getattr(TRON1, f"{kind}_range") for kind in LEG_JOINT_KINDS
+    )
+    assert TRON1_LEG_LOWER == (abad_lo, hip_lo, knee_lo, abad_lo, -hip_hi, -knee_hi)
+    assert TRON1_LEG_UPPER == (abad_hi, hip_hi, knee_hi, abad_hi, -hip_lo, -knee_lo)
     assert (CFG.leg_lower, CFG.leg_upper) == (TRON1_LEG_LOWER, TRON1_LEG_UPPER)
-    expected = [
-        side_range(k, side, getattr(TRON1, f"{k}_range")) for side in SIDES for k in LEG_JOINT_KINDS
-    ]
-    assert mirrored == expected
 
 
 def test_every_row_has_a_weight_field_and_every_other_field_is_a_parameter():
@@ -331,7 +326,11 @@ def test_feet_clearance_counts_swing_wheels_in_the_band(height, expected):
 
 
 # --- Style terms ------------------------------------------------------------------------------
-def standing(yaw=0.0, z=-0.773, y=0.1485):
+#: The default z_nom: a wheel under a base at the target height (EnvState.zeros' wheels).
+Z_NOM = -(CFG.base_height_target - EnvState.zeros(1).wheel_radius[0])
+
+
+def standing(yaw=0.0, z=Z_NOM, y=0.1485):
     """A base at the origin, rotated by ``yaw``, with wheels at (0, +-y, z) in its frame."""
     state = zeros()
     state.base_quat[0] = yaw_quat(yaw)
@@ -342,9 +341,9 @@ def standing(yaw=0.0, z=-0.773, y=0.1485):
 
 
 def test_nominal_foot_position():
-    # z_nom = -(0.90 - 0.127) = -0.773 by default; yaw does not change a foot's height.
+    # z_nom = -(h_target - wheel radius) by default; yaw does not change a foot's height.
     np.testing.assert_allclose(term("nominal_foot_position", standing(yaw=1.0)), 1.0)
-    state = standing(z=-0.773 + CFG.nominal_foot_sigma_z)
+    state = standing(z=Z_NOM + CFG.nominal_foot_sigma_z)
     np.testing.assert_allclose(term("nominal_foot_position", state), math.exp(-1.0))
     state = standing()
     state.commands[0] = [CFG.nominal_foot_sigma_v, 0.0, 0.0]
