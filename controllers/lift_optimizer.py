@@ -702,11 +702,13 @@ def leg_limits(leg: Leg, acceleration_limit: float) -> dict[str, dict[str, objec
 def check_profile(instruction: Instruction, leg: Leg, problem: LiftProblem) -> float:
     """Largest violation [m or rad or rad/s] of the lift's constraints, evaluated independently.
 
-    Checks joint positions and velocities on the knots against the leg's limits, zero end
-    velocities, touchdown height, the wheel centre ending over the first tread, and the
-    wheel-step clearance (>= 0 everywhere after contact,
-    corner margin after the ramp) on a grid 10x finer than the knots, interpolating joint angles
-    and recomputing the wheel centre with Pinocchio (not the NLP's expressions).
+    Checks the joint positions on the knots against the leg's position limits, each interval's
+    mean joint speed (difference of knot angles over the interval) against the speed limits, the
+    touchdown height, the wheel centre ending over the first tread, and the wheel-step clearance
+    (>= 0 everywhere after contact, corner margin after the ramp) on a grid 10x finer than the
+    knots, interpolating joint angles and recomputing the wheel centre with Pinocchio (not the
+    NLP's expressions). The instruction holds joint angles only, so the NLP's rows on knot
+    velocities (zero at the start and at touchdown), accelerations and torques are not checked.
     """
     t = instruction.t
     violations = [0.0]

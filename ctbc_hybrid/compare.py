@@ -29,7 +29,6 @@ import json
 import math
 import platform
 import shutil
-import sys
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from datetime import UTC, datetime
@@ -39,8 +38,17 @@ from typing import Any
 import numpy as np
 
 from controllers.instruction import Instruction
+from ctbc_hybrid.files import (
+    log_to_stderr,
+    read_json_object,
+    save_figure_atomic,
+    write_json_atomic,
+    write_text_atomic,
+)
+from ctbc_hybrid.value_lists import check_heights
 from learning.evaluation import PAPER_CTBC_ROW, PAPER_HEIGHTS, Protocol
-from learning.train import CHECKPOINT, CONFIG
+from learning.rewards import RewardConfig
+from learning.train import CHECKPOINT, CONFIG, VARIANTS
 from models.errors import InvalidValueError
 from models.robot_spec import RobotSpec
 
@@ -61,7 +69,7 @@ VARIANT_LABELS = {
     "no-trigger": "CTBC w/o contact-trigger",
     "none": "CTBC w/o both",
 }
-ABLATION_VARIANTS = ("ctbc", "no-ff", "no-trigger", "none")
+#: The instructions ``compare instructions`` trains with, and ablations may play.
 INSTRUCTION_METHODS = ("cosine", "optimized")
 KINDS = ("instructions", "ablations")
 #: Marker a finished run gets (its budget and training summaries).
@@ -76,10 +84,6 @@ TIME_TAGS = ("Perf/collection_time", "Perf/learning_time")
 _START_FILES = {"config.json", "instructions", "tb", "console.log", MARKER, EVAL_CACHE}
 
 Log = Callable[[str], None]
-
-
-def _stderr(message: str) -> None:
-    print(message, file=sys.stderr, flush=True)
 
 
 @dataclass(frozen=True)
@@ -157,7 +161,10 @@ class CompareSettings:
         progress: Progress bars while training (stderr).
         init_from: A run directory every new run starts from (its weights at iteration 0, as
             ``ctbc train --init-from``), e.g. a flat-ground stage; None: from scratch.
-        reward_overrides: ``FIELD=VALUE`` items of every run's ``RewardConfig`` (``--reward``).
+        rewards: Every run's reward weights and parameters; ``None``:
+            ``RewardConfig.for_robot(spec)``.
+        reward_overrides: The ``--reward FIELD=VALUE`` items ``rewards`` was made with, as the
+            report records them.
         env_overrides: ``FIELD=VALUE`` items of every run's ``EnvConfig`` (``--env``).
     """
 
@@ -174,6 +181,7 @@ class CompareSettings:
     terrain_weights: tuple[float, float, float, float] = (0.6, 0.15, 0.15, 0.1)
     progress: bool = False
     init_from: str | None = None
+    rewards: RewardConfig | None = None
     reward_overrides: tuple[str, ...] = ()
     env_overrides: tuple[str, ...] = ()
 
@@ -186,8 +194,7 @@ class CompareSettings:
             raise InvalidValueError("--envs", self.envs, "an integer >= 1")
         if self.eval_envs < 1:
             raise InvalidValueError("--eval-envs", self.eval_envs, "an integer >= 1")
-        if not self.heights or not all(0 < h < 1 for h in self.heights):
-            raise InvalidValueError("--heights", self.heights, "step heights in (0, 1) m")
+        check_heights("--heights", self.heights)
 
     def protocol(self) -> Protocol:
         """The paper protocol with ``eval_envs`` simulations per height."""
@@ -211,7 +218,7 @@ def plans_for(kind: str, seeds: Sequence[int], instruction: str = "optimized") -
     if kind == "instructions":
         return [RunPlan(m, s, m, "ctbc") for m in INSTRUCTION_METHODS for s in seeds]
     if kind == "ablations":
-        return [RunPlan(v, s, instruction, v) for v in ABLATION_VARIANTS for s in seeds]
+        return [RunPlan(v, s, instruction, v) for v in VARIANTS for s in seeds]
     raise InvalidValueError("kind", kind, " or ".join(KINDS))
 
 
@@ -225,7 +232,6 @@ def output_paths(out_dir: Path, kind: str) -> dict[str, Path]:
 
 def new_run_configs(plan: RunPlan, settings: CompareSettings) -> tuple[Any, Any]:
     """The env and train configs of a new run (as ``ctbc train`` builds them)."""
-    from ctbc_hybrid.commands.train import reward_config
     from learning.env_config import EnvConfig, override_env_config
     from learning.terrain_batch import TerrainConfig
     from learning.train import TrainConfig
@@ -240,7 +246,9 @@ def new_run_configs(plan: RunPlan, settings: CompareSettings) -> tuple[Any, Any]
         num_envs=settings.envs,
         seed=plan.seed,
         terrain=TerrainConfig(weights=settings.terrain_weights),
-        rewards=reward_config(list(settings.reward_overrides), settings.spec),
+        rewards=(
+            RewardConfig.for_robot(settings.spec) if settings.rewards is None else settings.rewards
+        ),
     )
     return override_env_config(env_config, settings.env_overrides), train_config
 
@@ -329,7 +337,7 @@ def check_existing_run(run_dir: Path, plan: RunPlan, settings: CompareSettings) 
             budget; a larger iteration budget resumes it instead).
     """
     _check_run_matches(run_dir, plan, settings)
-    marker = _read_json(run_dir / MARKER) if (run_dir / MARKER).is_file() else None
+    marker = read_json_object(run_dir / MARKER)
     if marker is None or marker.get("budget") == settings.budget.to_dict():
         return
     if _remaining(run_dir, settings.budget) == (None, None):
@@ -344,19 +352,12 @@ def check_existing_run(run_dir: Path, plan: RunPlan, settings: CompareSettings) 
         )
 
 
-def _read_json(path: Path) -> dict[str, Any] | None:
-    try:
-        return dict(json.loads(path.read_text()))
-    except (OSError, ValueError):
-        return None
-
-
 def ensure_trained(
     plan: RunPlan,
     settings: CompareSettings,
     runs_dir: Path,
     cache: dict[str, Any] | None = None,
-    log: Log = _stderr,
+    log: Log = log_to_stderr,
 ) -> dict[str, Any]:
     """Train, resume or reuse one run until it has finished the budget; return its marker.
 
@@ -380,7 +381,7 @@ def ensure_trained(
     cache = {} if cache is None else cache
     run_dir = Path(runs_dir) / plan.name
     marker_path = run_dir / MARKER
-    marker = _read_json(marker_path) if marker_path.is_file() else None
+    marker = read_json_object(marker_path)
     has_checkpoint = (run_dir / CHECKPOINT).is_file()
     if marker is not None and has_checkpoint and marker.get("budget") == settings.budget.to_dict():
         check_existing_run(run_dir, plan, settings)
@@ -452,13 +453,13 @@ def ensure_trained(
         "sessions": sessions,
         "date": datetime.now(UTC).isoformat(timespec="seconds"),
     }
-    tmp = marker_path.with_name(f".{MARKER}.tmp")
-    tmp.write_text(json.dumps(marker, indent=1) + "\n")
-    tmp.replace(marker_path)
+    write_json_atomic(marker_path, marker)
     return {**marker, "status": status}
 
 
-def evaluate_run(run_dir: Path, settings: CompareSettings, log: Log = _stderr) -> dict[str, Any]:
+def evaluate_run(
+    run_dir: Path, settings: CompareSettings, log: Log = log_to_stderr
+) -> dict[str, Any]:
     """The paper protocol on a run's checkpoint, cached in ``run_dir/compare_eval.json``.
 
     The cache is used when its checkpoint iteration, heights, protocol and seed are this call's.
@@ -477,16 +478,14 @@ def evaluate_run(run_dir: Path, settings: CompareSettings, log: Log = _stderr) -
     }
     key = json.loads(json.dumps(key))  # as the cache file holds it (tuples become lists)
     cache_path = Path(run_dir) / EVAL_CACHE
-    cached = _read_json(cache_path) if cache_path.is_file() else None
+    cached = read_json_object(cache_path)
     if cached is not None and cached.get("key") == key:
         return dict(cached["result"])
     log(f"compare: {Path(run_dir).name}: evaluating ({protocol.envs} envs per height)")
     # As the cache returns it, so a first evaluation and a cached one are equal.
     result = evaluate(policy, settings.heights, protocol, settings.eval_seed)
     result = json.loads(json.dumps(result))
-    tmp = cache_path.with_name(f".{EVAL_CACHE}.tmp")
-    tmp.write_text(json.dumps({"key": key, "result": result}, indent=1) + "\n")
-    tmp.replace(cache_path)
+    write_json_atomic(cache_path, {"key": key, "result": result})
     return result
 
 
@@ -548,42 +547,46 @@ def train_time_s(tb_dir: Path) -> float:
 # --- the comparison ---------------------------------------------------------------------------
 
 
-def jig_comparison(
-    spec: RobotSpec,
-    heights: Sequence[float],
-    tread: float,
-    speed: float,
-    margin: float = 0.04,
-    leg: str = "L",
+def _run_entry(
+    plan: RunPlan, settings: CompareSettings, runs_dir: Path, cache: dict[str, Any], log: Log
 ) -> dict[str, Any]:
-    """``ctbc jig compare``'s check of optimized vs cosine, per height planned, at ``heights``.
-
-    Returns:
-        ``{"leg", "tread_m", "speed_m_s", "margin_m", "methods": {method: report}}`` with the
-        reports of :func:`learning.jig.highest_cleared_step`.
-    """
-    from controllers.lift_optimizer import LiftPlanner, LiftProblem
-    from ctbc_hybrid.commands.profile import make_instruction
-    from learning.jig import JIG_TRIGGER_THRESHOLD, highest_cleared_step
-
-    planner = LiftPlanner.for_robot(spec, leg)
-    methods: dict[str, Any] = {}
-    for method in ("optimized", "cosine"):
-
-        def make(height: float, method: str = method) -> Instruction:
-            problem = LiftProblem(step_height=height, tread=tread, speed=speed, margin=margin)
-            return make_instruction(method, planner, problem)
-
-        methods[method] = highest_cleared_step(
-            spec, make, heights, trigger_threshold=JIG_TRIGGER_THRESHOLD
-        )
+    """Train (or reuse) one run and evaluate it: its entry in the report's ``runs``."""
+    marker = ensure_trained(plan, settings, runs_dir, cache, log)
+    run_dir = runs_dir / plan.name
+    result = evaluate_run(run_dir, settings, log)
+    scalars = _scalars(run_dir / "tb")
+    steps, levels = _curve(scalars)
     return {
-        "leg": leg,
-        "tread_m": tread,
-        "speed_m_s": speed,
-        "margin_m": margin,
-        "trigger_threshold_n": JIG_TRIGGER_THRESHOLD,
-        "methods": methods,
+        "name": plan.name,
+        "group": plan.group,
+        "instruction": plan.instruction,
+        "variant": plan.variant,
+        "seed": plan.seed,
+        "run_dir": str(run_dir),
+        "status": marker["status"],
+        "iterations": marker["iterations"],
+        "samples": marker["samples"],
+        "wall_clock_s": marker["wall_clock_s"],
+        "train_time_s": round(_time_s(scalars), 1),
+        "final_level": levels[-1] if levels else None,
+        "curve": {"iteration": steps, "level": levels},
+        "eval_iteration": result["iteration"],
+        "k_ff": result["k_ff"],
+        "success": result["rows"],
+    }
+
+
+def _group_summary(runs: list[dict[str, Any]], heights: Sequence[float]) -> dict[str, Any]:
+    """One group's runs (its seeds) summed up: mean success per height, final levels."""
+    rates = np.array([[row["rate"] for row in r["success"]] for r in runs])
+    finals = [r["final_level"] for r in runs if r["final_level"] is not None]
+    return {
+        "heights_m": list(heights),
+        "mean_success_rate": [round(float(v), 4) for v in rates.mean(axis=0)],
+        "per_seed_success_rate": {str(r["seed"]): [x["rate"] for x in r["success"]] for r in runs},
+        "successes": int(sum(x["successes"] for r in runs for x in r["success"])),
+        "final_level_mean": float(np.mean(finals)) if finals else None,
+        "final_level_std": float(np.std(finals)) if finals else None,
     }
 
 
@@ -593,7 +596,7 @@ def run_comparison(
     out_dir: Path,
     instruction: str = "optimized",
     command: str = "",
-    log: Log = _stderr,
+    log: Log = log_to_stderr,
 ) -> dict[str, Any]:
     """Train (or reuse) every run, evaluate them, read their curves; return the report.
 
@@ -617,48 +620,11 @@ def run_comparison(
     for plan in plans:  # refuse unusable runs before training any
         if (runs_dir / plan.name / CHECKPOINT).is_file():
             check_existing_run(runs_dir / plan.name, plan, settings)
-    runs = []
-    for plan in plans:
-        marker = ensure_trained(plan, settings, runs_dir, cache, log)
-        run_dir = runs_dir / plan.name
-        result = evaluate_run(run_dir, settings, log)
-        scalars = _scalars(run_dir / "tb")
-        steps, levels = _curve(scalars)
-        runs.append(
-            {
-                "name": plan.name,
-                "group": plan.group,
-                "instruction": plan.instruction,
-                "variant": plan.variant,
-                "seed": plan.seed,
-                "run_dir": str(run_dir),
-                "status": marker["status"],
-                "iterations": marker["iterations"],
-                "samples": marker["samples"],
-                "wall_clock_s": marker["wall_clock_s"],
-                "train_time_s": round(_time_s(scalars), 1),
-                "final_level": levels[-1] if levels else None,
-                "curve": {"iteration": steps, "level": levels},
-                "eval_iteration": result["iteration"],
-                "k_ff": result["k_ff"],
-                "success": result["rows"],
-            }
-        )
-    groups: dict[str, Any] = {}
-    for group in dict.fromkeys(p.group for p in plans):
-        mine = [r for r in runs if r["group"] == group]
-        rates = np.array([[row["rate"] for row in r["success"]] for r in mine])
-        finals = [r["final_level"] for r in mine if r["final_level"] is not None]
-        groups[group] = {
-            "heights_m": list(settings.heights),
-            "mean_success_rate": [round(float(v), 4) for v in rates.mean(axis=0)],
-            "per_seed_success_rate": {
-                str(r["seed"]): [x["rate"] for x in r["success"]] for r in mine
-            },
-            "successes": int(sum(x["successes"] for r in mine for x in r["success"])),
-            "final_level_mean": float(np.mean(finals)) if finals else None,
-            "final_level_std": float(np.std(finals)) if finals else None,
-        }
+    runs = [_run_entry(plan, settings, runs_dir, cache, log) for plan in plans]
+    groups = {
+        group: _group_summary([r for r in runs if r["group"] == group], settings.heights)
+        for group in dict.fromkeys(p.group for p in plans)
+    }
     protocol = settings.protocol()
     report: dict[str, Any] = {
         "kind": kind,
@@ -692,8 +658,14 @@ def run_comparison(
         }
     else:
         log("compare: jig check of optimized vs cosine")
-        report["jig"] = jig_comparison(
-            settings.spec, settings.heights, protocol.tread, protocol.speed
+        from ctbc_hybrid.jig_compare import compare_methods
+
+        report["jig"] = compare_methods(
+            settings.spec,
+            settings.heights,
+            methods=("optimized", "cosine"),
+            tread=protocol.tread,
+            speed=protocol.speed,
         )
     return report
 
@@ -898,18 +870,14 @@ def plot(report: dict[str, Any], path: Path) -> None:
         f"{report['robot']}: compare {report['kind']}, {Budget(**report['budget']).label()} per run"
     )
     fig.tight_layout()
-    tmp = path.with_name(f".{path.stem}.tmp{path.suffix}")
-    fig.savefig(tmp, dpi=120)
+    save_figure_atomic(fig, path, dpi=120)
     plt.close(fig)
-    tmp.replace(path)
 
 
 def write_outputs(report: dict[str, Any], out_dir: Path) -> dict[str, Path]:
     """Write ``compare_<kind>.{json,md,png}`` (each through a rename); return the paths."""
     paths = output_paths(out_dir, report["kind"])
-    for ext, text in (("json", json.dumps(report, indent=1) + "\n"), ("md", markdown(report))):
-        tmp = paths[ext].with_name(f".{paths[ext].name}.tmp")
-        tmp.write_text(text)
-        tmp.replace(paths[ext])
+    write_json_atomic(paths["json"], report)
+    write_text_atomic(paths["md"], markdown(report))
     plot(report, paths["png"])
     return paths

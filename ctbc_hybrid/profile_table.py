@@ -1,4 +1,4 @@
-"""``ctbc profile table``: which steps each method can lift a wheel onto, per wheel radius.
+"""The profile table: which steps each method can lift a wheel onto, per wheel radius.
 
 For every wheel radius and step height the three methods are scored in the planning model:
 ``optimized`` is feasible when IPOPT's solution passes the independent check; ``cosine`` and
@@ -9,11 +9,12 @@ Optimized solves are warm-started along the sweep (heights ascending, radius by 
 
 from __future__ import annotations
 
-import argparse
 import csv
+import dataclasses
 import json
 import platform
 import time
+from collections.abc import Sequence
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
@@ -23,87 +24,112 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from controllers.clearance import reaches_tread
-from ctbc_hybrid.commands.common import check_writable
-from ctbc_hybrid.commands.profile import (
-    METHODS,
-    make_instruction,
-    parse_range,
-    planner_from_args,
-    problem_from_args,
-)
+from controllers.lift_optimizer import LiftPlanner, LiftProblem
+from ctbc_hybrid.lift_methods import METHODS, make_instruction
 from models.errors import InvalidValueError
 
+#: The files :func:`write_table` writes into its folder, in this order.
+TABLE_FILES = ("profile_table.json", "profile_table.csv", "profile_table.md", "feasible_region.png")
 
-def sweep(args: argparse.Namespace) -> dict[str, Any]:
-    """Run the sweep; returns rows and metadata."""
-    planner = planner_from_args(args)
+
+def sweep(
+    planner: LiftPlanner,
+    problem: LiftProblem,
+    heights: Sequence[float],
+    radii: Sequence[float],
+    amplitude: float | None = None,
+    command: str = "",
+) -> dict[str, Any]:
+    """Score every method at every (wheel radius, step height); returns rows and metadata.
+
+    Args:
+        planner: The leg that lifts (its optimized solves are warm-started along the sweep).
+        problem: The step and optimizer settings; its ``step_height`` is replaced by each of
+            ``heights``.
+        heights: Step heights [m], > 0, swept in this order for each radius.
+        radii: Wheel radii [m], > 0.
+        amplitude: Cosine hip amplitude A [rad]; ``None``: 10 cm of lift.
+        command: The command line, recorded in the table.
+
+    Raises:
+        InvalidValueError: A height or radius <= 0.
+    """
     leg, robot = planner.leg, planner.robot
-    heights = parse_range("--heights", args.heights)
-    radii = parse_range("--wheel-radii", args.wheel_radii, default=(leg.wheel_radius,))
-    for option, values in (("--heights", heights), ("--wheel-radii", radii)):
-        if min(values) <= 0:
-            raise InvalidValueError(option, min(values), "> 0 m")
+    for name, values in (("heights", heights), ("wheel_radii", radii)):
+        if not values or min(values) <= 0:
+            raise InvalidValueError(name, min(values, default=None), "> 0 m")
     rows: list[dict[str, Any]] = []
     start = time.perf_counter()
     for radius in radii:
         for height in heights:
-            problem = problem_from_args(args, height)
-            for method in METHODS:
-                row: dict[str, Any] = {"wheel_radius_m": radius, "step_height_m": height}
-                row["method"] = method
-                try:
-                    if method == "optimized":
-                        result = planner.solve(problem, radius)
-                        if not result.success and result.warm_started:
-                            result = planner.solve(problem, radius, warm=False)
-                        ins = result.instruction
-                        feasible = result.success
-                        row["warm_started"] = result.warm_started
-                    else:
-                        ins = make_instruction(
-                            method, planner, problem, args.amplitude, wheel_radius=radius
-                        )
-                        step = ins.step
-                        feasible = reaches_tread(
-                            ins.wheel_x, ins.wheel_z, radius, step.height, step.edge_x, step.tread
-                        )
-                        peaks = ins.peak_velocity()
-                        within = (
-                            peaks["hip"] <= leg.hip_velocity_limit + 1e-6
-                            and peaks["knee"] <= leg.knee_velocity_limit + 1e-6
-                        )
-                        row["within_speed_limits"] = within
-                        feasible = feasible and within
-                except InvalidValueError as exc:  # e.g. projection infeasible
-                    row.update(feasible=False, error=str(exc))
-                    rows.append(row)
-                    continue
-                peaks = ins.peak_velocity()
-                row.update(
-                    feasible=bool(feasible),
-                    min_clearance_m=round(ins.min_clearance, 5),
-                    peak_hip_speed_rad_s=round(peaks["hip"], 3),
-                    peak_knee_speed_rad_s=round(peaks["knee"], 3),
-                    solve_time_ms=round(1000 * ins.solver.solve_time_s, 2),
-                    iterations=ins.solver.iterations,
-                )
-                rows.append(row)
+            at_height = dataclasses.replace(problem, step_height=height)
+            rows += [_score(m, planner, at_height, radius, amplitude) for m in METHODS]
     return {
         "robot": robot,
-        "leg": args.leg,
-        "speed_m_s": args.speed,
-        "tread_m": args.tread,
-        "margin_m": args.margin,
-        "duration": args.duration,
+        "leg": planner.side,
+        "speed_m_s": problem.speed,
+        "tread_m": problem.tread,
+        "margin_m": problem.margin,
+        "duration": "free" if problem.duration is None else problem.duration,
         "knee_velocity_limit_rad_s": leg.knee_velocity_limit,
-        "heights_m": heights,
-        "wheel_radii_m": radii,
+        "heights_m": list(heights),
+        "wheel_radii_m": list(radii),
         "rows": rows,
         "wall_clock_s": round(time.perf_counter() - start, 2),
         "machine": f"{platform.machine()} {platform.processor() or ''}".strip(),
         "date": datetime.now(UTC).isoformat(timespec="seconds"),
-        "command": "ctbc " + " ".join(getattr(args, "argv", [])),
+        "command": command,
     }
+
+
+def _score(
+    method: str,
+    planner: LiftPlanner,
+    problem: LiftProblem,
+    radius: float,
+    amplitude: float | None,
+) -> dict[str, Any]:
+    """One row of the table: is ``method``'s lift onto ``problem``'s step feasible at ``radius``."""
+    leg = planner.leg
+    row: dict[str, Any] = {
+        "wheel_radius_m": radius,
+        "step_height_m": problem.step_height,
+        "method": method,
+    }
+    try:
+        if method == "optimized":
+            result = planner.solve(problem, radius)
+            if not result.success and result.warm_started:
+                result = planner.solve(problem, radius, warm=False)
+            ins = result.instruction
+            feasible = result.success
+            row["warm_started"] = result.warm_started
+        else:
+            ins = make_instruction(method, planner, problem, amplitude, wheel_radius=radius)
+            step = ins.step
+            feasible = reaches_tread(
+                ins.wheel_x, ins.wheel_z, radius, step.height, step.edge_x, step.tread
+            )
+            peaks = ins.peak_velocity()
+            within = (
+                peaks["hip"] <= leg.hip_velocity_limit + 1e-6
+                and peaks["knee"] <= leg.knee_velocity_limit + 1e-6
+            )
+            row["within_speed_limits"] = within
+            feasible = feasible and within
+    except InvalidValueError as exc:  # e.g. projection infeasible
+        row.update(feasible=False, error=str(exc))
+        return row
+    peaks = ins.peak_velocity()
+    row.update(
+        feasible=bool(feasible),
+        min_clearance_m=round(ins.min_clearance, 5),
+        peak_hip_speed_rad_s=round(peaks["hip"], 3),
+        peak_knee_speed_rad_s=round(peaks["knee"], 3),
+        solve_time_ms=round(1000 * ins.solver.solve_time_s, 2),
+        iterations=ins.solver.iterations,
+    )
+    return row
 
 
 def highest_feasible(table: dict[str, Any]) -> dict[str, dict[str, float | None]]:
@@ -180,32 +206,15 @@ def plot_region(table: dict[str, Any], path: Path) -> None:
     fig.savefig(path, dpi=110)
 
 
-def run_table(args: argparse.Namespace) -> int:
-    """Write ``DIR/profile_table.{json,csv,md}`` and ``DIR/feasible_region.png``."""
-    out: Path = args.out
-    names = ("profile_table.json", "profile_table.csv", "profile_table.md", "feasible_region.png")
-    paths = [out / n for n in names]
-    check_writable(paths, args.force)
-    table = sweep(args)
+def write_table(table: dict[str, Any], out: Path) -> list[Path]:
+    """Write ``out/`` :data:`TABLE_FILES` (JSON, CSV, Markdown, the region figure); their paths."""
+    paths = [Path(out) / n for n in TABLE_FILES]
     paths[0].write_text(json.dumps(table, indent=1) + "\n")
     keys = sorted({k for r in table["rows"] for k in r})
     with paths[1].open("w", newline="") as handle:
         writer = csv.DictWriter(handle, fieldnames=keys)
         writer.writeheader()
         writer.writerows(table["rows"])
-    text = markdown(table)
-    paths[2].write_text(text)
+    paths[2].write_text(markdown(table))
     plot_region(table, paths[3])
-    best = highest_feasible(table)
-    print(text.split("Highest feasible step")[1].split("\n", 2)[2])
-    print(
-        json.dumps(
-            {
-                "highest_feasible_step_m": best,
-                "files": [str(p) for p in paths],
-                "wall_clock_s": table["wall_clock_s"],
-            },
-            indent=1,
-        )
-    )
-    return 0
+    return paths

@@ -23,22 +23,29 @@ and its wall-clock; the file's top gives the machine. A missing piece (no shippe
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import json
-import math
 import os
 import re
 import shlex
-import shutil
-import sys
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
+from functools import partial
 from pathlib import Path
 from typing import Any
 
+from ctbc_hybrid.files import (
+    copy_file_atomic,
+    log_to_stderr,
+    read_json_object,
+    save_figure_atomic,
+    write_text_atomic,
+)
+from ctbc_hybrid.provenance import PROVENANCE, file_sha256, provenance_markdown, read_provenance
+from ctbc_hybrid.stored_results import StoredResults, policy_inputs
+from ctbc_hybrid.value_lists import check_heights
 from models.errors import InvalidValueError
 
 #: Shipped policy evaluated when no ``--policy`` is given.
@@ -51,9 +58,9 @@ SENSITIVITY_ENVS = 50
 #: Robots the policy is tried on zero-shot, and at which step heights [m].
 TRANSFER_ROBOTS = ("r0",)
 TRANSFER_HEIGHTS = (0.05, 0.075)
-#: Robots and step heights (``LO:HI:STEP``, as ``ctbc jig compare --heights``) of the jig.
+#: Robots and step heights [m] of the jig (``0.05:0.25:0.025`` as ``ctbc jig compare --heights``).
 JIG_ROBOTS = ("tron1", "r0")
-JIG_HEIGHTS = "0.05:0.25:0.025"
+JIG_HEIGHTS = tuple(round(0.05 + 0.025 * i, 10) for i in range(9))
 #: Settings of ``ctbc jig compare`` the jig section uses (its defaults).
 JIG_LEG, JIG_TREAD, JIG_SPEED, JIG_MARGIN = "L", 0.30, 0.5, 0.04
 #: ``ctbc compare`` outputs a compare folder may hold, in the order shown.
@@ -70,10 +77,6 @@ SECTIONS = {
 }
 
 Log = Callable[[str], None]
-
-
-def _stderr(message: str) -> None:
-    print(message, file=sys.stderr, flush=True)
 
 
 def _now() -> str:
@@ -112,9 +115,12 @@ class ResultsSettings:
             robot, evaluated beside the zero-shot row; empty: each transfer robot's shipped
             policy of the same name, where there is one.
         jig_robots: Presets of section 5.
-        jig_heights: Step heights of section 5, ``LO:HI:STEP`` or one number [m].
+        jig_heights: Step heights of section 5 [m].
         out: The Markdown file (figures go to ``out.parent / out.stem.lower()``).
         command: The command line, recorded in the header.
+        reuse: An earlier ``RESULTS.json`` whose evaluations are taken over where the same
+            command ran on the same inputs (:mod:`ctbc_hybrid.stored_results`); ``None``:
+            every table is computed.
     """
 
     policy: str | None = None
@@ -129,9 +135,10 @@ class ResultsSettings:
     transfer_heights: tuple[float, ...] = TRANSFER_HEIGHTS
     own_policies: tuple[tuple[str, str], ...] = ()
     jig_robots: tuple[str, ...] = JIG_ROBOTS
-    jig_heights: str = JIG_HEIGHTS
+    jig_heights: tuple[float, ...] = JIG_HEIGHTS
     out: Path = DEFAULT_OUT
     command: str = ""
+    reuse: Path | None = None
 
 
 @dataclass
@@ -150,12 +157,13 @@ class Plan:
         own: Per transfer robot with its own policy: ``(policy argument, loaded policy)``.
         figures_dir: Folder of the figures.
         outputs: Every file this plan writes.
+        stored: The ``--reuse`` file's numbers (empty without one).
     """
 
     settings: ResultsSettings
     heights: tuple[float, ...]
     speeds: tuple[float, ...]
-    jig_heights: list[float]
+    jig_heights: tuple[float, ...]
     policy: Any = None
     policy_arg: str = ""
     policy_missing: str = ""
@@ -163,33 +171,12 @@ class Plan:
     own: dict[str, tuple[str, Any]] = field(default_factory=dict)
     figures_dir: Path = Path()
     outputs: dict[str, Path] = field(default_factory=dict)
+    stored: StoredResults = field(default_factory=StoredResults)
 
     @property
     def json_path(self) -> Path:
         """``RESULTS.json`` next to the Markdown."""
         return self.settings.out.with_suffix(".json")
-
-
-def parse_floats(option: str, text: str | None, default: tuple[float, ...]) -> tuple[float, ...]:
-    """Comma-separated finite numbers, or ``default`` when ``text`` is ``None``.
-
-    Raises:
-        InvalidValueError: Not comma-separated finite numbers.
-    """
-    if text is None:
-        return default
-    try:
-        values = tuple(float(v) for v in text.split(","))
-    except ValueError:
-        raise InvalidValueError(option, text, "comma-separated numbers") from None
-    if not all(math.isfinite(v) for v in values):
-        raise InvalidValueError(option, text, "finite numbers")
-    return values
-
-
-def _check_heights(option: str, heights: tuple[float, ...]) -> None:
-    if not heights or not all(0 < h < 1 for h in heights):
-        raise InvalidValueError(option, _join(heights), "step heights in (0, 1) m", "e.g. 0.08")
 
 
 def _compare_slug(path: Path, seen: set[str]) -> str:
@@ -209,7 +196,6 @@ def plan(settings: ResultsSettings) -> Plan:
             path, an unknown policy, a compare folder without ``ctbc compare`` outputs.
         UnknownNameError: An unknown robot preset.
     """
-    from ctbc_hybrid.commands.profile import parse_range
     from learning.evaluation import PAPER_HEIGHTS, TRACKING_SPEEDS, load_policy
     from learning.policies import policy_dir, shipped_policies
     from models.presets import get_robot
@@ -219,18 +205,19 @@ def plan(settings: ResultsSettings) -> Plan:
     if settings.sensitivity_envs < 1:
         raise InvalidValueError("--sensitivity-envs", settings.sensitivity_envs, "an integer >= 1")
     if settings.sensitivity_heights:
-        _check_heights("--sensitivity-heights", settings.sensitivity_heights)
+        check_heights("--sensitivity-heights", settings.sensitivity_heights)
     if settings.out.suffix != ".md":
         raise InvalidValueError("--out", str(settings.out), "a Markdown path ending in .md")
     heights = settings.heights or PAPER_HEIGHTS
-    _check_heights("--heights", heights)
-    _check_heights("--transfer-heights", settings.transfer_heights)
+    check_heights("--heights", heights)
+    check_heights("--transfer-heights", settings.transfer_heights)
     speeds = settings.speeds or TRACKING_SPEEDS
     for robot in (*settings.transfer_robots, *settings.jig_robots):
         get_robot(robot)
-    jig_heights = parse_range("--jig-heights", settings.jig_heights)
-    _check_heights("--jig-heights", tuple(jig_heights))
-    result = Plan(settings, tuple(heights), tuple(speeds), jig_heights)
+    check_heights("--jig-heights", settings.jig_heights)
+    result = Plan(settings, tuple(heights), tuple(speeds), tuple(settings.jig_heights))
+    if settings.reuse is not None:
+        result.stored = StoredResults.load(settings.reuse, display_path(settings.reuse))
     if settings.policy is not None:
         result.policy = load_policy(settings.policy)
         result.policy_arg = settings.policy
@@ -259,19 +246,7 @@ def plan(settings: ResultsSettings) -> Plan:
                 f"a policy trained on {robot} (this one was trained on {loaded.spec.name})",
             )
         result.own[robot] = (arg, loaded)
-    seen: set[str] = set()
-    for directory in settings.compare_dirs:
-        directory = Path(directory)
-        if not directory.is_dir():
-            raise InvalidValueError("--compare", str(directory), "an existing ctbc compare folder")
-        if not any((directory / f"compare_{k}.md").is_file() for k in COMPARE_KINDS):
-            raise InvalidValueError(
-                "--compare",
-                str(directory),
-                "a folder with compare_instructions.md or compare_ablations.md",
-                "make one with `ctbc compare instructions|ablations ... --out DIR`",
-            )
-        result.compare.append((directory, _compare_slug(directory, seen)))
+    result.compare = _compare_folders(settings.compare_dirs)
     out = settings.out
     result.figures_dir = out.parent / out.stem.lower()
     outputs = {"markdown": out, "json": result.json_path}
@@ -288,6 +263,28 @@ def plan(settings: ResultsSettings) -> Plan:
                 outputs[f"{slug}-{kind}"] = result.figures_dir / f"{slug}-compare_{kind}.png"
     result.outputs = outputs
     return result
+
+
+def _compare_folders(dirs: Sequence[Path]) -> list[tuple[Path, str]]:
+    """Each ``--compare`` folder with the slug its figures are named by.
+
+    Raises:
+        InvalidValueError: A folder that does not exist or holds no ``ctbc compare`` Markdown.
+    """
+    seen: set[str] = set()
+    folders = []
+    for directory in map(Path, dirs):
+        if not directory.is_dir():
+            raise InvalidValueError("--compare", str(directory), "an existing ctbc compare folder")
+        if not any((directory / f"compare_{k}.md").is_file() for k in COMPARE_KINDS):
+            raise InvalidValueError(
+                "--compare",
+                str(directory),
+                "a folder with compare_instructions.md or compare_ablations.md",
+                "make one with `ctbc compare instructions|ablations ... --out DIR`",
+            )
+        folders.append((directory, _compare_slug(directory, seen)))
+    return folders
 
 
 def _transfer_robots(p: Plan) -> list[str]:
@@ -310,7 +307,8 @@ class Part:
         markdown: The body (table, notes, figure link).
         result: JSON-ready numbers behind the table.
         unavailable: Why it is missing (then the body is that one line).
-        extra: More JSON (provenance, source files).
+        extra: More JSON (inputs, provenance file, source files).
+        reused_from: The ``--reuse`` file its numbers were taken from ("" when computed now).
     """
 
     label: str = ""
@@ -321,6 +319,7 @@ class Part:
     result: Any = None
     unavailable: str = ""
     extra: dict[str, Any] = field(default_factory=dict)
+    reused_from: str = ""
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready."""
@@ -359,14 +358,45 @@ class _Timer:
         self.seconds = round(time.perf_counter() - self.start, 2)
 
 
-def _timed_part(argv: list[str], timer: _Timer, body: list[str], result: Any) -> Part:
-    """A part made by ``ctbc ARGV``, timed by ``timer``, its body lines joined."""
+@dataclass(frozen=True)
+class _Numbers:
+    """A part's numbers, when and in how long they were computed, and where they came from."""
+
+    result: Any
+    date: str
+    seconds: float
+    reused_from: str = ""
+
+
+def _numbers(
+    p: Plan, argv: list[str], inputs: dict[str, Any], compute: Callable[[], Any]
+) -> _Numbers:
+    """The numbers of ``ctbc ARGV`` on ``inputs``: from the ``--reuse`` file, else computed."""
+    stored = p.stored.find(_ctbc(*argv), inputs)
+    if stored is not None:
+        return _Numbers(stored.result, stored.date, stored.wall_clock_s, p.stored.source)
+    with _Timer() as timer:
+        result = compute()
+    return _Numbers(result, timer.date, timer.seconds)
+
+
+def _part(
+    argv: list[str],
+    numbers: _Numbers,
+    body: list[str],
+    label: str = "",
+    extra: dict[str, Any] | None = None,
+) -> Part:
+    """A part made by ``ctbc ARGV`` from ``numbers``, its body lines joined."""
     return Part(
+        label=label,
         command=_ctbc(*argv),
-        date=timer.date,
-        wall_clock_s=timer.seconds,
+        date=numbers.date,
+        wall_clock_s=numbers.seconds,
         markdown="\n".join(body),
-        result=result,
+        result=numbers.result,
+        extra=extra or {},
+        reused_from=numbers.reused_from,
     )
 
 
@@ -399,76 +429,6 @@ def _protocol_line(result: dict[str, Any], json_name: str) -> str:
     )
 
 
-def read_provenance(run_dir: Path | None) -> tuple[dict[str, Any] | None, str]:
-    """``(provenance, "")`` from ``run_dir/provenance.json``, or ``(None, why not)``."""
-    if run_dir is None:
-        return None, "the policy has no run directory"
-    path = Path(run_dir) / "provenance.json"
-    if not path.is_file():
-        return None, f"{path} does not exist (only shipped policies have one)"
-    try:
-        data = json.loads(path.read_text())
-    except (OSError, ValueError) as exc:
-        return None, f"{path} is not readable JSON ({exc})"
-    if not isinstance(data, dict):
-        return None, f"{path} is not a JSON object"
-    return data, ""
-
-
-def _provenance_fields(data: dict[str, Any], prefix: str = "", depth: int = 0) -> dict[str, list]:
-    """Fields whose key names a command, a wall-clock or env steps, found up to 2 levels deep."""
-    found: dict[str, list] = {"commands": [], "wall-clock": [], "env steps": []}
-    for key, value in data.items():
-        name = f"{prefix}{key}"
-        low = str(key).lower()
-        if "command" in low:
-            found["commands"].append((name, value))
-        elif "wall" in low:
-            found["wall-clock"].append((name, value))
-        elif low in ("samples", "env_steps", "steps", "total_steps") or low.endswith("env_steps"):
-            found["env steps"].append((name, value))
-        elif isinstance(value, dict) and depth < 1:
-            for kind, items in _provenance_fields(value, f"{name}.", depth + 1).items():
-                found[kind] += items
-    return found
-
-
-def provenance_markdown(data: dict[str, Any], source: str) -> str:
-    """The training commands, wall-clock and env steps of a provenance file, verbatim.
-
-    Values are printed exactly as the file has them (JSON); the whole file follows in a
-    collapsed block.
-    """
-    lines = [f"Provenance (`{source}`, values verbatim from the file):", ""]
-    found = _provenance_fields(data)
-    for kind, items in found.items():
-        if not items:
-            lines.append(f"- {kind}: not recorded in the file")
-        for name, value in items:
-            if (
-                kind == "commands"
-                and isinstance(value, list)
-                and all(isinstance(v, str) for v in value)
-            ):
-                lines.append(f"- {kind} (`{name}`):")
-                lines += [f"  - `{v}`" for v in value]
-            elif isinstance(value, str):
-                lines.append(f"- {kind} (`{name}`): `{value}`")
-            else:
-                lines.append(f"- {kind} (`{name}`): `{json.dumps(value)}`")
-    lines += [
-        "",
-        "<details><summary>provenance.json</summary>",
-        "",
-        "```json",
-        json.dumps(data, indent=1),
-        "```",
-        "",
-        "</details>",
-    ]
-    return "\n".join(lines) + "\n"
-
-
 def _evaluate(policy: Any, heights: Sequence[float], s: ResultsSettings) -> dict[str, Any]:
     """The paper protocol at ``heights`` with the settings' envs and seed (as ``ctbc eval``)."""
     from learning.evaluation import Protocol, evaluate
@@ -478,13 +438,20 @@ def _evaluate(policy: Any, heights: Sequence[float], s: ResultsSettings) -> dict
     return result
 
 
-def _provenance_block(run_dir: Path | None) -> tuple[dict[str, Any] | None, str]:
-    """A policy's provenance and its Markdown (:func:`provenance_markdown`), or why not."""
+def _provenance_block(run_dir: Path | None, page_dir: Path) -> tuple[dict[str, Any], str]:
+    """The provenance file a policy's part links, and its Markdown; or why there is none.
+
+    Returns:
+        ``({"provenance_file": path, "provenance_sha256": hex}, markdown)`` (``{}`` when the
+        policy has no readable provenance file; the Markdown then says why).
+    """
     provenance, missing = read_provenance(run_dir)
     if provenance is None:
-        return None, f"Provenance: not available: {missing}.\n"
-    source = display_path(Path(run_dir or "") / "provenance.json")
-    return provenance, provenance_markdown(provenance, source)
+        return {}, f"Provenance: not available: {missing}.\n"
+    path = Path(run_dir or "") / PROVENANCE
+    source = display_path(path)
+    text = provenance_markdown(provenance, source, _rel(path, page_dir))
+    return {"provenance_file": source, "provenance_sha256": file_sha256(path)}, text
 
 
 def display_path(path: Path | str) -> str:
@@ -507,7 +474,7 @@ def _policy_label(policy: Any) -> str:
     )
 
 
-def policy_section(p: Plan, log: Log = _stderr) -> Section:
+def policy_section(p: Plan, log: Log = log_to_stderr) -> Section:
     """Section 1: the paper protocol on the policy's own robot, plus its provenance."""
     from learning.evaluation import PAPER_CTBC_ROW, PAPER_HEIGHTS
     from learning.evaluation import markdown_table as success_table
@@ -522,8 +489,9 @@ def policy_section(p: Plan, log: Log = _stderr) -> Section:
         argv += ["--heights", _join(p.heights)]
     argv += ["--seed", str(s.seed)]
     log(f"results: {section.title}: {len(p.heights)} heights x {s.envs} envs")
-    with _Timer() as timer:
-        result = _evaluate(p.policy, p.heights, s)
+    inputs = policy_inputs(p.policy, p.policy.spec)
+    numbers = _numbers(p, argv, inputs, lambda: _evaluate(p.policy, p.heights, s))
+    result = numbers.result
     paper = PAPER_CTBC_ROW if p.heights == PAPER_HEIGHTS else None
     figure = p.outputs["policy_png"]
     plot_success([("this policy", result)], figure, f"{p.policy.spec.name}: success by height")
@@ -537,21 +505,14 @@ def policy_section(p: Plan, log: Log = _stderr) -> Section:
     if paper is None:
         body.append("The paper's row is shown only at the paper's heights (8-22 cm).\n")
     body.append(_figure("success by height", figure, s.out.parent))
-    provenance, text = _provenance_block(p.policy.run_dir)
+    provenance, text = _provenance_block(p.policy.run_dir, s.out.parent)
     body.append(text)
-    part = Part(
-        command=_ctbc(*argv),
-        date=timer.date,
-        wall_clock_s=timer.seconds,
-        markdown="\n".join(body),
-        result=result,
-        extra={"provenance": provenance, "paper_row": list(paper) if paper else None},
-    )
-    section.parts.append(part)
+    extra = {"inputs": inputs, **provenance, "paper_row": list(paper) if paper else None}
+    section.parts.append(_part(argv, numbers, body, extra=extra))
     return section
 
 
-def sensitivity_section(p: Plan, log: Log = _stderr) -> Section:
+def sensitivity_section(p: Plan, log: Log = log_to_stderr) -> Section:
     """Section 2: which of Table III's rows the policy is fragile to."""
     from learning.evaluation import Protocol, randomization_sensitivity, sensitivity_table
 
@@ -567,22 +528,24 @@ def sensitivity_section(p: Plan, log: Log = _stderr) -> Section:
     argv = ["eval", "--policy", p.policy_arg, "--heights", _join(heights), "--envs", str(envs)]
     argv += ["--dr-rows", "--seed", str(s.seed)]
     log(f"results: {section.title}: {len(heights)} heights x 26 cases x {envs} envs")
-    with _Timer() as timer:
-        protocol = dataclasses.replace(Protocol(), envs=envs)
-        sweep = randomization_sensitivity(p.policy, heights, protocol, s.seed)
+    protocol = dataclasses.replace(Protocol(), envs=envs)
+    inputs = policy_inputs(p.policy, p.policy.spec)
+    numbers = _numbers(
+        p, argv, inputs, lambda: randomization_sensitivity(p.policy, heights, protocol, s.seed)
+    )
     body = [
         f"Policy `{p.policy_arg}` under the paper protocol ({envs} envs per case) with one row "
         "of Table III alone (every other row off) and with every row but it; the first two "
         "rows are all of Table III and none of it. A row whose 'alone' count falls far below "
         "'no row' is one the policy cannot absorb; 'without' shows what removing it would gain.",
         "",
-        sensitivity_table(sweep),
+        sensitivity_table(numbers.result),
     ]
-    section.parts.append(_timed_part(argv, timer, body, sweep))
+    section.parts.append(_part(argv, numbers, body, extra={"inputs": inputs}))
     return section
 
 
-def tracking_section(p: Plan, log: Log = _stderr) -> Section:
+def tracking_section(p: Plan, log: Log = log_to_stderr) -> Section:
     """Section 3: held speed per command on flat ground."""
     from learning.evaluation import TRACKING_SPEEDS, evaluate_tracking, tracking_table
 
@@ -596,8 +559,11 @@ def tracking_section(p: Plan, log: Log = _stderr) -> Section:
         argv += ["--speeds", _join(p.speeds)]
     argv += ["--seed", str(s.seed)]
     log(f"results: {section.title}: {len(p.speeds)} speeds x {s.envs} envs")
-    with _Timer() as timer:
-        result = evaluate_tracking(p.policy, p.speeds, envs=s.envs, seed=s.seed)
+    inputs = policy_inputs(p.policy, p.policy.spec)
+    numbers = _numbers(
+        p, argv, inputs, lambda: evaluate_tracking(p.policy, p.speeds, envs=s.envs, seed=s.seed)
+    )
+    result = numbers.result
     figure = p.outputs["tracking_png"]
     plot_tracking(result, figure, f"{p.policy.spec.name}: velocity tracking on flat ground")
     body = [
@@ -608,11 +574,11 @@ def tracking_section(p: Plan, log: Log = _stderr) -> Section:
         tracking_table(result),
         _figure("velocity tracking", figure, s.out.parent),
     ]
-    section.parts.append(_timed_part(argv, timer, body, result))
+    section.parts.append(_part(argv, numbers, body, extra={"inputs": inputs}))
     return section
 
 
-def transfer_section(p: Plan, log: Log = _stderr) -> Section:
+def transfer_section(p: Plan, log: Log = log_to_stderr) -> Section:
     """Section 4: the same policy on other robot presets (as ``ctbc eval --robot``)."""
     from learning.evaluation import markdown_table as success_table
     from models.presets import get_robot
@@ -638,10 +604,12 @@ def transfer_section(p: Plan, log: Log = _stderr) -> Section:
         argv += ["--heights", _join(s.transfer_heights), "--envs", str(s.envs)]
         argv += ["--seed", str(s.seed)]
         log(f"results: {section.title}: {robot}, {len(s.transfer_heights)} heights")
-        with _Timer() as timer:
-            spec = get_robot(robot)
-            validate(spec)
-            result = _evaluate(dataclasses.replace(p.policy, spec=spec), s.transfer_heights, s)
+        spec = get_robot(robot)
+        validate(spec)
+        on_robot = dataclasses.replace(p.policy, spec=spec)
+        inputs = policy_inputs(on_robot, spec)
+        numbers = _numbers(p, argv, inputs, partial(_evaluate, on_robot, s.transfer_heights, s))
+        result = numbers.result
         results.append((f"{own} policy on {robot}", result))
         body = [
             f"The `{own}` policy `{p.policy_arg}` on `{robot}` without retraining "
@@ -650,16 +618,7 @@ def transfer_section(p: Plan, log: Log = _stderr) -> Section:
             "",
             success_table(result),
         ]
-        section.parts.append(
-            Part(
-                label=robot,
-                command=_ctbc(*argv),
-                date=timer.date,
-                wall_clock_s=timer.seconds,
-                markdown="\n".join(body),
-                result=result,
-            )
-        )
+        section.parts.append(_part(argv, numbers, body, label=robot, extra={"inputs": inputs}))
         if robot in p.own:
             results.append(_own_policy_part(p, robot, section, log))
     if results:
@@ -683,8 +642,9 @@ def _own_policy_part(p: Plan, robot: str, section: Section, log: Log) -> tuple[s
     argv = ["eval", "--policy", arg, "--heights", _join(s.transfer_heights)]
     argv += ["--envs", str(s.envs), "--seed", str(s.seed)]
     log(f"results: {section.title}: {robot}'s own policy, {len(s.transfer_heights)} heights")
-    with _Timer() as timer:
-        result = _evaluate(policy, s.transfer_heights, s)
+    inputs = policy_inputs(policy, policy.spec)
+    numbers = _numbers(p, argv, inputs, lambda: _evaluate(policy, s.transfer_heights, s))
+    result = numbers.result
     ins = policy.instructions["L"]
     body = [
         f"Policy `{arg}`, trained on `{robot}` itself with its `{ins.method}` instruction "
@@ -695,25 +655,17 @@ def _own_policy_part(p: Plan, robot: str, section: Section, log: Log) -> tuple[s
         "",
         success_table(result),
     ]
-    provenance, text = _provenance_block(policy.run_dir)
+    provenance, text = _provenance_block(policy.run_dir, s.out.parent)
     body.append(text)
-    section.parts.append(
-        Part(
-            label=f"{robot}: its own policy",
-            command=_ctbc(*argv),
-            date=timer.date,
-            wall_clock_s=timer.seconds,
-            markdown="\n".join(body),
-            result=result,
-            extra={"provenance": provenance} if provenance is not None else {},
-        )
-    )
+    label = f"{robot}: its own policy"
+    section.parts.append(_part(argv, numbers, body, label, {"inputs": inputs, **provenance}))
     return f"{robot} policy on {robot}", result
 
 
-def jig_section(p: Plan, log: Log = _stderr) -> Section:
+def jig_section(p: Plan, log: Log = log_to_stderr) -> Section:
     """Section 5: ``ctbc jig compare`` per robot (optimized, cosine, projected cosine)."""
-    from ctbc_hybrid.commands import jig
+    from ctbc_hybrid.jig_compare import compare_methods
+    from ctbc_hybrid.jig_compare import markdown as jig_markdown
     from models.presets import get_robot
 
     section = Section("jig", SECTIONS["jig"])
@@ -722,34 +674,26 @@ def jig_section(p: Plan, log: Log = _stderr) -> Section:
         section.unavailable = "no --jig-robots given"
         return section
     for robot in s.jig_robots:
-        argv = ["jig", "compare", "--robot", robot, "--heights", s.jig_heights]
-        args = argparse.Namespace(
-            leg=JIG_LEG,
-            tread=JIG_TREAD,
-            speed=JIG_SPEED,
-            margin=JIG_MARGIN,
-            threshold=jig.JIG_TRIGGER_THRESHOLD,
-            argv=argv,
-        )
+        argv = ["jig", "compare", "--robot", robot, "--heights", _join(p.jig_heights)]
         log(f"results: {section.title}: {robot}, {len(p.jig_heights)} heights")
-        with _Timer() as timer:
-            report = jig.compare(get_robot(robot), p.jig_heights, args)
+        with _Timer() as timer:  # deterministic and quick: always computed
+            report = compare_methods(
+                get_robot(robot),
+                p.jig_heights,
+                leg=JIG_LEG,
+                tread=JIG_TREAD,
+                speed=JIG_SPEED,
+                margin=JIG_MARGIN,
+                command=_ctbc(*argv),
+            )
         body = [
             "Each method's instruction alone, planned per height, played on the MuJoCo jig "
             "(base driven, the leg lifts when its wheel's contact trigger fires).",
             "",
-            jig.markdown(report),
+            jig_markdown(report),
         ]
-        section.parts.append(
-            Part(
-                label=robot,
-                command=_ctbc(*argv),
-                date=timer.date,
-                wall_clock_s=timer.seconds,
-                markdown="\n".join(body),
-                result=report,
-            )
-        )
+        numbers = _Numbers(report, timer.date, timer.seconds)
+        section.parts.append(_part(argv, numbers, body, label=robot))
     return section
 
 
@@ -760,7 +704,7 @@ def _demote(markdown: str, levels: int = 2) -> str:
     )
 
 
-def compare_section(p: Plan, log: Log = _stderr) -> Section:
+def compare_section(p: Plan, log: Log = log_to_stderr) -> Section:
     """Section 6: the Markdown and figures ``ctbc compare`` wrote into each ``--compare`` DIR."""
     section = Section("compare", SECTIONS["compare"])
     if not p.compare:
@@ -780,13 +724,10 @@ def compare_section(p: Plan, log: Log = _stderr) -> Section:
             log(f"results: {section.title}: {md}")
             with _Timer() as timer:
                 text = md.read_text()
-                report = _read_json(directory / f"compare_{kind}.json")
+                report = read_json_object(directory / f"compare_{kind}.json")
                 figure = p.outputs.get(f"{slug}-{kind}")
                 if figure is not None:
-                    figure.parent.mkdir(parents=True, exist_ok=True)
-                    tmp = figure.with_name(f".{figure.name}.tmp")
-                    shutil.copyfile(directory / f"compare_{kind}.png", tmp)
-                    tmp.replace(figure)
+                    copy_file_atomic(directory / f"compare_{kind}.png", figure)
             command = (report or {}).get("command") or ""
             runs = (report or {}).get("runs", [])
             train_s = sum(float(r.get("wall_clock_s") or 0) for r in runs)
@@ -820,14 +761,6 @@ def compare_section(p: Plan, log: Log = _stderr) -> Section:
     return section
 
 
-def _read_json(path: Path) -> dict[str, Any] | None:
-    try:
-        data = json.loads(path.read_text())
-    except (OSError, ValueError):
-        return None
-    return data if isinstance(data, dict) else None
-
-
 # --- machine, figures, document ---------------------------------------------------------------
 
 
@@ -850,12 +783,9 @@ def machine_line(info: dict[str, Any]) -> str:
 def _save(fig: Any, path: Path) -> None:
     import matplotlib.pyplot as plt
 
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.stem}.tmp{path.suffix}")
     fig.tight_layout()
-    fig.savefig(tmp, dpi=110)
+    save_figure_atomic(fig, path)
     plt.close(fig)
-    tmp.replace(path)
 
 
 def plot_success(
@@ -925,6 +855,11 @@ def _part_markdown(part: Part, heading: str) -> str:
     lines += [
         f"Command (this table alone): `{part.command}`  ",
         f"Date: {part.date}; wall-clock: {part.wall_clock_s:g} s.",
+    ]
+    if part.reused_from:
+        lines[-1] += "  "
+        lines.append(f"Numbers taken over from `{part.reused_from}` (computed on that date).")
+    lines += [
         "",
         part.markdown.rstrip(),
         "",
@@ -933,9 +868,16 @@ def _part_markdown(part: Part, heading: str) -> str:
 
 
 def document(
-    sections: list[Section], info: dict[str, Any], command: str, date: str, wall_clock_s: float
+    sections: list[Section],
+    info: dict[str, Any],
+    command: str,
+    date: str,
+    wall_clock_s: float,
+    stored: StoredResults | None = None,
 ) -> str:
-    """The whole RESULTS.md."""
+    """The whole RESULTS.md (``stored``: the ``--reuse`` file, named where parts came from it)."""
+    parts = [part for section in sections for part in section.parts if part.command]
+    reused = [part for part in parts if part.reused_from]
     lines = [
         "# Results",
         "",
@@ -947,6 +889,17 @@ def document(
         "",
         machine_line(info),
         "",
+    ]
+    if reused and stored is not None:
+        before = machine_line(stored.machine) if stored.machine else "Machine: not recorded."
+        lines += [
+            f"{len(reused)} of the {len(parts)} tables below show numbers taken over from "
+            f"`{stored.source}` (`--reuse`: the same command on the same policy weights and "
+            "robot), each with the date and wall-clock it was computed with, there on this "
+            f"machine: {before[len('Machine: ') :]}",
+            "",
+        ]
+    lines += [
         "Contents: " + ", ".join(s.title for s in sections) + ".",
         "",
     ]
@@ -960,13 +913,11 @@ def document(
     return "\n".join(lines).rstrip() + "\n"
 
 
-def generate(p: Plan, log: Log = _stderr) -> dict[str, Any]:
+def generate(p: Plan, log: Log = log_to_stderr) -> dict[str, Any]:
     """Compute every section, write the figures, RESULTS.md and RESULTS.json; return the JSON.
 
     Call :func:`plan` first (and check its ``outputs`` are writable).
     """
-    from ctbc_hybrid.commands.common import write_text_atomic
-
     start, date = time.perf_counter(), _now()
     info = machine_info()
     sections = []
@@ -985,12 +936,14 @@ def generate(p: Plan, log: Log = _stderr) -> dict[str, Any]:
         sections.append(section)
     wall = round(time.perf_counter() - start, 1)
     command = p.settings.command or "ctbc results"
-    text = document(sections, info, command, date, wall)
+    text = document(sections, info, command, date, wall, p.stored)
     report = {
         "generated_by": command,
         "date": date,
         "wall_clock_s": wall,
         "machine": info,
+        "reused_from": p.stored.source or None,
+        "reused_machine": p.stored.machine or None,
         "markdown": str(p.settings.out),
         "figures": {k: str(v) for k, v in p.outputs.items() if v.suffix == ".png"},
         "sections": {s.id: s.to_dict() for s in sections},

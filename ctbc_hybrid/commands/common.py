@@ -84,10 +84,3 @@ def check_writable(paths: list[Path], force: bool) -> None:
         )
     for p in paths:
         p.parent.mkdir(parents=True, exist_ok=True)
-
-
-def write_text_atomic(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` through a temporary file and an atomic rename."""
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(text)
-    tmp.replace(path)

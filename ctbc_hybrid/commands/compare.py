@@ -19,6 +19,7 @@ from ctbc_hybrid.commands.common import (
     check_writable,
     robot_from_args,
 )
+from ctbc_hybrid.value_lists import parse_heights
 from models.errors import InvalidValueError
 
 DEFAULT_TERRAIN = "stairs=0.6,slope=0.15,discrete=0.15,flat=0.1"
@@ -66,7 +67,9 @@ def _add_common_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, required=True, help="comparison folder")
     parser.add_argument("--envs", type=int, default=512, help="training simulations per run")
     parser.add_argument(
-        "--heights", help="comma-separated evaluated step heights [m]; none: the paper's 8-22 cm"
+        "--heights",
+        help="evaluated step heights [m], comma-separated and/or LO:HI:STEP ranges; none: the "
+        "paper's 8-22 cm",
     )
     parser.add_argument("--eval-envs", type=int, default=100, help="protocol envs per height")
     parser.add_argument("--eval-seed", type=int, default=0, help="seed of every evaluation")
@@ -116,28 +119,9 @@ def parse_seeds(text: str) -> tuple[int, ...]:
     return seeds
 
 
-def parse_heights(text: str | None) -> tuple[float, ...]:
-    """Comma-separated heights [m], or the paper's when ``None``.
-
-    Raises:
-        InvalidValueError: Not numbers in (0, 1) m.
-    """
-    from learning.evaluation import PAPER_HEIGHTS
-
-    if text is None:
-        return PAPER_HEIGHTS
-    try:
-        heights = tuple(float(h) for h in text.split(","))
-    except ValueError:
-        raise InvalidValueError("--heights", text, "comma-separated metres") from None
-    if not all(0 < h < 1 for h in heights):
-        raise InvalidValueError("--heights", text, "step heights in (0, 1) m", "e.g. 0.08,0.15")
-    return heights
-
-
 def run(args: argparse.Namespace) -> int:
     """Validate, refuse existing outputs without --force, compare, write and print."""
-    from ctbc_hybrid.commands.train import terrain_weights
+    from ctbc_hybrid.commands.train import reward_config, terrain_weights
     from ctbc_hybrid.compare import (
         Budget,
         CompareSettings,
@@ -146,10 +130,11 @@ def run(args: argparse.Namespace) -> int:
         write_outputs,
     )
     from ctbc_hybrid.compare import markdown as compare_markdown
+    from learning.evaluation import PAPER_HEIGHTS
     from learning.train import CHECKPOINT
 
     seeds = parse_seeds(args.seeds)
-    heights = parse_heights(args.heights)
+    heights = PAPER_HEIGHTS if args.heights is None else parse_heights("--heights", args.heights)
     for flag, value in (("--envs", args.envs), ("--eval-envs", args.eval_envs)):
         if value < 1:
             raise InvalidValueError(flag, value, "an integer >= 1")
@@ -165,8 +150,9 @@ def run(args: argparse.Namespace) -> int:
             f"a run directory with a {CHECKPOINT}",
             "e.g. checkpoints/tron1-f2-s0 (the flat-ground stage)",
         )
+    spec = robot_from_args(args)
     settings = CompareSettings(
-        spec=robot_from_args(args),
+        spec=spec,
         seeds=seeds,
         budget=budget,
         envs=args.envs,
@@ -179,6 +165,7 @@ def run(args: argparse.Namespace) -> int:
         terrain_weights=terrain_weights(args.terrain),
         progress=not args.no_progress,
         init_from=args.init_from,
+        rewards=reward_config(list(args.reward), spec),
         reward_overrides=tuple(args.reward),
         env_overrides=tuple(args.env_overrides),
     )

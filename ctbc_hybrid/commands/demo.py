@@ -24,7 +24,7 @@ from controllers.instruction import Instruction
 from controllers.instruction_builders import cosine_instruction
 from controllers.lift_optimizer import LiftPlanner, LiftProblem
 from ctbc_hybrid.commands.common import add_force_argument, check_writable
-from ctbc_hybrid.commands.profile import summary
+from ctbc_hybrid.lift_methods import summary
 from models.checks import compare_models
 from models.errors import InvalidValueError
 from models.leg import Leg, leg_from_spec

@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 from ctbc_hybrid.commands.common import DefaultsHelpFormatter
+from ctbc_hybrid.value_lists import parse_heights, parse_values
 from models.errors import InvalidValueError
 
 #: The paper's step heights [m] (``learning.evaluation.PAPER_HEIGHTS``).
@@ -56,14 +57,11 @@ def register(commands: argparse._SubParsersAction) -> None:
     compare.set_defaults(handler=run_compare)
 
 
-def _floats(name: str, text: str, count: int | None = None) -> tuple[float, ...]:
-    try:
-        values = tuple(float(v) for v in text.split(","))
-    except ValueError:
-        raise InvalidValueError(name, text, "comma-separated numbers") from None
-    if count is not None and len(values) != count:
-        raise InvalidValueError(name, text, f"{count} comma-separated numbers")
-    return values
+def _vx_range(text: str) -> tuple[float, float]:
+    low, high = parse_values(
+        "--vx-range", text, what="speeds", unit="m/s", example="0.3,0.7", count=2
+    )
+    return low, high
 
 
 def run_run(args: argparse.Namespace) -> int:
@@ -72,9 +70,9 @@ def run_run(args: argparse.Namespace) -> int:
 
     if args.episodes < 1:
         raise InvalidValueError("--episodes", args.episodes, ">= 1")
-    vx = None if args.vx_range is None else _floats("--vx-range", args.vx_range, 2)
+    vx = None if args.vx_range is None else _vx_range(args.vx_range)
     try:
-        result = run(args.deploy, args.scene, args.episodes, vx)  # type: ignore[arg-type]
+        result = run(args.deploy, args.scene, args.episodes, vx)
     except DeployError as exc:
         print(f"ctbc deploy: error: {exc}", file=sys.stderr)
         return 2
@@ -88,9 +86,9 @@ def run_compare(args: argparse.Namespace) -> int:
 
     if args.episodes < 1:
         raise InvalidValueError("--episodes", args.episodes, ">= 1")
-    heights = _floats("--heights", args.heights)
-    vx = _floats("--vx-range", args.vx_range, 2)
-    result = compare(args.policy, heights, args.episodes, (vx[0], vx[1]), sync=not args.free)
+    heights = parse_heights("--heights", args.heights)
+    vx = _vx_range(args.vx_range)
+    result = compare(args.policy, heights, args.episodes, vx, sync=not args.free)
     print(markdown(result), end="")
     if args.json is not None:
         args.json.write_text(json.dumps(result, indent=1) + "\n")

@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from ctbc_hybrid.commands.common import add_robot_arguments
+from ctbc_hybrid.value_lists import parse_heights, parse_values
 from models.errors import InvalidValueError
 
 #: ``--terrain`` values (``learning.evaluation.TERRAINS``, kept here so ``--help`` needs no torch).
@@ -44,8 +45,8 @@ def register(commands: argparse._SubParsersAction) -> None:
     )
     parser.add_argument(
         "--heights",
-        help="comma-separated step heights [m] (default: 8-22 cm; --terrain hole: pit depths, "
-        "default 0.10)",
+        help="step heights [m] in (0, 1), comma-separated and/or LO:HI:STEP ranges (default: "
+        "8-22 cm; --terrain hole: pit depths, default 0.10)",
     )
     snapshot = parser.add_mutually_exclusive_group()
     snapshot.add_argument(
@@ -99,7 +100,7 @@ def run(args: argparse.Namespace) -> int:
     )
 
     default_heights = HOLE_DEPTHS if args.terrain == "hole" else PAPER_HEIGHTS
-    heights = _floats(args.heights, "--heights", "metres") if args.heights else default_heights
+    heights = default_heights if args.heights is None else parse_heights("--heights", args.heights)
     if args.protocol == "tracking" and args.terrain != "stairs":
         raise InvalidValueError(
             "--terrain",
@@ -125,20 +126,15 @@ def run(args: argparse.Namespace) -> int:
     if args.k_ff is not None:
         policy = dataclasses.replace(policy, k_ff=float(args.k_ff))
     if args.robot or args.overrides:
-        from models.presets import robot_from_cli
-        from models.robot_spec import parse_overrides, validate
-
-        spec = (
-            robot_from_cli(args.robot, args.overrides)
-            if args.robot
-            else policy.spec.replace(**parse_overrides(args.overrides))
-        )
-        validate(spec)
-        policy = dataclasses.replace(policy, spec=spec)
+        policy = dataclasses.replace(policy, spec=_robot(args, policy.spec))
     if args.protocol == "tracking":
         from learning.evaluation import TRACKING_SPEEDS, evaluate_tracking, tracking_table
 
-        speeds = _floats(args.speeds, "--speeds", "m/s") if args.speeds else TRACKING_SPEEDS
+        speeds = (
+            TRACKING_SPEEDS
+            if args.speeds is None
+            else parse_values("--speeds", args.speeds, what="speeds", unit="m/s", example="0.3,0.5")
+        )
         tracking = evaluate_tracking(policy, speeds, envs=args.envs, seed=args.seed)
         print(tracking_table(tracking))
         _write_json(args.json, tracking)
@@ -164,6 +160,19 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _robot(args: argparse.Namespace, trained_on: Any) -> Any:
+    """The robot ``--robot``/``--set`` name: a preset, or the policy's own with changes."""
+    from models.presets import robot_from_cli
+    from models.robot_spec import parse_overrides, validate
+
+    if args.robot:
+        spec = robot_from_cli(args.robot, args.overrides)
+    else:
+        spec = trained_on.replace(**parse_overrides(args.overrides))
+    validate(spec)
+    return spec
+
+
 def _randomization(items: list[str]) -> dict[str, Any]:
     """``Protocol`` fields of the ``--dr`` items: ``off`` alone, or ``FIELD=VALUE`` changes."""
     if "off" in items:
@@ -171,13 +180,6 @@ def _randomization(items: list[str]) -> dict[str, Any]:
             raise InvalidValueError("--dr", items, "'off' alone or FIELD=VALUE items")
         return {"randomization": False}
     return {"randomization_overrides": tuple(items)}
-
-
-def _floats(text: str, option: str, unit: str) -> tuple[float, ...]:
-    try:
-        return tuple(float(v) for v in text.split(","))
-    except ValueError:
-        raise InvalidValueError(option, text, f"comma-separated {unit}") from None
 
 
 def _write_json(path: Path | None, result: dict) -> None:

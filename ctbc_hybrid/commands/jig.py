@@ -9,22 +9,19 @@ from __future__ import annotations
 
 import argparse
 import json
-import platform
-import time
-from datetime import UTC, datetime
 from pathlib import Path
-from typing import Any
 
 from controllers.instruction import Instruction
-from controllers.lift_optimizer import LiftPlanner, LiftProblem
 from ctbc_hybrid.commands.common import (
     add_force_argument,
     add_robot_arguments,
     check_writable,
     robot_from_args,
 )
-from ctbc_hybrid.commands.profile import METHODS, make_instruction, parse_range
-from learning.jig import JIG_TRIGGER_THRESHOLD, at_step, highest_cleared_step, run_jig
+from ctbc_hybrid.jig_compare import compare_methods, markdown
+from ctbc_hybrid.value_lists import parse_heights
+from learning.jig import JIG_TRIGGER_THRESHOLD, at_step, run_jig
+from models.errors import InvalidValueError
 
 
 def register(commands: argparse._SubParsersAction) -> None:
@@ -46,7 +43,9 @@ def register(commands: argparse._SubParsersAction) -> None:
     parser.add_argument(
         "--at-speed", type=float, help="drive the base at this speed [m/s] instead of its own"
     )
-    parser.add_argument("--heights", help="compare: step heights LO:HI:STEP [m]")
+    parser.add_argument(
+        "--heights", help="compare: step heights [m], LO:HI:STEP ranges and/or comma-separated"
+    )
     parser.add_argument("--tread", type=float, default=0.30, help="compare: tread [m]")
     parser.add_argument("--speed", type=float, default=0.5, help="compare: base speed [m/s]")
     parser.add_argument("--margin", type=float, default=0.04, help="compare: optimizer margin [m]")
@@ -66,86 +65,33 @@ def run(args: argparse.Namespace) -> int:
     spec = robot_from_args(args)
     if args.mode != "compare":
         if args.instruction is None:
-            from models.errors import InvalidValueError
-
             raise InvalidValueError("--instruction", None, "an instruction JSON file")
         instruction = at_step(Instruction.load(args.instruction), args.step_height, args.at_speed)
         result = run_jig(spec, instruction, trigger_threshold=args.threshold)
         print(json.dumps(result.to_dict(), indent=2))
         return 0
-    heights = parse_range("--heights", args.heights)
+    if args.heights is None:
+        raise InvalidValueError(
+            "--heights", None, "step heights [m]", "e.g. --heights 0.05:0.25:0.025"
+        )
+    heights = parse_heights("--heights", args.heights)
     paths = []
     if args.out is not None:
         paths = [args.out / "jig_compare.json", args.out / "jig_compare.md"]
         check_writable(paths, args.force)
-    report = compare(spec, heights, args)
+    report = compare_methods(
+        spec,
+        heights,
+        leg=args.leg,
+        tread=args.tread,
+        speed=args.speed,
+        margin=args.margin,
+        threshold=args.threshold,
+        command="ctbc " + " ".join(getattr(args, "argv", [])),
+    )
     text = markdown(report)
     print(text)
     if paths:
         paths[0].write_text(json.dumps(report, indent=1, default=str) + "\n")
         paths[1].write_text(text)
     return 0
-
-
-def compare(spec: Any, heights: list[float], args: argparse.Namespace) -> dict[str, Any]:
-    """Per method: jig results per height, the highest cleared, the peak joint speeds."""
-    start = time.perf_counter()
-    planner = LiftPlanner.for_robot(spec, args.leg)
-    methods: dict[str, Any] = {}
-    for method in METHODS:
-        peaks: dict[float, dict[str, float]] = {}
-
-        def make(height: float, method: str = method, peaks: dict = peaks) -> Instruction:
-            problem = LiftProblem(
-                step_height=height, tread=args.tread, speed=args.speed, margin=args.margin
-            )
-            ins = make_instruction(method, planner, problem)
-            peaks[height] = ins.peak_velocity()
-            return ins
-
-        report = highest_cleared_step(spec, make, heights, trigger_threshold=args.threshold)
-        cleared = report["highest_cleared"]
-        report["peak_knee_speed_rad_s"] = (
-            round(peaks[cleared]["knee"], 3) if cleared is not None else None
-        )
-        report["max_peak_knee_speed_rad_s"] = round(
-            max((p["knee"] for p in peaks.values()), default=float("nan")), 3
-        )
-        methods[method] = report
-    return {
-        "robot": spec.name,
-        "leg": args.leg,
-        "speed_m_s": args.speed,
-        "tread_m": args.tread,
-        "margin_m": args.margin,
-        "trigger_threshold_n": args.threshold,
-        "wheel_radius_m": spec.wheel_radius,
-        "knee_velocity_limit_rad_s": spec.knee_velocity_limit,
-        "heights_m": heights,
-        "methods": methods,
-        "wall_clock_s": round(time.perf_counter() - start, 2),
-        "date": datetime.now(UTC).isoformat(timespec="seconds"),
-        "machine": platform.machine(),
-        "command": "ctbc " + " ".join(getattr(args, "argv", [])),
-    }
-
-
-def markdown(report: dict[str, Any]) -> str:
-    """Table: per method the heights cleared, the highest, the peak knee speed."""
-    lines = [
-        f"Jig, `{report['robot']}` (r = {report['wheel_radius_m']} m, knee limit "
-        f"{report['knee_velocity_limit_rad_s']} rad/s), {report['speed_m_s']} m/s, tread "
-        f"{report['tread_m']} m; {report['date']}, {report['wall_clock_s']} s.",
-        "",
-        "| method | cleared heights [m] | highest cleared [m] | peak knee speed there [rad/s] "
-        "| largest peak knee speed [rad/s] |",
-        "|---|---|---|---|---|",
-    ]
-    for method, r in report["methods"].items():
-        cleared = ", ".join(f"{h:g}" for h in r["cleared"]) or "none"
-        highest = "-" if r["highest_cleared"] is None else f"{r['highest_cleared']:g}"
-        lines.append(
-            f"| {method} | {cleared} | {highest} | {r['peak_knee_speed_rad_s'] or '-'} | "
-            f"{r['max_peak_knee_speed_rad_s']} |"
-        )
-    return "\n".join(lines) + "\n"

@@ -14,8 +14,8 @@ from ctbc_hybrid.commands.common import (
     add_robot_arguments,
     check_writable,
     robot_from_args,
-    write_text_atomic,
 )
+from ctbc_hybrid.files import write_text_atomic
 from models.checks import compare_models
 from models.errors import InvalidValueError
 from models.kinematic_tree import standing_height

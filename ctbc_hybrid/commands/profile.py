@@ -9,16 +9,8 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 from pathlib import Path
-from typing import Any
 
-from controllers.instruction import Instruction
-from controllers.instruction_builders import (
-    cosine_instruction,
-    optimized_instruction,
-    projected_cosine_instruction,
-)
 from controllers.lift_optimizer import DEFAULT_ACCELERATION_LIMIT, LiftPlanner, LiftProblem
 from ctbc_hybrid.commands.common import (
     add_force_argument,
@@ -26,10 +18,10 @@ from ctbc_hybrid.commands.common import (
     check_writable,
     robot_from_args,
 )
+from ctbc_hybrid.lift_methods import METHODS, make_instruction, summary
+from ctbc_hybrid.value_lists import parse_heights, parse_values
 from models.errors import InvalidValueError
 from models.leg import leg_from_urdf
-
-METHODS = ("optimized", "cosine", "projected-cosine")
 
 
 def register(commands: argparse._SubParsersAction) -> None:
@@ -62,8 +54,12 @@ def register(commands: argparse._SubParsersAction) -> None:
         help="hold another joint at a value [rad] (default 0)",
     )
     parser.add_argument("--step-height", type=float, help="riser height [m]")
-    parser.add_argument("--heights", help="table: step heights LO:HI:STEP [m]")
-    parser.add_argument("--wheel-radii", help="table: wheel radii LO:HI:STEP [m]")
+    parser.add_argument(
+        "--heights", help="table: step heights [m], LO:HI:STEP ranges and/or comma-separated"
+    )
+    parser.add_argument(
+        "--wheel-radii", help="table: wheel radii [m], LO:HI:STEP ranges and/or comma-separated"
+    )
     parser.add_argument("--tread", type=float, default=0.30, help="tread depth [m]")
     parser.add_argument("--speed", type=float, default=0.5, help="forward base speed [m/s]")
     parser.add_argument("--margin", type=float, default=0.04, help="clearance from the step [m]")
@@ -132,72 +128,9 @@ def problem_from_args(args: argparse.Namespace, step_height: float) -> LiftProbl
     )
 
 
-def make_instruction(
-    method: str,
-    planner: LiftPlanner,
-    problem: LiftProblem,
-    amplitude: float | None = None,
-    wheel_radius: float | None = None,
-) -> Instruction:
-    """One instruction by method for ``problem``'s step, on the planner's leg."""
-    leg = planner.leg
-    common: dict[str, Any] = {
-        "step_height": problem.step_height,
-        "tread": problem.tread,
-        "speed": problem.speed,
-        "robot": planner.robot,
-        "side": planner.side,
-        "wheel_radius": wheel_radius,
-    }
-    if method == "cosine":
-        return cosine_instruction(leg, amplitude=amplitude, knots=problem.knots, **common)
-    if method == "projected-cosine":
-        return projected_cosine_instruction(
-            leg,
-            amplitude=amplitude,
-            knots=problem.knots,
-            acceleration_limit=problem.acceleration_limit,
-            **common,
-        )
-    if wheel_radius is not None and wheel_radius != leg.wheel_radius:
-        result = planner.solve(problem, wheel_radius)
-        if not result.success:
-            result = planner.solve(problem, wheel_radius, warm=False)
-        if not result.success:
-            from controllers.lift_optimizer import InfeasibleStepError
-
-            raise InfeasibleStepError(problem.step_height, None, planner.robot, problem.speed)
-        return result.instruction
-    return optimized_instruction(planner, problem)
-
-
-def summary(instruction: Instruction) -> dict[str, Any]:
-    """The figures a user reads first, JSON-ready."""
-    peaks = instruction.peak_velocity()
-    return {
-        "robot": instruction.robot,
-        "method": instruction.method,
-        "leg": instruction.leg,
-        "wheel_radius_m": instruction.wheel_radius,
-        "step_height_m": instruction.step.height,
-        "speed_m_s": instruction.speed,
-        "duration_s": round(instruction.duration, 4),
-        "min_clearance_m": round(instruction.min_clearance, 5),
-        "peak_hip_speed_rad_s": round(peaks["hip"], 3),
-        "peak_knee_speed_rad_s": round(peaks["knee"], 3),
-        "knee_velocity_limit_rad_s": instruction.limits["knee"]["velocity"],
-        "solver": instruction.solver.name,
-        "solver_status": instruction.solver.status,
-        "iterations": instruction.solver.iterations,
-        "solve_time_ms": round(1000 * instruction.solver.solve_time_s, 2),
-    }
-
-
 def run_profile(args: argparse.Namespace) -> int:
     """Dispatch to one profile or the table."""
     if args.mode == "table":
-        from ctbc_hybrid.profile_table import run_table
-
         return run_table(args)
     if args.step_height is None:
         raise InvalidValueError("--step-height", None, "a riser height [m]", "e.g. 0.15")
@@ -222,22 +155,49 @@ def run_profile(args: argparse.Namespace) -> int:
     return 0
 
 
-def parse_range(option: str, text: str | None, default: tuple[float, ...] = ()) -> list[float]:
-    """``"0.05:0.25:0.05"`` -> [0.05, 0.10, ..., 0.25] (inclusive); a single number is one value."""
-    if text is None:
-        if default:
-            return list(default)
-        raise InvalidValueError(option, None, "LO:HI:STEP", f"e.g. {option} 0.05:0.25:0.025")
-    try:
-        parts = [float(p) for p in text.split(":")]
-    except ValueError:
-        raise InvalidValueError(option, text, "LO:HI:STEP numbers") from None
-    if len(parts) == 1:
-        return parts
-    if len(parts) != 3 or parts[2] <= 0 or parts[1] < parts[0]:
-        raise InvalidValueError(option, text, "LO:HI:STEP with LO <= HI and STEP > 0")
-    lo, hi, step = parts
-    count = math.floor((hi - lo) / step + 1e-9) + 1
-    if count > 200:
-        raise InvalidValueError(option, text, "at most 200 values", "use a larger STEP")
-    return [round(lo + i * step, 10) for i in range(count)]
+def run_table(args: argparse.Namespace) -> int:
+    """Sweep ``--heights`` x ``--wheel-radii`` into ``DIR`` and print the highest feasible steps.
+
+    Writes ``DIR/profile_table.{json,csv,md}`` and ``DIR/feasible_region.png``.
+    """
+    from ctbc_hybrid.profile_table import TABLE_FILES, highest_feasible, sweep, write_table
+
+    if args.heights is None:
+        raise InvalidValueError(
+            "--heights",
+            None,
+            "LO:HI:STEP or comma-separated step heights [m]",
+            "e.g. --heights 0.05:0.25:0.025",
+        )
+    heights = parse_heights("--heights", args.heights)
+    planner = planner_from_args(args)
+    radii: tuple[float, ...] = (planner.leg.wheel_radius,)
+    if args.wheel_radii is not None:
+        radii = parse_values(
+            "--wheel-radii",
+            args.wheel_radii,
+            low=0.0,
+            high=1.0,
+            what="wheel radii",
+            unit="m",
+            example="0.10:0.127:0.027",
+        )
+    check_writable([args.out / n for n in TABLE_FILES], args.force)
+    command = "ctbc " + " ".join(getattr(args, "argv", []))
+    table = sweep(
+        planner, problem_from_args(args, heights[0]), heights, radii, args.amplitude, command
+    )
+    paths = write_table(table, args.out)
+    best = highest_feasible(table)
+    print(paths[2].read_text().split("Highest feasible step")[1].split("\n", 2)[2])
+    print(
+        json.dumps(
+            {
+                "highest_feasible_step_m": best,
+                "files": [str(p) for p in paths],
+                "wall_clock_s": table["wall_clock_s"],
+            },
+            indent=1,
+        )
+    )
+    return 0

@@ -2,8 +2,9 @@
 
 ``ctbc results --force`` re-evaluates the shipped ``tron1`` policy (paper protocol, tracking,
 zero-shot on r0), reruns the jig comparison for tron1 and r0, includes ``--compare DIR``
-folders, and writes ``docs/RESULTS.md``, ``docs/RESULTS.json`` and ``docs/results/*.png``.
-See :mod:`ctbc_hybrid.results`.
+folders, and writes ``docs/RESULTS.md``, ``docs/RESULTS.json`` and ``docs/results/*.png``;
+``--reuse docs/RESULTS.json`` takes over the evaluations that file already holds for the same
+commands and policies (:mod:`ctbc_hybrid.stored_results`). See :mod:`ctbc_hybrid.results`.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ import time
 from pathlib import Path
 
 from ctbc_hybrid.commands.common import add_force_argument, check_writable
+from ctbc_hybrid.value_lists import parse_heights, parse_values
 from models.errors import InvalidValueError
 
 
@@ -47,6 +49,29 @@ def register(commands: argparse._SubParsersAction) -> None:
         metavar="DIR",
         help="ctbc compare output folders to include (compare_instructions/ablations.md, .png)",
     )
+    _add_section_arguments(parser)
+    parser.add_argument(
+        "--out",
+        type=Path,
+        default=results.DEFAULT_OUT,
+        help="Markdown file; OUT.json and the figures folder (docs/results/) go next to it",
+    )
+    parser.add_argument(
+        "--reuse",
+        type=Path,
+        metavar="RESULTS.json",
+        help="take each evaluation's numbers from this earlier RESULTS.json where the same "
+        "command ran on the same policy weights and robot (no simulation for those tables; "
+        "they keep their dates); the rest is computed",
+    )
+    add_force_argument(parser)
+    parser.set_defaults(handler=run)
+
+
+def _add_section_arguments(parser: argparse.ArgumentParser) -> None:
+    """What each section evaluates: envs, heights, speeds, robots, seeds."""
+    from ctbc_hybrid import results
+
     parser.add_argument("--envs", type=int, default=100, help="envs per height and per speed")
     parser.add_argument(
         "--heights", help="section 1: comma-separated step heights [m]; none: the paper's 8-22 cm"
@@ -92,17 +117,10 @@ def register(commands: argparse._SubParsersAction) -> None:
     )
     parser.add_argument(
         "--jig-heights",
-        default=results.JIG_HEIGHTS,
-        help="section 5: step heights LO:HI:STEP or one number [m] (as ctbc jig compare)",
+        default="0.05:0.25:0.025",
+        help="section 5: step heights [m], LO:HI:STEP ranges and/or comma-separated (as ctbc "
+        "jig compare)",
     )
-    parser.add_argument(
-        "--out",
-        type=Path,
-        default=results.DEFAULT_OUT,
-        help="Markdown file; OUT.json and the figures folder (docs/results/) go next to it",
-    )
-    add_force_argument(parser)
-    parser.set_defaults(handler=run)
 
 
 def _names(text: str) -> tuple[str, ...]:
@@ -130,22 +148,23 @@ def run(args: argparse.Namespace) -> int:
         policy=args.policy,
         compare_dirs=tuple(args.compare_dirs),
         envs=args.envs,
-        heights=results.parse_floats("--heights", args.heights, ()),
+        heights=() if args.heights is None else parse_heights("--heights", args.heights),
         sensitivity_heights=()
         if args.sensitivity_heights.strip().lower() == "none"
-        else results.parse_floats("--sensitivity-heights", args.sensitivity_heights, ()),
+        else parse_heights("--sensitivity-heights", args.sensitivity_heights),
         sensitivity_envs=args.sensitivity_envs,
-        speeds=results.parse_floats("--speeds", args.speeds, ()),
+        speeds=()
+        if args.speeds is None
+        else parse_values("--speeds", args.speeds, what="speeds", unit="m/s", example="0.3,0.5"),
         seed=args.seed,
         transfer_robots=_names(args.transfer_robots),
-        transfer_heights=results.parse_floats(
-            "--transfer-heights", args.transfer_heights, results.TRANSFER_HEIGHTS
-        ),
+        transfer_heights=parse_heights("--transfer-heights", args.transfer_heights),
         own_policies=_own_policies(args.own_policy),
         jig_robots=_names(args.jig_robots),
-        jig_heights=args.jig_heights,
+        jig_heights=parse_heights("--jig-heights", args.jig_heights),
         out=args.out,
         command="ctbc " + shlex.join(getattr(args, "argv", ["results"])),
+        reuse=args.reuse,
     )
     start = time.perf_counter()
     plan = results.plan(settings)

@@ -2,16 +2,21 @@
 
 from __future__ import annotations
 
+import argparse
+import importlib
 import json
-import subprocess
-import sys
+import pkgutil
+import re
 
 import mujoco
+import numpy as np
 import pinocchio as pin
 import pytest
 
+import ctbc_hybrid.commands
 from controllers.instruction import Instruction
-from ctbc_hybrid.cli import main
+from ctbc_hybrid.cli import build_parser, main
+from ctbc_hybrid.lift_methods import METHODS
 
 
 def run(capsys, *argv: str) -> tuple[int, str, str]:
@@ -20,13 +25,50 @@ def run(capsys, *argv: str) -> tuple[int, str, str]:
     return code, captured.out, captured.err
 
 
-def test_help_lists_every_command() -> None:
-    out = subprocess.run(
-        [sys.executable, "-m", "ctbc_hybrid.cli", "--help"], capture_output=True, text=True
-    )
-    assert out.returncode == 0
-    for command in ("model", "profile", "terrain", "demo"):
-        assert command in out.stdout
+def _commands(parser: argparse.ArgumentParser) -> dict[str, argparse.ArgumentParser]:
+    (sub,) = [a for a in parser._actions if isinstance(a, argparse._SubParsersAction)]
+    return dict(sub.choices)
+
+
+def test_help_lists_every_command(capsys) -> None:
+    registered = _commands(build_parser())
+    # Every command module's register() adds its commands to the one parser.
+    for info in pkgutil.iter_modules(ctbc_hybrid.commands.__path__):
+        module = importlib.import_module(f"ctbc_hybrid.commands.{info.name}")
+        if not hasattr(module, "register"):
+            continue
+        alone = argparse.ArgumentParser()
+        module.register(alone.add_subparsers())
+        mine = _commands(alone)
+        assert mine and set(mine) <= set(registered), info.name
+    with pytest.raises(SystemExit) as exit_info:
+        main(["--help"])
+    out = capsys.readouterr().out
+    assert exit_info.value.code == 0
+    # Under COMMAND, each command's name starts a line and its help follows on it.
+    listing = re.findall(r"^    (\S+)\s+\S", out, flags=re.MULTILINE)
+    assert listing == list(registered)
+    for name in registered:
+        with pytest.raises(SystemExit) as exit_info:
+            main([name, "--help"])
+        assert exit_info.value.code == 0, name
+        assert capsys.readouterr().out.startswith(f"usage: ctbc {name}"), name
+
+
+def test_command_choices_are_the_library_lists() -> None:
+    # --help needs no torch, so a few commands write their choices out; they must stay the
+    # library's lists (learning.train.VARIANTS, ctbc_hybrid.compare.INSTRUCTION_METHODS).
+    from ctbc_hybrid.compare import INSTRUCTION_METHODS
+    from learning.train import VARIANTS
+
+    def choices(parser: argparse.ArgumentParser, dest: str) -> tuple[str, ...]:
+        return tuple(next(a for a in parser._actions if a.dest == dest).choices)
+
+    commands = _commands(build_parser())
+    assert choices(commands["train"], "variant") == VARIANTS
+    assert choices(commands["profile"], "method") == METHODS
+    ablations = _commands(commands["compare"])["ablations"]
+    assert sorted(choices(ablations, "instruction")) == sorted(INSTRUCTION_METHODS)
 
 
 @pytest.mark.parametrize("robot", ["tron1", "r0"])
@@ -63,6 +105,17 @@ def test_export_refuses_to_overwrite_without_force(tmp_path, capsys) -> None:
             "step_height",
         ),
         (["profile", "--step-height", "1.5", "--out", "x.json"], "highest feasible"),
+        # One height parser everywhere: finite numbers in (0, 1) m, lists or LO:HI:STEP ranges.
+        (["eval", "--policy", "tron1", "--heights", "0.08,nan"], "--heights='0.08,nan'"),
+        (["eval", "--policy", "tron1", "--heights", "0.08,1.5"], "step heights in (0, 1) m"),
+        (["eval", "--policy", "tron1", "--heights", "-0.1"], "e.g. --heights 0.08,0.15"),
+        (["eval", "--policy", "tron1", "--protocol", "tracking", "--speeds", "inf"], "finite"),
+        (["jig", "compare", "--heights", "0.3:0.1:0.05"], "LO <= HI and STEP > 0"),
+        (["jig", "compare", "--heights", "0.1,x"], "numbers or LO:HI:STEP"),
+        (["profile", "table", "--heights", "0.01:0.9:0.001", "--out", "d"], "at most 200"),
+        (["profile", "table", "--heights", "0.1", "--wheel-radii", "0", "--out", "d"], "radii"),
+        (["deploy", "compare", "--policy", "tron1", "--heights", "2"], "step heights in (0, 1)"),
+        (["deploy", "compare", "--policy", "tron1", "--vx-range", "0.4"], "2 comma-separated"),
         (["profile", "--out", "x.json"], "--step-height"),
         (["train", "--terrain", "lava=1", "--iterations", "1", "--out", "r"], "--terrain='lava'"),
         (["train", "--terrain", "flat=-1", "--iterations", "1", "--out", "r"], "weight >= 0"),
@@ -95,70 +148,91 @@ def test_a_real_process_prints_one_line_and_exits_2(
     one_line_exit_2(argv, needle, tmp_path, real_process=True)
 
 
-def test_profile_writes_a_loadable_instruction_and_plot(tmp_path, capsys) -> None:
+def test_profile_writes_a_loadable_instruction_and_plot(tmp_path, capsys, record_figures) -> None:
     path, png = tmp_path / "lift.json", tmp_path / "lift.png"
-    code, out, _ = run(
-        capsys,
-        "profile",
-        "--robot",
-        "r0",
-        "--step-height",
-        "0.075",
-        "--out",
-        str(path),
-        "--plot",
-        str(png),
-    )
+    argv = ["profile", "--robot", "r0", "--step-height", "0.075", "--out", str(path)]
+    with record_figures() as figures:
+        code, out, _ = run(capsys, *argv, "--plot", str(png))
     assert code == 0
     summary = json.loads(out)
     assert summary["peak_knee_speed_rad_s"] <= 2.0 + 1e-6
     ins = Instruction.load(path)
     assert ins.method == "optimized" and ins.robot == "r0" and ins.joints["knee"] == "knee_L_Joint"
-    assert png.stat().st_size > 10_000
-
-
-def test_profile_table_sweeps_heights_and_radii(tmp_path, capsys) -> None:
-    code, out, _ = run(
-        capsys,
-        "profile",
-        "table",
-        "--robot",
-        "tron1",
-        "--heights",
-        "0.10:0.20:0.10",
-        "--wheel-radii",
-        "0.10:0.127:0.027",
-        "--out",
-        str(tmp_path),
+    assert png.read_bytes()[:4] == b"\x89PNG"
+    # The figure: the cosine beside this profile, each a column of leg view, offsets, speeds.
+    axes = np.array(figures["lift.png"].axes).reshape(3, 2)  # rows: view, offsets, speeds
+    assert [ax.get_title().split(":")[0] for ax in axes[0]] == ["cosine", "optimized"]
+    view = axes[0, 1]
+    wheel = next(line for line in view.get_lines() if line.get_label() == "wheel centre")
+    np.testing.assert_allclose(wheel.get_xdata(), ins.wheel_x)
+    np.testing.assert_allclose(wheel.get_ydata(), ins.wheel_z)
+    legs = [line for line in view.get_lines() if len(line.get_xdata()) == 3]  # hip-knee-wheel
+    circles = [patch for patch in view.patches if hasattr(patch, "get_radius")]
+    assert len(legs) == len(circles) == 6
+    assert all(c.get_radius() == pytest.approx(ins.wheel_radius) for c in circles)
+    assert (view.get_xlabel(), view.get_ylabel()) == ("x [m]", "z [m]")
+    speeds = axes[2, 1]
+    limit = ins.limits["knee"]["velocity"]
+    dashed = sorted(
+        float(line.get_ydata()[0]) for line in speeds.get_lines() if line.get_linestyle() == "--"
     )
+    assert pytest.approx(-limit) in dashed and pytest.approx(limit) in dashed
+    assert speeds.get_xlabel() == "time since trigger [s]"
+
+
+def test_profile_table_sweeps_heights_and_radii(tmp_path, capsys, record_figures) -> None:
+    argv = ["profile", "table", "--robot", "tron1", "--heights", "0.10:0.20:0.10"]
+    with record_figures() as figures:
+        code, out, _ = run(
+            capsys, *argv, "--wheel-radii", "0.10:0.127:0.027", "--out", str(tmp_path)
+        )
     assert code == 0 and "highest_feasible_step_m" in out
     table = json.loads((tmp_path / "profile_table.json").read_text())
     assert len(table["rows"]) == 2 * 2 * 3
     optimized = [r for r in table["rows"] if r["method"] == "optimized"]
     assert all(r["feasible"] for r in optimized)
-    assert (tmp_path / "feasible_region.png").stat().st_size > 5_000
     assert "optimized" in (tmp_path / "profile_table.md").read_text()
+    # One panel per method; its green cells are exactly the table's feasible rows.
+    axes = figures["feasible_region.png"].axes
+    assert [ax.get_title() for ax in axes] == list(METHODS)
+    for ax, method in zip(axes, METHODS, strict=True):
+        (image,) = ax.get_images()
+        cells = np.asarray(image.get_array())
+        assert cells.shape == (2, 2)  # heights x radii
+        expected = np.zeros((2, 2))
+        for r in table["rows"]:
+            if r["method"] == method and r["feasible"]:
+                i = table["heights_m"].index(r["step_height_m"])
+                expected[i, table["wheel_radii_m"].index(r["wheel_radius_m"])] = 1
+        np.testing.assert_array_equal(cells, expected)
+        assert "h = r" in [line.get_label() for line in ax.get_lines()]
+        assert (ax.get_xlabel(), ax.get_ylabel()) == ("wheel radius [m]", "step height [m]")
 
 
-def test_terrain_plots(tmp_path, capsys) -> None:
-    one = tmp_path / "stairs.png"
-    assert (
-        run(
-            capsys,
-            "terrain",
-            "plot",
-            "--kind",
-            "stairs",
-            "--param",
-            "step_height=0.15",
-            "--out",
-            str(one),
-        )[0]
-        == 0
-    )
-    grid = tmp_path / "grid.png"
-    assert run(capsys, "terrain", "plot", "--grid", "--out", str(grid))[0] == 0
-    assert one.stat().st_size > 5_000 and grid.stat().st_size > 5_000
+def test_terrain_plots(tmp_path, capsys, record_figures) -> None:
+    one, grid = tmp_path / "stairs.png", tmp_path / "grid.png"
+    argv = ["terrain", "plot", "--kind", "stairs", "--param", "step_height=0.15", "--out", str(one)]
+    with record_figures() as figures:
+        assert run(capsys, *argv)[0] == 0
+        assert run(capsys, "terrain", "plot", "--grid", "--out", str(grid))[0] == 0
+    assert one.read_bytes()[:4] == grid.read_bytes()[:4] == b"\x89PNG"
+    # The stairs: a height map (with its colour bar) and a side profile of 15 cm risers.
+    top, side, _colour_bar = figures["stairs.png"].axes
+    assert top.get_title() == "stairs: height map" and side.get_title() == "profile along y = 0"
+    (profile,) = side.get_lines()
+    z = np.asarray(profile.get_ydata())
+    assert len(z) == 8001 and z.max() >= 0.15
+    np.testing.assert_allclose(z / 0.15, np.round(z / 0.15), atol=1e-9)  # whole risers only
+    assert np.asarray(top.get_images()[0].get_array()).max() == pytest.approx(z.max())
+    # The curriculum grid: one labelled row of tiles per terrain kind, one column per level.
+    from models.terrain_grid import CurriculumGrid
+
+    paper = CurriculumGrid()
+    ax = figures["grid.png"].axes[0]
+    kinds = [label.get_text() for label in ax.get_yticklabels()]
+    assert kinds == [f"{c}: {k}" for c, k in enumerate(paper.columns)]
+    assert len(ax.get_xticklabels()) == paper.num_rows
+    assert ax.get_title().startswith(f"curriculum grid: {paper.num_rows} x {paper.num_cols} tiles")
 
 
 def test_jig_scores_a_profile_and_compares_methods(tmp_path, capsys) -> None:

@@ -10,15 +10,20 @@ import contextlib
 import dataclasses
 import io
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+from matplotlib.figure import Figure
 
 from ctbc_hybrid.cli import main
-from ctbc_hybrid.compare import PAPER_ABLATION_ROWS, PAPER_TABLE_SOURCE, terrain_curve
+from ctbc_hybrid.compare import (
+    PAPER_ABLATION_ROWS,
+    PAPER_TABLE_SOURCE,
+    VARIANT_LABELS,
+    terrain_curve,
+)
+from learning.train import VARIANTS
 
 TINY = [
     "--seeds",
@@ -42,23 +47,48 @@ def _run(capsys, *argv: str) -> tuple[int, str, str]:
 
 
 @pytest.fixture(scope="module")
-def instructions_dir(tmp_path_factory) -> tuple[Path, str]:
-    """A finished tiny ``compare instructions`` and the Markdown it printed."""
+def instructions_dir(tmp_path_factory, record_figures) -> tuple[Path, str, Figure]:
+    """A finished tiny ``compare instructions``, the Markdown it printed, the figure it drew."""
     out = tmp_path_factory.mktemp("cmp")
     stdout, stderr = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr):
+    with (
+        contextlib.redirect_stdout(stdout),
+        contextlib.redirect_stderr(stderr),
+        record_figures() as figures,
+    ):
         code = main(["compare", "instructions", *TINY, "--out", str(out)])
     assert code == 0, stderr.getvalue()
-    return out, stdout.getvalue()
+    return out, stdout.getvalue(), figures["compare_instructions.png"]
+
+
+def assert_figure_shows(figure: Figure, report: dict) -> None:
+    """The comparison figure shows the report: a level curve per group, a bar per group and height.
+
+    Each curve runs over its runs' iterations; each bar stands at the mean success rate [%].
+    """
+    level, success = figure.axes
+    groups = list(report["groups"])
+    labels = {line.get_label(): line for line in level.get_lines()}
+    for group in groups:
+        runs = [r for r in report["runs"] if r["group"] == group]
+        label = VARIANT_LABELS.get(group, group) if report["kind"] == "ablations" else group
+        line = labels[f"{label} (n={len(runs)})"]
+        assert list(line.get_xdata()) == runs[0]["curve"]["iteration"]
+    heights = report["heights_m"]
+    bars = [patch.get_height() for patch in success.patches]
+    means = [100 * v for g in groups for v in report["groups"][g]["mean_success_rate"]]
+    assert bars == pytest.approx(means) and len(bars) == len(groups) * len(heights)
+    assert (level.get_xlabel(), success.get_xlabel()) == ("iteration", "step height [cm]")
+    assert success.get_ylabel() == "success rate [%]"
 
 
 def test_outputs_have_a_row_per_run_and_height_and_a_point_per_iteration(
     instructions_dir,
 ) -> None:
-    out, stdout = instructions_dir
+    out, stdout, figure = instructions_dir
     for ext in ("json", "md", "png"):
         assert (out / f"compare_instructions.{ext}").is_file()
-    assert (out / "compare_instructions.png").stat().st_size > 5_000
+    assert (out / "compare_instructions.png").read_bytes()[:4] == b"\x89PNG"
     report = json.loads((out / "compare_instructions.json").read_text())
     assert [r["name"] for r in report["runs"]] == ["cosine-s1", "optimized-s1"]
     for run in report["runs"]:
@@ -77,6 +107,7 @@ def test_outputs_have_a_row_per_run_and_height_and_a_point_per_iteration(
         summary = report["groups"][group]
         assert len(summary["mean_success_rate"]) == 1 and 0 <= summary["mean_success_rate"][0] <= 1
     assert set(report["jig"]["methods"]) == {"optimized", "cosine"}
+    assert_figure_shows(figure, report)
     markdown = (out / "compare_instructions.md").read_text()
     assert markdown.strip() == stdout.strip()
     assert "| cosine | " in markdown and "| optimized | " in markdown
@@ -86,7 +117,7 @@ def test_outputs_have_a_row_per_run_and_height_and_a_point_per_iteration(
 def test_second_invocation_reuses_runs_and_refuses_overwrite_without_force(
     instructions_dir, capsys
 ) -> None:
-    out, _ = instructions_dir
+    out, _, _ = instructions_dir
     outputs = [out / f"compare_instructions.{ext}" for ext in ("json", "md", "png")]
     checkpoints = sorted((out / "runs").glob("*/checkpoint.pt"))
     assert len(checkpoints) == 2
@@ -105,7 +136,7 @@ def test_second_invocation_reuses_runs_and_refuses_overwrite_without_force(
 def test_a_run_made_with_other_settings_is_refused_before_training(
     instructions_dir, capsys
 ) -> None:
-    out, _ = instructions_dir
+    out, _, _ = instructions_dir
     argv = [*TINY[:4], "--envs", "16", *TINY[6:]]
     code, _, err = _run(capsys, "compare", "instructions", *argv, "--out", str(out), "--force")
     assert code == 2 and "--envs 16 (it has 8)" in err and len(err.strip().splitlines()) == 1
@@ -116,14 +147,17 @@ def test_a_run_made_with_other_settings_is_refused_before_training(
     assert code == 2 and "--minutes" in err
 
 
-def test_ablations_print_the_paper_rows_and_resume_to_a_larger_budget(tmp_path, capsys) -> None:
+def test_ablations_print_the_paper_rows_and_resume_to_a_larger_budget(
+    tmp_path, capsys, record_figures
+) -> None:
     out = tmp_path / "abl"
-    code, stdout, _ = _run(capsys, "compare", "ablations", *TINY, "--out", str(out))
+    with record_figures() as figures:
+        code, stdout, _ = _run(capsys, "compare", "ablations", *TINY, "--out", str(out))
     assert code == 0
     report = json.loads((out / "compare_ablations.json").read_text())
-    assert [r["variant"] for r in report["runs"]] == ["ctbc", "no-ff", "no-trigger", "none"]
+    assert [r["variant"] for r in report["runs"]] == list(VARIANTS)
     assert report["paper"]["source"] == PAPER_TABLE_SOURCE
-    assert (out / "compare_ablations.png").is_file()
+    assert_figure_shows(figures["compare_ablations.png"], report)
     # The paper's row of each variant under ours, at the heights the paper has.
     assert "| CTBC (ours) | " in stdout and "| CTBC (paper) | 100 |" in stdout
     for label, variant in (("CTBC w/o feedforward", "no-ff"), ("CTBC w/o both", "none")):
@@ -140,27 +174,10 @@ def test_ablations_print_the_paper_rows_and_resume_to_a_larger_budget(tmp_path, 
         assert run["curve"]["iteration"] == [0, 1]
 
 
-def test_bad_seeds_exit_2_with_one_line_naming_the_option(tmp_path) -> None:
-    proc = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "ctbc_hybrid.cli",
-            "compare",
-            "instructions",
-            "--seeds",
-            "a",
-            "--iterations",
-            "1",
-            "--out",
-            str(tmp_path / "x"),
-        ],
-        capture_output=True,
-        text=True,
-    )
-    lines = proc.stderr.strip().splitlines()
-    assert proc.returncode == 2 and len(lines) == 1 and "Traceback" not in proc.stderr
-    assert "--seeds" in lines[0] and not (tmp_path / "x").exists()
+def test_bad_seeds_exit_2_with_one_line_naming_the_option(tmp_path, one_line_exit_2) -> None:
+    argv = ["compare", "instructions", "--seeds", "a", "--iterations", "1", "--out", "x"]
+    one_line_exit_2(argv, "ctbc compare: error: --seeds='a'", tmp_path)
+    assert not (tmp_path / "x").exists()
 
 
 @pytest.mark.parametrize(
@@ -168,6 +185,8 @@ def test_bad_seeds_exit_2_with_one_line_naming_the_option(tmp_path) -> None:
     [
         ("--seeds", "1,1", "distinct"),
         ("--heights", "0.08,x", "--heights"),
+        ("--heights", "0.08,inf", "finite numbers"),
+        ("--heights", "0.08,1.5", "step heights in (0, 1) m"),
         ("--iterations", "0", "--iterations"),
         ("--eval-envs", "0", "--eval-envs"),
     ],
