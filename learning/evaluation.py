@@ -20,7 +20,6 @@ by ``pass_margin`` within the pit's width, :meth:`learning.terrain_batch.BatchTe
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -34,21 +33,20 @@ from tensordict import TensorDict
 
 from controllers.instruction import Instruction
 from learning.env import ClimbEnv
-from learning.env_config import CommandConfig, EnvConfig, env_config_from_dict, override_env_config
+from learning.env_config import CommandConfig, EnvConfig, override_env_config
 from learning.estimator import ObservationHistory
 from learning.observations import ACTOR_LAYOUT, CRITIC_LAYOUT
 from learning.randomization import RandomizationConfig
-from learning.terrain_batch import HOLE_DEPTH, TerrainConfig
-from learning.train import (
+from learning.run_folder import (
     CHECKPOINT,
     CONFIG,
-    SNAPSHOTS,
-    TrainConfig,
+    kept_snapshots,
     load_checkpoint,
+    load_run_folder,
     snapshot_path,
-    train_config_from_dict,
-    variant_env_config,
 )
+from learning.terrain_batch import HOLE_DEPTH, TerrainConfig
+from learning.train import TrainConfig, variant_env_config
 from models.errors import InvalidValueError, UnknownNameError
 from models.robot_spec import RobotSpec
 
@@ -261,14 +259,8 @@ def load_policy(run_dir: str | Path, iteration: int | None = None) -> LoadedPoli
             raise InvalidValueError(
                 "--iteration", iteration, f"a kept snapshot of {run_dir}: {kept or 'none kept'}"
             )
-    record = json.loads((run_dir / CONFIG).read_text())
-    spec = RobotSpec.from_dict(record["robot"])
-    train_config = train_config_from_dict(record["train"])
-    # The run's own env (rate, action clip, trigger, noise, ...), one env.
-    env_config = dataclasses.replace(env_config_from_dict(record["env"]), num_envs=1)
-    instructions = {
-        side: Instruction.load(run_dir / "instructions" / f"{side}.json") for side in ("L", "R")
-    }
+    folder = load_run_folder(run_dir)
+    train_config = folder.train_config
     state = load_checkpoint(checkpoint)
     cfg = train_config.rsl_rl()
     actor_class, actor_cfg = resolve_class(cfg["actor"])
@@ -284,23 +276,18 @@ def load_policy(run_dir: str | Path, iteration: int | None = None) -> LoadedPoli
     iteration = int(state["iter"])
     seconds = state.get("train_seconds")
     return LoadedPolicy(
-        spec,
-        env_config,
+        folder.spec,
+        # The run's own env (rate, action clip, trigger, noise, ...), one env.
+        dataclasses.replace(folder.env_config, num_envs=1),
         train_config,
-        instructions,
+        folder.instructions,
         actor,
         iteration,
         float(train_config.k_ff()(iteration)),
         run_dir,
-        record,
+        folder.record,
         None if seconds is None else float(seconds),
     )
-
-
-def kept_snapshots(run_dir: str | Path) -> list[int]:
-    """Iterations of the snapshots a run kept (``RUN_DIR/snapshots``), ascending."""
-    found = Path(run_dir).glob(f"{SNAPSHOTS}/model_*.pt")
-    return sorted(int(f.stem.split("_")[1]) for f in found)
 
 
 def protocol_env_config(policy: LoadedPolicy, protocol: Protocol, seed: int = 0) -> EnvConfig:

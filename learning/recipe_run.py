@@ -4,7 +4,7 @@ Layout of ``RUN`` (``ctbc train --recipe NAME --out RUN``)::
 
     RUN/recipe.json              the recipe's name, text and hash, seed, budget scale, extra
                                  --cfg settings, package version, machine, start time
-    RUN/stages/NAME/run/         the stage's training run (learning.train's run directory:
+    RUN/stages/NAME/run/         the stage's training run (a learning.run_folder run directory:
                                  config.json, instructions/, checkpoint.pt, snapshots/, tb/)
     RUN/stages/NAME/selection.json   every candidate's validation scores (written as they come)
     RUN/stages/NAME/kept/        the kept snapshot as a run directory of its own (config,
@@ -286,7 +286,7 @@ def _reuse_stage(
     log: Log,
 ) -> dict[str, Any] | None:
     """Copy ``source``'s finished ``stage`` into ``out`` if it trained what this one would."""
-    from learning.train import CHECKPOINT
+    from learning.run_folder import CHECKPOINT
 
     theirs = _read_json(stage_dir(source, stage.name) / "stage.json")
     record = _read_json(source / RECORD)
@@ -353,7 +353,7 @@ def _run_stage(
     progress: bool,
     log: Log,
 ) -> dict[str, Any]:
-    from learning.train import CHECKPOINT, load_checkpoint
+    from learning.run_folder import CHECKPOINT, load_checkpoint
 
     iterations, setup, select = _stage_setup(recipe, stage, seed, scale, extra)
     folder = stage_dir(out, stage.name)
@@ -428,27 +428,17 @@ def _train_stage(
     stage: Stage,
     progress: bool,
 ) -> None:
-    from controllers.instruction import Instruction
-    from learning.env_config import env_config_from_dict
-    from learning.train import CONFIG, train, train_config_from_dict
-    from models.robot_spec import RobotSpec
+    from learning.run_folder import load_run_folder
+    from learning.train import train
 
     if resume:
         # The run's exact configuration, with this call's runtime settings.
-        saved = json.loads((run_dir / CONFIG).read_text())
-        spec = RobotSpec.from_dict(saved["robot"])
-        env = dataclasses.replace(env_config_from_dict(saved["env"]), nthread=setup.env.nthread)
-        train_config = dataclasses.replace(
-            train_config_from_dict(saved["train"]), update_threads=setup.train.update_threads
-        )
-        instructions = {
-            side: Instruction.load(run_dir / "instructions" / f"{side}.json") for side in ("L", "R")
-        }
+        saved = load_run_folder(run_dir)
         train(
-            spec,
-            env,
-            train_config,
-            instructions,
+            saved.spec,
+            dataclasses.replace(saved.env_config, nthread=setup.env.nthread),
+            dataclasses.replace(saved.train_config, update_threads=setup.train.update_threads),
+            saved.instructions,
             run_dir,
             iterations=iterations,
             resume=True,
@@ -473,7 +463,8 @@ def _select(run_dir: Path, select: Selection, last: int, cache: Path, log: Log) 
     """The stage's kept iteration by its rule, every candidate's score recorded in ``cache``."""
     if select.rule == "last":
         return {"rule": "last", "chosen_iteration": last, "candidates": []}
-    from learning.evaluation import Protocol, evaluate, kept_snapshots, load_policy
+    from learning.evaluation import Protocol, evaluate, load_policy
+    from learning.run_folder import kept_snapshots
 
     candidates = [i for i in kept_snapshots(run_dir) if i % select.every == 0 and i < last]
     candidates.append(last)
@@ -521,15 +512,13 @@ def _select(run_dir: Path, select: Selection, last: int, cache: Path, log: Log) 
 
 def _keep(run_dir: Path, iteration: int, last: int, target: Path) -> None:
     """Write the snapshot of ``iteration`` (the last checkpoint for ``last``) as a run directory."""
-    from learning.train import CHECKPOINT, CONFIG, snapshot_path
+    from learning.run_folder import CHECKPOINT, CONFIG, INSTRUCTIONS, snapshot_path
 
     source = run_dir / CHECKPOINT if iteration == last else snapshot_path(run_dir, iteration)
     staging = target.with_name(f".{target.name}.tmp")
     shutil.rmtree(staging, ignore_errors=True)
-    (staging / "instructions").mkdir(parents=True)
+    shutil.copytree(run_dir / INSTRUCTIONS, staging / INSTRUCTIONS)
     shutil.copy2(run_dir / CONFIG, staging / CONFIG)
-    for side in ("L", "R"):
-        shutil.copy2(run_dir / "instructions" / f"{side}.json", staging / "instructions")
     shutil.copy2(source, staging / CHECKPOINT)
     if target.exists():
         shutil.rmtree(target)
@@ -626,7 +615,7 @@ def pack(run: Path, dest: Path, recipe: Recipe) -> list[Path]:
     Raises:
         InvalidValueError: ``run`` is not a recipe run, or ``dest`` exists and is not empty.
     """
-    from learning.train import CHECKPOINT, CONFIG, SNAPSHOTS
+    from learning.run_folder import CHECKPOINT, CONFIG, SNAPSHOTS
 
     run, dest = Path(run), Path(dest)
     if not is_recipe_run(run):

@@ -1,15 +1,12 @@
 """Training: rsl-rl-lib's PPO (asymmetric actor-critic) on the batched env, resumable.
 
-A run directory holds everything needed to continue or reproduce it::
-
-    RUN_DIR/config.json        exact robot spec, env, training config and variant
-    RUN_DIR/instructions/      the lift instructions the env plays (L.json, R.json)
-    RUN_DIR/checkpoint.pt      latest weights + optimiser + iteration, written atomically
-    RUN_DIR/snapshots/         model_ITER.pt every ``snapshot_interval`` iterations (the
-                               curriculum can fall again; ``ctbc eval --iteration ITER``)
-    RUN_DIR/tb/                TensorBoard logs (rewards per term, terrain level, k_ff, losses,
-                               the velocity estimator's MSE as Loss/estimator)
-    RUN_DIR/console.log        rsl-rl's per-iteration console report
+:func:`train` trains one run directory (layout: :mod:`learning.run_folder`) in one
+:class:`TrainingRunner` call, i.e. one rsl-rl ``learn()``: the budget is PPO iterations
+(wall-clock is reported); the checkpoint is written every ``save_interval`` iterations and
+after the last, a kept snapshot every ``snapshot_interval`` (the curriculum can fall again;
+``ctbc eval --iteration ITER``); each call writes one TensorBoard event file in ``RUN_DIR/tb``
+(rewards per term, terrain level, k_ff, losses, the velocity estimator's MSE as
+``Loss/estimator``), its iterations numbered on from the run's checkpoint.
 
 Checkpoints hold tensors and plain numbers only and load with ``torch.load(weights_only=True)``
 (no unpickling of code). After a ``kill -9`` the run resumes from the last checkpoint, losing
@@ -20,11 +17,11 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
-import json
+import math
 import os
 import statistics
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -32,26 +29,19 @@ from typing import Any
 import numpy as np
 import torch
 from rsl_rl.runners import OnPolicyRunner
+from rsl_rl.utils.logger import Logger
 
 from controllers.instruction import Instruction
 from controllers.schedules import schedule_from_name
 from learning.env import ClimbEnv
 from learning.env_config import EnvConfig
 from learning.estimator import ESTIMATOR_SET, HISTORY_GROUP, TARGET_SET, VELOCITY_GROUP
+from learning.run_folder import CHECKPOINT, load_checkpoint, snapshot_path, write_run_folder
+from learning.run_folder import CONFIG as CONFIG  # re-exported: the run folder's names
 from learning.vec_env import RslVecEnv
 from models.errors import InvalidValueError
 from models.robot_spec import RobotSpec
 
-CHECKPOINT = "checkpoint.pt"
-SNAPSHOTS = "snapshots"
-
-
-def snapshot_path(run_dir: Path, iteration: int) -> Path:
-    """Where the snapshot of ``iteration`` is kept."""
-    return run_dir / SNAPSHOTS / f"model_{iteration:06d}.pt"
-
-
-CONFIG = "config.json"
 VARIANTS = ("ctbc", "no-ff", "no-trigger", "none")
 
 
@@ -256,29 +246,181 @@ def variant_env_config(config: EnvConfig, variant: str) -> EnvConfig:
     )
 
 
-class _Runner(OnPolicyRunner):
-    """rsl-rl's runner with atomic, weights-only checkpoints in the run directory."""
+class _OutOfTime(Exception):
+    """Raised after the iteration that used up a run's wall-clock limit (``minutes``)."""
 
-    run_dir: Path
-    snapshot_interval: int = 0
-    #: Training seconds before this process (a resumed run's) and this process's start.
-    seconds_before: float = 0.0
-    started: float = 0.0
-    #: The env whose terrain levels the checkpoints keep.
-    climb_env: ClimbEnv | None = None
+
+class _IterationLogger(Logger):
+    """rsl-rl's ``Logger``, also calling ``after_iteration(it, seconds)`` once it logged ``it``.
+
+    ``seconds`` is the iteration's collection + update time. With a wall-clock ``deadline``
+    (``time.perf_counter`` seconds) the console's total is the iterations expected by then.
+    """
+
+    after_iteration: Callable[[int, float], None] | None = None
+    deadline: float | None = None
+
+    def log(self, *args: Any, **kwargs: Any) -> None:
+        it, seconds = int(kwargs["it"]), float(kwargs["collect_time"]) + float(kwargs["learn_time"])
+        if self.deadline is not None:
+            mean = (self.tot_time + seconds) / (it + 1 - int(kwargs["start_it"]))
+            left = max(0.0, self.deadline - time.perf_counter())
+            kwargs["total_it"] = it + 1 + math.ceil(left / max(mean, 1e-9))
+        super().log(*args, **kwargs)
+        if self.after_iteration is not None:
+            self.after_iteration(it, seconds)
+
+
+class TrainingRunner(OnPolicyRunner):
+    """rsl-rl's ``OnPolicyRunner`` for one training call of a run directory.
+
+    :meth:`run` is one ``learn()``: rsl-rl numbers the iterations on from
+    ``current_learning_iteration`` (a resumed run's next one), logs each to one TensorBoard
+    event file and calls :meth:`save` every ``save_interval`` iterations and after the last.
+    :meth:`save` writes the run's checkpoint atomically, weights only, once per iteration at
+    most, and at every ``snapshot_interval`` a kept snapshot of the same state. The PPO and
+    estimator update runs on ``update_threads`` torch threads, the rollouts on one.
+
+    Attributes:
+        climb_env: The env whose terrain levels the checkpoints keep.
+        run_dir: The run directory.
+        snapshot_interval: Iterations between kept snapshots (0: none).
+        seconds_before: Training wall-clock of the processes that trained this run before [s].
+        iteration_seconds: Collection + update time of each iteration of this call [s].
+    """
+
+    def __init__(
+        self,
+        env: ClimbEnv,
+        config: TrainConfig,
+        run_dir: Path,
+        *,
+        start_iteration: int = 0,
+        seconds_before: float = 0.0,
+    ) -> None:
+        """A runner over ``env`` whose next iteration is ``start_iteration``."""
+        vec = RslVecEnv(
+            env,
+            config.k_ff(),
+            config.num_steps_per_env,
+            start_iteration,
+            history_length=config.actor_history_length,
+        )
+        log_dir = str(Path(run_dir) / "tb")
+        super().__init__(vec, config.rsl_rl(), log_dir=log_dir, device="cpu")
+        self.logger = logger = _IterationLogger(
+            log_dir=log_dir,
+            cfg=self.cfg,
+            env_cfg=self.env.cfg,
+            num_envs=self.env.num_envs,
+            is_distributed=self.is_distributed,
+            gpu_world_size=self.gpu_world_size,
+            gpu_global_rank=self.gpu_global_rank,
+            device=self.device,
+        )
+        logger.after_iteration = self._after_iteration
+        self._logger = logger
+        self.alg.update = _with_threads(self.alg.update, config.update_threads)
+        self.climb_env = env
+        self.run_dir = Path(run_dir)
+        self.snapshot_interval = config.snapshot_interval
+        self.current_learning_iteration = start_iteration
+        self.seconds_before = seconds_before
+        self.iteration_seconds: list[float] = []
+        self._started = time.perf_counter()  # again when :meth:`run` starts
+        self._saved_iteration: int | None = None
+        self._deadline: float | None = None
+        self._on_iteration: Callable[[int], None] | None = None
 
     def train_seconds(self) -> float:
         """Wall-clock of training so far, over every process that trained this run [s]."""
-        return self.seconds_before + time.perf_counter() - self.started
+        return self.seconds_before + time.perf_counter() - self._started
 
-    def save(self, path: str, infos: dict | None = None) -> None:
+    def run(
+        self,
+        iterations: int | None,
+        minutes: float | None = None,
+        on_iteration: Callable[[int], None] | None = None,
+    ) -> int:
+        """Train ``iterations`` PPO iterations in one ``learn()``; returns those done.
+
+        With ``minutes`` the call ends after the iteration that used up that wall-clock (or
+        after ``iterations``, if given, when they come first), with a checkpoint of it.
+        ``on_iteration(it)`` is called after each iteration is logged.
+
+        Raises:
+            InvalidValueError: Neither ``iterations`` nor ``minutes``, or one not > 0.
+        """
+        _check_budget(iterations, minutes)
+        first = self.current_learning_iteration
+        self._started = time.perf_counter()
+        self._deadline = None if minutes is None else self._started + 60.0 * minutes
+        self._logger.deadline = self._deadline if iterations is None else None
+        self._on_iteration = on_iteration
+        try:
+            self.learn(iterations if iterations is not None else _UNBOUNDED)
+        except _OutOfTime:
+            self.save()
+        finally:
+            if self.logger.writer is not None:
+                self.logger.writer.close()
+        return int(self.current_learning_iteration) - first + 1
+
+    def _after_iteration(self, iteration: int, seconds: float) -> None:
+        self.iteration_seconds.append(seconds)
+        if self._on_iteration is not None:
+            self._on_iteration(iteration)
+        if self._deadline is not None and time.perf_counter() >= self._deadline:
+            raise _OutOfTime
+
+    def save(self, path: str = "", infos: dict | None = None) -> None:
+        """Write the run's checkpoint and, at snapshot intervals, the same state as a snapshot.
+
+        rsl-rl calls this every ``save_interval`` iterations and after the last; ``path`` (a
+        file in rsl-rl's log folder) and ``infos`` are not used. An iteration saved already
+        is not written again.
+        """
         del path, infos
-        save_checkpoint(self.run_dir / CHECKPOINT, self)
         iteration = int(self.current_learning_iteration)
+        if iteration == self._saved_iteration:
+            return
+        state = self.checkpoint_state()
+        _write_atomically(state, self.run_dir / CHECKPOINT)
         if self.snapshot_interval and iteration > 0 and iteration % self.snapshot_interval == 0:
             target = snapshot_path(self.run_dir, iteration)
             target.parent.mkdir(exist_ok=True)
-            save_checkpoint(target, self)
+            _write_atomically(state, target)
+        self._saved_iteration = iteration
+
+    def checkpoint_state(self) -> dict[str, Any]:
+        """Weights, optimiser states, iteration, training wall-clock and every env's level.
+
+        Tensors and plain numbers only (``torch.load(weights_only=True)`` reads it).
+        """
+        state = self.alg.save()
+        state["iter"] = int(self.current_learning_iteration)
+        state["train_seconds"] = float(self.train_seconds())
+        state["terrain_level"] = torch.as_tensor(self.climb_env.level.copy())
+        return state
+
+
+def _write_atomically(state: dict[str, Any], path: Path) -> None:
+    """``torch.save`` to a temporary file, then a rename: a kill leaves the old file whole."""
+    tmp = path.with_name(f".{path.name}.tmp")
+    torch.save(state, tmp)
+    os.replace(tmp, path)
+
+
+#: ``learn()``'s iterations when only a wall-clock limit ends the call.
+_UNBOUNDED = 10**9
+
+
+def _check_budget(iterations: int | None, minutes: float | None) -> None:
+    if iterations is None and minutes is None:
+        raise InvalidValueError("iterations/minutes", None, "one of them")
+    for name, value in (("iterations", iterations), ("minutes", minutes)):
+        if value is not None and not value > 0:
+            raise InvalidValueError(name, value, "> 0")
 
 
 def _with_threads(update: Callable[[], dict[str, float]], threads: int) -> Callable[[], Any]:
@@ -292,29 +434,6 @@ def _with_threads(update: Callable[[], dict[str, float]], threads: int) -> Calla
             torch.set_num_threads(1)
 
     return threaded
-
-
-def _timing(log: Callable[..., Any], seconds: list[float]) -> Callable[..., Any]:
-    """rsl-rl's ``Logger.log``, also keeping each iteration's collection + update time."""
-
-    def timed(*args: Any, **kwargs: Any) -> Any:
-        seconds.append(float(kwargs["collect_time"]) + float(kwargs["learn_time"]))
-        return log(*args, **kwargs)
-
-    return timed
-
-
-def save_checkpoint(path: Path, runner: OnPolicyRunner) -> None:
-    """Write weights, optimiser state and iteration through a temporary file and a rename."""
-    state = runner.alg.save()
-    state["iter"] = int(runner.current_learning_iteration)
-    if isinstance(runner, _Runner):
-        state["train_seconds"] = float(runner.train_seconds())
-        if runner.climb_env is not None:
-            state["terrain_level"] = torch.as_tensor(runner.climb_env.level.copy())
-    tmp = path.with_name(f".{path.name}.tmp")
-    torch.save(state, tmp)
-    os.replace(tmp, path)
 
 
 def restore_levels(env: ClimbEnv, levels: np.ndarray) -> None:
@@ -333,28 +452,6 @@ def restore_levels(env: ClimbEnv, levels: np.ndarray) -> None:
     env.reset()
 
 
-def load_checkpoint(path: Path) -> dict[str, Any]:
-    """Load a checkpoint as tensors and numbers only (``weights_only=True``).
-
-    Raises:
-        InvalidValueError: Missing or unreadable file.
-    """
-    if not path.is_file():
-        raise InvalidValueError("checkpoint", str(path), "an existing checkpoint file")
-    try:
-        return dict(torch.load(path, map_location="cpu", weights_only=True))
-    except Exception as exc:  # a truncated or foreign file
-        raise InvalidValueError("checkpoint", str(path), "a ctbc checkpoint", str(exc)) from None
-
-
-def _json_default(value: Any) -> Any:
-    if dataclasses.is_dataclass(value):
-        return dataclasses.asdict(value)  # type: ignore[arg-type]
-    if isinstance(value, tuple):
-        return list(value)
-    return str(value)
-
-
 def train(
     spec: RobotSpec,
     env_config: EnvConfig,
@@ -371,6 +468,10 @@ def train(
 ) -> dict[str, Any]:
     """Train (or resume) a policy; returns a summary (iterations, samples, wall-clock).
 
+    The budget is ``iterations`` PPO iterations; ``minutes`` instead ends the call after the
+    iteration that used up that wall-clock (the hand-run commands ``docs/`` records and
+    ``ctbc compare --minutes``; a recipe's budgets are iterations).
+
     ``samples_per_s`` is over this call's whole wall-clock (set-up and checkpoints included);
     ``iteration_s_median`` is the median collection + update time of one iteration, the first
     (warm-up: compilation, first allocations) left out when later ones ran.
@@ -383,131 +484,132 @@ def train(
     (``terrain_level``), and a resumed run starts from them.
 
     Raises:
-        InvalidValueError: Neither or both of ``iterations``/``minutes``; an existing run
-            directory without ``resume``; a resume without a checkpoint; ``init_from`` with
-            ``resume``, or a source whose networks differ from this run's; ``init_levels``
-            without ``init_from``, or with a source that has no levels for this many envs.
+        InvalidValueError: Neither or both of ``iterations``/``minutes``, or one that is not
+            > 0; an existing run directory without ``resume``; a resume without a checkpoint;
+            ``init_from`` with ``resume``, or a source whose networks differ from this run's;
+            ``init_levels`` without ``init_from``, or with a source that has no levels for
+            this many envs.
     """
     if (iterations is None) == (minutes is None):
         raise InvalidValueError("iterations/minutes", (iterations, minutes), "exactly one of them")
+    _check_budget(iterations, minutes)
     run_dir = Path(run_dir)
-    checkpoint = run_dir / CHECKPOINT
+    source = _source_state(init_from, init_levels, resume, env_config.num_envs)
+    state = _open_run_dir(run_dir, resume)
+    if state is None:
+        write_run_folder(
+            run_dir, spec, env_config, train_config, instructions, init_from, init_levels
+        )
+    torch.set_num_threads(1)
+    torch.manual_seed(train_config.seed)
+    env = ClimbEnv(spec, variant_env_config(env_config, train_config.variant), instructions)
+    levels = state if state is not None else source if init_levels else None
+    if levels is not None and "terrain_level" in levels:
+        restore_levels(env, levels["terrain_level"].numpy())
+    start = time.perf_counter()
+    with (
+        (run_dir / "console.log").open("a") as log,
+        contextlib.redirect_stdout(log),
+        _progress_bar(progress, iterations, train_config.variant, env) as on_iteration,
+    ):
+        runner = TrainingRunner(
+            env,
+            train_config,
+            run_dir,
+            start_iteration=0 if state is None else int(state["iter"]) + 1,
+            seconds_before=0.0 if state is None else float(state.get("train_seconds", 0.0)),
+        )
+        if state is not None:
+            runner.alg.load(state, None, strict=True)
+        elif source is not None:
+            _load_source(runner, source, init_from)
+        done = runner.run(iterations, minutes, on_iteration)
+    return _summary(runner, done, time.perf_counter() - start)
+
+
+def _source_state(
+    init_from: Path | None, init_levels: bool, resume: bool, num_envs: int
+) -> dict[str, Any] | None:
+    """The checkpoint a new run starts from (``init_from``), checked against the run's envs."""
     if init_from is not None and resume:
         raise InvalidValueError("--init-from", str(init_from), "not with --resume")
     if init_levels and init_from is None:
         raise InvalidValueError("--init-levels", True, "with --init-from", "name the source run")
-    source_state = load_checkpoint(Path(init_from) / CHECKPOINT) if init_from is not None else None
-    if init_levels and source_state is not None:
-        source_levels = source_state.get("terrain_level")
-        if source_levels is None or tuple(source_levels.shape) != (env_config.num_envs,):
-            found = "none" if source_levels is None else f"{source_levels.numel()} envs"
-            raise InvalidValueError(
-                "--init-levels",
-                str(init_from),
-                f"a source checkpoint with the terrain levels of {env_config.num_envs} envs "
-                f"(it has {found})",
-                "train with that source's --envs, or use --env terrain.max_init_level=N instead",
-            )
+    if init_from is None:
+        return None
+    source = load_checkpoint(Path(init_from) / CHECKPOINT)
+    levels = source.get("terrain_level")
+    if init_levels and (levels is None or tuple(levels.shape) != (num_envs,)):
+        found = "none" if levels is None else f"{levels.numel()} envs"
+        raise InvalidValueError(
+            "--init-levels",
+            str(init_from),
+            f"a source checkpoint with the terrain levels of {num_envs} envs (it has {found})",
+            "train with that source's --envs, or use --env terrain.max_init_level=N instead",
+        )
+    return source
+
+
+def _open_run_dir(run_dir: Path, resume: bool) -> dict[str, Any] | None:
+    """The checkpoint a resumed run continues from; None for a new run (``run_dir`` made)."""
     if resume:
-        if not checkpoint.is_file():
+        if not (run_dir / CHECKPOINT).is_file():
             raise InvalidValueError("--resume", str(run_dir), "a run directory with a checkpoint")
-    elif run_dir.exists() and any(run_dir.iterdir()):
+        return load_checkpoint(run_dir / CHECKPOINT)
+    if run_dir.exists() and any(run_dir.iterdir()):
         raise InvalidValueError(
             "--out", str(run_dir), "a new or empty run directory", "pass --resume to continue it"
         )
     run_dir.mkdir(parents=True, exist_ok=True)
-    (run_dir / "instructions").mkdir(exist_ok=True)
-    if not resume:
-        for side, ins in instructions.items():
-            ins.save(run_dir / "instructions" / f"{side}.json")
-        record = {
-            "robot": spec.to_dict(),
-            "env": dataclasses.asdict(env_config),
-            "train": dataclasses.asdict(train_config),
-            "init_from": None if init_from is None else str(init_from),
-            "init_levels": init_levels,
-        }
-        (run_dir / CONFIG).write_text(json.dumps(record, indent=1, default=_json_default) + "\n")
-    torch.set_num_threads(1)
-    torch.manual_seed(train_config.seed)
-    env = ClimbEnv(spec, variant_env_config(env_config, train_config.variant), instructions)
-    start_iteration = 0
-    state = load_checkpoint(checkpoint) if resume else None
-    if state is not None:
-        start_iteration = int(state["iter"]) + 1
-    levels = state if state is not None else source_state if init_levels else None
-    if levels is not None and "terrain_level" in levels:
-        restore_levels(env, levels["terrain_level"].numpy())
-    start = time.perf_counter()
-    done = 0
-    bar = None
-    if progress:
-        from tqdm import tqdm
+    return None
 
-        total = iterations if iterations is not None else None
-        bar = tqdm(total=total, unit="it", desc=f"train {train_config.variant}")
-    with (run_dir / "console.log").open("a") as log, contextlib.redirect_stdout(log):
-        vec = RslVecEnv(
-            env,
-            train_config.k_ff(),
-            train_config.num_steps_per_env,
-            start_iteration,
-            history_length=train_config.actor_history_length,
-        )
-        runner = _Runner(vec, train_config.rsl_rl(), log_dir=str(run_dir / "tb"), device="cpu")
-        runner.alg.update = _with_threads(runner.alg.update, train_config.update_threads)
-        iteration_seconds: list[float] = []
-        runner.logger.log = _timing(runner.logger.log, iteration_seconds)
-        runner.run_dir = run_dir
-        runner.climb_env = env
-        runner.snapshot_interval = train_config.snapshot_interval
-        runner.started = time.perf_counter()
-        if state is not None:
-            runner.seconds_before = float(state.get("train_seconds", 0.0))
-        if state is not None:
-            runner.alg.load(state, None, strict=True)
-            runner.current_learning_iteration = start_iteration
-        elif source_state is not None:
-            try:
-                runner.alg.load(source_state, None, strict=True)
-            except (RuntimeError, KeyError) as exc:
-                raise InvalidValueError(
-                    "--init-from",
-                    str(init_from),
-                    "a run with the same networks (sizes, estimator) as this one",
-                    str(exc).splitlines()[0],
-                ) from None
-        while True:
-            elapsed = (time.perf_counter() - start) / 60
-            if iterations is not None and done >= iterations:
-                break
-            if minutes is not None and elapsed >= minutes:
-                break
-            chunk = train_config.save_interval
-            if iterations is not None:
-                chunk = min(chunk, iterations - done)
-            runner.learn(chunk)
-            runner.current_learning_iteration += 1
-            done += chunk
-            if bar is not None:
-                bar.update(chunk)
-                bar.set_postfix(level=f"{env.level.mean():.2f}", k_ff=f"{env.k_ff:.2f}")
-    if bar is not None:
-        bar.close()
-    wall = time.perf_counter() - start
-    samples = done * train_config.num_steps_per_env * env.num_envs
+
+def _load_source(runner: TrainingRunner, source: dict[str, Any], init_from: Path | None) -> None:
+    """Start ``runner`` from another run's weights and optimiser states (``init_from``)."""
+    try:
+        runner.alg.load(source, None, strict=True)
+    except (RuntimeError, KeyError) as exc:
+        raise InvalidValueError(
+            "--init-from",
+            str(init_from),
+            "a run with the same networks (sizes, estimator) as this one",
+            str(exc).splitlines()[0],
+        ) from None
+
+
+@contextlib.contextmanager
+def _progress_bar(
+    show: bool, iterations: int | None, variant: str, env: ClimbEnv
+) -> Iterator[Callable[[int], None] | None]:
+    """A tqdm bar over the iterations (mean terrain level and k_ff beside it), or None."""
+    if not show:
+        yield None
+        return
+    from tqdm import tqdm
+
+    with tqdm(total=iterations, unit="it", desc=f"train {variant}") as bar:
+
+        def advance(iteration: int) -> None:
+            del iteration
+            bar.update(1)
+            bar.set_postfix(level=f"{env.level.mean():.2f}", k_ff=f"{env.k_ff:.2f}")
+
+        yield advance
+
+
+def _summary(runner: TrainingRunner, done: int, wall: float) -> dict[str, Any]:
+    env, seconds = runner.climb_env, runner.iteration_seconds
+    samples = done * int(runner.cfg["num_steps_per_env"]) * env.num_envs
     return {
-        "run_dir": str(run_dir),
+        "run_dir": str(runner.run_dir),
         "iterations": done,
-        "last_iteration": runner.current_learning_iteration - 1,
+        "last_iteration": int(runner.current_learning_iteration),
         "samples": samples,
         "wall_clock_s": round(wall, 1),
         "samples_per_s": round(samples / max(wall, 1e-9), 1),
         # Collection + update of one iteration, the first (warm-up) left out when others ran.
-        "iteration_s_median": round(
-            statistics.median(iteration_seconds[1:] or iteration_seconds), 4
-        )
-        if iteration_seconds
+        "iteration_s_median": round(statistics.median(seconds[1:] or seconds), 4)
+        if seconds
         else None,
         "terrain_level_mean": float(env.level.mean()),
         "k_ff": env.k_ff,

@@ -29,6 +29,15 @@ def register(commands: argparse._SubParsersAction) -> None:
         formatter_class=DefaultsHelpFormatter,
     )
     add_robot_arguments(parser, default=None, what="robot preset (default tron1; a recipe's own)")
+    _add_recipe_arguments(parser)
+    _add_budget_arguments(parser)
+    _add_setting_arguments(parser)
+    _add_run_arguments(parser)
+    parser.set_defaults(handler=run)
+
+
+def _add_recipe_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--recipe`` and what runs a recipe: ``--until``, ``--stage``, ``--budget-scale``."""
     parser.add_argument(
         "--recipe",
         help="run every stage of this recipe (a name from `ctbc recipe list`, or a .toml file)",
@@ -50,6 +59,22 @@ def register(commands: argparse._SubParsersAction) -> None:
         help="with --recipe: scale every stage's iterations (and snapshot spacing, validation "
         "envs) by F; 0.01 runs the recipe in miniature (default 1)",
     )
+
+
+def _add_budget_arguments(parser: argparse.ArgumentParser) -> None:
+    """A plain run's budget: ``--iterations`` or ``--minutes``."""
+    budget = parser.add_mutually_exclusive_group()
+    budget.add_argument("--iterations", type=int, help="PPO iterations to run (without --recipe)")
+    budget.add_argument(
+        "--minutes",
+        type=float,
+        help="instead of --iterations, a wall-clock limit [min]: the run ends after the "
+        "iteration that uses it up, so its length differs between machines (without --recipe)",
+    )
+
+
+def _add_setting_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--cfg`` and its short forms (``--envs``, ``--variant``, ``--ppo``, ...)."""
     parser.add_argument(
         "--cfg",
         action="append",
@@ -77,9 +102,6 @@ def register(commands: argparse._SubParsersAction) -> None:
     parser.add_argument(
         "--seed", type=int, help="seed of the env and the training (default 0; a resumed run's own)"
     )
-    budget = parser.add_mutually_exclusive_group()
-    budget.add_argument("--iterations", type=int, help="PPO iterations to run (without --recipe)")
-    budget.add_argument("--minutes", type=float, help="wall-clock budget [min] (without --recipe)")
     parser.add_argument("--envs", type=int, help="parallel simulations (env.num_envs; default 256)")
     parser.add_argument(
         "--k-ff",
@@ -128,6 +150,10 @@ def register(commands: argparse._SubParsersAction) -> None:
         help="torch threads of the PPO update (train.update_threads; default 2; 1 on a "
         "shared machine; may change on --resume)",
     )
+
+
+def _add_run_arguments(parser: argparse.ArgumentParser) -> None:
+    """Where the run goes and where it starts: ``--out``, ``--resume``, ``--init-from``, ..."""
     parser.add_argument(
         "--out", type=Path, required=True, help="run directory (a recipe's: one per run)"
     )
@@ -152,7 +178,6 @@ def register(commands: argparse._SubParsersAction) -> None:
         "curriculum goes on; same --envs)",
     )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
-    parser.set_defaults(handler=run)
 
 
 def flag_settings(args: argparse.Namespace) -> list[str]:
@@ -285,10 +310,9 @@ def ppo_overrides(items: list[str]) -> dict[str, Any]:
 
 def run(args: argparse.Namespace) -> int:
     """Run a recipe, or build one run's configuration (or reload it when resuming) and train."""
-    from controllers.instruction import Instruction
-    from learning.env_config import env_config_from_dict
     from learning.recipe import resolve_settings
-    from learning.train import CONFIG, train, train_config_from_dict
+    from learning.run_folder import load_run_folder
+    from learning.train import train
 
     if args.envs is not None and args.envs < 1:
         raise InvalidValueError("--envs", args.envs, ">= 1")
@@ -319,18 +343,11 @@ def run(args: argparse.Namespace) -> int:
         robot, settings = recipe_stage[0], [*recipe_stage[1], *settings]
     if args.resume:
         # The exact configuration of the run, not the command line's.
-        from models.robot_spec import RobotSpec
-
-        record = json.loads((args.out / CONFIG).read_text())
-        spec = RobotSpec.from_dict(record["robot"])
-        train_config = train_config_from_dict(record["train"])
+        saved = load_run_folder(args.out)
+        spec, env_config, train_config = saved.spec, saved.env_config, saved.train_config
         if args.update_threads is not None:
             train_config = dataclasses.replace(train_config, update_threads=args.update_threads)
-        env_config = env_config_from_dict(record["env"])
-        instructions = {
-            side: Instruction.load(args.out / "instructions" / f"{side}.json")
-            for side in ("L", "R")
-        }
+        instructions = saved.instructions
     else:
         setup = resolve_settings(robot, settings, 0 if args.seed is None else args.seed)
         spec, env_config, train_config = setup.spec, setup.env, setup.train

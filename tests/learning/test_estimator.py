@@ -1,8 +1,11 @@
-"""The concurrent velocity estimator: history window, detached estimate, MSE fit, training run."""
+"""The concurrent velocity estimator: history window, detached estimate, MSE fit, legacy runs.
+
+Its training in a run (loss every iteration, resumed with its optimiser) is tested with the
+shared run of tests/learning/test_train.py.
+"""
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 import numpy as np
@@ -22,7 +25,7 @@ from learning.estimator import (
     VelocityEstimator,
 )
 from learning.evaluation import load_policy, template_observations
-from learning.train import CHECKPOINT, TrainConfig, load_checkpoint, train, train_config_from_dict
+from learning.train import TrainConfig, train_config_from_dict
 from learning.vec_env import RslVecEnv
 from models.presets import get_robot
 
@@ -186,40 +189,6 @@ def test_ppo_updates_leave_the_estimator_to_its_own_loss(capsys) -> None:
     history, target = actor.estimator_batch(vec.get_observations())
     assert history.shape == (8, 5 * 31) and target.shape == (8, 3)
     capsys.readouterr()
-
-
-def test_training_logs_a_finite_estimator_loss_and_resumes(tmp_path) -> None:
-    env = _env(16)
-    run = tmp_path / "run"
-    config = TrainConfig(num_steps_per_env=8, save_interval=1, history_length=4)
-    env_config = EnvConfig(num_envs=16)
-    train(SPEC, env_config, config, env.instructions, run, iterations=2, progress=False)
-    state = load_checkpoint(run / CHECKPOINT)
-    assert "estimator_optimizer_state_dict" in state and state["iter"] == 1
-    before = state["actor_state_dict"]["estimator.mlp.0.weight"].clone()
-    losses = [
-        float(line.split(":")[1])
-        for line in (run / "console.log").read_text().splitlines()
-        if "Mean estimator loss" in line
-    ]
-    assert len(losses) == 2 and all(math.isfinite(v) and v >= 0 for v in losses)
-    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
-
-    events = EventAccumulator(str(run / "tb"))
-    events.Reload()
-    assert "Loss/estimator" in events.Tags()["scalars"]
-    # A resumed run reloads the estimator's optimiser and goes on training the estimator.
-    train(
-        SPEC, env_config, config, env.instructions, run, iterations=1, resume=True, progress=False
-    )
-    state = load_checkpoint(run / CHECKPOINT)
-    assert state["iter"] == 2
-    assert not torch.equal(state["actor_state_dict"]["estimator.mlp.0.weight"], before)
-    policy = load_policy(run)
-    assert isinstance(policy.actor, EstimatorActor) and policy.history_length == 4
-    obs = {k: v[:3] for k, v in env.observations().items()}
-    groups = policy.new_history(3).start(obs, env.state.base_lin_vel[:3])
-    assert policy.act(groups).shape == (3, 8)
 
 
 def test_runs_saved_before_the_estimator_load_without_it() -> None:

@@ -1,140 +1,345 @@
-"""Training smoke tests through the real CLI: a tiny budget, finite weights, a resumable run."""
+"""Training through the real CLI: the budget, checkpoints, snapshots, TensorBoard and a resume.
+
+One small run (16 envs, 5 iterations, then resumed for 3) is shared by the module; the tests read
+what it wrote and what it recorded while it ran.
+"""
 
 from __future__ import annotations
 
+import contextlib
+import io
 import json
+import math
+import re
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
 
+import numpy as np
+import pytest
 import torch
 
 from ctbc_hybrid.cli import main
-from learning.train import CHECKPOINT, load_checkpoint
+from learning import train as train_module
+from learning.env import ClimbEnv
+from learning.run_folder import (
+    CHECKPOINT,
+    kept_snapshots,
+    load_checkpoint,
+    load_run_folder,
+    snapshot_path,
+)
+from learning.train import TrainConfig, TrainingRunner, _with_threads
+from models.errors import InvalidValueError
+
+ENVS, STEPS = 16, 24
+FIRST, MORE = 5, 3
+#: Settings of the shared run: stairs with levels spread over 0-9, a short estimator history,
+#: PPO settings through --ppo, a checkpoint every 2 iterations and a snapshot every 4.
+SETTINGS = [
+    "--terrain", "stairs", "--envs", str(ENVS), "--instruction", "cosine", "--no-progress",
+    "--env", "terrain.num_levels=10", "--cfg", "train.history_length=4",
+]  # fmt: skip
+NEW_RUN = [
+    "--env", "terrain.max_init_level=9", "--ppo", "desired_kl=0.004", "--ppo",
+    "num_mini_batches=2", "--cfg", "train.save_interval=2", "--cfg", "train.snapshot_interval=4",
+]  # fmt: skip
 
 
-def test_train_writes_a_resumable_weights_only_checkpoint(tmp_path, capsys) -> None:
-    run = tmp_path / "run"
-    argv = ["train", "--iterations", "2", "--envs", "16", "--out", str(run), "--no-progress"]
-    assert main([*argv, "--ppo", "desired_kl=0.004", "--ppo", "num_mini_batches=2"]) == 0
-    out = capsys.readouterr().out
-    summary = json.loads(out[out.index("{") :])
-    assert summary["iterations"] == 2 and summary["samples"] == 2 * 24 * 16
-    state = load_checkpoint(run / CHECKPOINT)
-    assert state["iter"] == 1
-    for name, tensor in state["actor_state_dict"].items():
-        assert torch.isfinite(tensor).all(), name
-    config = json.loads((run / "config.json").read_text())
-    assert config["train"]["variant"] == "ctbc" and config["robot"]["name"] == "tron1"
-    # --ppo settings are the run's (and --resume keeps them).
-    assert config["train"]["desired_kl"] == 0.004 and config["train"]["num_mini_batches"] == 2
-    assert (run / "instructions" / "L.json").is_file()
-    # The same run directory is refused without --resume, and --resume continues it.
-    assert main(argv) == 2
-    assert main([*argv[:2], "1", *argv[3:], "--resume"]) == 0
-    assert load_checkpoint(run / CHECKPOINT)["iter"] == 2
+@dataclass
+class Trained:
+    """The shared run and what happened while it trained.
+
+    Attributes:
+        run: The run directory.
+        summaries: ``ctbc train``'s printed summary of the first call and of the resume.
+        writes: ``(file name, iteration)`` of every checkpoint and snapshot write, in order.
+        envs_built: ClimbEnvs built by each call.
+        restored: ``(levels given, env levels after)`` of each terrain-level restore.
+        first_checkpoint: The checkpoint's bytes when the first call ended.
+    """
+
+    run: Path
+    summaries: list[dict[str, Any]]
+    writes: list[tuple[str, int]]
+    envs_built: list[int]
+    restored: list[tuple[np.ndarray, np.ndarray]]
+    first_checkpoint: bytes
 
 
-def test_wilson_interval_on_hand_computed_cases() -> None:
-    from learning.evaluation import wilson_interval
-
-    # 98/100: p = 0.98, z = 1.96: centre (0.98 + 0.019208) / 1.038416 = 0.962252,
-    # half = 1.96 sqrt(0.000196 + 0.00009604) / 1.038416 = 0.032254 -> [0.930, 0.9945].
-    lo, hi = wilson_interval(98, 100)
-    assert abs(lo - 0.92999) < 1e-4 and abs(hi - 0.99451) < 1e-4
-    assert wilson_interval(0, 10)[0] == 0.0 and wilson_interval(10, 10)[1] == 1.0
+def _cli(argv: list[str]) -> tuple[int, str]:
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        code = main(argv)
+    return code, out.getvalue()
 
 
-def test_eval_runs_the_paper_protocol_on_a_run(tmp_path, capsys) -> None:
-    run = tmp_path / "run"
-    assert (
-        main(["train", "--iterations", "1", "--envs", "8", "--out", str(run), "--no-progress"]) == 0
+def _summary(stdout: str) -> dict[str, Any]:
+    return dict(json.loads(stdout[stdout.index("{") :]))
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory) -> Trained:
+    record = Trained(tmp_path_factory.mktemp("train") / "run", [], [], [], [], b"")
+    save, build, restore = (
+        train_module._write_atomically,
+        ClimbEnv.__init__,
+        train_module.restore_levels,
     )
-    capsys.readouterr()
-    out_json = tmp_path / "eval.json"
-    argv = [
-        "eval",
-        "--policy",
-        str(run),
-        "--heights",
-        "0.08,0.10",
-        "--envs",
-        "4",
-        "--json",
-        str(out_json),
-    ]
-    assert main(argv) == 0
-    table = capsys.readouterr().out
-    assert "8 cm" in table and "10 cm" in table
-    result = json.loads(out_json.read_text())
-    assert [r["envs"] for r in result["rows"]] == [4, 4]
-    assert result["protocol"]["name"] == "paper" and result["protocol"]["tread"] == 0.30
-    for row in result["rows"]:
-        assert 0 <= row["successes"] <= 4 and row["ci95"][0] <= row["rate"] <= row["ci95"][1]
+
+    def counted_save(state: dict[str, Any], path: Path) -> None:
+        record.writes.append((path.name, int(state["iter"])))
+        save(state, path)
+
+    def counted_build(self: ClimbEnv, *args: Any, **kwargs: Any) -> None:
+        record.envs_built[-1] += 1
+        build(self, *args, **kwargs)
+
+    def recorded_restore(env: ClimbEnv, levels: np.ndarray) -> None:
+        restore(env, levels)
+        record.restored.append((np.array(levels), env.level.copy()))
+
+    base = ["train", *SETTINGS, "--out", str(record.run)]
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(train_module, "_write_atomically", counted_save)
+        patch.setattr(ClimbEnv, "__init__", counted_build)
+        patch.setattr(train_module, "restore_levels", recorded_restore)
+        for argv in ([*base, *NEW_RUN, "--iterations", str(FIRST)],
+                     [*base, "--iterations", str(MORE), "--resume"]):  # fmt: skip
+            record.envs_built.append(0)
+            code, stdout = _cli(argv)
+            assert code == 0
+            record.summaries.append(_summary(stdout))
+            if not record.first_checkpoint:
+                record.first_checkpoint = (record.run / CHECKPOINT).read_bytes()
+    return record
 
 
-def test_init_from_starts_a_new_run_from_another_runs_weights(tmp_path, capsys) -> None:
-    flat = tmp_path / "flat"
-    common = ["--iterations", "1", "--envs", "8", "--no-progress"]
-    assert main(["train", "--terrain", "flat", *common, "--out", str(flat)]) == 0
-    stairs = tmp_path / "stairs"
-    argv = ["train", "--terrain", "stairs", *common, "--out", str(stairs)]
-    assert main([*argv, "--init-from", str(flat)]) == 0
-    capsys.readouterr()
-    source = load_checkpoint(flat / CHECKPOINT)
-    state = load_checkpoint(stairs / CHECKPOINT)
+def test_the_budget_in_iterations_is_met_exactly_and_a_resume_numbers_on(trained) -> None:
+    first, resumed = trained.summaries
+    assert (first["iterations"], first["last_iteration"]) == (FIRST, FIRST - 1)
+    assert (resumed["iterations"], resumed["last_iteration"]) == (MORE, FIRST + MORE - 1)
+    assert first["samples"] == FIRST * STEPS * ENVS and resumed["samples"] == MORE * STEPS * ENVS
+    assert load_checkpoint(trained.run / CHECKPOINT)["iter"] == FIRST + MORE - 1
+    # rsl-rl's report of every iteration, each once: 0-4 of 5, then 5-7 of 8.
+    console = (trained.run / "console.log").read_text()
+    seen = [(int(a), int(b)) for a, b in re.findall(r"Learning iteration (\d+)/(\d+)", console)]
+    total = FIRST + MORE
+    assert seen == [(i, FIRST) for i in range(FIRST)] + [(i, total) for i in range(FIRST, total)]
+    # ctbc train builds one env per call (the instructions need none).
+    assert trained.envs_built == [1, 1]
+    config = json.loads((trained.run / "config.json").read_text())
+    assert config["train"]["desired_kl"] == 0.004 and config["train"]["num_mini_batches"] == 2
+    assert config["train"]["variant"] == "ctbc" and config["robot"]["name"] == "tron1"
+
+
+def test_checkpoints_are_written_once_per_interval_and_snapshots_at_theirs(trained) -> None:
+    # Iterations 0-4: rsl-rl saves at 0, 2, 4 and after the last (4: not written again);
+    # the resume (5-7) at 6 and after the last, 7. The snapshot at 4 is that checkpoint's state.
+    assert trained.writes == [
+        (CHECKPOINT, 0), (CHECKPOINT, 2), (CHECKPOINT, 4), ("model_000004.pt", 4),
+        (CHECKPOINT, 6), (CHECKPOINT, 7),
+    ]  # fmt: skip
+    assert kept_snapshots(trained.run) == [4]
+    with io.BytesIO(trained.first_checkpoint) as f:
+        first = torch.load(f, weights_only=True)
+    _assert_identical(load_checkpoint(snapshot_path(trained.run, 4)), first, "snapshot")
+    assert not list(trained.run.glob("**/.*.tmp"))
+
+
+def test_tensorboard_has_one_event_file_per_call_numbered_across_the_resume(trained) -> None:
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    assert len(list((trained.run / "tb").glob("events.out.tfevents.*"))) == 2
+    events = EventAccumulator(str(trained.run / "tb"), size_guidance={"scalars": 0})
+    events.Reload()
+    tags = events.Tags()["scalars"]
+    every_iteration = [
+        "Loss/surrogate", "Loss/value", "Loss/estimator", "Loss/learning_rate",
+        "Policy/mean_std", "Perf/total_fps", "/terrain/level", "/curriculum/k_ff",
+    ]  # fmt: skip
+    for tag in every_iteration:
+        assert tag in tags
+        assert [e.step for e in events.Scalars(tag)] == list(range(FIRST + MORE)), tag
+    assert any(tag.startswith("/reward/") for tag in tags)
+    losses = [e.value for e in events.Scalars("Loss/estimator")]
+    assert all(math.isfinite(v) and v >= 0 for v in losses)
+
+
+def test_a_checkpoint_round_trips_bit_exactly_through_a_new_runner(trained, tmp_path) -> None:
+    state = load_checkpoint(trained.run / CHECKPOINT)  # weights only, no code unpickled
+    assert {"iter", "train_seconds", "terrain_level", "estimator_optimizer_state_dict"} <= set(
+        state
+    )
+    folder = load_run_folder(trained.run)
+    env = ClimbEnv(folder.spec, folder.env_config, folder.instructions)
+    with contextlib.redirect_stdout(io.StringIO()):
+        runner = TrainingRunner(env, folder.train_config, tmp_path, start_iteration=8)
+    runner.alg.load(state, None, strict=True)
+    again = runner.alg.save()
+    assert set(again) == set(state) - {"iter", "train_seconds", "terrain_level"}
+    for key, value in again.items():
+        _assert_identical(value, state[key], key)
+
+
+def _assert_identical(a: Any, b: Any, where: str) -> None:
+    if isinstance(a, torch.Tensor):
+        assert isinstance(b, torch.Tensor) and a.dtype == b.dtype and torch.equal(a, b), where
+    elif isinstance(a, dict):
+        assert set(a) == set(b), where
+        for key in a:
+            _assert_identical(a[key], b[key], f"{where}.{key}")
+    elif isinstance(a, (list, tuple)):
+        assert len(a) == len(b), where
+        for i, (x, y) in enumerate(zip(a, b, strict=True)):
+            _assert_identical(x, y, f"{where}[{i}]")
+    else:
+        assert a == b, where
+
+
+def test_terrain_levels_are_checkpointed_and_a_resume_starts_from_them(trained) -> None:
+    # The first call's checkpoint, as the resume read it.
+    with io.BytesIO(trained.first_checkpoint) as f:
+        saved = torch.load(f, weights_only=True)["terrain_level"].numpy()
+    assert saved.shape == (ENVS,) and saved.max() > 2  # spread over levels 0-9
+    # The only restore is the resume's, from exactly those levels.
+    [(given, after)] = trained.restored
+    np.testing.assert_array_equal(given, saved)
+    np.testing.assert_array_equal(after, saved)
+
+
+def test_the_estimator_trains_in_every_iteration_and_on_after_the_resume(trained) -> None:
+    from learning.estimator import EstimatorActor
+    from learning.evaluation import load_policy
+
+    console = (trained.run / "console.log").read_text().splitlines()
+    losses = [float(line.split(":")[1]) for line in console if "Mean estimator loss" in line]
+    assert len(losses) == FIRST + MORE and all(math.isfinite(v) and v >= 0 for v in losses)
+    with io.BytesIO(trained.first_checkpoint) as f:
+        before = torch.load(f, weights_only=True)["actor_state_dict"]["estimator.mlp.0.weight"]
+    after = load_checkpoint(trained.run / CHECKPOINT)["actor_state_dict"]["estimator.mlp.0.weight"]
+    assert not torch.equal(before, after)
+    policy = load_policy(trained.run)
+    assert isinstance(policy.actor, EstimatorActor) and policy.history_length == 4
+    assert policy.iteration == FIRST + MORE - 1
+    groups = policy.new_history(3).start(
+        {"policy": np.zeros((3, 31), dtype=np.float32)}, np.zeros((3, 3))
+    )
+    assert groups["history"].shape == (3, 4 * 31)
+    actions = policy.act(groups)
+    assert actions.shape == (3, 8) and np.isfinite(actions).all()
+
+
+def test_an_existing_run_is_refused_without_resume_and_a_resume_needs_a_run(
+    trained, tmp_path, capsys
+) -> None:
+    before = (trained.run / CHECKPOINT).read_bytes()
+    argv = ["train", *SETTINGS, "--iterations", "1"]
+    assert main([*argv, "--out", str(trained.run)]) == 2
+    assert "--resume" in capsys.readouterr().err
+    assert main([*argv, "--out", str(tmp_path / "none"), "--resume"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "config.json" in err[0]
+    assert (trained.run / CHECKPOINT).read_bytes() == before
+
+
+def test_init_from_starts_a_new_run_from_another_runs_weights_and_levels(
+    trained, tmp_path, capsys
+) -> None:
+    source_bytes = (trained.run / CHECKPOINT).read_bytes()
+    source = load_checkpoint(trained.run / CHECKPOINT)
+    carried = tmp_path / "carried"
+    argv = ["train", *SETTINGS, "--iterations", "1", "--init-from", str(trained.run)]
+    restored: list[np.ndarray] = []
+    restore = train_module.restore_levels
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(
+            train_module,
+            "restore_levels",
+            lambda env, levels: (restored.append(np.array(levels)), restore(env, levels)),
+        )
+        code, _ = _cli([*argv, "--init-levels", "--out", str(carried)])
+    assert code == 0
+    state = load_checkpoint(carried / CHECKPOINT)
     assert state["iter"] == 0  # a new run, counted from 0
     # One PPO update moved the weights away from the source's, but by an update, not a re-init.
     name = next(iter(source["actor_state_dict"]))
     diff = (state["actor_state_dict"][name] - source["actor_state_dict"][name]).abs().max()
     assert 0 < float(diff) < 0.1
-    config = json.loads((stairs / "config.json").read_text())
-    assert config["init_from"] == str(flat)
-    assert config["env"]["terrain"]["weights"] == [1.0, 0.0, 0.0, 0.0]
-    # A missing source is refused (exit 2) before anything is written.
-    assert main([*argv[:-1], str(tmp_path / "x"), "--init-from", str(tmp_path / "nope")]) == 2
+    # Its envs started at the source's levels, exactly.
+    assert len(restored) == 1
+    np.testing.assert_array_equal(restored[0], source["terrain_level"].numpy())
+    config = json.loads((carried / "config.json").read_text())
+    assert config["init_from"] == str(trained.run) and config["init_levels"] is True
+    assert (trained.run / CHECKPOINT).read_bytes() == source_bytes  # the source is untouched
+    # Another number of envs cannot take the source's levels; a missing source; --init-levels
+    # alone: one line, exit 2, nothing written.
+    capsys.readouterr()
+    other = tmp_path / "other"
+    eight = [a if a != str(ENVS) else "8" for a in argv]
+    for bad, needle in (
+        ([*eight, "--init-levels"], f"{ENVS} envs"),
+        ([*argv[:-1], str(tmp_path / "nope")], "checkpoint"),
+        ([*argv[:-2], "--init-levels"], "--init-levels"),
+    ):
+        assert main([*bad, "--out", str(other)]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and needle in err[0], err
+        assert not other.exists()
 
 
-def test_snapshots_are_kept_and_evaluation_loads_one(tmp_path) -> None:
-    import pytest
+def test_eval_runs_the_paper_protocol_on_the_run_and_on_each_snapshot(
+    trained, tmp_path, capsys
+) -> None:
+    from learning.evaluation import load_policy, wilson_interval
 
-    from learning.env import make_env
+    plain, snaps = tmp_path / "eval.json", tmp_path / "snap.json"
+    argv = ["eval", "--policy", str(trained.run), "--heights", "0.08,0.10", "--envs", "2"]
+    assert main([*argv, "--json", str(plain)]) == 0
+    table = capsys.readouterr().out
+    assert "8 cm" in table and "10 cm" in table
+    result = json.loads(plain.read_text())
+    assert result["protocol"]["name"] == "paper" and result["protocol"]["tread"] == 0.30
+    for row in result["rows"]:
+        assert row["envs"] == 2 and row["rate"] == row["successes"] / 2
+        interval = wilson_interval(row["successes"], 2)
+        assert row["ci95"] == pytest.approx(list(interval), abs=5e-4)  # rounded to 3 places
+    # ctbc eval --snapshots: one row per kept snapshot and the latest checkpoint; the latest's
+    # rows are the plain evaluation's (same seed), and training wall-clock grows.
+    assert main([*argv, "--snapshots", "--json", str(snaps)]) == 0
+    rows = json.loads(snaps.read_text())["snapshots"]
+    assert [r["iteration"] for r in rows] == [4, FIRST + MORE - 1]
+    assert rows[-1]["rows"] == result["rows"]
+    assert 0 < rows[0]["train_seconds"] < rows[1]["train_seconds"]
+    assert load_policy(trained.run, 4).iteration == 4
+    with pytest.raises(InvalidValueError, match=r"\[4\]"):
+        load_policy(trained.run, 3)
+
+
+def test_a_wall_clock_limit_ends_the_call_after_the_iteration_that_used_it(tmp_path) -> None:
+    from learning.env import build_instructions
     from learning.env_config import EnvConfig
-    from learning.evaluation import load_policy
     from learning.terrain_batch import TerrainConfig
-    from learning.train import TrainConfig, snapshot_path, train
-    from models.errors import InvalidValueError
+    from learning.train import train
     from models.presets import get_robot
 
     spec = get_robot("tron1")
-    env_config = EnvConfig(num_envs=8, terrain=TerrainConfig.only("flat"))
-    instructions = make_env(spec, env_config, "cosine").instructions
-    config = TrainConfig(num_steps_per_env=4, save_interval=1, snapshot_interval=2)
+    env_config = EnvConfig(num_envs=4, terrain=TerrainConfig.only("flat"))
+    config = TrainConfig(num_steps_per_env=4, save_interval=10, estimator=False)
+    instructions = build_instructions(spec, env_config, "cosine")
     run = tmp_path / "run"
-    train(spec, env_config, config, instructions, run, iterations=5, progress=False)
-    kept = sorted(p.name for p in (run / "snapshots").iterdir())
-    assert kept == ["model_000002.pt", "model_000004.pt"]
-    assert load_checkpoint(snapshot_path(run, 2))["iter"] == 2
-    assert load_policy(run, 2).iteration == 2 and load_policy(run).iteration == 4
-    with pytest.raises(InvalidValueError, match=r"\[2, 4\]"):
-        load_policy(run, 3)
-    with pytest.raises(InvalidValueError, match="snapshot_interval"):
-        TrainConfig(save_interval=20, snapshot_interval=30)
-    # Training wall-clock travels with each checkpoint and grows with the iteration.
-    seconds = [load_policy(run, 2).train_seconds, load_policy(run).train_seconds]
-    assert seconds[0] is not None and 0 < seconds[0] < seconds[1]
-    # ctbc eval --snapshots: one row per kept snapshot and the latest checkpoint.
-    out = tmp_path / "snap.json"
-    argv = ["eval", "--policy", str(run), "--snapshots", "--heights", "0.08", "--envs", "2"]
-    assert main([*argv, "--json", str(out)]) == 0
-    rows = json.loads(out.read_text())["snapshots"]
-    assert [r["iteration"] for r in rows] == [2, 4]
-    assert all(r["rows"][0]["envs"] == 2 and r["train_seconds"] > 0 for r in rows)
+    summary = train(spec, env_config, config, instructions, run, minutes=1e-4, progress=False)
+    # 6 ms: the first iteration takes longer, so it is the only one, and it is checkpointed.
+    assert summary["iterations"] == 1 and load_checkpoint(run / CHECKPOINT)["iter"] == 0
+    assert "Learning iteration 0/1" in (run / "console.log").read_text()
+    with pytest.raises(InvalidValueError, match="iterations"):
+        train(spec, env_config, config, instructions, tmp_path / "b", iterations=0)
+    with pytest.raises(InvalidValueError, match="exactly one"):
+        train(spec, env_config, config, instructions, tmp_path / "c", iterations=1, minutes=1.0)
+    assert not (tmp_path / "b").exists() and not (tmp_path / "c").exists()
 
 
 def test_the_update_runs_on_its_threads_and_rollouts_go_back_to_one() -> None:
-    import pytest
-
-    from learning.train import TrainConfig, _with_threads
-    from models.errors import InvalidValueError
-
     seen: list[int] = []
 
     def update() -> dict[str, float]:
@@ -147,33 +352,5 @@ def test_the_update_runs_on_its_threads_and_rollouts_go_back_to_one() -> None:
     assert seen == [2] and torch.get_num_threads() == 1
     with pytest.raises(InvalidValueError, match="update_threads"):
         TrainConfig(update_threads=0)
-
-
-def test_terrain_levels_are_checkpointed_resumed_and_carried_by_init_levels(tmp_path, capsys):
-    import numpy as np
-
-    common = ["--terrain", "stairs", "--envs", "16", "--no-progress"]
-    source = tmp_path / "source"
-    spread = ["--env", "terrain.max_init_level=9", "--env", "terrain.num_levels=10"]
-    assert main(["train", *common, *spread, "--iterations", "1", "--out", str(source)]) == 0
-    levels = load_checkpoint(source / CHECKPOINT)["terrain_level"].numpy()
-    assert levels.shape == (16,) and levels.max() > 2  # spread over levels 0-9
-    # Resumed, the run goes on from its levels (one episode end moves a level by at most 1).
-    assert main(["train", *common, "--iterations", "1", "--out", str(source), "--resume"]) == 0
-    resumed = load_checkpoint(source / CHECKPOINT)["terrain_level"].numpy()
-    assert np.abs(resumed - levels).max() <= 1
-    # A new run with --init-levels starts where the source is, not at level 0.
-    carried = tmp_path / "carried"
-    argv = ["train", *common, "--env", "terrain.num_levels=10", "--iterations", "1"]
-    assert main([*argv, "--init-from", str(source), "--init-levels", "--out", str(carried)]) == 0
-    start = load_checkpoint(carried / CHECKPOINT)["terrain_level"].numpy()
-    assert np.abs(start - resumed).max() <= 1 and start.mean() > 1.5
-    assert json.loads((carried / "config.json").read_text())["init_levels"] is True
-    capsys.readouterr()
-    # Another number of envs cannot take the source's levels: one line, exit 2, nothing written.
-    wrong = ["train", "--terrain", "stairs", "--envs", "8", "--no-progress", "--iterations", "1"]
-    other = tmp_path / "other"
-    assert main([*wrong, "--init-from", str(source), "--init-levels", "--out", str(other)]) == 2
-    err = capsys.readouterr().err
-    assert "--init-levels" in err and "16 envs" in err and not other.exists()
-    assert main([*wrong, "--init-levels", "--out", str(other)]) == 2
+    with pytest.raises(InvalidValueError, match="snapshot_interval"):
+        TrainConfig(save_interval=20, snapshot_interval=30)
