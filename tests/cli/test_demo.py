@@ -4,9 +4,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import os
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
@@ -101,18 +98,13 @@ def test_play_writes_a_video_headless(tmp_path, capsys, mini_policy) -> None:
     assert main([*argv, "--width", "160", "--video-height", "120"]) == 2  # exists, no --force
 
 
-def test_play_without_display_or_video_is_one_line_and_exit_2(tmp_path, mini_policy) -> None:
-    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
-    out = subprocess.run(
-        [sys.executable, "-m", "ctbc_hybrid.cli", "play", "--policy", str(mini_policy)],
-        capture_output=True,
-        text=True,
-        cwd=tmp_path,
-        env=env,
-    )
-    assert out.returncode == 2
-    lines = out.stderr.strip().splitlines()
-    assert len(lines) == 1 and "--video" in lines[0] and "DISPLAY" in lines[0]
+def test_play_without_display_or_video_is_one_line_and_exit_2(
+    tmp_path, mini_policy, monkeypatch, one_line_exit_2
+) -> None:
+    for name in ("DISPLAY", "WAYLAND_DISPLAY"):
+        monkeypatch.delenv(name, raising=False)
+    needle = "(DISPLAY or WAYLAND_DISPLAY set); pass --video"  # names both and the fix
+    one_line_exit_2(["play", "--policy", str(mini_policy)], needle, tmp_path)
 
 
 def test_render_climb_without_gl_returns_the_reason(tmp_path, policy, monkeypatch) -> None:

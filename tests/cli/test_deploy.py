@@ -73,32 +73,34 @@ def test_deploy_run_climbs_the_scene(deployed, capsys) -> None:
     assert result["trials"][0]["lift_steps"]["R"]
 
 
-def _error(argv: list[str]) -> str:
-    result = subprocess.run(
-        [sys.executable, "-m", "ctbc_hybrid.cli", *argv], capture_output=True, text=True, cwd=REPO
-    )
-    assert result.returncode == 2, result.stderr
-    lines = result.stderr.strip().splitlines()
-    assert len(lines) == 1 and "Traceback" not in result.stderr
+def _error(argv: list[str], capsys) -> str:
+    """The one stderr line of ``ctbc ARGV`` (in this process), which must exit 2."""
+    code = main(argv)
+    err = capsys.readouterr().err
+    assert code == 2, err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in err
     return lines[0]
 
 
-def test_bad_deploy_input_is_one_line_naming_what_differs(deployed, tmp_path) -> None:
+def test_bad_deploy_input_is_one_line_naming_what_differs(deployed, tmp_path, capsys) -> None:
     out, scene = deployed
     old = tmp_path / "old"
     shutil.copytree(out, old)
     record = json.loads((old / "deploy.json").read_text())
     (old / "deploy.json").write_text(json.dumps(record | {"format": "ctbc-deploy/1"}))
-    line = _error(["deploy", "run", "--deploy", str(old), "--scene", str(scene)])
+    line = _error(["deploy", "run", "--deploy", str(old), "--scene", str(scene)], capsys)
     assert "ctbc-deploy/1" in line and "ctbc-deploy/2" in line
     (old / "deploy.json").write_text(json.dumps(record | {"robot": "another"}))
-    assert "edited" in _error(["deploy", "run", "--deploy", str(old), "--scene", str(scene)])
+    assert "edited" in _error(
+        ["deploy", "run", "--deploy", str(old), "--scene", str(scene)], capsys
+    )
     (old / "deploy.json").unlink()
-    line = _error(["deploy", "run", "--deploy", str(old), "--scene", str(scene)])
+    line = _error(["deploy", "run", "--deploy", str(old), "--scene", str(scene)], capsys)
     assert "missing deploy.json" in line
     renamed = tmp_path / "renamed.xml"
     renamed.write_text(scene.read_text().replace('"knee_L_Joint"', '"knee_left"'))
-    line = _error(["deploy", "run", "--deploy", str(out), "--scene", str(renamed)])
+    line = _error(["deploy", "run", "--deploy", str(out), "--scene", str(renamed)], capsys)
     assert "knee_L_Joint" in line and "missing" in line
 
 
