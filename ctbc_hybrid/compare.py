@@ -48,7 +48,8 @@ from ctbc_hybrid.files import (
 from ctbc_hybrid.value_lists import check_heights
 from learning.evaluation import PAPER_CTBC_ROW, PAPER_HEIGHTS, Protocol
 from learning.rewards import RewardConfig
-from learning.train import CHECKPOINT, CONFIG, VARIANTS
+from learning.run_folder import CHECKPOINT, load_checkpoint, load_run_folder
+from learning.train import VARIANTS
 from models.errors import InvalidValueError
 from models.robot_spec import RobotSpec
 
@@ -274,11 +275,8 @@ def _differing(saved: dict[str, Any], wanted: dict[str, Any]) -> tuple[dict, dic
 
 def _check_run_matches(run_dir: Path, plan: RunPlan, settings: CompareSettings) -> None:
     """Refuse an existing run directory made with other settings than this comparison's."""
-    from learning.env_config import env_config_from_dict
-
-    record = json.loads((run_dir / CONFIG).read_text())
-    left = Instruction.load(run_dir / "instructions" / "L.json")
-    saved_spec = RobotSpec.from_dict(record["robot"])
+    saved = load_run_folder(run_dir)
+    record, left, saved_spec = saved.record, saved.instructions["L"], saved.spec
     checks: list[tuple[str, Any, Any]] = [
         ("--robot/--set", saved_spec.name, settings.spec.name),
         ("variant", record["train"]["variant"], plan.variant),
@@ -291,7 +289,7 @@ def _check_run_matches(run_dir: Path, plan: RunPlan, settings: CompareSettings) 
         ("--terrain", tuple(record["env"]["terrain"]["weights"]), settings.terrain_weights),
         ("--init-from", record.get("init_from"), settings.init_from),
     ]
-    saved_env = env_config_from_dict(record["env"])
+    saved_env = saved.env_config
     wanted_env = new_run_configs(plan, settings)[0]
     if saved_env != wanted_env:
         env_diff = _differing(dataclasses.asdict(saved_env), dataclasses.asdict(wanted_env))
@@ -310,8 +308,6 @@ def _check_run_matches(run_dir: Path, plan: RunPlan, settings: CompareSettings) 
 
 def _progress_done(run_dir: Path, budget: Budget) -> tuple[int, float]:
     """Iterations in the checkpoint and the TensorBoard training time [min] of a run."""
-    from learning.train import load_checkpoint
-
     iterations = int(load_checkpoint(run_dir / CHECKPOINT)["iter"]) + 1
     minutes = train_time_s(run_dir / "tb") / 60 if budget.minutes is not None else 0.0
     return iterations, minutes
@@ -375,8 +371,7 @@ def ensure_trained(
         InvalidValueError: The run directory was made with other settings, or it holds more
             training than the budget (an equal budget could not be kept).
     """
-    from learning.env_config import env_config_from_dict
-    from learning.train import train, train_config_from_dict
+    from learning.train import train
 
     cache = {} if cache is None else cache
     run_dir = Path(runs_dir) / plan.name
@@ -392,12 +387,9 @@ def ensure_trained(
         check_existing_run(run_dir, plan, settings)
         iterations, minutes = _remaining(run_dir, settings.budget)
         status = "resumed"
-        record = json.loads((run_dir / CONFIG).read_text())
-        env_config = env_config_from_dict(record["env"])
-        train_config = train_config_from_dict(record["train"])
-        instructions = {
-            side: Instruction.load(run_dir / "instructions" / f"{side}.json") for side in "LR"
-        }
+        saved = load_run_folder(run_dir)
+        env_config, train_config = saved.env_config, saved.train_config
+        instructions = dict(saved.instructions)
     else:
         if run_dir.exists() and any(run_dir.iterdir()):
             entries = {p.name for p in run_dir.iterdir()}
