@@ -320,3 +320,22 @@ def test_physics_recorder_replays_a_call_to_the_same_state() -> None:
     recorder.replay()
     np.testing.assert_array_equal(env.qpos, after[0])
     np.testing.assert_array_equal(env.qvel, after[1])
+
+
+def test_one_number_list_syntax_for_every_command() -> None:
+    from ctbc_hybrid.value_lists import check_heights, parse_heights, parse_values
+    from models.errors import InvalidValueError
+
+    # Ranges are inclusive and mix with single values; both spellings give the same heights.
+    assert parse_heights("--heights", "0.05:0.1:0.025,0.2") == (0.05, 0.075, 0.1, 0.2)
+    assert parse_heights("--heights", "0.08,0.1") == parse_heights("--heights", "0.08:0.1:0.02")
+    assert parse_values("--speeds", "-0.5,1.5", what="speeds") == (-0.5, 1.5)
+    with pytest.raises(InvalidValueError) as info:
+        parse_heights("--heights", "0.08,nan")
+    error = info.value
+    assert (error.field, error.value, error.valid) == ("--heights", "0.08,nan", "finite numbers")
+    assert error.fix == "e.g. --heights 0.08,0.15"
+    for bad in ((), (0.0,), (0.5, 1.0), (float("inf"),)):
+        with pytest.raises(InvalidValueError, match=r"step heights|one step height"):
+            check_heights("heights", bad)
+    check_heights("heights", (0.08, 0.99))

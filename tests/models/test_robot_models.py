@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import mujoco
@@ -230,3 +231,19 @@ def test_unknown_names_list_valid_ones() -> None:
         robot_from_cli("tron1", ["wheel_radus=0.1"])
     with pytest.raises(InvalidValueError, match="base_com"):
         robot_from_cli("tron1", ["base_com=0.1,0.2"])
+
+
+def test_the_tree_builder_reads_the_fields_without_the_spec_checks() -> None:
+    # models.robot_spec checks a spec with the tree; the tree reads only the fields
+    # (models.robot_fields), so the two modules do not import each other.
+    import subprocess
+    import sys
+
+    code = "import sys, models.kinematic_tree; print('models.robot_spec' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"
+    # One declaration of the fields: RobotSpec adds none, and every one has its unit's docstring.
+    from models.robot_fields import RobotFields
+
+    assert field_names() == tuple(f.name for f in dataclasses.fields(RobotFields))
+    assert set(field_docs()) == set(field_names())
