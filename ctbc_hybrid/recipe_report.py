@@ -14,12 +14,12 @@ come from the run's own records.
 from __future__ import annotations
 
 import json
-import os
 import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from ctbc_hybrid.files import read_json_object, write_json_atomic
 from models.errors import InvalidValueError
 
 CACHE = "progress.json"
@@ -36,13 +36,6 @@ class Point:
     snapshot: int | None  # the snapshot's iteration, None for the stage's latest checkpoint
 
 
-def _json(path: Path) -> dict[str, Any] | None:
-    try:
-        return dict(json.loads(path.read_text()))
-    except (OSError, ValueError):
-        return None
-
-
 def stage_runs(run: Path) -> list[dict[str, Any]]:
     """The run's stages that have trained, in recipe order, with their env-step offsets.
 
@@ -52,7 +45,7 @@ def stage_runs(run: Path) -> list[dict[str, Any]]:
     from learning.recipe_run import RECORD, stage_dir
     from learning.train import CHECKPOINT, CONFIG, load_checkpoint
 
-    record = _json(Path(run) / RECORD)
+    record = read_json_object(Path(run) / RECORD)
     if record is None:
         raise InvalidValueError("RUN", str(run), "a recipe run folder (ctbc train --recipe)")
     import tomllib
@@ -61,7 +54,7 @@ def stage_runs(run: Path) -> list[dict[str, Any]]:
     out, offset = [], 0
     for name in stages:
         run_dir = stage_dir(run, name) / "run"
-        done = _json(stage_dir(run, name) / "stage.json")
+        done = read_json_object(stage_dir(run, name) / "stage.json")
         if done is not None:  # a packed run keeps a finished stage's record, not its checkpoint
             iterations, seconds = int(done["iterations"]), float(done["wall_clock_s"])
         elif (run_dir / CHECKPOINT).is_file():
@@ -130,12 +123,6 @@ def _evaluate_cached(
     return list(cache[key])
 
 
-def _save(path: Path, data: dict[str, Any]) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(json.dumps(data, indent=1) + "\n")
-    os.replace(tmp, path)
-
-
 def progress(
     run: Path,
     *,
@@ -160,7 +147,7 @@ def progress(
     run = Path(run)
     stages = stage_runs(run)
     cache_path = run / CACHE
-    cache = _json(cache_path) or {}
+    cache = read_json_object(cache_path) or {}
     rows = []
 
     def row(label: str, policy_dir: Path, iteration: int | None, key: str, steps: int | None):
@@ -170,7 +157,7 @@ def progress(
             if k not in cache:
                 log(f"progress: evaluating {label}, seed {seed}")
             per_seed[seed] = _evaluate_cached(cache, k, policy_dir, iteration, seed, envs)
-            _save(cache_path, cache)
+            write_json_atomic(cache_path, cache)
         pooled = pooled_rows(PAPER_HEIGHTS, list(per_seed.values()), envs)
         return {
             "label": label,
@@ -207,10 +194,10 @@ def progress(
         row_ = row(label, run_dir, snapshot, f"{stage}/{iteration}", steps)
         chosen[name] = {"stage": stage, "iteration": iteration, "env_steps": steps,
                         "snapshot": snapshot}  # fmt: skip
-        _save(cache_path, cache)
+        write_json_atomic(cache_path, cache)
         rows.append({**row_, "budget": budget})
     final = final_policy(run)
-    provenance = _json(run / "provenance.json") or {}
+    provenance = read_json_object(run / "provenance.json") or {}
     if final is not None and provenance.get("complete"):
         last = provenance["stages"][-1]
         label = f"kept: {last['name']} @ {last['kept_iteration']}"
