@@ -1128,22 +1128,18 @@ def highest_reachable_top(
         tolerance: Stop when the bracket is this narrow [m].
 
     Returns:
-        The highest top found [m] and its result, or ``(None, None)`` when even a top
-        ``tolerance`` above the bottom fails.
+        The highest top found [m] and its result, or ``(None, None)`` when every top down to
+        ``tolerance`` above the bottom failed.
     """
     lo, hi = problem.height_range
     ok_top, bad_top = lo, hi
     best: BlindLiftResult | None = None
     while bad_top - ok_top > tolerance:
-        top = 0.5 * (ok_top + bad_top) if best is not None else min(lo + tolerance, hi)
-        if best is None and top >= bad_top:
-            break
+        top = 0.5 * (ok_top + bad_top)
         trial = dataclasses.replace(problem, height_range=(lo, top))
         result = planner.solve(trial, wheel_radius)
         if result.success:
             ok_top, best = top, result
-        elif best is None:
-            return None, None
         else:
             bad_top = top
     return (ok_top, best) if best is not None else (None, None)

@@ -213,7 +213,7 @@ _OK = BlindLiftResult(True, None, None, "Solve_Succeeded", 0, 0.0, 0.0, False)  
 
 def test_an_unreachable_range_names_the_highest_top():
     fake = _FakePlanner(0.173)
-    with pytest.raises(BlindRangeError, match=r"highest reachable: 0\.17") as info:
+    with pytest.raises(BlindRangeError, match=r"highest reachable: 0\.1[67]\d m") as info:
         plan_blind_lift(fake, BlindLiftProblem(height_range=(0.0, 0.6)))  # type: ignore[arg-type]
     assert info.value.field == "height_range"
     assert 0.168 <= info.value.highest_reachable <= 0.173
