@@ -240,6 +240,7 @@ def run_jig(
     time_limit: float = 4.0,
     approach_time: float = 0.3,
     height_tolerance: float = 0.005,
+    trace: list[tuple[float, float, float]] | None = None,
 ) -> JigResult:
     """Play ``instruction`` on its leg when its wheel meets the riser; score the landing.
 
@@ -262,6 +263,8 @@ def run_jig(
         approach_time: Rolling time from the start to the first contact [s].
         height_tolerance: Allowed |wheel-centre z - (h + r)| at the end [m] (the tyre sinks
             about 1 mm).
+        trace: If a list, the lifted wheel centre's ``(t, x, z)`` [s, m, m] (world frame, x
+            from the first riser) is appended to it every physics step.
 
     Returns:
         The measurements; the same inputs give the same result.
@@ -335,6 +338,9 @@ def run_jig(
         data.qpos[base_q], data.qvel[base_v] = v * data.time, v  # exact kinematic drive
         mujoco.mj_forward(model, data)  # sensors of the new state: no one-step lag
         step += 1
+        if trace is not None:
+            trace.append((float(data.time), float(data.xpos[wheel, 0]) - edge_x,
+                          float(data.xpos[wheel, 2])))  # fmt: skip
 
     wheel_x, wheel_z = float(data.xpos[wheel, 0]), float(data.xpos[wheel, 2])
     clearance = None
@@ -486,3 +492,45 @@ def sweep_markdown(sweep: dict[str, Any]) -> str:
         )
     lines.append(f"\n{sweep['cleared']} of {sweep['runs']} runs cleared.")
     return "\n".join(lines) + "\n"
+
+
+def plot_wheel_paths(
+    spec: RobotSpec,
+    instruction: Instruction,
+    heights: Sequence[float],
+    speed: float,
+    path: str,
+    title: str | None = None,
+) -> None:
+    """One profile on the jig at several step heights: the lifted wheel centre's paths.
+
+    World frame, x from the first riser [m]; each height's step outline (riser, tread,
+    second riser) and wheel path in one colour, from the trigger to the end of the run.
+    Needs matplotlib.
+    """
+    try:
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.figure import Figure
+    except ImportError as exc:  # pragma: no cover - optional
+        raise CtbcError("plotting needs matplotlib: pip install matplotlib") from exc
+    fig = Figure(figsize=(7.5, 4.2), constrained_layout=True)
+    FigureCanvasAgg(fig)
+    ax = fig.subplots()
+    tread, r = instruction.step.tread, spec.wheel_radius
+    for i, height in enumerate(map(float, heights)):
+        trace: list[tuple[float, float, float]] = []
+        result = run_jig(spec, at_step(instruction, height, speed), trace=trace)
+        t, x, z = np.array(trace).T
+        after = t >= (result.trigger_time or 0.0) - 0.05
+        colour = f"C{i % 10}"
+        step_x = [-0.3, 0.0, 0.0, tread, tread, tread + 0.1]
+        step_z = [0.0, 0.0, height, height, 2 * height, 2 * height]
+        ax.plot(step_x, step_z, color=colour, lw=0.8, alpha=0.6)
+        label = f"{100 * height:g} cm: {'clears' if result.cleared else 'fails'}"
+        ax.plot(x[after], z[after], color=colour, lw=1.6, label=label)
+    ax.set_aspect("equal")
+    ax.set_xlabel("wheel centre x from the riser [m]")
+    ax.set_ylabel("wheel centre z [m]")
+    ax.set_title(title or f"{spec.name}: one profile at {speed:g} m/s, r = {r:g} m")
+    ax.legend(fontsize=7, loc="upper left", ncol=2)
+    fig.savefig(path, dpi=120)

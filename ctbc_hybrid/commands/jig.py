@@ -1,8 +1,9 @@
 """``ctbc jig``: play instructions on the MuJoCo jig (base driven, one leg lifts at the step).
 
-``ctbc jig --robot tron1 --instruction lift.json`` scores one instruction;
-``ctbc jig compare --robot tron1 --heights 0.05:0.25:0.025`` gives, per method, the highest step
-each one clears and its peak joint speeds.
+``ctbc jig --robot tron1 --instruction lift.json`` scores one instruction; with ``--heights``
+(and ``--speeds``) it plays that one profile against every height, as a blind profile must be
+checked, and ``--plot`` draws its wheel paths; ``ctbc jig compare --robot tron1 --heights
+0.05:0.25:0.025`` gives, per method, the highest step each one clears and its peak joint speeds.
 """
 
 from __future__ import annotations
@@ -10,6 +11,7 @@ from __future__ import annotations
 import argparse
 import json
 from pathlib import Path
+from typing import Any
 
 from controllers.instruction import Instruction
 from ctbc_hybrid.commands.common import (
@@ -19,8 +21,15 @@ from ctbc_hybrid.commands.common import (
     robot_from_args,
 )
 from ctbc_hybrid.jig_compare import compare_methods, markdown
-from ctbc_hybrid.value_lists import parse_heights
-from learning.jig import JIG_TRIGGER_THRESHOLD, at_step, run_jig
+from ctbc_hybrid.value_lists import parse_heights, parse_values
+from learning.jig import (
+    JIG_TRIGGER_THRESHOLD,
+    at_step,
+    plot_wheel_paths,
+    run_jig,
+    sweep_heights,
+    sweep_markdown,
+)
 from models.errors import InvalidValueError
 
 
@@ -44,7 +53,17 @@ def register(commands: argparse._SubParsersAction) -> None:
         "--at-speed", type=float, help="drive the base at this speed [m/s] instead of its own"
     )
     parser.add_argument(
-        "--heights", help="compare: step heights [m], LO:HI:STEP ranges and/or comma-separated"
+        "--heights",
+        help="step heights [m], LO:HI:STEP ranges and/or comma-separated: compare, or play "
+        "--instruction against each",
+    )
+    parser.add_argument(
+        "--speeds",
+        help="with --instruction and --heights: base speeds [m/s], comma-separated or "
+        "LO:HI:STEP (default: the instruction's own)",
+    )
+    parser.add_argument(
+        "--plot", type=Path, help="with --instruction and --heights: PNG of the wheel paths"
     )
     parser.add_argument("--tread", type=float, default=0.30, help="compare: tread [m]")
     parser.add_argument("--speed", type=float, default=0.5, help="compare: base speed [m/s]")
@@ -55,7 +74,9 @@ def register(commands: argparse._SubParsersAction) -> None:
         default=JIG_TRIGGER_THRESHOLD,
         help="trigger threshold [N] (see learning/jig.py for why not the paper's 30 N)",
     )
-    parser.add_argument("--out", type=Path, help="compare: folder for jig_compare.{json,md}")
+    parser.add_argument(
+        "--out", type=Path, help="folder for jig_compare.{json,md} or jig_sweep.{json,md}"
+    )
     add_force_argument(parser)
     parser.set_defaults(handler=run)
 
@@ -66,6 +87,8 @@ def run(args: argparse.Namespace) -> int:
     if args.mode != "compare":
         if args.instruction is None:
             raise InvalidValueError("--instruction", None, "an instruction JSON file")
+        if args.heights is not None:
+            return _sweep(spec, Instruction.load(args.instruction), args)
         instruction = at_step(Instruction.load(args.instruction), args.step_height, args.at_speed)
         result = run_jig(spec, instruction, trigger_threshold=args.threshold)
         print(json.dumps(result.to_dict(), indent=2))
@@ -94,4 +117,26 @@ def run(args: argparse.Namespace) -> int:
     if paths:
         paths[0].write_text(json.dumps(report, indent=1, default=str) + "\n")
         paths[1].write_text(text)
+    return 0
+
+
+def _sweep(spec: Any, instruction: Instruction, args: argparse.Namespace) -> int:
+    """One instruction against every ``--heights`` (x ``--speeds``): table, files, plot."""
+    heights = parse_heights("--heights", args.heights)
+    speeds = None
+    if args.speeds is not None:
+        speeds = parse_values(
+            "--speeds", args.speeds, low=0.0, high=5.0, what="base speeds", unit="m/s"
+        )
+    paths = [] if args.out is None else [args.out / "jig_sweep.json", args.out / "jig_sweep.md"]
+    check_writable(paths + ([args.plot] if args.plot else []), args.force)
+    sweep = sweep_heights(spec, instruction, heights, speeds, trigger_threshold=args.threshold)
+    text = sweep_markdown(sweep)
+    print(text)
+    if paths:
+        paths[0].write_text(json.dumps(sweep, indent=1) + "\n")
+        paths[1].write_text(text)
+    if args.plot:
+        speed = instruction.speed if speeds is None else speeds[len(speeds) // 2]
+        plot_wheel_paths(spec, instruction, heights, speed, str(args.plot))
     return 0

@@ -212,3 +212,22 @@ def test_free_jig_bad_input(flat_policy, blind):
         run_free_jig(flat_policy, blind, [0.0])
     with pytest.raises(InvalidValueError, match="envs_per_height"):
         FreeJigConfig(envs_per_height=0)
+
+
+def test_ctbc_jig_plays_one_instruction_against_each_height(blind, tmp_path):
+    from ctbc_hybrid.cli import main
+
+    path = tmp_path / "blind.json"
+    blind.save(path)
+    argv = ["jig", "--robot", "tron1", "--instruction", str(path), "--heights", "0.05,0.13"]
+    argv += ["--speeds", "0.45,0.55", "--out", str(tmp_path / "sweep")]
+    assert main(argv) == 0
+    sweep = json.loads((tmp_path / "sweep" / "jig_sweep.json").read_text())
+    assert [(r["height"], r["speed"]) for r in sweep["rows"]] == [
+        (0.05, 0.45),
+        (0.13, 0.45),
+        (0.05, 0.55),
+        (0.13, 0.55),
+    ]
+    assert sweep["cleared"] == 4
+    assert "4 of 4 runs cleared" in (tmp_path / "sweep" / "jig_sweep.md").read_text()
