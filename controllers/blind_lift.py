@@ -99,6 +99,32 @@ def _smootherstep(u: Any) -> Any:
     return u * u * u * (u * (6 * u - 15) + 10)
 
 
+#: Inclusive bounds of the numeric fields of :class:`BlindLiftProblem`: (low, high, unit).
+_BOUNDS: dict[str, tuple[float, float, str]] = {
+    "scenario_heights": (2, 40, ""),
+    "scenario_speeds": (1, 10, ""),
+    "tread": (0.05, 5.0, "m"),
+    "margin": (0.0, 0.5, "m"),
+    "margin_ramp": (1e-3, 1.0, "s"),
+    "over_tread_margin": (0.0, 1.0, "m"),
+    "riser_margin": (0.0, 1.0, "m"),
+    "roll_over_fraction": (0.0, 1.0, ""),
+    "pre_trigger_time": (0.0, 0.5, "s"),
+    "release_time": (1e-3, 1.0, "s"),
+    "descent_speed_limit": (1e-3, 20.0, "m/s"),
+    "acceleration_limit": (1e-3, 1e4, "rad/s^2"),
+    "end_acceleration_limit": (1e-3, 1e4, "rad/s^2"),
+    "jerk_limit": (1e-3, 1e6, "rad/s^3"),
+    "lift_duration": (0.05, 3.0, "s"),
+    "lift_knots": (4, 200, ""),
+    "segment_knots": (1, 20, ""),
+    "reaction_weight": (0.0, 1e6, ""),
+    "effort_weight": (0.0, 1e6, ""),
+    "time_weight": (0.0, 1e6, ""),
+}
+_INTEGERS = ("scenario_heights", "scenario_speeds", "lift_knots", "segment_knots")
+
+
 @dataclass(frozen=True)
 class BlindLiftProblem:
     """Inputs of one blind lift.
@@ -174,108 +200,36 @@ class BlindLiftProblem:
     time_weight: float = 1.0
 
     def __post_init__(self) -> None:
+        for name, (low, high, unit) in _BOUNDS.items():
+            value = getattr(self, name)
+            kinds = int if name in _INTEGERS else int | float
+            number = isinstance(value, kinds) and not isinstance(value, bool)
+            if not (number and math.isfinite(value) and low <= value <= high):
+                kind = "an integer" if name in _INTEGERS else "a number"
+                raise InvalidValueError(
+                    name, value, f"{kind} in [{low:g}, {high:g}] {unit}".strip()
+                )
         (h_lo, h_hi), (v_lo, v_hi) = self.height_range, self.speed_range
-        checks: list[tuple[str, Any, bool, str, str]] = [
-            (
-                "height_range",
-                self.height_range,
-                0 <= h_lo < h_hi <= 1.0,
-                "0 <= LO < HI <= 1 m",
-                "e.g. 0,0.22",
-            ),
-            (
-                "speed_range",
-                self.speed_range,
-                0 < v_lo <= v_hi <= 5.0,
-                "0 < LO <= HI <= 5 m/s",
-                "e.g. 0.3,0.7",
-            ),
-            (
-                "scenario_heights",
-                self.scenario_heights,
-                2 <= self.scenario_heights <= 40,
-                "2..40",
-                "",
-            ),
-            (
-                "scenario_speeds",
-                self.scenario_speeds,
-                1 <= self.scenario_speeds <= 10 and (self.scenario_speeds >= 2 or v_lo == v_hi),
-                "1..10 (>= 2 for a speed range)",
-                "",
-            ),
-            ("tread", self.tread, 0 < self.tread <= 5, "0 < tread <= 5 m", ""),
-            ("margin", self.margin, 0 <= self.margin <= 0.5, "0..0.5 m", ""),
-            ("margin_ramp", self.margin_ramp, 0 < self.margin_ramp <= 1, "0 < ramp <= 1 s", ""),
-            (
-                "over_tread_margin",
-                self.over_tread_margin,
-                0 <= self.over_tread_margin < 1,
-                "0..1 m",
-                "",
-            ),
-            ("riser_margin", self.riser_margin, 0 <= self.riser_margin < 1, "0..1 m", ""),
-            (
-                "roll_over_fraction",
-                self.roll_over_fraction,
-                0 <= self.roll_over_fraction <= 1,
-                "0..1",
-                "",
-            ),
-            (
-                "pre_trigger_time",
-                self.pre_trigger_time,
-                0 <= self.pre_trigger_time <= 0.5,
-                "0..0.5 s",
-                "",
-            ),
-            ("release_time", self.release_time, 0 < self.release_time <= 1, "0 < t <= 1 s", ""),
-            (
-                "descent_speed_limit",
-                self.descent_speed_limit,
-                self.descent_speed_limit > 0,
-                "> 0 m/s",
-                "",
-            ),
-            (
-                "acceleration_limit",
-                self.acceleration_limit,
-                self.acceleration_limit > 0,
-                "> 0 rad/s^2",
-                "",
-            ),
-            ("jerk_limit", self.jerk_limit, self.jerk_limit > 0, "> 0 rad/s^3", ""),
-            (
+        if not all(math.isfinite(v) for v in (h_lo, h_hi)) or not 0 <= h_lo < h_hi <= 1.0:
+            raise InvalidValueError(
+                "height_range", list(self.height_range), "0 <= LO < HI <= 1 m", "e.g. 0,0.22"
+            )
+        if not all(math.isfinite(v) for v in (v_lo, v_hi)) or not 0 < v_lo <= v_hi <= 5.0:
+            raise InvalidValueError(
+                "speed_range", list(self.speed_range), "0 < LO <= HI <= 5 m/s", "e.g. 0.45,0.55"
+            )
+        if self.scenario_speeds < 2 and v_lo != v_hi:
+            raise InvalidValueError(
+                "scenario_speeds", self.scenario_speeds, ">= 2 for a speed range", "or LO = HI"
+            )
+        if self.end_acceleration_limit > self.acceleration_limit:
+            raise InvalidValueError(
                 "end_acceleration_limit",
                 self.end_acceleration_limit,
-                0 < self.end_acceleration_limit <= self.acceleration_limit,
-                "0 < limit <= acceleration_limit",
-                "",
-            ),
-            (
-                "lift_duration",
-                self.lift_duration,
-                0.05 <= self.lift_duration <= 3,
-                "0.05..3 s",
-                "the trigger's lift duration (0.6 s in the env)",
-            ),
-            ("lift_knots", self.lift_knots, 4 <= self.lift_knots <= 200, "4..200", ""),
-            ("segment_knots", self.segment_knots, 1 <= self.segment_knots <= 20, "1..20", ""),
-            (
-                "end_pose",
-                self.end_pose,
-                self.end_pose in ("default", "free"),
-                '"default" or "free"',
-                "",
-            ),
-        ]
-        for name in ("reaction_weight", "effort_weight", "time_weight"):
-            value = getattr(self, name)
-            checks.append((name, value, value >= 0, ">= 0", ""))
-        for name, value, ok, valid, fix in checks:
-            finite = all(math.isfinite(v) for v in np.atleast_1d(value) if isinstance(v, float))
-            if not ok or not finite:
-                raise InvalidValueError(name, value, valid, fix)
+                f"<= acceleration_limit ({self.acceleration_limit:g} rad/s^2)",
+            )
+        if self.end_pose not in ("default", "free"):
+            raise InvalidValueError("end_pose", self.end_pose, '"default" or "free"')
         if self.tread <= self.over_tread_margin + self.riser_margin:
             raise InvalidValueError(
                 "tread", self.tread, "> over_tread_margin + riser_margin + the wheel radius"
@@ -988,6 +942,20 @@ class BlindLiftPlanner:
                 phi[j * len(speeds) + i] = angle
         return phi
 
+    def _pd_lead(self, q: np.ndarray, qd: np.ndarray, acc: np.ndarray) -> np.ndarray:
+        """How far the PD targets lead the plan, ``(tau + kd qd) / kp`` per knot [rad] (2, K).
+
+        ``tau`` is the swing leg's inverse dynamics with each knot's interval acceleration;
+        at the last knot the leg holds still (gravity only). Zero without ``kp``.
+        """
+        if self.kp is None:
+            return np.zeros_like(q)
+        acc_knots = np.concatenate([acc, np.zeros((2, 1))], axis=1)
+        tau = np.column_stack(
+            [swing_torque(self.leg, q[:, k], qd[:, k], acc_knots[:, k]) for k in range(q.shape[1])]
+        )
+        return np.asarray((tau + self.kd * qd) / self.kp)
+
     def _instruction(
         self,
         nlp: _BlindNlp,
@@ -1019,13 +987,7 @@ class BlindLiftPlanner:
             q, centre = np.column_stack([q, q[:, -1]]), np.column_stack([centre, centre[:, -1]])
             qd, acc = np.column_stack([qd, np.zeros(2)]), np.column_stack([acc, np.zeros(2)])
         leg = self.leg
-        lead = np.zeros_like(q)
-        if self.kp is not None:
-            # At the last knot the leg holds still: gravity only.
-            acc_knots = np.concatenate([acc, np.zeros((2, 1))], axis=1)
-            tau = np.column_stack([swing_torque(leg, q[:, k], qd[:, k], acc_knots[:, k])
-                                   for k in range(q.shape[1])])  # fmt: skip
-            lead = (tau + self.kd * qd) / self.kp
+        lead = self._pd_lead(q, qd, acc)
         speed = float(np.mean(problem.speeds))
         height = float(problem.height_range[1])
         p0 = leg.wheel_centre_in_root(leg.q_hip_reference, leg.q_knee_reference)
@@ -1042,7 +1004,7 @@ class BlindLiftPlanner:
             "pd_gains": None if self.kp is None else [self.kp, self.kd],
             "knot_velocity": {"hip": qd[0].tolist(), "knee": qd[1].tolist()},
             "problem": _problem_dict(problem),
-        }
+        }  # the independent check's summary is added below
         instruction = Instruction(
             robot=self.robot,
             method="optimized",
