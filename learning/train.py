@@ -255,10 +255,21 @@ class _IterationLogger(Logger):
 
     ``seconds`` is the iteration's collection + update time. With a wall-clock ``deadline``
     (``time.perf_counter`` seconds) the console's total is the iterations expected by then.
+    A resumed run's writer starts with a purge at ``purge_step`` (its first iteration):
+    TensorBoard then hides what an earlier process logged from there on, the iterations it
+    ran after its last checkpoint, which this call trains again.
     """
 
     after_iteration: Callable[[int, float], None] | None = None
     deadline: float | None = None
+    purge_step: int | None = None
+
+    def init_logging_writer(self) -> None:
+        """A TensorBoard writer in ``log_dir`` (one event file), and rsl-rl's code state."""
+        from torch.utils.tensorboard import SummaryWriter
+
+        self.writer = SummaryWriter(log_dir=self.log_dir, flush_secs=10, purge_step=self.purge_step)
+        self._store_code_state()
 
     def log(self, *args: Any, **kwargs: Any) -> None:
         it, seconds = int(kwargs["it"]), float(kwargs["collect_time"]) + float(kwargs["learn_time"])
@@ -319,6 +330,7 @@ class TrainingRunner(OnPolicyRunner):
             device=self.device,
         )
         logger.after_iteration = self._after_iteration
+        logger.purge_step = start_iteration or None
         self._logger = logger
         self.alg.update = _with_threads(self.alg.update, config.update_threads)
         self.climb_env = env
@@ -378,12 +390,15 @@ class TrainingRunner(OnPolicyRunner):
 
         rsl-rl calls this every ``save_interval`` iterations and after the last; ``path`` (a
         file in rsl-rl's log folder) and ``infos`` are not used. An iteration saved already
-        is not written again.
+        is not written again. The TensorBoard events are flushed first, so a checkpoint's
+        iterations are on disk in the curves too whenever a kill comes.
         """
         del path, infos
         iteration = int(self.current_learning_iteration)
         if iteration == self._saved_iteration:
             return
+        if self.logger.writer is not None:
+            self.logger.writer.flush()
         state = self.checkpoint_state()
         _write_atomically(state, self.run_dir / CHECKPOINT)
         if self.snapshot_interval and iteration > 0 and iteration % self.snapshot_interval == 0:

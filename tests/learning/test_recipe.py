@@ -10,7 +10,7 @@ import torch
 
 from learning.recipe import REPORTING_SEEDS, load_recipe, parse_recipe, recipe_names, scaled
 from learning.recipe_run import PROVENANCE, RECORD, sha256_file
-from learning.train import CHECKPOINT, load_checkpoint, snapshot_path
+from learning.run_folder import CHECKPOINT, load_checkpoint, snapshot_path
 from models.errors import InvalidValueError, UnknownNameError
 
 
@@ -149,6 +149,24 @@ def test_the_killed_and_resumed_miniature_finished_every_stage(mini_run) -> None
     # and the iterations before the kill were not trained again.
     console = (mini_run.path / "stages" / mini_run.killed_stage / "run" / "console.log").read_text()
     assert f"Learning iteration {mini_run.killed_at + 1}/" in console
+
+
+def test_every_stage_has_one_curve_per_iteration_across_the_kill(mini_run) -> None:
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    for name in ("flat-drive", "stairs-curriculum", "stairs-refine"):
+        stage = json.loads((mini_run.path / "stages" / name / "stage.json").read_text())
+        tb = mini_run.path / "stages" / name / "run" / "tb"
+        # One event file per training process: the killed stage's two, the others' one.
+        files = list(tb.glob("events.out.tfevents.*"))
+        assert len(files) == (2 if name == mini_run.killed_stage else 1), name
+        events = EventAccumulator(str(tb), size_guidance={"scalars": 0})
+        events.Reload()
+        # Each iteration once: the resume hid what the killed process logged after its last
+        # checkpoint, and that checkpoint's iterations had reached the disk.
+        for tag in ("/terrain/level", "Loss/value"):
+            steps = [e.step for e in events.Scalars(tag)]
+            assert steps == list(range(stage["iterations"])), (name, tag)
 
 
 def test_the_best_rule_keeps_the_best_scored_candidate(mini_run) -> None:
