@@ -14,6 +14,7 @@ relative sizes are the same.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from collections import namedtuple
 from dataclasses import dataclass
@@ -300,8 +301,12 @@ _BOOL_FIELDS = frozenset(
 )
 
 
+@functools.lru_cache(maxsize=64)
 def _kernel_params(config: RewardConfig, dt: float) -> Any:
-    """The parameters by name as :func:`learning.reward_terms.weighted_terms` reads them."""
+    """The parameters by name as :func:`learning.reward_terms.weighted_terms` reads them.
+
+    Built once per config and step (configs are frozen); the pass only reads them.
+    """
     values: list[Any] = []
     for name in PARAMETER_FIELDS:
         value = getattr(config, name)
@@ -330,8 +335,9 @@ def _check_potentials(state: EnvState) -> None:
             raise InvalidValueError(f"state.{name}", shape, f"shape ({n}, 3)", fix)
 
 
+@functools.lru_cache(maxsize=64)
 def _weights(config: RewardConfig, penalty_scale: float) -> np.ndarray:
-    """The weights in table order, penalties (negative weights) scaled."""
+    """The weights in table order, penalties (negative weights) scaled (read only)."""
     weights = np.array([getattr(config, name) for name in REWARD_TERMS], dtype=float)
     return np.where(weights < 0, weights * penalty_scale, weights)
 
