@@ -39,6 +39,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from controllers.cosine import PAPER_PERIOD
 from models.errors import InvalidValueError
 
 NOT_LIFTING = -1.0
@@ -68,7 +69,8 @@ class TriggerConfig:
         arm_delay: Time after a reset before a contact may trigger [s], >= 0 (spawn drops).
         follow_delay: Delay of the other leg's lift after a contact trigger [s], >= 0, or
             ``None`` (the other leg lifts only on its own contact).
-        lift_duration: Length of one lift, the instruction's duration [s], >= ``dt``.
+        lift_duration: Length of one lift, the instruction's duration [s], >= ``dt``; the
+            paper's ``T`` (:data:`controllers.cosine.PAPER_PERIOD`).
         refractory: Time after a lift ends before that leg may lift again [s], >= 0.
         dt: Policy step [s], > 0.
     """
@@ -77,7 +79,7 @@ class TriggerConfig:
     window: int = 3
     arm_delay: float = 1.0
     follow_delay: float | None = 0.3
-    lift_duration: float = 0.6
+    lift_duration: float = PAPER_PERIOD
     refractory: float = 0.2
     dt: float = 0.02
 
@@ -98,15 +100,17 @@ class PeriodicConfig:
 
     Attributes:
         period: Time between consecutive lift starts (alternating legs) [s], with
-            ``2 period >= lift_duration`` so a leg never restarts while lifting.
-        lift_duration: Length of one lift [s], >= ``dt``.
+            ``2 period >= lift_duration`` so a leg never restarts while lifting; by default one
+            lift long (each lift starts as the other leg's ends).
+        lift_duration: Length of one lift [s], >= ``dt``; the paper's ``T``
+            (:data:`controllers.cosine.PAPER_PERIOD`).
         arm_delay: Time after a reset of the first lift [s], >= 0.
         first_leg: Leg of the first lift after a reset: 0 left, 1 right.
         dt: Policy step [s], > 0.
     """
 
-    period: float = 0.6
-    lift_duration: float = 0.6
+    period: float = PAPER_PERIOD
+    lift_duration: float = PAPER_PERIOD
     arm_delay: float = 1.0
     first_leg: int = 0
     dt: float = 0.02

@@ -27,7 +27,10 @@ from numpy.typing import ArrayLike, NDArray
 from models.errors import InvalidValueError
 
 PAPER_PERIOD = 0.6
-"""Duration ``T`` of the paper's cosine lift [s]."""
+"""Duration ``T`` of the paper's lift [s]: ``T = 0.6 s`` (../shared/paper/ctbc.tex, section
+"Feedforward Instruction Learning"). The one declaration of the lift's length: the cosine's
+period, the trigger's and the periodic schedule's ``lift_duration`` and an optimized lift's
+fixed duration default to it."""
 
 PAPER_HIP_KNEE_RATIO = 2.0
 """Knee amplitude over hip amplitude in the paper (hip:knee = 1:2) [-]."""
@@ -53,7 +56,7 @@ def cosine_offset(
     Args:
         t: Time since the trigger fired [s], any shape.
         amplitude: ``A`` [rad]; the peak offset is ``2 A`` at ``t = T/2``. Any sign.
-        period: ``T`` [s], > 0; the paper uses 0.6 s.
+        period: ``T`` [s], > 0; the paper's by default (:data:`PAPER_PERIOD`).
 
     Returns:
         Offset [rad], the shape of ``t`` (0-d for a scalar ``t``).
@@ -160,7 +163,7 @@ def cosine_hip_knee(
 
     ``hip = hip_sign * c(t)`` and ``knee = knee_sign * ratio * c(t)`` with ``c`` the cosine
     offset of :func:`cosine_offset` (or its derivative). The paper uses ``ratio = 2`` and
-    ``T = 0.6`` s, sized for "about 10 cm" of lift.
+    ``T`` = :data:`PAPER_PERIOD`, sized for "about 10 cm" of lift.
 
     Which sign lifts the wheel depends on the robot's joint axes, not on this formula: the
     defaults (+1 hip, -1 knee: hip flexes forward, knee folds the shank back) are placeholders
@@ -204,7 +207,9 @@ def cosine_hip_knee(
 def _checked(t: ArrayLike, amplitude: float, period: float) -> tuple[NDArray[np.float64], float]:
     """Validate the common arguments; return ``t`` as a float array and ``omega = 2 pi / T``."""
     if not (math.isfinite(period) and period > 0.0):
-        raise InvalidValueError("period", period, "> 0 s (finite)", "the paper uses T = 0.6 s")
+        raise InvalidValueError(
+            "period", period, "> 0 s (finite)", f"the paper uses T = {PAPER_PERIOD:g} s"
+        )
     if not math.isfinite(amplitude):
         raise InvalidValueError("amplitude", amplitude, "a finite angle [rad]")
     time = np.asarray(t, dtype=np.float64)

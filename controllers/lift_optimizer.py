@@ -59,6 +59,7 @@ import numpy as np
 import pinocchio as pin
 
 from controllers.clearance import FAR, edge_clearance, wheel_step_clearance
+from controllers.cosine import PAPER_PERIOD
 from controllers.instruction import Instruction, SolverInfo, StepGeometry
 from controllers.leg_kinematics import casadi_frame_placement, leg_kinematics
 from models.errors import InvalidValueError
@@ -66,7 +67,8 @@ from models.leg import Leg
 from models.robot_spec import RobotSpec
 
 GRAVITY = 9.81
-#: Default bound on joint acceleration [rad/s^2]; the cosine at T = 0.6 s, A = 0.25 needs 55.
+#: Default bound on joint acceleration [rad/s^2]; the paper's cosine (T = PAPER_PERIOD, A = 0.25)
+#: needs 55.
 DEFAULT_ACCELERATION_LIMIT = 150.0
 Cost = Literal["effort", "jerk"]
 PHI_SMOOTHING = 0.1
@@ -88,7 +90,8 @@ class LiftProblem:
         margin: Clearance from the step's edge corner [m], >= 0. The default, 4 cm, covers the
             tracking error of a PD-played lift: on the jig, Tron1 (kp = 42) cleared 10-18 cm
             steps with 2 cm and 5-27.5 cm with 4 cm.
-        duration: Lift duration [s]; ``None`` = free (minimum time).
+        duration: Lift duration [s], by default the paper's ``T`` (:data:`PAPER_PERIOD`, the
+            trigger's lift); ``None`` = free (minimum time).
         knots: Number of intervals N.
         cost: ``"effort"`` or ``"jerk"``.
         acceleration_limit: Joint acceleration bound [rad/s^2].
@@ -102,7 +105,7 @@ class LiftProblem:
     tread: float = 0.30
     speed: float = 0.5
     margin: float = 0.04
-    duration: float | None = 0.6
+    duration: float | None = PAPER_PERIOD
     knots: int = 30
     cost: Cost = "effort"
     acceleration_limit: float = DEFAULT_ACCELERATION_LIMIT
@@ -467,7 +470,8 @@ class LiftPlanner:
             raise InvalidValueError("wheel_radius", r, "> 0 m")
         nlp = self.nlp(problem)
         key = (problem.knots, problem.cost, problem.duration is None)
-        duration = problem.duration if problem.duration is not None else 0.6
+        # A free duration starts from the paper's.
+        duration = problem.duration if problem.duration is not None else PAPER_PERIOD
         params = {
             "r": r,
             "h": problem.step_height,

@@ -334,3 +334,26 @@ def test_forced_and_real_contact_pick_one_leg_by_force():
 def test_forced_of_wrong_shape_raises():
     with pytest.raises(InvalidValueError, match="forced"):
         ContactTrigger(2, NO_ARM).step(np.zeros((2, 2)), np.zeros((1, 2), bool))
+
+
+def test_every_lift_lasts_the_papers_T_by_default() -> None:
+    """One declaration of the 0.6 s lift: the trigger, the ablation's schedule, the optimizer."""
+    import ast
+    import inspect
+
+    import controllers.contact_trigger as trigger_module
+    import controllers.lift_optimizer as optimizer_module
+    from controllers.cosine import PAPER_PERIOD
+    from controllers.lift_optimizer import LiftProblem
+
+    assert TriggerConfig().lift_duration == PAPER_PERIOD
+    assert PeriodicConfig().lift_duration == PeriodicConfig().period == PAPER_PERIOD
+    assert LiftProblem(step_height=0.1).duration == PAPER_PERIOD
+    # No module that plays or plans the lift writes the number itself.
+    for module in (trigger_module, optimizer_module):
+        numbers = {
+            node.value
+            for node in ast.walk(ast.parse(inspect.getsource(module)))
+            if isinstance(node, ast.Constant) and isinstance(node.value, float)
+        }
+        assert PAPER_PERIOD not in numbers, module.__name__
