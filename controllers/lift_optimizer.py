@@ -204,7 +204,7 @@ def _swing_dynamics(leg: Leg) -> ca.Function:
     potential = ca.SX(0)
     for jid in range(1, model.njoints):
         inertia = model.inertias[jid]
-        if inertia.mass <= 0 or jid == 0:
+        if inertia.mass <= 0:
             continue
         sigma = np.array([axis_sign[hip_id], axis_sign[knee_id] if jid != hip_id else 0.0])
         placement = casadi_frame_placement(model, model.names[jid])
@@ -703,18 +703,39 @@ def leg_limits(leg: Leg, acceleration_limit: float) -> dict[str, dict[str, objec
     }
 
 
+def knot_motion(t: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Knot velocities (n + 1,) and interval accelerations (n,) of knot angles ``q`` at ``t``.
+
+    The motion of the lift NLP between knots: constant acceleration per interval, from rest at
+    ``t[0]``, so ``a_k = 2 (q_{k+1} - q_k - dt_k qd_k) / dt_k^2`` and ``qd_{k+1} = qd_k + dt_k
+    a_k``.
+    """
+    dt = np.diff(t)
+    velocity = np.zeros(len(q))
+    acceleration = np.empty(len(dt))
+    for k, step in enumerate(dt):
+        acceleration[k] = 2.0 * (q[k + 1] - q[k] - step * velocity[k]) / (step * step)
+        velocity[k + 1] = velocity[k] + step * acceleration[k]
+    return velocity, acceleration
+
+
 def check_profile(instruction: Instruction, leg: Leg, problem: LiftProblem) -> float:
     """Largest violation [m or rad or rad/s] of the lift's constraints, evaluated independently.
 
-    Checks the joint positions on the knots against the leg's position limits, each interval's
-    mean joint speed (difference of knot angles over the interval) against the speed limits, the
-    touchdown height, the wheel centre ending over the first tread, and the wheel-step clearance
-    (>= 0 everywhere after contact, corner margin after the ramp) on a grid 10x finer than the
+    The knot velocities and accelerations are rebuilt from the knot angles alone, by the NLP's
+    own integration (constant acceleration per interval, ``q_{k+1} = q_k + dt qd_k + dt^2 a_k /
+    2``, ``qd_{k+1} = qd_k + dt a_k``) from rest at the start (:func:`knot_motion`). Checks the
+    joint positions on the knots against the leg's position limits, the knot velocities against
+    the speed limits (the velocity is linear in each interval, so that bounds it everywhere),
+    the accelerations against ``problem.acceleration_limit`` (as the angle their excess adds
+    over one interval, ``dt^2 / 2`` times it [rad]), zero velocity at touchdown, the touchdown
+    height, the wheel centre ending over the first tread, and the wheel-step clearance (>= 0
+    everywhere after contact, corner margin after the ramp) on a grid 10x finer than the
     knots, interpolating joint angles and recomputing the wheel centre with Pinocchio (not the
-    NLP's expressions). The instruction holds joint angles only, so the NLP's rows on knot
-    velocities (zero at the start and at touchdown), accelerations and torques are not checked.
+    NLP's expressions). The torques are not checked (the instruction holds no dynamics).
     """
     t = instruction.t
+    dt = np.diff(t)
     violations = [0.0]
     for name, rng, vmax in (
         ("q_hip", leg.hip_range, leg.hip_velocity_limit),
@@ -722,8 +743,11 @@ def check_profile(instruction: Instruction, leg: Leg, problem: LiftProblem) -> f
     ):
         values = getattr(instruction, name)
         violations.append(float(np.max(np.maximum(rng[0] - values, values - rng[1]))))
-        velocity = np.diff(values) / np.diff(t)
+        velocity, acceleration = knot_motion(t, values)
         violations.append(float(np.max(np.abs(velocity)) - vmax))
+        violations.append(abs(float(velocity[-1])))
+        excess = np.abs(acceleration) - problem.acceleration_limit
+        violations.append(float(np.max(0.5 * dt * dt * excess)))
     fine = np.linspace(0.0, instruction.duration, 10 * (len(t) - 1) + 1)
     qh = np.interp(fine, t, instruction.q_hip)
     qk = np.interp(fine, t, instruction.q_knee)

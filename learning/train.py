@@ -33,7 +33,7 @@ from rsl_rl.utils.logger import Logger
 
 from controllers.instruction import Instruction
 from controllers.schedules import schedule_from_name
-from learning.env import ClimbEnv
+from learning.env import ClimbEnv, config_for_robot
 from learning.env_config import EnvConfig
 from learning.estimator import ESTIMATOR_SET, HISTORY_GROUP, TARGET_SET, VELOCITY_GROUP
 from learning.run_folder import CHECKPOINT, load_checkpoint, snapshot_path, write_run_folder
@@ -242,7 +242,6 @@ def variant_env_config(config: EnvConfig, variant: str) -> EnvConfig:
         config,
         use_instruction=variant in ("ctbc", "no-trigger"),
         use_trigger=variant in ("ctbc", "no-ff"),
-        seed=config.seed,
     )
 
 
@@ -509,19 +508,19 @@ def train(
         raise InvalidValueError("iterations/minutes", (iterations, minutes), "exactly one of them")
     _check_budget(iterations, minutes)
     run_dir = Path(run_dir)
+    env_config = config_for_robot(spec, env_config)  # what the env plays, recorded as such
     source = _source_state(init_from, init_levels, resume, env_config.num_envs)
-    state = _open_run_dir(run_dir, resume)
-    if state is None:
+    start = _start(run_dir, resume, source, init_levels)
+    if start.resumed is None:
         write_run_folder(
             run_dir, spec, env_config, train_config, instructions, init_from, init_levels
         )
     torch.set_num_threads(1)
     torch.manual_seed(train_config.seed)
     env = ClimbEnv(spec, variant_env_config(env_config, train_config.variant), instructions)
-    levels = state if state is not None else source if init_levels else None
-    if levels is not None and "terrain_level" in levels:
-        restore_levels(env, levels["terrain_level"].numpy())
-    start = time.perf_counter()
+    if start.levels is not None and "terrain_level" in start.levels:
+        restore_levels(env, start.levels["terrain_level"].numpy())
+    began = time.perf_counter()
     with (
         (run_dir / "console.log").open("a") as log,
         contextlib.redirect_stdout(log),
@@ -531,15 +530,40 @@ def train(
             env,
             train_config,
             run_dir,
-            start_iteration=0 if state is None else int(state["iter"]) + 1,
-            seconds_before=0.0 if state is None else float(state.get("train_seconds", 0.0)),
+            start_iteration=start.iteration,
+            seconds_before=start.seconds_before,
         )
-        if state is not None:
-            runner.alg.load(state, None, strict=True)
+        if start.resumed is not None:
+            runner.alg.load(start.resumed, None, strict=True)
         elif source is not None:
             _load_source(runner, source, init_from)
         done = runner.run(iterations, minutes, on_iteration)
-    return _summary(runner, done, time.perf_counter() - start)
+    return _summary(runner, done, time.perf_counter() - began)
+
+
+@dataclass(frozen=True)
+class _Start:
+    """Where one :func:`train` call starts.
+
+    Attributes:
+        resumed: The checkpoint a resumed run continues from; None for a new run.
+        iteration: The call's first iteration (a resumed run's next one).
+        seconds_before: Training wall-clock of the processes before this one [s].
+        levels: The checkpoint whose terrain levels the envs start at, if any.
+    """
+
+    resumed: dict[str, Any] | None
+    iteration: int
+    seconds_before: float
+    levels: dict[str, Any] | None
+
+
+def _start(run_dir: Path, resume: bool, source: dict[str, Any] | None, init_levels: bool) -> _Start:
+    """A resumed run's checkpoint and iteration, or a new run's start (``run_dir`` made)."""
+    state = _open_run_dir(run_dir, resume)
+    if state is None:
+        return _Start(None, 0, 0.0, source if init_levels else None)
+    return _Start(state, int(state["iter"]) + 1, float(state.get("train_seconds", 0.0)), state)
 
 
 def _source_state(

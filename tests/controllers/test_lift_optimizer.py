@@ -24,6 +24,8 @@ from controllers.lift_optimizer import (
     LiftPlanner,
     LiftProblem,
     _swing_dynamics,
+    check_profile,
+    knot_motion,
     standing_base_height,
 )
 from models.leg import Leg, leg_from_spec, leg_from_urdf
@@ -122,6 +124,12 @@ def test_velocity_is_zero_at_both_ends_and_torque_within_limits(tron1_planner) -
     q = x[nlp.slices["q"]].reshape(-1, 2)
     np.testing.assert_allclose(qd[0], 0, atol=1e-8)
     np.testing.assert_allclose(qd[-1], 0, atol=1e-8)
+    # check_profile's knot motion, rebuilt from the instruction's angles alone, is the NLP's.
+    ins = result.instruction
+    for column, name in enumerate(("q_hip", "q_knee")):
+        velocity, acceleration = knot_motion(ins.t, getattr(ins, name))
+        np.testing.assert_allclose(velocity, qd[:, column], atol=1e-6)
+        np.testing.assert_allclose(acceleration, a[:, column], atol=1e-4)
     leg = tron1_planner.leg
     limits = np.array([leg.hip_torque_limit, leg.knee_torque_limit])
     for k in range(len(a)):
@@ -215,3 +223,25 @@ def test_a_feasible_plan_ends_with_the_wheel_over_the_tread(tron1_planner) -> No
     ins = tron1_planner.solve(LiftProblem(step_height=0.15)).instruction
     past = ins.wheel_x[-1] - ins.step.edge_x
     assert OVER_TREAD_MARGIN - 1e-6 <= past <= ins.step.tread
+
+
+def test_check_profile_finds_a_lift_that_lands_moving_or_accelerates_too_hard(
+    tron1_planner,
+) -> None:
+    problem = LiftProblem(step_height=0.15)
+    ins = tron1_planner.solve(problem).instruction
+    leg = tron1_planner.leg
+    assert check_profile(ins, leg, problem) <= 1e-5
+    # The hip's last knot 1 mrad on: the lift, rebuilt from rest, touches down at about
+    # 2 x 1 mrad / dt (and its last interval accelerates harder, still within 150 rad/s^2).
+    dt = float(ins.t[-1] - ins.t[-2])
+    q_hip = ins.q_hip.copy()
+    q_hip[-1] += 1e-3
+    moving = dataclasses.replace(ins, q_hip=q_hip)
+    assert check_profile(moving, leg, problem) == pytest.approx(2e-3 / dt, rel=0.05)
+    # The same plan against a tenth of the acceleration it was planned for: the first interval
+    # (from rest) already needs 2 (q_1 - q_0) / dt^2.
+    slow = dataclasses.replace(problem, acceleration_limit=problem.acceleration_limit / 10)
+    first = 2 * np.abs([ins.q_hip[1] - ins.q_hip[0], ins.q_knee[1] - ins.q_knee[0]]) / dt**2
+    assert first.max() > slow.acceleration_limit
+    assert check_profile(ins, leg, slow) >= 0.5 * dt**2 * (first.max() - slow.acceleration_limit)

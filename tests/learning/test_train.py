@@ -354,3 +354,28 @@ def test_the_update_runs_on_its_threads_and_rollouts_go_back_to_one() -> None:
         TrainConfig(update_threads=0)
     with pytest.raises(InvalidValueError, match="snapshot_interval"):
         TrainConfig(save_interval=20, snapshot_interval=30)
+
+
+def test_a_run_records_the_rewards_its_env_plays_not_none(tmp_path) -> None:
+    """EnvConfig.rewards None means the robot's: config.json holds those, for R0 its own."""
+    from learning.env_config import EnvConfig, env_config_from_dict
+    from learning.rewards import RewardConfig
+    from learning.run_folder import write_run_folder
+    from learning.train import train
+    from models.presets import get_robot
+
+    class Written(Exception):
+        pass
+
+    def write_then_stop(run_dir: Path, *args: Any) -> None:
+        write_run_folder(run_dir, *args)
+        raise Written  # the record is all this test needs: no env, no training
+
+    spec = get_robot("r0")
+    with pytest.MonkeyPatch.context() as patch, pytest.raises(Written):
+        patch.setattr(train_module, "write_run_folder", write_then_stop)
+        train(spec, EnvConfig(num_envs=2), TrainConfig(), {}, tmp_path / "run", iterations=1)
+    recorded = json.loads((tmp_path / "run" / "config.json").read_text())["env"]
+    assert recorded["rewards"] is not None
+    rewards = env_config_from_dict(recorded).rewards
+    assert rewards == RewardConfig.for_robot(spec) != RewardConfig.for_robot(get_robot("tron1"))
