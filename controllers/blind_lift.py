@@ -92,6 +92,41 @@ WINDOW_SLACK = 2e-3  # [m] on the landing window between knots
 EndPose = Literal["default", "free"]
 #: IPOPT statuses that count as solved (the independent check decides the rest).
 SOLVED = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+#: Height range each preset's blind profile covers by default [m] (issue 21): Tron1 up to the
+#: evaluation protocol's highest step, 22 cm (paper, Table of success rates: 8-22 cm); r0 up to
+#: 10 cm, above the 7.5 cm steps it climbs (paper, Sec. V: "5 cm and 7.5 cm steps").
+DEFAULT_HEIGHT_RANGES: dict[str, tuple[float, float]] = {"tron1": (0.0, 0.22), "r0": (0.0, 0.10)}
+#: Default speed range [m/s]: the protocol's 0.5 m/s (learning.evaluation.Protocol) +- 0.05.
+#: Training commands span more (0.3-0.7 m/s on the tron1 recipe's stairs), but one profile
+#: serves only a band as wide as its landing window allows (BlindLiftProblem.spread_bound).
+DEFAULT_SPEED_RANGE = (0.45, 0.55)
+
+
+def default_height_range(robot: str, wheel_radius: float) -> tuple[float, float]:
+    """The height range a blind profile of ``robot`` covers by default [m].
+
+    The presets' ranges are :data:`DEFAULT_HEIGHT_RANGES`; any other robot's is 0 to twice
+    its wheel radius (at most 1 m).
+    """
+    if robot in DEFAULT_HEIGHT_RANGES:
+        return DEFAULT_HEIGHT_RANGES[robot]
+    return (0.0, min(1.0, round(2.0 * wheel_radius, 4)))
+
+
+def lift_reach(leg: Leg, grid: int = 61) -> float:
+    """How far the wheel centre can rise above its standing height within the joint ranges [m].
+
+    An upper bound on any riser a lift gets over with the base at its standing height (the
+    wheel's centre must rise above the riser by a radius): a range with a higher top is
+    unreachable without a solve. Found on a ``grid`` x ``grid`` sample of the joint box.
+    """
+    p0 = leg.wheel_centre_in_root(leg.q_hip_reference, leg.q_knee_reference)
+    rise = max(
+        float(leg.wheel_centre_in_root(a, b)[2] - p0[2])
+        for a in np.linspace(*leg.hip_range, grid)
+        for b in np.linspace(*leg.knee_range, grid)
+    )
+    return max(rise, 0.0)
 
 
 def _smootherstep(u: Any) -> Any:
@@ -469,7 +504,16 @@ def build_blind_problem(leg: Leg, problem: BlindLiftProblem) -> _BlindNlp:
     # and the support moment of the cost.
     tau = [dyn(q[:, k], qd[:, k], a[:, k]) for k in range(n)] + [dyn(q[:, n], qd[:, n], a[:, -1])]
     _add_joint_rows(rows, problem, hs, q, qd, a, dts, par, rel, p0, jac_fk, tau)
-    _add_scenario_rows(rows, problem, hs, es, vs, par, q, phi, times, rel)
+    # The lift phase's interval midpoints on the exact quadratic joint path: the corner is
+    # also kept there (a short, low profile passes its knots and cuts the corner between them).
+    mids = [
+        (
+            times[k] + 0.5 * dts[k],
+            fk(*ca.vertsplit(q[:, k] + 0.5 * dts[k] * qd[:, k] + 0.125 * dts[k] ** 2 * a[:, k])),
+        )
+        for k in range(problem.lift_knots)
+    ]
+    _add_scenario_rows(rows, problem, hs, es, vs, par, q, phi, times, rel, mids)
     objective = _objective(problem, a, qd, q, dts, dur, phi, par, reaction, tau, dyn)
     nlp = {"x": w, "p": p, "f": objective, "g": ca.vertcat(*rows.expr)}
     solver = ca.nlpsol("blind_lift", "ipopt", nlp, ipopt_options(warm=False))
@@ -546,8 +590,12 @@ def _add_scenario_rows(
     phi: ca.SX,
     times: list[ca.SX],
     rel: list[ca.SX],
+    mids: list[tuple[ca.SX, ca.SX]],
 ) -> None:
     """Per scenario (height j, speed i): outside the step, corner margin, landing window.
+
+    The corner margin is kept at the knots of the lift phase and at its intervals' midpoints
+    (``mids``: time and wheel centre in the base frame).
 
     Row groups are named per height (``box3``, ``over_tread3``, ...) so that a solve can
     switch a height's landing window off (a riser the wheel rolls over).
@@ -576,6 +624,13 @@ def _add_scenario_rows(
                     corner.append(ca.sumsqr(c - ca.vertcat(edge, h)) - need * need)
                 if k >= n_l:
                     window.append(c[0] - edge - par["m_o"])
+            for when, centre in mids:
+                release = _smootherstep(ca.fmin(when / par["t_rel"], 1.0))
+                base_x = v * (when + par["t_p"]) * release
+                c = ca.vertcat(base_x + centre[0], par["z_b"] + centre[2])
+                margin = par["margin"] + par["guard"]
+                need = r + margin * ca.fmin(1.0, (when / par["ramp"]) ** 2)
+                corner.append(ca.sumsqr(c - ca.vertcat(edge, h)) - need * need)
         rows.add(f"box{j}", ca.vertcat(*box), 0, np.inf)
         rows.add(f"corner{j}", ca.vertcat(*corner), 0, np.inf)
         rows.add(f"second_riser{j}", ca.vertcat(*riser), 0, np.inf)
@@ -1077,29 +1132,44 @@ def highest_reachable_top(
     problem: BlindLiftProblem,
     wheel_radius: float | None = None,
     tolerance: float = 0.005,
+    *,
+    first: float | None = None,
+    tries: list[dict[str, Any]] | None = None,
 ) -> tuple[float | None, BlindLiftResult | None]:
     """Bisect the top of the height range for the highest one a blind profile covers.
 
     The bottom, the speeds and every other setting stay; each try is a full plan and check
-    (warm-started from the last success).
+    (warm-started from the last success). The bracket's top is the range's top or the leg's
+    reach (:func:`lift_reach`), whichever is lower; the range's top itself is not tried.
 
     Args:
         planner: The planner (its leg).
         problem: The problem whose ``height_range`` top is searched, below its given top.
         wheel_radius: Override the leg's wheel radius [m].
         tolerance: Stop when the bracket is this narrow [m].
+        first: The first top to try [m] (default: the bracket's middle), e.g. a neighbouring
+            radius's answer in a sweep.
+        tries: If given, every top tried is appended to it as ``{"top", "passed", "status",
+            "failed"}`` (IPOPT's status and the check's failed groups).
 
     Returns:
         The highest top found [m] and its result, or ``(None, None)`` when every top down to
         ``tolerance`` above the bottom failed.
     """
     lo, hi = problem.height_range
-    ok_top, bad_top = lo, hi
+    # Above the leg's reach no profile exists: bisect below it.
+    ok_top, bad_top = lo, min(hi, max(lift_reach(planner.leg), lo))
     best: BlindLiftResult | None = None
     while bad_top - ok_top > tolerance:
         top = 0.5 * (ok_top + bad_top)
+        if first is not None and ok_top < first < bad_top:
+            top, first = float(first), None
         trial = dataclasses.replace(problem, height_range=(lo, top))
         result = planner.solve(trial, wheel_radius)
+        if tries is not None:
+            failed = sorted(k for k, v in result.check.violations.items() if v > 0)
+            tries.append({"top": top, "passed": result.success, "status": result.status,
+                          "failed": failed})  # fmt: skip
         if result.success:
             ok_top, best = top, result
         else:
@@ -1117,11 +1187,103 @@ def plan_blind_lift(
             height range that one reaches (a bisection, see :func:`highest_reachable_top`),
             or the speed range when none does.
     """
-    result = planner.solve(problem, wheel_radius)
-    if result.success:
-        return result
+    status = "not solved: the top is above the leg's reach"
+    if problem.height_range[1] < lift_reach(planner.leg):
+        result = planner.solve(problem, wheel_radius)
+        if result.success and result.check.ok:
+            return result
+        status = result.status
     highest, _ = highest_reachable_top(planner, problem, wheel_radius)
-    raise BlindRangeError(problem, highest, planner.robot, result.status)
+    raise BlindRangeError(problem, highest, planner.robot, status)
+
+
+def blind_summary(result: BlindLiftResult, leg: Leg) -> dict[str, Any]:
+    """What a user reads first about a blind profile, JSON-ready.
+
+    Ranges, duration, peak joint speeds and torques beside the leg's limits, what the lift
+    does to the base (the support moment change and the torque step at the trigger), the
+    touchdowns, the widest speed band its landing window allows, and the check.
+    """
+    ins, check = result.instruction, result.check
+    problem = problem_from_instruction(ins)
+    r = ins.wheel_radius
+    peaks = check.peaks
+    windowed = [row for row in check.touchdown if problem.windowed(row["height"], r)]
+    last = max((row["time"] for row in windowed), default=math.nan)
+    band = problem.landing_window(r) / (last + problem.pre_trigger_time)
+    return {
+        "robot": ins.robot,
+        "leg": ins.leg,
+        "method": BLIND,
+        "wheel_radius_m": r,
+        "height_range_m": list(problem.height_range),
+        "speed_range_m_s": list(problem.speed_range),
+        "widest_speed_band_m_s": round(band, 3),
+        "duration_s": round(ins.duration, 4),
+        "motion_end_s": round(float(ins.params["motion_end_s"]), 4),
+        "descent_start_s": round(float(ins.params["descent_start_s"]), 4),
+        "peak_speed_rad_s": {
+            "hip": round(peaks["hip_velocity"], 3),
+            "knee": round(peaks["knee_velocity"], 3),
+        },
+        "speed_limit_rad_s": {"hip": leg.hip_velocity_limit, "knee": leg.knee_velocity_limit},
+        "peak_torque_nm": {
+            "hip": round(peaks["hip_torque"], 2),
+            "knee": round(peaks["knee_torque"], 2),
+        },
+        "torque_limit_nm": {"hip": leg.hip_torque_limit, "knee": leg.knee_torque_limit},
+        "support_moment_change_max_nm": round(peaks["support_moment_change"], 2),
+        "torque_step_at_trigger_nm": {
+            "hip": round(peaks["hip_torque_step"], 2),
+            "knee": round(peaks["knee_torque_step"], 2),
+        },
+        "touchdown_speed_max_m_s": round(max(row["speed"] for row in check.touchdown), 3),
+        "min_corner_gap_m": round(check.min_corner_gap, 4),
+        "check": {
+            "ok": check.ok,
+            "heights": len(check.heights),
+            "speeds": len(check.speeds),
+            "worst_margin": round(max(check.violations.values()), 6),
+            "failed": sorted(k for k, v in check.violations.items() if v > 0),
+        },
+        "solver": {
+            "status": result.status,
+            "iterations": result.iterations,
+            "solve_s": round(result.solve_time_s, 2),
+            "build_s": round(result.build_time_s, 2),
+        },
+    }
+
+
+def summary_text(summary: dict[str, Any]) -> str:
+    """:func:`blind_summary` on one screen."""
+    s = summary
+    (h_lo, h_hi), (v_lo, v_hi) = s["height_range_m"], s["speed_range_m_s"]
+    speed, limit = s["peak_speed_rad_s"], s["speed_limit_rad_s"]
+    torque, t_limit = s["peak_torque_nm"], s["torque_limit_nm"]
+    step, check, solver = s["torque_step_at_trigger_nm"], s["check"], s["solver"]
+    verdict = "passed" if check["ok"] else "FAILED (" + ", ".join(check["failed"]) + ")"
+    lines = [
+        f"blind lift for {s['robot']} (leg {s['leg']}, wheel radius {s['wheel_radius_m']:g} m)",
+        f"  heights      {h_lo:g}-{h_hi:g} m",
+        f"  speeds       {v_lo:g}-{v_hi:g} m/s (its landing window allows a band of up to "
+        f"{s['widest_speed_band_m_s']:g} m/s)",
+        f"  duration     {s['duration_s']:g} s (moves until {s['motion_end_s']:g} s, comes down "
+        f"from {s['descent_start_s']:g} s)",
+        f"  joint speed  hip {speed['hip']:.2f} / {limit['hip']:g} rad/s, knee "
+        f"{speed['knee']:.2f} / {limit['knee']:g} rad/s",
+        f"  torque       hip {torque['hip']:.1f} / {t_limit['hip']:g} N m, knee "
+        f"{torque['knee']:.1f} / {t_limit['knee']:g} N m",
+        f"  on the base  support moment change <= {s['support_moment_change_max_nm']:.1f} N m; "
+        f"torque step at the trigger hip {step['hip']:.1f}, knee {step['knee']:.1f} N m",
+        f"  touchdown    <= {s['touchdown_speed_max_m_s']:.2f} m/s; corner gap >= "
+        f"{s['min_corner_gap_m'] * 100:.1f} cm",
+        f"  check        {verdict} on {check['heights']} heights x {check['speeds']} speeds "
+        f"(worst margin {check['worst_margin']:.2g})",
+        f"  solver       {solver['status']}, {solver['iterations']} iterations, "
+        f"{solver['solve_s']:g} s (+ {solver['build_s']:g} s build)",
+    ]
+    return "\n".join(lines)
 
 
 def _problem_dict(problem: BlindLiftProblem) -> dict[str, Any]:

@@ -23,6 +23,12 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from controllers.blind_lift import (
+    BlindLiftPlanner,
+    BlindLiftProblem,
+    blind_summary,
+    highest_reachable_top,
+)
 from controllers.clearance import reaches_tread
 from controllers.lift_optimizer import LiftPlanner, LiftProblem
 from ctbc_hybrid.lift_methods import METHODS, make_instruction
@@ -218,3 +224,115 @@ def write_table(table: dict[str, Any], out: Path) -> list[Path]:
     paths[2].write_text(markdown(table))
     plot_region(table, paths[3])
     return paths
+
+
+def blind_table(
+    planner: BlindLiftPlanner,
+    problem: BlindLiftProblem,
+    radii: Sequence[float],
+    tolerance: float = 0.01,
+    command: str = "",
+) -> dict[str, Any]:
+    """Per wheel radius, the highest top of the height range one blind profile covers.
+
+    For each radius (in the given order) :func:`controllers.blind_lift.highest_reachable_top`
+    bisects the top of ``problem.height_range`` (the bottom and every other setting stay)
+    down to ``tolerance``, its first try at the previous radius's answer; each try is a
+    full plan and independent check, warm-started from the last success of the layout.
+
+    Args:
+        planner: The leg that lifts (its wheel radius is replaced by each of ``radii``).
+        problem: The blind problem; the top of its height range is the search's ceiling.
+        radii: Wheel radii [m], > 0.
+        tolerance: Bracket width at which the bisection stops [m].
+        command: The command line, recorded in the table.
+
+    Returns:
+        JSON-ready ``{"rows": [per radius: highest top, its profile's duration, peak joint
+        speeds, touchdown speed, support moment change, the tries, wall time], ...}``.
+
+    Raises:
+        InvalidValueError: No radius, a radius <= 0, or a tolerance outside (0, 0.1] m.
+    """
+    if not radii or min(radii) <= 0:
+        raise InvalidValueError("wheel_radii", min(radii, default=None), "> 0 m")
+    if not 0 < tolerance <= 0.1:
+        raise InvalidValueError("tolerance", tolerance, "in (0, 0.1] m")
+    start = time.perf_counter()
+    rows: list[dict[str, Any]] = []
+    previous: float | None = None
+    for radius in radii:
+        began = time.perf_counter()
+        tries: list[dict[str, Any]] = []
+        top, result = highest_reachable_top(
+            planner, problem, radius, tolerance, first=previous, tries=tries
+        )
+        row: dict[str, Any] = {"wheel_radius_m": radius, "highest_top_m": top}
+        if result is not None:
+            s = blind_summary(result, planner.leg)
+            row.update(
+                duration_s=s["motion_end_s"],
+                peak_hip_speed_rad_s=s["peak_speed_rad_s"]["hip"],
+                peak_knee_speed_rad_s=s["peak_speed_rad_s"]["knee"],
+                touchdown_speed_max_m_s=s["touchdown_speed_max_m_s"],
+                support_moment_change_max_nm=s["support_moment_change_max_nm"],
+            )
+        failed = [t for t in tries if not t["passed"]]
+        above = min(failed, key=lambda t: t["top"]) if failed else None
+        row["limited_by"] = (
+            "the ceiling" if above is None else ", ".join(above["failed"]) or above["status"]
+        )
+        row["tries"] = [
+            {"top": round(t["top"], 4), "passed": t["passed"], "failed": t["failed"]} for t in tries
+        ]
+        row["wall_s"] = round(time.perf_counter() - began, 1)
+        rows.append(row)
+        previous = top if top is not None else previous
+    return {
+        "robot": planner.robot,
+        "leg": planner.side,
+        "method": "blind",
+        "height_range_m": list(problem.height_range),
+        "speed_range_m_s": list(problem.speed_range),
+        "tread_m": problem.tread,
+        "tolerance_m": tolerance,
+        "knee_velocity_limit_rad_s": planner.leg.knee_velocity_limit,
+        "problem": {k: v for k, v in dataclasses.asdict(problem).items()},
+        "rows": rows,
+        "wall_clock_s": round(time.perf_counter() - start, 1),
+        "machine": f"{platform.machine()} {platform.processor() or ''}".strip(),
+        "date": datetime.now(UTC).isoformat(timespec="seconds"),
+        "command": command,
+    }
+
+
+def blind_markdown(table: dict[str, Any]) -> str:
+    """The blind table as Markdown: one row per wheel radius."""
+    (h_lo, h_hi), (v_lo, v_hi) = table["height_range_m"], table["speed_range_m_s"]
+    lines = [
+        f"Blind lift for `{table['robot']}` (leg {table['leg']}): the highest top of a "
+        f"{h_lo:g}-HI m range one profile clears at {v_lo:g}-{v_hi:g} m/s (searched up to "
+        f"{h_hi:g} m, to {table['tolerance_m']:g} m), tread {table['tread_m']:g} m, knee "
+        f"limit {table['knee_velocity_limit_rad_s']:g} rad/s; {table['date']} on "
+        f"{table['machine']}, {table['wall_clock_s']} s.",
+        "",
+        "| r [m] | heights cleared [m] | duration [s] | peak hip / knee [rad/s] "
+        "| touchdown <= [m/s] | support moment change <= [N m] | next try failed on "
+        "| tries | wall [s] |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in table["rows"]:
+        top = r["highest_top_m"]
+        cleared = "none" if top is None else f"{h_lo:g}-{top:.3f}"
+        speeds = (
+            "-"
+            if top is None
+            else f"{r['peak_hip_speed_rad_s']:.2f} / {r['peak_knee_speed_rad_s']:.2f}"
+        )
+        lines.append(
+            f"| {r['wheel_radius_m']:g} | {cleared} | {r.get('duration_s', '-')} | {speeds} | "
+            f"{r.get('touchdown_speed_max_m_s', '-')} | "
+            f"{r.get('support_moment_change_max_nm', '-')} | {r['limited_by']} | "
+            f"{len(r['tries'])} | {r['wall_s']} |"
+        )
+    return "\n".join(lines) + "\n"

@@ -3,6 +3,12 @@
 ``ctbc profile --robot tron1 --step-height 0.15 --out lift.json --plot lift.png`` writes one
 ``Instruction``; ``ctbc profile table --robot tron1 --heights 0.05:0.25:0.025 --out DIR`` sweeps
 heights (and wheel radii) for every method with warm-started solves.
+
+``ctbc profile --robot tron1 --method blind [--height-range 0,0.22] [--speed-range 0.45,0.55]
+--out blind.json`` plans one profile for every height and speed of the ranges
+(:mod:`controllers.blind_lift`) and writes it only when its independent check passes;
+``ctbc profile table --method blind --wheel-radii 0.08,0.127`` gives, per wheel radius, the
+highest top such a profile reaches.
 """
 
 from __future__ import annotations
@@ -11,6 +17,16 @@ import argparse
 import json
 from pathlib import Path
 
+from controllers.blind_lift import (
+    BLIND,
+    DEFAULT_SPEED_RANGE,
+    BlindLiftPlanner,
+    BlindLiftProblem,
+    blind_summary,
+    default_height_range,
+    plan_blind_lift,
+    summary_text,
+)
 from controllers.lift_optimizer import DEFAULT_ACCELERATION_LIMIT, LiftPlanner, LiftProblem
 from ctbc_hybrid.commands.common import (
     add_force_argument,
@@ -63,7 +79,55 @@ def register(commands: argparse._SubParsersAction) -> None:
     parser.add_argument("--tread", type=float, default=0.30, help="tread depth [m]")
     parser.add_argument("--speed", type=float, default=0.5, help="forward base speed [m/s]")
     parser.add_argument("--margin", type=float, default=0.04, help="clearance from the step [m]")
-    parser.add_argument("--method", choices=METHODS, default="optimized")
+    parser.add_argument(
+        "--method",
+        choices=(*METHODS, BLIND),
+        default="optimized",
+        help="`blind`: one profile for every height of --height-range (no --step-height)",
+    )
+    blind = parser.add_argument_group("blind profile (--method blind)")
+    blind.add_argument(
+        "--height-range",
+        metavar="LO,HI",
+        help="step heights it must clear [m] (default: tron1 0,0.22; r0 0,0.10; other robots "
+        "0 to twice the wheel radius)",
+    )
+    blind.add_argument(
+        "--speed-range",
+        metavar="LO,HI",
+        default=",".join(f"{v:g}" for v in DEFAULT_SPEED_RANGE),
+        help="base speeds at the trigger [m/s]: the protocol's 0.5 m/s +- 0.05 by default; a "
+        "band much wider does not fit the landing window (the summary prints how wide fits)",
+    )
+    defaults = BlindLiftProblem()
+    blind.add_argument(
+        "--descent-speed-limit",
+        type=float,
+        default=defaults.descent_speed_limit,
+        help="largest downward wheel speed while it comes down, hence at touchdown [m/s]",
+    )
+    blind.add_argument(
+        "--scenario-heights",
+        type=int,
+        default=defaults.scenario_heights,
+        help="heights planned against (the check uses a finer grid)",
+    )
+    blind.add_argument(
+        "--scenario-speeds",
+        type=int,
+        default=defaults.scenario_speeds,
+        help="speeds planned against",
+    )
+    blind.add_argument(
+        "--lift-knots", type=int, default=defaults.lift_knots, help="intervals of the rise"
+    )
+    blind.add_argument(
+        "--tolerance",
+        type=float,
+        default=0.01,
+        help="table: the bisection of the highest top stops at this bracket [m] (the search's "
+        "ceiling is --height-range's top, 0.4 m if not given)",
+    )
     parser.add_argument(
         "--amplitude", type=float, help="cosine hip amplitude A [rad] (default: 10 cm of lift)"
     )
@@ -130,6 +194,8 @@ def problem_from_args(args: argparse.Namespace, step_height: float) -> LiftProbl
 
 def run_profile(args: argparse.Namespace) -> int:
     """Dispatch to one profile or the table."""
+    if args.method == BLIND:
+        return run_blind_table(args) if args.mode == "table" else run_blind(args)
     if args.mode == "table":
         return run_table(args)
     if args.step_height is None:
@@ -200,4 +266,105 @@ def run_table(args: argparse.Namespace) -> int:
             indent=1,
         )
     )
+    return 0
+
+
+def blind_planner_from_args(args: argparse.Namespace) -> BlindLiftPlanner:
+    """The blind planner of ``--robot/--set/--leg`` (a blind profile needs a robot preset)."""
+    if args.urdf is not None:
+        raise InvalidValueError(
+            "--urdf", str(args.urdf), "--robot NAME with --method blind", "drop --urdf"
+        )
+    return BlindLiftPlanner.for_robot(robot_from_args(args), args.leg)
+
+
+def blind_problem_from_args(
+    args: argparse.Namespace, planner: BlindLiftPlanner
+) -> BlindLiftProblem:
+    """The blind problem given on the command line (the robot's default height range)."""
+    if args.height_range is None:
+        heights = default_height_range(planner.robot, planner.leg.wheel_radius)
+    else:
+        lo, hi = parse_values(
+            "--height-range", args.height_range, what="heights", unit="m", example="0,0.22",
+            count=2,
+        )  # fmt: skip
+        heights = (lo, hi)
+    v_lo, v_hi = parse_values(
+        "--speed-range", args.speed_range, what="speeds", unit="m/s", example="0.45,0.55", count=2
+    )
+    return BlindLiftProblem(
+        height_range=heights,
+        speed_range=(v_lo, v_hi),
+        scenario_speeds=1 if v_lo == v_hi else args.scenario_speeds,
+        scenario_heights=args.scenario_heights,
+        lift_knots=args.lift_knots,
+        tread=args.tread,
+        margin=args.margin,
+        descent_speed_limit=args.descent_speed_limit,
+    )
+
+
+def run_blind(args: argparse.Namespace) -> int:
+    """Plan one blind profile, check it, write it only if the check passed, print a summary."""
+    if args.step_height is not None:
+        raise InvalidValueError(
+            "--step-height", args.step_height, "absent with --method blind", "use --height-range"
+        )
+    planner = blind_planner_from_args(args)
+    problem = blind_problem_from_args(args, planner)
+    outputs = [args.out] + ([args.plot] if args.plot else [])
+    check_writable(outputs, args.force)
+    result = plan_blind_lift(planner, problem)  # BlindRangeError names the highest top
+    if (
+        not result.check.ok
+    ):  # plan_blind_lift returns checked plans only; never write one that fails
+        raise InvalidValueError("check", sorted(result.check.violations), "a passing check")
+    result.instruction.save(args.out)
+    print(summary_text(blind_summary(result, planner.leg)))
+    print(f"  wrote        {args.out}")
+    if args.plot:
+        from ctbc_hybrid.profile_plot import plot_instructions
+
+        lo, hi = problem.height_range
+        title = f"{planner.robot}: blind lift, {lo:g}-{hi:g} m"
+        plot_instructions([result.instruction], planner.leg, args.plot, title=title)
+        print(f"  plot         {args.plot}")
+    return 0
+
+
+#: Files ``ctbc profile table --method blind`` writes into its ``--out`` folder.
+BLIND_TABLE_FILES = ("blind_table.json", "blind_table.md")
+#: Ceiling of the table's search when no --height-range is given [m].
+BLIND_TABLE_CEILING = 0.40
+
+
+def run_blind_table(args: argparse.Namespace) -> int:
+    """Per ``--wheel-radii``: the highest top one blind profile reaches; Markdown and files."""
+    from ctbc_hybrid.profile_table import blind_markdown, blind_table
+
+    planner = blind_planner_from_args(args)
+    if args.height_range is None:
+        args.height_range = f"0,{BLIND_TABLE_CEILING:g}"
+    problem = blind_problem_from_args(args, planner)
+    radii: tuple[float, ...] = (planner.leg.wheel_radius,)
+    if args.wheel_radii is not None:
+        radii = parse_values(
+            "--wheel-radii",
+            args.wheel_radii,
+            low=0.0,
+            high=1.0,
+            what="wheel radii",
+            unit="m",
+            example="0.08,0.10,0.127",
+        )
+    paths = [args.out / name for name in BLIND_TABLE_FILES]
+    check_writable(paths, args.force)
+    command = "ctbc " + " ".join(getattr(args, "argv", []))
+    table = blind_table(planner, problem, radii, args.tolerance, command)
+    text = blind_markdown(table)
+    paths[0].write_text(json.dumps(table, indent=1) + "\n")
+    paths[1].write_text(text)
+    print(text)
+    print(f"wrote {paths[0]} and {paths[1]} ({table['wall_clock_s']} s)")
     return 0

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import sys
+import types
 
 import numpy as np
 import pinocchio as pin
@@ -40,16 +42,30 @@ SMALL = BlindLiftProblem(
 )
 
 
-@pytest.fixture(scope="module")
+#: One solve of SMALL per test process, shared by every module that calls shared_small()
+#: (tests/learning/test_jig.py, tests/cli/test_profile_blind.py): kept in sys.modules because
+#: pytest's importlib mode may load this file under more than one module name.
+_SHARED = sys.modules.setdefault("_ctbc_tests_blind_small", types.ModuleType("blind_small"))
+
+
+def shared_small() -> tuple[BlindLiftPlanner, BlindLiftResult]:
+    """Tron1's left-leg planner and its solve of SMALL (the planner keeps the warm start)."""
+    if not hasattr(_SHARED, "result"):
+        planner = BlindLiftPlanner.for_robot(get_robot("tron1"), "L")
+        result = planner.solve(SMALL)
+        assert result.success, (result.status, result.check.violations)
+        _SHARED.planner, _SHARED.result = planner, result
+    return _SHARED.planner, _SHARED.result
+
+
+@pytest.fixture(scope="session")
 def planner() -> BlindLiftPlanner:
-    return BlindLiftPlanner.for_robot(get_robot("tron1"), "L")
+    return shared_small()[0]
 
 
-@pytest.fixture(scope="module")
-def solved(planner: BlindLiftPlanner) -> BlindLiftResult:
-    result = planner.solve(SMALL)
-    assert result.success, (result.status, result.check.violations)
-    return result
+@pytest.fixture(scope="session")
+def solved() -> BlindLiftResult:
+    return shared_small()[1]
 
 
 def _wheel_path(leg: Leg, ins: Instruction, speed: float, factor: int = 7) -> tuple:
@@ -195,12 +211,13 @@ def test_bad_input_names_the_field():
 
 
 class _FakePlanner:
-    """Solves succeed when the top of the height range is at most ``reach`` [m]."""
+    """Solves succeed when the top of the height range is at most ``reach`` [m] (Tron1's leg)."""
 
     robot = "fake"
 
     def __init__(self, reach: float) -> None:
         self.reach, self.tops = reach, []
+        self.leg = BlindLiftPlanner.for_robot(get_robot("tron1")).leg
 
     def solve(self, problem, wheel_radius=None):
         top = problem.height_range[1]

@@ -4,7 +4,7 @@ import json
 import numpy as np
 import pytest
 
-from controllers.blind_lift import BlindLiftPlanner, BlindLiftProblem
+from controllers.blind_lift import BlindLiftProblem
 from controllers.instruction import Instruction
 from controllers.instruction_builders import cosine_instruction
 from controllers.lift_optimizer import LiftPlanner, LiftProblem
@@ -160,10 +160,11 @@ BLIND = BlindLiftProblem(
 
 
 @pytest.fixture(scope="module")
-def blind(spec):
-    result = BlindLiftPlanner.for_robot(spec, "L").solve(BLIND)
-    assert result.success, result.check.violations
-    return result.instruction
+def blind():
+    from tests.controllers.test_blind_lift import SMALL, shared_small
+
+    assert SMALL == BLIND  # the same problem: one solve per test process
+    return shared_small()[1].instruction
 
 
 def test_one_blind_profile_clears_every_height_of_its_range(spec, blind):
