@@ -47,10 +47,10 @@ VARIANTS = ("ctbc", "no-ff", "no-trigger", "none")
 
 @dataclass(frozen=True)
 class TrainConfig:
-    """PPO settings sized for a 2-core CPU.
+    """PPO settings sized for a CPU of a few cores.
 
-    FACTS.md: [128, 128] networks learned flat balance in minutes here; [512, 256, 128] makes
-    the update dominate.
+    [128, 128] networks (FACTS.md); with [512, 256, 128] the PPO update, not the rollouts,
+    takes most of an iteration on such a machine.
 
     Attributes:
         variant: ``ctbc`` (trigger + instruction), ``no-ff``, ``no-trigger``, ``none``

@@ -14,6 +14,7 @@ from learning.rewards import (
     TRON1_LEG_LOWER,
     TRON1_LEG_UPPER,
     RewardConfig,
+    _wheel_spacing,
     compute_rewards,
     reference_rewards,
     tracking_potentials,
@@ -22,8 +23,12 @@ from models.errors import InvalidValueError
 from models.names import LEG_JOINT_KINDS, SIDES, side_range
 from models.presets import get_robot
 
-CFG = RewardConfig()
 TRON1 = get_robot("tron1")
+#: The Tron1 preset's rewards: the paper's Table II with the preset's robot-dependent
+#: parameters (``test_for_robot_is_the_default_for_tron1_and_scales_for_r0``: the defaults).
+CFG = RewardConfig.for_robot(TRON1)
+#: Half the preset's wheel spacing at the default pose [m]: a wheel's lateral place standing.
+HALF_SPACING = _wheel_spacing(TRON1) / 2
 
 TABLE_II = [
     "lin_vel_tracking_x", "lin_vel_tracking_y", "lin_vel_tracking_x_pb", "lin_vel_tracking_y_pb",
@@ -316,12 +321,14 @@ def test_feet_contact_number_rewards_matching_stance_and_swing():
     np.testing.assert_allclose(term("feet_contact_number", state), -0.3)
 
 
-@pytest.mark.parametrize(("height", "expected"), [(0.10, 1.0), (0.01, 0.0), (0.35, 0.0)])
-def test_feet_clearance_counts_swing_wheels_in_the_band(height, expected):
+@pytest.mark.parametrize(("where", "expected"), [("inside", 1.0), ("below", 0.0), ("above", 0.0)])
+def test_feet_clearance_counts_swing_wheels_in_the_band(where, expected):
+    lo, hi = CFG.feet_clearance_min, CFG.feet_clearance_max
+    height = {"inside": (lo + hi) / 2, "below": lo / 2, "above": hi + 0.05}[where]
     state = zeros()
     state.lift_active[0] = True
     state.lifting[0] = [True, False]
-    state.wheel_clearance[0] = [height, 0.10]  # R is in the band but not swinging
+    state.wheel_clearance[0] = [height, (lo + hi) / 2]  # R is in the band but not swinging
     np.testing.assert_allclose(term("feet_clearance", state), expected)
 
 
@@ -330,7 +337,7 @@ def test_feet_clearance_counts_swing_wheels_in_the_band(height, expected):
 Z_NOM = -(CFG.base_height_target - EnvState.zeros(1).wheel_radius[0])
 
 
-def standing(yaw=0.0, z=Z_NOM, y=0.1485):
+def standing(yaw=0.0, z=Z_NOM, y=HALF_SPACING):
     """A base at the origin, rotated by ``yaw``, with wheels at (0, +-y, z) in its frame."""
     state = zeros()
     state.base_quat[0] = yaw_quat(yaw)
@@ -351,12 +358,18 @@ def test_nominal_foot_position():
 
 
 @pytest.mark.parametrize(
-    ("y", "expected"),
-    [(0.1485, 0.0), (0.10, 0.25 - 0.20), (0.25, 0.50 - 0.40), (-0.05, 0.25 + 0.10)],
+    ("where", "expected"),
+    # d = 2 y, the band [d_min, d_max] of the preset's config: the preset's own stance is in it.
+    [("standing", 0.0), ("narrow", 0.05), ("wide", 0.10), ("crossed", CFG.feet_distance_min + 0.1)],
 )
 @pytest.mark.parametrize("yaw", [0.0, math.pi / 2, 2.5])
-def test_feet_distance_is_lateral_in_the_base_frame(y, expected, yaw):
-    # y < 0 puts the left wheel right of the right one: d = -0.1, penalised beyond d_min.
+def test_feet_distance_is_lateral_in_the_base_frame(where, expected, yaw):
+    lo, hi = CFG.feet_distance_min, CFG.feet_distance_max
+    assert lo < 2 * HALF_SPACING < hi
+    # "crossed": the left wheel right of the right one, d = -0.1, penalised beyond d_min.
+    y = {"standing": HALF_SPACING, "narrow": (lo - 0.05) / 2, "wide": (hi + 0.1) / 2}.get(
+        where, -0.05
+    )
     np.testing.assert_allclose(term("feet_distance", standing(yaw=yaw, y=y)), expected, atol=1e-12)
 
 
@@ -385,7 +398,7 @@ def test_wheel_zero_velocity_only_for_swing_wheels():
 
 def test_base_height_and_orientation():
     state = zeros()
-    state.base_height[0] = 0.85
+    state.base_height[0] = CFG.base_height_target - 0.05
     state.projected_gravity[0] = [0.1, -0.2, -0.97]
     np.testing.assert_allclose(term("base_height", state), 0.05)
     np.testing.assert_allclose(term("orientation", state), 0.01 + 0.04)
@@ -393,10 +406,12 @@ def test_base_height_and_orientation():
 
 def test_wheel_spin_penalises_a_rim_faster_than_the_wheel():
     state = zeros()
-    state.qd[0, [3, 7]] = [10.0, 10.0]  # rim speed 0.127 * 10 = 1.27 m/s
-    state.wheel_vel[0, 0] = [1.27, 0.0, 0.0]  # L rolls: 0.8 * 1.27 - 1.27 - 0.1 < 0
-    # R skids in place: 0.8 * 1.27 - 0 - 0.1 = 0.916
-    np.testing.assert_allclose(term("wheel_spin", state), 0.916)
+    state.wheel_radius[:] = TRON1.wheel_radius
+    state.qd[0, [3, 7]] = [10.0, 10.0]
+    rim = 10.0 * TRON1.wheel_radius  # 1.27 m/s
+    state.wheel_vel[0, 0] = [rim, 0.0, 0.0]  # L rolls: 0.8 rim - rim - 0.1 < 0
+    # R skids in place: 0.8 rim - 0 - 0.1
+    np.testing.assert_allclose(term("wheel_spin", state), 0.8 * rim - 0.1)
 
 
 @pytest.mark.parametrize(
@@ -444,7 +459,7 @@ def test_action_rate_and_smoothness_hand_computed():
     np.testing.assert_allclose(term("action_rate", state), 1.25)
     np.testing.assert_allclose(term("action_smooth", state), 2.25)
     _, terms = compute_rewards(state, CFG)
-    np.testing.assert_allclose(terms["action_rate"], -0.01 * 1.25)
+    np.testing.assert_allclose(terms["action_rate"], CFG.action_rate * 1.25)
 
 
 def test_collision_counts_bodies_above_one_newton():
@@ -454,10 +469,11 @@ def test_collision_counts_bodies_above_one_newton():
 
 
 def test_feet_contact_forces_on_the_mean_vertical_force():
+    limit = CFG.feet_contact_force_max  # the preset's (220 N for Tron1's 22.3 kg)
     state = zeros()
-    state.wheel_force[0, :, 2] = [300.0, 300.0]
+    state.wheel_force[0, :, 2] = [limit + 80.0, limit + 80.0]
     np.testing.assert_allclose(term("feet_contact_forces", state), 80.0)
-    state.wheel_force[0, :, 2] = [300.0, 100.0]  # mean 200 N < 220 N
+    state.wheel_force[0, :, 2] = [limit + 80.0, limit - 100.0]  # mean 10 N under the limit
     np.testing.assert_allclose(term("feet_contact_forces", state), 0.0)
 
 
@@ -484,7 +500,7 @@ def test_dof_pos_limits_zero_inside_and_growing_outside():
     state.q[:, [3, 7]] = 100.0  # wheels have no limit
     np.testing.assert_allclose(term("dof_pos_limits", state, hard), [0.0, 0.1, 0.2, 0.3])
     # Soft 0.95: the hip's soft upper limit sits 0.025 * range inside the hard one.
-    margin = 0.025 * (TRON1_LEG_UPPER[1] - TRON1_LEG_LOWER[1])
+    margin = (1 - CFG.soft_dof_pos_limit) / 2 * (TRON1_LEG_UPPER[1] - TRON1_LEG_LOWER[1])
     np.testing.assert_allclose(term("dof_pos_limits", state)[[0, 1]], [0.0, 0.1 + margin])
 
 
@@ -515,8 +531,9 @@ def test_tracking_sharpness_sets_the_kernel_of_terms_and_potentials():
 
 
 def test_for_robot_is_the_default_for_tron1_and_scales_for_r0():
-    assert RewardConfig.for_robot(TRON1) == CFG
+    assert RewardConfig.for_robot(TRON1) == RewardConfig() == CFG
     r0 = get_robot("r0")  # 65 kg, wheels 0.40 m apart (Tron1: 22.3 kg, 0.297 m)
+    r0_spacing = _wheel_spacing(r0)
     config = RewardConfig.for_robot(r0, feet_clearance_max=0.2)
     mass_ratio = r0.total_mass / TRON1.total_mass
     assert config.feet_contact_force_max == pytest.approx(CFG.feet_contact_force_max * mass_ratio)
@@ -528,8 +545,11 @@ def test_for_robot_is_the_default_for_tron1_and_scales_for_r0():
         )
         for i in (0, 1)
     )
-    assert config.feet_distance_min < 0.40 < config.feet_distance_max  # r0's own stance inside
-    assert not CFG.feet_distance_min < 0.40 < CFG.feet_distance_max  # Tron1's band excludes it
+    assert config.feet_distance_min < r0_spacing < config.feet_distance_max  # r0's own stance
+    assert not CFG.feet_distance_min < r0_spacing < CFG.feet_distance_max  # Tron1's band: not
+    width = r0_spacing / _wheel_spacing(TRON1)
+    assert config.feet_distance_min == pytest.approx(CFG.feet_distance_min * width)
+    assert config.feet_distance_max == pytest.approx(CFG.feet_distance_max * width)
     assert config.feet_clearance_max == 0.2  # overrides come last
     # The same backward rim speed and the same overload relative to the weight cost the same.
     rim, overload = 0.3, 0.5  # m/s backwards; fraction of F_max above F_max
