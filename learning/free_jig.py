@@ -27,6 +27,7 @@ import dataclasses
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -234,3 +235,29 @@ def markdown(results: Mapping[str, Mapping[str, Any]]) -> str:
                 f"{r['onto_tread']} | {pitch} |"
             )
     return "\n".join(lines) + "\n"
+
+
+def free_instructions(
+    policy: LoadedPolicy, files: Sequence[str | Path], methods: Sequence[str]
+) -> dict[str, Instruction]:
+    """Named left-leg instructions to compare: files by stem, then named methods.
+
+    ``"cosine"`` is the paper's cosine as the policy's env builds it
+    (:func:`learning.env.build_instructions`); ``"policy"`` the policy's own instruction.
+
+    Raises:
+        InvalidValueError: A method other than those, or none at all.
+    """
+    named: dict[str, Instruction] = {}
+    for path in files:
+        named[Path(path).stem] = Instruction.load(path)
+    for method in methods:
+        if method == "cosine":
+            named["cosine"] = build_instructions(policy.spec, policy.env_config, "cosine")["L"]
+        elif method == "policy":
+            named["policy"] = policy.instructions["L"]
+        else:
+            raise InvalidValueError("--method", method, "cosine or policy")
+    if not named:
+        raise InvalidValueError("instructions", [], "one instruction file or method at least")
+    return named

@@ -4,6 +4,10 @@
 (and ``--speeds``) it plays that one profile against every height, as a blind profile must be
 checked, and ``--plot`` draws its wheel paths; ``ctbc jig compare --robot tron1 --heights
 0.05:0.25:0.025`` gives, per method, the highest step each one clears and its peak joint speeds.
+``ctbc jig free --instruction FILE --method cosine --heights 0.04,0.08,0.15`` plays instructions
+on the free robot, balanced by a policy (the shipped flat-driving one by default), and reports
+per height base pitch excursion, falls and whether the wheel got onto the tread
+(:mod:`learning.free_jig`).
 """
 
 from __future__ import annotations
@@ -40,7 +44,12 @@ def register(commands: argparse._SubParsersAction) -> None:
         help="MuJoCo jig: does an instruction alone lift the wheel onto the step?",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
-    parser.add_argument("mode", nargs="?", choices=["compare"], help="compare methods by height")
+    parser.add_argument(
+        "mode",
+        nargs="?",
+        choices=["compare", "free"],
+        help="`compare`: methods by height; `free`: instructions on the free robot",
+    )
     add_robot_arguments(parser)
     parser.add_argument("--leg", choices=["L", "R"], default="L")
     parser.add_argument("--instruction", type=Path, help="instruction JSON (ctbc profile)")
@@ -77,12 +86,38 @@ def register(commands: argparse._SubParsersAction) -> None:
     parser.add_argument(
         "--out", type=Path, help="folder for jig_compare.{json,md} or jig_sweep.{json,md}"
     )
+    free = parser.add_argument_group("free-base jig (`jig free`)")
+    free.add_argument(
+        "--method",
+        action="append",
+        choices=FREE_METHODS,
+        default=[],
+        help="also play this instruction (repeatable): `cosine`, the paper's, as the env builds "
+        "it; `policy`, the policy's own",
+    )
+    free.add_argument(
+        "--policy", default=FREE_POLICY, help="balancing policy: run directory or shipped name"
+    )
+    free.add_argument("--envs", type=int, default=16, help="simulations per height")
+    free.add_argument("--seconds", type=float, default=3.5, help="simulated time per run [s]")
+    free.add_argument("--seed", type=int, default=0, help="seed of the domain randomisation")
+    free.add_argument(
+        "--no-dr", action="store_true", help="domain randomisation off (every env the same run)"
+    )
     add_force_argument(parser)
     parser.set_defaults(handler=run)
 
 
+#: Named instructions ``jig free --method`` plays.
+FREE_METHODS = ("cosine", "policy")
+#: The balancing policy of the free-base jig: the shipped flat-driving one.
+FREE_POLICY = "tron1-flat"
+
+
 def run(args: argparse.Namespace) -> int:
-    """One instruction, or the comparison."""
+    """One instruction, the comparison, or the free-base jig."""
+    if args.mode == "free":
+        return _free(args)
     spec = robot_from_args(args)
     if args.mode != "compare":
         if args.instruction is None:
@@ -139,4 +174,48 @@ def _sweep(spec: Any, instruction: Instruction, args: argparse.Namespace) -> int
     if args.plot:
         speed = instruction.speed if speeds is None else speeds[len(speeds) // 2]
         plot_wheel_paths(spec, instruction, heights, speed, str(args.plot))
+    return 0
+
+
+def _free(args: argparse.Namespace) -> int:
+    """``jig free``: each instruction on the free robot at every height, one table."""
+    from learning.evaluation import load_policy
+    from learning.free_jig import FreeJigConfig, compare_instructions, free_instructions
+    from learning.free_jig import markdown as free_markdown
+
+    if args.heights is None:
+        raise InvalidValueError("--heights", None, "step heights [m]", "e.g. --heights 0.04,0.15")
+    if args.instruction is None and not args.method:
+        raise InvalidValueError(
+            "--instruction", None, "an instruction file and/or --method cosine|policy"
+        )
+    heights = parse_heights("--heights", args.heights)
+    config = FreeJigConfig(
+        envs_per_height=args.envs,
+        speed=args.speed,
+        seconds=args.seconds,
+        tread=args.tread,
+        randomization=not args.no_dr,
+        seed=args.seed,
+    )
+    paths = [] if args.out is None else [args.out / "free_jig.json", args.out / "free_jig.md"]
+    check_writable(paths, args.force)
+    policy = load_policy(args.policy)
+    files = [] if args.instruction is None else [args.instruction]
+    instructions = free_instructions(policy, files, args.method)
+    results = compare_instructions(policy, instructions, heights, config)
+    text = free_markdown(results)
+    print(
+        f"free-base jig: {args.policy} (k_ff {policy.k_ff:g}) balancing, {config.envs_per_height} "
+        f"envs per height, DR {'off' if args.no_dr else 'on'}, {config.speed:g} m/s"
+    )
+    print(text)
+    if paths:
+        report: dict[str, Any] = {
+            "policy": str(args.policy),
+            "command": "ctbc " + " ".join(getattr(args, "argv", [])),
+            "results": results,
+        }
+        paths[0].write_text(json.dumps(report, indent=1) + "\n")
+        paths[1].write_text(text)
     return 0

@@ -1,0 +1,81 @@
+"""``ctbc jig free``: instructions played at the trigger on the free robot, per height."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from controllers.instruction import Instruction
+from learning.evaluation import load_policy
+from learning.free_jig import free_instructions
+from models.errors import InvalidValueError
+
+
+@pytest.fixture(scope="module")
+def flat_policy():
+    return load_policy("tron1-flat")
+
+
+def test_free_instructions_by_name(flat_policy, tmp_path):
+    cosine = free_instructions(flat_policy, [], ["cosine"])["cosine"]
+    # The paper's cosine as the policy's env builds it: one trigger lift long, from rest.
+    assert cosine.method == "cosine" and cosine.leg == "L"
+    assert cosine.duration == pytest.approx(flat_policy.env_config.trigger.lift_duration)
+    assert cosine.hip[0] == pytest.approx(0.0, abs=1e-9)
+    path = tmp_path / "own.json"
+    flat_policy.instructions["L"].save(path)
+    named = free_instructions(flat_policy, [path], ["policy"])
+    assert list(named) == ["own", "policy"]
+    assert isinstance(named["own"], Instruction)
+    with pytest.raises(InvalidValueError, match="--method"):
+        free_instructions(flat_policy, [], ["sine"])
+    with pytest.raises(InvalidValueError, match="instructions"):
+        free_instructions(flat_policy, [], [])
+
+
+def test_jig_free_rows_per_height_and_instruction_add_up(flat_policy, tmp_path, monkeypatch):
+    import learning.evaluation as evaluation
+    from ctbc_hybrid.cli import main
+
+    monkeypatch.setattr(evaluation, "load_policy", lambda name, iteration=None: flat_policy)
+    out = tmp_path / "free"
+    argv = ["jig", "free", "--method", "cosine", "--heights", "0.04,0.15"]
+    argv += ["--envs", "1", "--seconds", "2.4", "--out", str(out)]
+    assert main(argv) == 0
+    report = json.loads((out / "free_jig.json").read_text())
+    assert report["command"].startswith("ctbc jig free")
+    results = report["results"]
+    assert list(results) == ["cosine"]
+    for result in results.values():
+        rows = result["rows"]
+        assert [r["height_m"] for r in rows] == [0.04, 0.15]
+        for r in rows:
+            assert r["envs"] == 1
+            assert 0 <= r["fell"] <= r["triggered"] <= r["envs"]
+            assert 0 <= r["onto_tread"] <= r["triggered"]
+            if r["triggered"]:
+                assert 0 <= r["pitch_excursion_mean_rad"] <= r["pitch_excursion_max_rad"]
+        assert sum(r["envs"] for r in rows) == result["config"]["envs_per_height"] * len(rows)
+    table = (out / "free_jig.md").read_text()
+    assert table.count("| cosine |") == 2 and "| 0.15 | cosine | " in table
+
+
+@pytest.mark.parametrize(
+    ("argv", "needle"),
+    [
+        (["--method", "cosine"], "--heights"),
+        (["--heights", "0.1"], "--instruction"),
+        (["--method", "cosine", "--heights", "0.1", "--envs", "0"], "envs_per_height"),
+        (["--method", "sine", "--heights", "0.1"], "--method"),
+    ],
+)
+def test_jig_free_bad_input_exits_2_with_one_line(argv, needle, capsys):
+    from ctbc_hybrid.cli import main
+
+    try:
+        code = main(["jig", "free", *argv])
+    except SystemExit as exc:  # argparse's own usage errors
+        code = exc.code
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and needle in err[0], err
