@@ -25,6 +25,13 @@ The configuration tree, one dotted override syntax everywhere (recipe files and 
 - ``instruction.source`` (``cosine``, ``optimized`` or an instruction file) and
   ``instruction.design_step`` [m] (:class:`InstructionConfig`).
 
+A recipe may declare the arms ``ctbc compare`` trains (``[compare]``): ``from_stage``, the
+first stage an arm's settings apply to (the stages before it are trained once per seed and
+shared by every arm), and per comparison kind (:data:`COMPARE_KINDS`) a table of arms, each a
+list of assignments; the arm with none is the recipe itself (the reference row, e.g. ``ctbc`` or
+``cosine``). ``ctbc train --recipe NAME --arm ARM`` trains one arm. The ``[compare]`` table does
+not enter the recipe's hash: declaring arms changes nothing the recipe trains.
+
 Values in a recipe file are TOML values (numbers, booleans, strings, arrays; ``"none"`` for an
 unset optional field); on the command line they are text, read by the field's type.
 """
@@ -55,6 +62,8 @@ REPORTING_SEEDS = (0, 1, 2, 11)
 #: Roots of the configuration tree.
 ROOTS = ("robot", "env", "train", "instruction")
 SELECT_RULES = ("last", "best")
+#: Kinds of comparison a recipe's ``[compare]`` table may declare arms for.
+COMPARE_KINDS = ("ablations", "instructions")
 #: Format of recipe files this library reads.
 RECIPE_FORMAT = 1
 
@@ -113,6 +122,30 @@ class Stage:
 
 
 @dataclass(frozen=True)
+class Arm:
+    """One arm of a comparison: the recipe with ``cfg`` applied from ``Recipe.arms_from`` on.
+
+    Attributes:
+        kind: One of :data:`COMPARE_KINDS`.
+        name: The arm's name (unique among the recipe's arms), e.g. ``no-ff``.
+        cfg: Its assignments (none: the recipe itself, the reference arm).
+    """
+
+    kind: str
+    name: str
+    cfg: tuple[str, ...] = ()
+
+    @property
+    def is_reference(self) -> bool:
+        """The recipe itself (no assignment)."""
+        return not self.cfg
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON form."""
+        return {"kind": self.kind, "name": self.name, "cfg": list(self.cfg)}
+
+
+@dataclass(frozen=True)
 class StageSetup:
     """A stage's resolved configuration."""
 
@@ -152,16 +185,65 @@ class Recipe:
     stages: tuple[Stage, ...]
     path: Path
     text: str
+    arms: tuple[Arm, ...] = ()
+    arms_from: str | None = None
 
     @property
     def sha256(self) -> str:
-        """Hash of what the recipe declares (its parsed TOML as canonical JSON).
+        """Hash of what the recipe trains (its parsed TOML as canonical JSON, less ``[compare]``).
 
         Comments and layout do not change it, so a run resumes after a recipe's comments were
-        edited; any setting, budget, parent or selection does.
+        edited; any setting, budget, parent or selection does. The arms (``[compare]``) do
+        not: a run records its arm itself.
         """
         data = tomllib.loads(self.text)
+        data.pop("compare", None)
         return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()
+
+    def arm(self, name: str) -> Arm:
+        """The arm called ``name``.
+
+        Raises:
+            UnknownNameError: No such arm (the recipe's arms are the choices).
+        """
+        for arm in self.arms:
+            if arm.name == name:
+                return arm
+        raise UnknownNameError(f"arm of recipe {self.name}", name, [a.name for a in self.arms])
+
+    def arms_of(self, kind: str) -> tuple[Arm, ...]:
+        """The arms of one comparison kind, the reference first.
+
+        Raises:
+            UnknownNameError: ``kind`` is not one of :data:`COMPARE_KINDS`.
+            InvalidValueError: The recipe declares no arms of that kind.
+        """
+        if kind not in COMPARE_KINDS:
+            raise UnknownNameError("comparison", kind, COMPARE_KINDS)
+        arms = tuple(a for a in self.arms if a.kind == kind)
+        if not arms:
+            raise InvalidValueError(
+                f"compare.{kind}",
+                None,
+                f"arms declared in recipe {self.name}'s [compare.{kind}] table",
+                f"add them to {self.path}",
+            )
+        return tuple(sorted(arms, key=lambda a: not a.is_reference))
+
+    def arm_cfg(self, stage: Stage, arm: Arm | None) -> tuple[str, ...]:
+        """``arm``'s assignments if they apply to ``stage`` (at or after ``arms_from``)."""
+        if arm is None or not arm.cfg:
+            return ()
+        names = [s.name for s in self.stages]
+        first = names.index(self.arms_from) if self.arms_from else 0
+        return arm.cfg if names.index(stage.name) >= first else ()
+
+    def shared_stages(self) -> tuple[Stage, ...]:
+        """The stages every arm of a seed shares (those before ``arms_from``)."""
+        if self.arms_from is None:
+            return ()
+        names = [s.name for s in self.stages]
+        return self.stages[: names.index(self.arms_from)]
 
     def stage(self, name: str) -> Stage:
         """The stage called ``name``.
@@ -398,7 +480,10 @@ def parse_recipe(data: dict[str, Any], path: Path, text: str) -> Recipe:
             _selection(table.get("select", {}), f"{where}.select"),
         )
         stages.append(stage)
-    recipe = Recipe(name, about, robot, cfg, tuple(stages), path, text)
+    arms, arms_from = _arms(data.get("compare"), stages)
+    recipe = Recipe(name, about, robot, cfg, tuple(stages), path, text, arms, arms_from)
+    for arm in arms:  # every arm resolves where it applies
+        recipe.resolve(stages[-1], 0, recipe.arm_cfg(stages[-1], arm))
     for stage in recipe.stages:  # every stage resolves
         setup = recipe.resolve(stage)
         if stage.select.rule == "best" and stage.select.every % setup.train.snapshot_interval:
@@ -408,6 +493,41 @@ def parse_recipe(data: dict[str, Any], path: Path, text: str) -> Recipe:
                 f"a multiple of train.snapshot_interval ({setup.train.snapshot_interval})",
             )
     return recipe
+
+
+def _arms(table: Any, stages: list[Stage]) -> tuple[tuple[Arm, ...], str | None]:
+    """The ``[compare]`` table's arms and first stage (see the module docstring)."""
+    if table is None:
+        return (), None
+    if not isinstance(table, dict):
+        raise InvalidValueError("compare", table, "a [compare] table")
+    names = [s.name for s in stages]
+    arms_from = table.get("from_stage")
+    if arms_from is not None and arms_from not in names:
+        raise InvalidValueError("compare.from_stage", arms_from, f"a stage: {', '.join(names)}")
+    arms: list[Arm] = []
+    for key, value in table.items():
+        if key in ("from_stage", "why"):
+            continue
+        if key not in COMPARE_KINDS or not isinstance(value, dict):
+            raise InvalidValueError(
+                f"compare.{key}", value, f"from_stage, why or a table of one of {COMPARE_KINDS}"
+            )
+        for arm_name, cfg in value.items():
+            where = f"compare.{key}.{arm_name}"
+            if not isinstance(cfg, list) or not all(isinstance(c, str) for c in cfg):
+                raise InvalidValueError(where, cfg, "a list of ROOT.FIELD=VALUE strings")
+            if any(a.name == arm_name for a in arms):
+                raise InvalidValueError(where, arm_name, "a name no other arm has")
+            split_assignments(cfg)  # each one names a root
+            arms.append(Arm(key, arm_name, tuple(cfg)))
+        if sum(1 for a in arms if a.kind == key and a.is_reference) != 1:
+            raise InvalidValueError(
+                f"compare.{key}",
+                value,
+                "exactly one arm with no assignment (the recipe itself, the reference row)",
+            )
+    return tuple(arms), arms_from
 
 
 def scaled(stage: Stage, setup: StageSetup, scale: float) -> tuple[int, StageSetup, Selection]:

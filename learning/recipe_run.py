@@ -36,7 +36,7 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any
 
-from learning.recipe import Recipe, Selection, Stage, StageSetup, scaled
+from learning.recipe import Arm, Recipe, Selection, Stage, StageSetup, scaled
 from models.errors import InvalidValueError
 
 RECORD = "recipe.json"
@@ -133,7 +133,7 @@ def final_policy(run: Path) -> Path | None:
 
 
 def _run_record(
-    recipe: Recipe, seed: int, budget_scale: float, extra: tuple[str, ...]
+    recipe: Recipe, seed: int, budget_scale: float, extra: tuple[str, ...], arm: Arm | None
 ) -> dict[str, Any]:
     return {
         "format": RUN_FORMAT,
@@ -144,13 +144,15 @@ def _run_record(
         "seed": seed,
         "budget_scale": budget_scale,
         "extra": list(extra),
+        "arm": None if arm is None else arm.to_dict(),
         "package_version": package_version(),
         "machine": machine(),
         "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
     }
 
 
-def _learning_settings(extra: tuple[str, ...] | list[str]) -> list[str]:
+def learning_settings(extra: tuple[str, ...] | list[str]) -> list[str]:
+    """The assignments of ``extra`` that change what is learned (not :data:`RUNTIME_SETTINGS`)."""
     return [item for item in extra if item.partition("=")[0] not in RUNTIME_SETTINGS]
 
 
@@ -160,6 +162,7 @@ def _check_resumable(
     seed: int | None,
     budget_scale: float | None,
     extra: tuple[str, ...],
+    arm: Arm | None = None,
 ) -> dict[str, Any]:
     """The run's record, if ``--resume`` may continue it with these arguments.
 
@@ -197,8 +200,13 @@ def _check_resumable(
     ):
         if given is not None and given != saved:
             raise InvalidValueError(name, given, f"the run's own {saved} with --resume")
-    learning = _learning_settings(extra)
-    if learning and learning != _learning_settings(record.get("extra", [])):
+    saved_arm = record.get("arm")
+    if arm is not None and arm.to_dict() != saved_arm:
+        raise InvalidValueError(
+            "--arm", arm.name, f"the run's own arm {saved_arm and saved_arm['name']} with --resume"
+        )
+    learning = learning_settings(extra)
+    if learning and learning != learning_settings(record.get("extra", [])):
         raise InvalidValueError(
             "--cfg",
             list(extra),
@@ -219,6 +227,7 @@ def run_recipe(
     extra: tuple[str, ...] = (),
     progress: bool = True,
     reuse: Path | None = None,
+    arm: str | None = None,
     log: Log = _stderr,
 ) -> dict[str, Any]:
     """Train every stage of ``recipe`` (up to ``until``) into ``out``; returns the provenance.
@@ -228,8 +237,10 @@ def run_recipe(
     resolved settings, seed, budget and parent): e.g. the flat stage several variants share.
 
     ``extra`` (``--cfg`` assignments) apply to every stage and are recorded; on ``--resume``
-    the run's recorded seed, scale and settings are used (the runtime ones of
-    :data:`RUNTIME_SETTINGS` may be given anew).
+    the run's recorded seed, scale, settings and arm are used (the runtime ones of
+    :data:`RUNTIME_SETTINGS` may be given anew). ``arm`` names one of the recipe's comparison
+    arms (``[compare]``): its assignments apply from the recipe's ``arms_from`` stage on, before
+    ``extra``.
 
     Raises:
         InvalidValueError: ``out`` holds something and ``resume`` is false; ``resume`` on a run
@@ -238,37 +249,46 @@ def run_recipe(
     """
     out = Path(out)
     stages = recipe.stages_until(until)
+    chosen_arm = None if arm is None else recipe.arm(arm)
     if budget_scale is not None and not budget_scale > 0:
         raise InvalidValueError("--budget-scale", budget_scale, "> 0", "e.g. 0.01 for a miniature")
     runtime = tuple(i for i in extra if i.partition("=")[0] in RUNTIME_SETTINGS)
     if resume:
-        record = _check_resumable(out, recipe, seed, budget_scale, extra)
+        record = _check_resumable(out, recipe, seed, budget_scale, extra, chosen_arm)
         settings = tuple(record.get("extra", ()))
         runtime_now = runtime or tuple(
             i for i in settings if i.partition("=")[0] in RUNTIME_SETTINGS
         )
-        extra = (*_learning_settings(settings), *runtime_now)
+        extra = (*learning_settings(settings), *runtime_now)
+        saved_arm = record.get("arm")
+        chosen_arm = None if saved_arm is None else recipe.arm(saved_arm["name"])
+        if chosen_arm is not None and chosen_arm.to_dict() != saved_arm:
+            raise InvalidValueError(
+                "--resume", str(out), f"a run of arm {saved_arm}", f"the recipe's is {chosen_arm}"
+            )
     else:
         if out.exists() and any(out.iterdir()):
             raise InvalidValueError(
                 "--out", str(out), "a new or empty folder", "pass --resume to continue this run"
             )
         recipe.resolve(recipe.stages[0], 0, extra)  # bad --cfg fails before anything is made
-        record = _run_record(recipe, seed or 0, budget_scale or 1.0, extra)
+        record = _run_record(recipe, seed or 0, budget_scale or 1.0, extra, chosen_arm)
         out.mkdir(parents=True, exist_ok=True)
         _write_json(out / RECORD, record)
     seed, scale = int(record["seed"]), float(record["budget_scale"])
     done: list[dict[str, Any]] = []
     reusing = reuse is not None
     for stage in stages:
+        settings_now = (*recipe.arm_cfg(stage, chosen_arm), *extra)
         finished = _read_json(stage_dir(out, stage.name) / "stage.json")
         if finished is not None:
             log(f"recipe {recipe.name}: stage {stage.name} done already")
         elif reusing:
-            finished = _reuse_stage(recipe, stage, out, Path(str(reuse)), seed, scale, extra, log)
+            source = Path(str(reuse))
+            finished = _reuse_stage(recipe, stage, out, source, seed, scale, settings_now, log)
             reusing = finished is not None  # a stage after one trained anew is trained anew
         if finished is None:
-            finished = _run_stage(recipe, stage, out, seed, scale, extra, progress, log)
+            finished = _run_stage(recipe, stage, out, seed, scale, settings_now, progress, log)
         done.append(finished)
         provenance = _provenance(record, done, recipe)
         _write_json(out / PROVENANCE, provenance)
@@ -296,7 +316,7 @@ def _reuse_stage(
     same = (
         record.get("seed") == seed
         and record.get("budget_scale") == scale
-        and _learning_settings(theirs.get("settings", [])) == _learning_settings(setup.assignments)
+        and learning_settings(theirs.get("settings", [])) == learning_settings(setup.assignments)
         and theirs.get("budget_iterations") == iterations
         and theirs.get("parent") == stage.parent
         and theirs.get("init_levels") == stage.init_levels

@@ -59,6 +59,12 @@ def _add_recipe_arguments(parser: argparse.ArgumentParser) -> None:
         help="with --recipe: scale every stage's iterations (and snapshot spacing, validation "
         "envs) by F; 0.01 runs the recipe in miniature (default 1)",
     )
+    parser.add_argument(
+        "--arm",
+        metavar="ARM",
+        help="with --recipe: train one of the recipe's comparison arms (its [compare] table, "
+        "e.g. no-ff), whose settings apply from the table's from_stage on",
+    )
 
 
 def _add_budget_arguments(parser: argparse.ArgumentParser) -> None:
@@ -327,7 +333,7 @@ def run(args: argparse.Namespace) -> int:
         recipe_stage = recipe_stage_settings(args)
     elif args.stage is not None:
         raise InvalidValueError("--stage", args.stage, "only with --recipe")
-    for name in ("until", "budget_scale", "reuse"):
+    for name in ("until", "budget_scale", "reuse", "arm"):
         if getattr(args, name) is not None:
             flag = "--" + name.replace("_", "-")
             raise InvalidValueError(flag, getattr(args, name), "only with --recipe")
@@ -382,7 +388,7 @@ def recipe_stage_settings(args: argparse.Namespace) -> tuple[str, tuple[str, ...
     """
     from learning.recipe import load_recipe
 
-    for name in ("until", "budget_scale", "reuse"):
+    for name in ("until", "budget_scale", "reuse", "arm"):
         if getattr(args, name) is not None:
             flag = "--" + name.replace("_", "-")
             raise InvalidValueError(
@@ -434,6 +440,7 @@ def run_recipe_command(args: argparse.Namespace) -> int:
         extra=tuple(flag_settings(args)),
         progress=not args.no_progress,
         reuse=args.reuse,
+        arm=args.arm,
     )
     summary = {
         key: provenance[key]

@@ -97,6 +97,52 @@ def test_a_broken_recipe_names_the_key(tmp_path, extra, needle) -> None:
         load_recipe(path)
 
 
+TWO = BASE + '[[stage]]\nname = "b"\nwhy = "x"\niterations = 2\nparent = "a"\n'
+
+
+def test_arms_apply_from_their_stage_and_stay_out_of_the_hash(tmp_path) -> None:
+    arms = (
+        '[compare]\nfrom_stage = "b"\n[compare.ablations]\nctbc = []\n'
+        'no-ff = ["train.variant=no-ff"]\n'
+    )
+    plain, armed = tmp_path / "plain.toml", tmp_path / "armed.toml"
+    plain.write_text(TWO)
+    armed.write_text(TWO + arms)
+    recipe = load_recipe(armed)
+    assert recipe.sha256 == load_recipe(plain).sha256
+    reference, no_ff = recipe.arms_of("ablations")
+    assert reference.is_reference and no_ff.name == "no-ff"
+    first, second = recipe.stages
+    assert recipe.shared_stages() == (first,)
+    assert recipe.arm_cfg(first, no_ff) == () and recipe.arm_cfg(second, no_ff) == no_ff.cfg
+    assert recipe.resolve(second, 0, recipe.arm_cfg(second, no_ff)).train.variant == "no-ff"
+    with pytest.raises(UnknownNameError, match="no-ff"):
+        recipe.arm("nope")
+    with pytest.raises(InvalidValueError, match=r"compare\.instructions"):
+        recipe.arms_of("instructions")
+    # The shipped recipe's arms keep the hash its runs recorded.
+    tron1 = load_recipe("tron1")
+    assert {a.name for a in tron1.arms_of("ablations")} == {"ctbc", "no-ff", "no-trigger", "none"}
+    assert tron1.arms_from == "stairs-curriculum"
+
+
+@pytest.mark.parametrize(
+    ("table", "needle"),
+    [
+        ('[compare]\nfrom_stage = "zz"\n', "a stage"),
+        ('[compare.ablations]\nno-ff = ["train.variant=no-ff"]\n', "exactly one arm"),
+        ('[compare.ablations]\nctbc = []\nx = ["train.variant=bogus"]\n', "variant"),
+        ('[compare.ablations]\nctbc = []\nx = "train.variant=none"\n', "a list"),
+        ('[compare.sideways]\nctbc = []\n', "a table of one of"),
+    ],
+)
+def test_a_broken_compare_table_names_the_key(tmp_path, table, needle) -> None:
+    path = tmp_path / "bad.toml"
+    path.write_text(TWO + table)
+    with pytest.raises(InvalidValueError, match=needle):
+        load_recipe(path)
+
+
 def test_unknown_recipe_and_stage_name_the_choices() -> None:
     with pytest.raises(UnknownNameError, match="tron1"):
         load_recipe("tron2")
