@@ -133,7 +133,7 @@ def test_arms_apply_from_their_stage_and_stay_out_of_the_hash(tmp_path) -> None:
         ('[compare.ablations]\nno-ff = ["train.variant=no-ff"]\n', "exactly one arm"),
         ('[compare.ablations]\nctbc = []\nx = ["train.variant=bogus"]\n', "variant"),
         ('[compare.ablations]\nctbc = []\nx = "train.variant=none"\n', "a list"),
-        ('[compare.sideways]\nctbc = []\n', "a table of one of"),
+        ("[compare.sideways]\nctbc = []\n", "a table of one of"),
     ],
 )
 def test_a_broken_compare_table_names_the_key(tmp_path, table, needle) -> None:
