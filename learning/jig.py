@@ -450,9 +450,15 @@ def sweep_heights(
 
     Returns:
         JSON-ready ``{"rows": [{"height", "speed", "cleared", "on_tread", "touchdown_speed",
-        "touchdown_past_edge", "max_riser_force", "end_reason"}], "cleared": count,
-        "runs": count}`` (lengths in m, speeds in m/s, forces in N).
+        "touchdown_past_edge", "max_riser_force", "trigger_delay", "end_reason"}], "cleared":
+        count, "runs": count, "planned_trigger_delay": s or None}`` (lengths in m, speeds in
+        m/s, forces in N, times in s). ``trigger_delay`` is the time from the first riser
+        contact (``approach_time``) to the trigger; a blind profile is planned for a delay of
+        its ``pre_trigger_time`` (``planned_trigger_delay``), the trigger's window and the
+        actuator delay.
     """
+    approach = float(jig_options.get("approach_time", 0.3))
+    problem = instruction.params.get("problem", {})
     rows: list[dict[str, Any]] = []
     for speed in [instruction.speed] if speeds is None else [float(v) for v in speeds]:
         for height in map(float, heights):
@@ -466,10 +472,18 @@ def sweep_heights(
                     "touchdown_speed": result.touchdown_speed,
                     "touchdown_past_edge": result.touchdown_past_edge,
                     "max_riser_force": result.max_riser_force,
+                    "trigger_delay": None
+                    if result.trigger_time is None
+                    else round(result.trigger_time - approach, 4),
                     "end_reason": result.end_reason,
                 }
             )
-    return {"rows": rows, "cleared": sum(r["cleared"] for r in rows), "runs": len(rows)}
+    return {
+        "rows": rows,
+        "cleared": sum(r["cleared"] for r in rows),
+        "runs": len(rows),
+        "planned_trigger_delay": problem.get("pre_trigger_time"),
+    }
 
 
 def sweep_markdown(sweep: dict[str, Any]) -> str:
@@ -480,17 +494,22 @@ def sweep_markdown(sweep: dict[str, Any]) -> str:
 
     lines = [
         "| height [m] | speed [m/s] | cleared | on tread | touchdown speed [m/s] "
-        "| past edge at touchdown [m] | riser force [N] | end |",
-        "|---|---|---|---|---|---|---|---|",
+        "| past edge at touchdown [m] | riser force [N] | trigger after contact [s] | end |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for r in sweep["rows"]:
         lines.append(
             f"| {r['height']:g} | {r['speed']:g} | {'yes' if r['cleared'] else 'no'} | "
             f"{'yes' if r['on_tread'] else 'no'} | {number(r['touchdown_speed'], 2)} | "
             f"{number(r['touchdown_past_edge'])} | {r['max_riser_force']:.1f} | "
-            f"{r['end_reason']} |"
+            f"{number(r.get('trigger_delay'), 2)} | {r['end_reason']} |"
         )
     lines.append(f"\n{sweep['cleared']} of {sweep['runs']} runs cleared.")
+    if sweep.get("planned_trigger_delay") is not None:
+        lines.append(
+            f"The profile was planned for a trigger {sweep['planned_trigger_delay']:g} s after "
+            "the first contact."
+        )
     return "\n".join(lines) + "\n"
 
 

@@ -177,7 +177,11 @@ def test_one_blind_profile_clears_every_height_of_its_range(spec, blind):
         # Over the tread when it touches down, whatever height it met, and not struck hard.
         assert 0.0 < row["touchdown_past_edge"] < window, row
         assert row["touchdown_speed"] <= BLIND.descent_speed_limit + 0.5, row
-    assert "8 of 8 runs cleared" in sweep_markdown(sweep)
+        # The jig's trigger fires within what the profile was planned for, or close to it.
+        assert 0.0 < row["trigger_delay"] <= 2 * BLIND.pre_trigger_time, row
+    assert sweep["planned_trigger_delay"] == BLIND.pre_trigger_time
+    text = sweep_markdown(sweep)
+    assert "8 of 8 runs cleared" in text and "planned for a trigger 0.08 s after" in text
 
 
 def test_the_blind_profile_at_a_much_higher_step_does_not_clear(spec, blind):
