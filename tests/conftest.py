@@ -1,16 +1,21 @@
-"""Fixtures shared by every test folder: one miniature recipe run, made once per session."""
+"""Fixtures shared by every test folder: one miniature recipe run, made once per session, the
+figures a block saves, and the checks of protocol rows."""
 
 from __future__ import annotations
 
+import contextlib
 import os
+import re
 import signal
 import subprocess
 import sys
 import time
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
+from matplotlib.figure import Figure
 
 #: The miniature every recipe test shares: the whole tron1 recipe at 1 % of its iterations on
 #: 16 envs (a few seconds a stage).
@@ -33,32 +38,69 @@ class MiniRun:
     killed_at: int
 
 
-@pytest.fixture(scope="session")
-def mini_run(tmp_path_factory) -> MiniRun:
-    """The shared miniature recipe run (about 40 s): kill -9 in stairs-curriculum, --resume."""
-    from ctbc_hybrid.cli import main
+#: The miniature's kill comes once its stairs-curriculum checkpoint has this iteration.
+KILL_AT = 3
+#: How long the miniature may go without writing anything before it counts as stuck [s]: a
+#: wait for progress, not for the whole run, so a loaded machine (other training, other test
+#: runs) only makes it slower.
+STALL_S = 600.0
+
+
+def _newest_write(run: Path) -> float:
+    """The latest modification time of any file in ``run`` (0 when there is none)."""
+    return max((f.stat().st_mtime for f in run.rglob("*") if f.is_file()), default=0.0)
+
+
+def _kill_the_miniature(run: Path, argv: list[str], log: Path) -> int:
+    """Run the miniature in a process, SIGKILL it once stairs-curriculum has checkpointed
+    :data:`KILL_AT`; returns that checkpoint's iteration.
+
+    The wait ends when the process stops writing for :data:`STALL_S`, not at a fixed time.
+    """
     from learning.train import CHECKPOINT, load_checkpoint
 
-    run = tmp_path_factory.mktemp("recipe") / "tron1-mini"
-    argv = ["train", "--recipe", "tron1", "--out", str(run), "--no-progress", *MINI_CFG]
-    process = subprocess.Popen(
-        [sys.executable, "-m", "ctbc_hybrid.cli", *argv, "--budget-scale", MINI_SCALE],
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-        start_new_session=True,
-    )
     checkpoint = run / "stages" / "stairs-curriculum" / "run" / CHECKPOINT
-    deadline = time.monotonic() + 300
+    with log.open("w") as out:
+        process = subprocess.Popen(
+            [sys.executable, "-m", "ctbc_hybrid.cli", *argv, "--budget-scale", MINI_SCALE],
+            stdout=out,
+            stderr=subprocess.STDOUT,
+            start_new_session=True,
+        )
+    seen, last_progress, last_write = 0.0, time.monotonic(), 0.0
     try:
-        while time.monotonic() < deadline and process.poll() is None:
-            if checkpoint.is_file() and load_checkpoint(checkpoint)["iter"] >= 3:
-                break
+        while process.poll() is None:
             time.sleep(0.05)
+            stamp = checkpoint.stat().st_mtime if checkpoint.is_file() else 0.0
+            if stamp != seen:  # a new checkpoint: read it once
+                seen = stamp
+                if int(load_checkpoint(checkpoint)["iter"]) >= KILL_AT:
+                    break
+            now = time.monotonic()
+            if now - last_progress > 5.0:
+                written = _newest_write(run)
+                if written == last_write and now - last_progress > STALL_S:
+                    break
+                if written != last_write:
+                    last_write, last_progress = written, now
     finally:
         os.killpg(process.pid, signal.SIGKILL)
         process.wait()
-    assert checkpoint.is_file(), "the miniature never reached stairs-curriculum"
+    tail = log.read_text()[-2000:]
+    assert checkpoint.is_file(), f"the miniature never reached stairs-curriculum:\n{tail}"
     killed_at = int(load_checkpoint(checkpoint)["iter"])
+    assert killed_at >= KILL_AT, f"the miniature stalled at iteration {killed_at}:\n{tail}"
+    return killed_at
+
+
+@pytest.fixture(scope="session")
+def mini_run(tmp_path_factory) -> MiniRun:
+    """The shared miniature recipe run (about 40 s idle): kill -9 in stairs-curriculum, --resume."""
+    from ctbc_hybrid.cli import main
+
+    run = tmp_path_factory.mktemp("recipe") / "tron1-mini"
+    argv = ["train", "--recipe", "tron1", "--out", str(run), "--no-progress", *MINI_CFG]
+    killed_at = _kill_the_miniature(run, argv, run.parent / "killed.log")
     assert main([*argv, "--resume"]) == 0
     return MiniRun(run, "stairs-curriculum", killed_at)
 
@@ -67,3 +109,92 @@ def mini_run(tmp_path_factory) -> MiniRun:
 def mini_policy(mini_run) -> Path:
     """The miniature run's policy (its last stage's kept snapshot), a run directory of its own."""
     return mini_run.path / "stages" / "stairs-refine" / "kept"
+
+
+@contextlib.contextmanager
+def recorded_figures() -> Iterator[dict[str, Figure]]:
+    """Every matplotlib figure saved inside the block, by the file name it was saved as.
+
+    A name written through a temporary file (``.NAME.tmp.png``) is recorded as ``NAME.png``, so a
+    test finds the figure behind the PNG a command wrote and asserts what it shows (axes,
+    lines, points, labels) instead of the file's size.
+    """
+    saved: dict[str, Figure] = {}
+    original = Figure.savefig
+
+    def savefig(self: Figure, fname, *args, **kwargs):
+        name = re.sub(r"^\.(.+)\.tmp(\.\w+)$", r"\1\2", Path(fname).name)
+        saved[name] = self
+        return original(self, fname, *args, **kwargs)
+
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(Figure, "savefig", savefig)
+        yield saved
+
+
+@pytest.fixture(scope="session")
+def record_figures() -> Callable[[], contextlib.AbstractContextManager[dict[str, Figure]]]:
+    """:func:`recorded_figures`, for tests and module-scoped fixtures."""
+    return recorded_figures
+
+
+def assert_success_rows(rows: list[dict], envs: int) -> None:
+    """Protocol rows that hold together: ``envs`` each, a whole count, its rate and interval.
+
+    ``rate`` is ``successes / envs`` exactly and ``ci95`` (where a row has one) the Wilson
+    interval of that count, rounded to 3 places, as ``learning.evaluation`` reports them.
+    """
+    from learning.evaluation import wilson_interval
+
+    assert rows
+    for row in rows:
+        k = row["successes"]
+        assert isinstance(k, int) and 0 <= k <= envs and row["envs"] == envs, row
+        assert row["rate"] == k / envs, row
+        if "ci95" in row:
+            assert row["ci95"] == pytest.approx(list(wilson_interval(k, envs)), abs=5e-4), row
+
+
+@pytest.fixture(scope="session")
+def success_rows() -> Callable[[list[dict], int], None]:
+    """:func:`assert_success_rows`, for tests (conftest modules are not importable here)."""
+    return assert_success_rows
+
+
+@pytest.fixture(scope="session", autouse=True)
+def _plans_made_once() -> Iterator[None]:
+    """Each named instruction pair (``"optimized"``, ``"cosine"``) planned once per session.
+
+    ``learning.env.build_instructions`` builds two lift NLPs and solves them cold on every call
+    (5-30 s, a few dozen envs in the suite); its result depends only on the robot, the lift's
+    duration, the commands' mean speed and the design step, so equal calls get a copy of the
+    first call's instructions (the same arrays a new cold solve gives). Instruction objects
+    and files given by the caller are planned as before.
+    """
+    import copy
+    import json
+
+    import numpy as np
+
+    from learning import env as env_module
+
+    build = env_module.build_instructions
+    made: dict[tuple, dict] = {}
+
+    def build_once(spec, config, instruction="optimized", design_step_height=0.15):
+        if not isinstance(instruction, str):
+            return build(spec, config, instruction, design_step_height)
+        key = (
+            json.dumps(spec.to_dict(), sort_keys=True, default=str),
+            env_module.lift_duration(config),
+            float(np.mean(config.commands.vx)),
+            instruction,
+            float(design_step_height),
+        )
+        if key not in made:
+            made[key] = build(spec, config, instruction, design_step_height)
+        return copy.deepcopy(made[key])
+
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(env_module, "build_instructions", build_once)
+        yield

@@ -5,14 +5,12 @@ from __future__ import annotations
 import contextlib
 import io
 import os
-import re
 import subprocess
 import sys
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from pathlib import Path
 
 import pytest
-from matplotlib.figure import Figure
 
 
 def assert_one_line_exit_2(
@@ -59,30 +57,3 @@ def assert_one_line_exit_2(
 def one_line_exit_2() -> Callable[..., None]:
     """:func:`assert_one_line_exit_2`, for tests (conftest modules are not importable here)."""
     return assert_one_line_exit_2
-
-
-@contextlib.contextmanager
-def recorded_figures() -> Iterator[dict[str, Figure]]:
-    """Every matplotlib figure saved inside the block, by the file name it was saved as.
-
-    A name written through a temporary file (``.NAME.tmp.png``) is recorded as ``NAME.png``, so a
-    test finds the figure behind the PNG a command wrote and asserts what it shows (axes,
-    lines, points, labels) instead of the file's size.
-    """
-    saved: dict[str, Figure] = {}
-    original = Figure.savefig
-
-    def savefig(self: Figure, fname, *args, **kwargs):
-        name = re.sub(r"^\.(.+)\.tmp(\.\w+)$", r"\1\2", Path(fname).name)
-        saved[name] = self
-        return original(self, fname, *args, **kwargs)
-
-    with pytest.MonkeyPatch.context() as patch:
-        patch.setattr(Figure, "savefig", savefig)
-        yield saved
-
-
-@pytest.fixture(scope="session")
-def record_figures() -> Callable[[], contextlib.AbstractContextManager[dict[str, Figure]]]:
-    """:func:`recorded_figures`, for tests and module-scoped fixtures."""
-    return recorded_figures

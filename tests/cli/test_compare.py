@@ -83,7 +83,7 @@ def assert_figure_shows(figure: Figure, report: dict) -> None:
 
 
 def test_outputs_have_a_row_per_run_and_height_and_a_point_per_iteration(
-    instructions_dir,
+    instructions_dir, success_rows
 ) -> None:
     out, stdout, figure = instructions_dir
     for ext in ("json", "md", "png"):
@@ -96,8 +96,7 @@ def test_outputs_have_a_row_per_run_and_height_and_a_point_per_iteration(
         assert run["iterations"] == 1 and run["samples"] == 1 * 24 * 8
         assert run["wall_clock_s"] >= 0 and run["final_level"] is not None
         assert [row["height_m"] for row in run["success"]] == [0.08]
-        for row in run["success"]:
-            assert row["envs"] == 4 and 0 <= row["successes"] <= row["envs"]
+        success_rows(run["success"], 4)
         # The TensorBoard curve: one point per iteration, as read from the run's events.
         assert run["curve"]["iteration"] == list(range(run["iterations"]))
         assert terrain_curve(Path(run["run_dir"]) / "tb")[0] == run["curve"]["iteration"]
@@ -105,7 +104,10 @@ def test_outputs_have_a_row_per_run_and_height_and_a_point_per_iteration(
         assert marker["finished"] and marker["budget"] == {"iterations": 1, "minutes": None}
     for group in ("cosine", "optimized"):
         summary = report["groups"][group]
-        assert len(summary["mean_success_rate"]) == 1 and 0 <= summary["mean_success_rate"][0] <= 1
+        # One seed per group: its mean is that run's rate, and its count that run's.
+        (run,) = [r for r in report["runs"] if r["group"] == group]
+        assert summary["mean_success_rate"] == [round(run["success"][0]["rate"], 4)]
+        assert summary["successes"] == run["success"][0]["successes"]
     assert set(report["jig"]["methods"]) == {"optimized", "cosine"}
     assert_figure_shows(figure, report)
     markdown = (out / "compare_instructions.md").read_text()

@@ -37,7 +37,7 @@ def frame_count(path: Path) -> tuple[int, tuple[int, ...]]:
 
 
 def test_demo_evaluates_the_policy_and_writes_summary_and_video(
-    tmp_path, capsys, monkeypatch, mini_policy
+    tmp_path, capsys, monkeypatch, mini_policy, success_rows
 ) -> None:
     monkeypatch.setattr(demo, "DEMO_VIDEO_S", 0.1)  # 6 frames: the test checks the plumbing
     argv = ["demo", "--out", str(tmp_path), "--policy", str(mini_policy), "--eval-envs", "2"]
@@ -47,7 +47,7 @@ def test_demo_evaluates_the_policy_and_writes_summary_and_video(
     report = json.loads((tmp_path / "demo.json").read_text())
     rows = report["evaluation"]["rows"]
     assert [r["height_m"] for r in rows] == list(demo.DEMO_HEIGHTS)
-    assert all(r["envs"] == 2 and 0 <= r["successes"] <= r["envs"] for r in rows)
+    success_rows(rows, 2)
     assert report["policy"]["iteration"] > 0
     for stage in ("model", "instruction", "jig", "pictures", "evaluation", "summary_png"):
         assert report["stages_s"][stage] >= 0

@@ -11,15 +11,12 @@ from ctbc_hybrid.cli import main
 
 
 @pytest.fixture(scope="module")
-def tiny_run(tmp_path_factory) -> Path:
-    """A run of one PPO iteration on 8 envs (as ``tests/learning/test_train.py`` makes them)."""
-    run = tmp_path_factory.mktemp("eval") / "run"
-    argv = ["train", "--iterations", "1", "--envs", "8", "--out", str(run), "--no-progress"]
-    assert main(argv) == 0
-    return run
+def tiny_run(mini_policy) -> Path:
+    """The session's miniature recipe policy (no training of this module's own)."""
+    return mini_policy
 
 
-def test_eval_in_the_hole_through_the_cli(tiny_run, tmp_path, capsys) -> None:
+def test_eval_in_the_hole_through_the_cli(tiny_run, tmp_path, capsys, success_rows) -> None:
     capsys.readouterr()
     out = tmp_path / "hole.json"
     argv = ["eval", "--policy", str(tiny_run), "--terrain", "hole", "--envs", "2"]
@@ -29,10 +26,11 @@ def test_eval_in_the_hole_through_the_cli(tiny_run, tmp_path, capsys) -> None:
     result = json.loads(out.read_text())
     assert result["protocol"]["name"] == "paper" and result["protocol"]["terrain"] == "hole"
     [row] = result["rows"]
-    assert row["height_m"] == 0.1 and row["envs"] == 2 and 0 <= row["successes"] <= 2
-    # Without --heights the hole is 10 cm deep.
+    assert row["height_m"] == 0.1
+    success_rows(result["rows"], 2)
+    # Without --heights the hole is 10 cm deep: the same seeded episodes, the same count.
     assert main([*argv, "--json", str(out)]) == 0
-    assert [r["height_m"] for r in json.loads(out.read_text())["rows"]] == [0.10]
+    assert json.loads(out.read_text())["rows"] == [row]
 
 
 def test_eval_on_open_stairs_through_the_cli(tiny_run, tmp_path, capsys) -> None:
@@ -100,7 +98,9 @@ def test_dr_changes_reach_the_env_and_the_record(tiny_run, tmp_path, capsys) -> 
     assert json.loads(out.read_text())["protocol"]["randomization"] is False
 
 
-def test_dr_rows_sweeps_each_row_alone_and_without(tiny_run, tmp_path, capsys) -> None:
+def test_dr_rows_sweeps_each_row_alone_and_without(
+    tiny_run, tmp_path, capsys, success_rows
+) -> None:
     from learning.randomization import ROWS
 
     out = tmp_path / "rows.json"
@@ -116,8 +116,8 @@ def test_dr_rows_sweeps_each_row_alone_and_without(tiny_run, tmp_path, capsys) -
         sweep["none"],
         *(r[k] for r in sweep["rows"] for k in ("alone", "without")),
     ]:
-        [row] = case
-        assert row["envs"] == 1 and row["successes"] in (0, 1)
+        success_rows(case, 1)
+        assert len(case) == 1
     assert len(table.strip().splitlines()) == 2 + 2 + len(ROWS) + 1
 
 

@@ -343,10 +343,47 @@ def test_grid_bad_input() -> None:
     assert err.value.field == "row"
 
 
-def test_plots_write_png(tmp_path) -> None:
-    png = b"\x89PNG"
-    for kind in ("stairs", "rough-slope", "hole"):
-        out = plot_terrain(terrain_from_name(kind), tmp_path / f"{kind}.png", resolution=0.05)
-        assert out.read_bytes()[:4] == png and out.stat().st_size > 1000
-    out = plot_grid(CurriculumGrid(), tmp_path / "sub" / "grid.png", resolution=0.25)
-    assert out.read_bytes()[:4] == png and out.stat().st_size > 1000
+def test_plots_draw_the_terrain_they_are_given(tmp_path, record_figures) -> None:
+    from matplotlib.image import imread
+
+    with record_figures() as figures:
+        outs = {
+            kind: plot_terrain(terrain_from_name(kind), tmp_path / f"{kind}.png", resolution=0.05)
+            for kind in ("stairs", "rough-slope", "hole")
+        }
+        grid_png = plot_grid(CurriculumGrid(), tmp_path / "sub" / "grid.png", resolution=0.25)
+    for kind, out in outs.items():
+        terrain = terrain_from_name(kind)
+        top, side, colour_bar = figures[f"{kind}.png"].axes
+        assert top.get_title() == f"{terrain.kind}: height map"
+        assert (top.get_xlabel(), top.get_ylabel()) == ("x [m]", "y [m]")
+        assert colour_bar.get_ylabel() == "height [m]"
+        # The height map is the terrain's heights on the plotted grid, over its bounds.
+        (image,) = top.get_images()
+        x0, x1, y0, y1 = terrain.bounds
+        shown = np.asarray(image.get_array())
+        xs, ys = np.linspace(x0, x1, shown.shape[1]), np.linspace(y0, y1, shown.shape[0])
+        np.testing.assert_allclose(shown, terrain.height(xs[None, :], ys[:, None]), atol=1e-12)
+        assert tuple(image.get_extent()) == (x0, x1, y0, y1)
+        assert np.ptp(shown) > 0.01, kind  # not a flat picture
+        # The side profile is the terrain along y = 0.
+        (profile,) = side.get_lines()
+        x = np.asarray(profile.get_xdata())
+        np.testing.assert_allclose(profile.get_ydata(), terrain.height(x, 0.0), atol=1e-12)
+        assert (x[0], x[-1]) == (x0, x1) and side.get_title() == "profile along y = 0"
+        # The PNG is that figure (8 x 7 in at 110 dpi), drawn in the colour map's many colours
+        # (a blank or text-only picture has a few).
+        pixels = imread(out)[..., :3]
+        assert pixels.shape[:2] == (770, 880)
+        assert len(np.unique(pixels.reshape(-1, 3), axis=0)) > 50, kind
+    grid = CurriculumGrid()
+    ax = figures["grid.png"].axes[0]
+    assert [t.get_text() for t in ax.get_yticklabels()] == [
+        f"{c}: {k}" for c, k in enumerate(grid.columns)
+    ]
+    assert len(ax.get_xticklabels()) == grid.num_rows
+    # One white line between neighbouring tiles: rows - 1 vertical, columns - 1 horizontal.
+    assert len(ax.get_lines()) == (grid.num_rows - 1) + (grid.num_cols - 1)
+    (image,) = ax.get_images()
+    assert tuple(image.get_extent()) == grid.bounds and np.ptp(image.get_array()) > 0.05
+    assert imread(grid_png).shape[:2] == (900, 1000)
