@@ -107,6 +107,13 @@ def register(commands: argparse._SubParsersAction) -> None:
         help="largest downward wheel speed while it comes down, hence at touchdown [m/s]",
     )
     blind.add_argument(
+        "--pre-trigger-time",
+        type=float,
+        default=defaults.pre_trigger_time,
+        help="time from the first riser contact to the lift acting [s]: the trigger's window "
+        "and the actuator delay (the jig table's `trigger after contact` column measures it)",
+    )
+    blind.add_argument(
         "--scenario-heights",
         type=int,
         default=defaults.scenario_heights,
@@ -302,6 +309,7 @@ def blind_problem_from_args(
         tread=args.tread,
         margin=args.margin,
         descent_speed_limit=args.descent_speed_limit,
+        pre_trigger_time=args.pre_trigger_time,
     )
 
 

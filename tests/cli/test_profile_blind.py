@@ -145,4 +145,5 @@ def test_bad_blind_input_exits_2(tmp_path, one_line_exit_2):
     one_line_exit_2([*base, "--height-range", "0.1"], "--height-range", tmp_path)
     one_line_exit_2([*base, "--speed-range", "0,0.5"], "speed_range", tmp_path)
     one_line_exit_2([*base, "--step-height", "0.1"], "--step-height", tmp_path)
+    one_line_exit_2([*base, "--pre-trigger-time", "0.9"], "pre_trigger_time", tmp_path)
     assert BlindLiftProblem().speed_range == (0.45, 0.55)
