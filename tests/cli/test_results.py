@@ -154,7 +154,7 @@ def test_every_section_has_its_heading_command_date_and_wall_clock(generated, mi
     assert "| optimized | " in jig and "| projected-cosine | " in jig
 
 
-def test_success_tables_match_the_json(generated) -> None:
+def test_success_tables_match_the_json(generated, success_rows) -> None:
     docs, _, _ = generated
     report = json.loads((docs / "RESULTS.json").read_text())
     markdown = (docs / "RESULTS.md").read_text()
@@ -170,7 +170,7 @@ def test_success_tables_match_the_json(generated) -> None:
         )
         assert line.split(" | ")[1:] == [*cells[:-1], cells[-1] + " |"]
         assert part["command"] in markdown
-        assert all(r["envs"] == 2 and 0 <= r["successes"] <= 2 for r in rows)
+        success_rows(rows, 2)
     # The paper's row only at the paper's heights.
     assert report["sections"]["policy"]["parts"][0]["extra"]["paper_row"] is None
     assert "paper, CTBC (%)" not in markdown
