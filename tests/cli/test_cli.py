@@ -104,7 +104,11 @@ def test_export_refuses_to_overwrite_without_force(tmp_path, capsys) -> None:
             ["terrain", "plot", "--kind", "stairs", "--param", "step_height=-1", "--out", "x.png"],
             "step_height",
         ),
-        (["profile", "--step-height", "1.5", "--out", "x.json"], "highest feasible"),
+        # 10 knots: the bisection behind "highest feasible" solves a dozen NLPs.
+        (
+            ["profile", "--step-height", "1.5", "--knots", "10", "--out", "x.json"],
+            "highest feasible",
+        ),
         # One height parser everywhere: finite numbers in (0, 1) m, lists or LO:HI:STEP ranges.
         (["eval", "--policy", "tron1", "--heights", "0.08,nan"], "--heights='0.08,nan'"),
         (["eval", "--policy", "tron1", "--heights", "0.08,1.5"], "step heights in (0, 1) m"),
@@ -257,8 +261,9 @@ def test_bench_profile_prints_timings_with_a_baseline(capsys) -> None:
 
 
 def test_bench_train_prints_samples_per_second_with_a_baseline(capsys) -> None:
-    # 3 iterations: a save interval that does not divide the default snapshot interval.
-    argv = ["bench", "train", "--envs", "16", "--iterations", "3", "--repeats", "2"]
+    # 3 iterations: a save interval that does not divide the default snapshot interval; 4 envs:
+    # the report's arithmetic, not the rate, is under test.
+    argv = ["bench", "train", "--envs", "4", "--iterations", "3", "--repeats", "2"]
     code, out, _ = run(capsys, *argv)
     report = json.loads(out[out.index("{") :])
     assert (
