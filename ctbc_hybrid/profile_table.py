@@ -24,6 +24,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from controllers.blind_lift import (
+    SOLVED,
     BlindLiftPlanner,
     BlindLiftProblem,
     blind_summary,
@@ -279,8 +280,13 @@ def blind_table(
             )
         failed = [t for t in tries if not t["passed"]]
         above = min(failed, key=lambda t: t["top"]) if failed else None
+        # A solve that did not converge has no check worth naming: its IPOPT status instead.
         row["limited_by"] = (
-            "the ceiling" if above is None else ", ".join(above["failed"]) or above["status"]
+            "the ceiling"
+            if above is None
+            else above["status"]
+            if above["status"] not in SOLVED
+            else ", ".join(above["failed"]) or above["status"]
         )
         row["tries"] = [
             {"top": round(t["top"], 4), "passed": t["passed"], "failed": t["failed"]} for t in tries
