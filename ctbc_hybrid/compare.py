@@ -1,58 +1,57 @@
-"""Comparisons at an equal training budget: instructions (cosine vs optimized) and ablations.
+"""Comparisons through a recipe: every arm of a recipe's ``[compare]`` table, per training seed.
 
-``ctbc compare instructions`` trains one run per instruction and seed (variant ``ctbc``);
-``ctbc compare ablations`` one per variant (``ctbc``, ``no-ff``, ``no-trigger``, ``none``) and
-seed. Every run gets the same budget (iterations or wall-clock minutes). Then each run is
-evaluated with the paper protocol (:mod:`learning.evaluation`), its terrain level per iteration
-is read from its TensorBoard events, and one report (JSON), one figure (terrain level vs
-iteration, mean and ±std over seeds, as the paper's figure) and one Markdown table come out.
+``ctbc compare ablations --recipe tron1 --seeds 0,1 --out DIR`` (or ``instructions``) trains
+each (arm, seed) as an ordinary resumable recipe run (:mod:`ctbc_hybrid.trials`), evaluates
+each run's kept policy with the paper protocol on the reporting seeds (0 and 1 by default, pooled,
+95 % Wilson intervals), reads each run's terrain level against cumulative env steps over its
+stages, and writes ``compare_<kind>.{json,md,png}``.
 
-Layout of the output folder::
+Every arm trains the same recipe at the same budget scale, so the same iterations and env steps
+per stage; an arm differs only by its assignments, which apply from the recipe's ``arms_from``
+stage on. The stages before it are trained once per seed (by the reference arm, the recipe
+itself) and taken over by the other arms of that seed (``reuse``). The reference arm's runs may be
+the recipe's own runs made before (``--use SEED=RUN``): they are read, never written.
 
-    DIR/runs/<group>-s<seed>/            a ``ctbc train`` run directory (config.json,
-                                         instructions/, checkpoint.pt, tb/)
-    DIR/runs/<group>-s<seed>/compare.json   marker written when the run finished its budget
-    DIR/runs/<group>-s<seed>/compare_eval.json  cached protocol result for its checkpoint
+Layout of ``DIR``::
+
+    DIR/runs/<arm>-s<seed>/          a recipe run folder (ctbc train --recipe ... --arm ARM)
+    DIR/runs/<arm>-s<seed>.log       its trial's messages
+    DIR/evals/<arm>-s<seed>.json     the protocol's result of its kept policy (cached by the
+                                     checkpoint's hash, heights, envs and seeds)
     DIR/compare_<kind>.{json,md,png}
 
-Re-running the same command reuses every run whose marker records the same budget (no
-retraining) and every cached evaluation of the same checkpoint, heights and protocol; a run with
-a checkpoint but no marker (interrupted) is resumed for the rest of its budget. A run directory
-made with other settings (robot, envs, seed, variant, instruction, schedule, terrain) is refused
-rather than mixed in.
+Rerunning the command resumes every unfinished trial and re-evaluates only what changed.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import json
-import math
 import platform
-import shutil
+import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from controllers.instruction import Instruction
-from ctbc_hybrid.files import (
-    log_to_stderr,
-    read_json_object,
-    save_figure_atomic,
-    write_json_atomic,
-    write_text_atomic,
+from ctbc_hybrid.files import read_json_object, write_json_atomic
+from ctbc_hybrid.trials import Trial, run_trials
+from learning.evaluation import (
+    PAPER_CTBC_ROW,
+    PAPER_HEIGHTS,
+    Protocol,
+    pooled_rows,
+    wilson_interval,
 )
-from ctbc_hybrid.value_lists import check_heights
-from learning.evaluation import PAPER_CTBC_ROW, PAPER_HEIGHTS, Protocol
-from learning.rewards import RewardConfig
-from learning.run_folder import CHECKPOINT, load_checkpoint, load_run_folder
-from learning.train import VARIANTS
+from learning.recipe import Arm, Recipe
 from models.errors import InvalidValueError
-from models.robot_spec import RobotSpec
 
+Log = Callable[[str], None]
+#: The reporting seeds the protocol pools by default (the paper protocol's 0 and 1).
+EVAL_SEEDS = (0, 1)
 #: Where the paper's rows come from.
 PAPER_TABLE_SOURCE = "paper, Table (success rate on stairs)"
 #: The paper's success rates [%] at :data:`learning.evaluation.PAPER_HEIGHTS` per variant
@@ -70,413 +69,224 @@ VARIANT_LABELS = {
     "no-trigger": "CTBC w/o contact-trigger",
     "none": "CTBC w/o both",
 }
-#: The instructions ``compare instructions`` trains with, and ablations may play.
-INSTRUCTION_METHODS = ("cosine", "optimized")
-KINDS = ("instructions", "ablations")
-#: Marker a finished run gets (its budget and training summaries).
-MARKER = "compare.json"
-#: Cached protocol result of a run's checkpoint.
-EVAL_CACHE = "compare_eval.json"
 #: The env's TensorBoard tag of the mean terrain level (rsl-rl writes it as ``/terrain/level``).
 LEVEL_TAG = "terrain/level"
 #: rsl-rl's per-iteration timings [s]; their sum is a run's training time.
 TIME_TAGS = ("Perf/collection_time", "Perf/learning_time")
-#: Run-directory entries a failed start (no checkpoint yet) may leave; such a run is restarted.
-_START_FILES = {"config.json", "instructions", "tb", "console.log", MARKER, EVAL_CACHE}
-
-Log = Callable[[str], None]
 
 
 @dataclass(frozen=True)
-class Budget:
-    """Training budget of every run: exactly one of ``iterations`` and ``minutes``.
+class StudySettings:
+    """What a comparison trains and how it evaluates.
 
     Attributes:
-        iterations: PPO iterations per run.
-        minutes: Wall-clock minutes per run [min] (``learning.train.train`` checks it between
-            checkpoints, so a run may overshoot by up to ``save_interval`` iterations).
+        recipe: The recipe whose arms are compared.
+        kind: ``ablations`` or ``instructions`` (a table of the recipe's ``[compare]``).
+        seeds: Training seeds (distinct).
+        budget_scale: The recipe's budget scale for every trial (0.01: a miniature).
+        until: Last stage every trial trains (None: all).
+        heights: Evaluated step heights [m].
+        eval_seeds: Evaluation seeds, pooled.
+        eval_envs: Envs per height and evaluation seed.
+        use: ``{seed: run}``: the reference arm's run of that seed, made before (read only).
+        extra: ``--cfg`` assignments of every trial (e.g. ``train.update_threads=1``).
     """
 
-    iterations: int | None = None
-    minutes: float | None = None
+    recipe: Recipe
+    kind: str
+    seeds: tuple[int, ...]
+    budget_scale: float = 1.0
+    until: str | None = None
+    heights: tuple[float, ...] = PAPER_HEIGHTS
+    eval_seeds: tuple[int, ...] = EVAL_SEEDS
+    eval_envs: int = 100
+    use: dict[int, Path] = field(default_factory=dict)
+    extra: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
-        if (self.iterations is None) == (self.minutes is None):
-            raise InvalidValueError(
-                "--iterations/--minutes", (self.iterations, self.minutes), "exactly one of them"
-            )
-        if self.iterations is not None and self.iterations < 1:
-            raise InvalidValueError("--iterations", self.iterations, "an integer >= 1")
-        if self.minutes is not None and not (self.minutes > 0 and math.isfinite(self.minutes)):
-            raise InvalidValueError("--minutes", self.minutes, "> 0 min")
-
-    def to_dict(self) -> dict[str, Any]:
-        """``{"iterations": N, "minutes": None}`` or the reverse."""
-        return {"iterations": self.iterations, "minutes": self.minutes}
-
-    def label(self) -> str:
-        """``100 iterations`` or ``15 min``."""
-        if self.iterations is not None:
-            return f"{self.iterations} iteration{'s' if self.iterations != 1 else ''}"
-        return f"{self.minutes:g} min"
-
-
-@dataclass(frozen=True)
-class RunPlan:
-    """One run of a comparison.
-
-    Attributes:
-        group: What the comparison varies: the instruction or the variant.
-        seed: Torch and env seed.
-        instruction: ``cosine`` or ``optimized``.
-        variant: ``ctbc``, ``no-ff``, ``no-trigger`` or ``none``.
-    """
-
-    group: str
-    seed: int
-    instruction: str
-    variant: str
+        self.recipe.arms_of(self.kind)  # the kind and its arms exist
+        if not self.seeds or len(set(self.seeds)) != len(self.seeds):
+            raise InvalidValueError("--seeds", list(self.seeds), "distinct seeds, one or more")
+        if not self.budget_scale > 0:
+            raise InvalidValueError("--budget-scale", self.budget_scale, "> 0")
+        if self.until is not None:
+            self.recipe.stage(self.until)
+        if self.eval_envs < 1:
+            raise InvalidValueError("--eval-envs", self.eval_envs, ">= 1")
+        if not self.eval_seeds or len(set(self.eval_seeds)) != len(self.eval_seeds):
+            raise InvalidValueError("--eval-seeds", list(self.eval_seeds), "distinct seeds")
+        for seed in self.use:
+            if seed not in self.seeds:
+                raise InvalidValueError("--use", seed, f"one of the --seeds {list(self.seeds)}")
 
     @property
-    def name(self) -> str:
-        """Run directory name, ``<group>-s<seed>``."""
-        return f"{self.group}-s{self.seed}"
-
-
-@dataclass(frozen=True)
-class CompareSettings:
-    """Everything a comparison holds equal across its runs.
-
-    Attributes:
-        spec: The robot.
-        seeds: Training seeds (one run per group and seed).
-        budget: Training budget of every run.
-        envs: Parallel training simulations per run.
-        heights: Evaluated step heights [m].
-        eval_envs: Simulations per height in the protocol.
-        eval_seed: Seed of the evaluation (the same for every run).
-        design_step_height: Step height the instructions are planned for [m].
-        k_ff_schedule: k_ff schedule (``linear``: the paper's annealing).
-        anneal_iterations: N_ann of the annealing [iterations].
-        terrain_weights: Training terrain mix (stairs, slope, discrete, flat).
-        progress: Progress bars while training (stderr).
-        init_from: A run directory every new run starts from (its weights at iteration 0, as
-            ``ctbc train --init-from``), e.g. a flat-ground stage; None: from scratch.
-        rewards: Every run's reward weights and parameters; ``None``:
-            ``RewardConfig.for_robot(spec)``.
-        reward_overrides: The ``--reward FIELD=VALUE`` items ``rewards`` was made with, as the
-            report records them.
-        env_overrides: ``FIELD=VALUE`` items of every run's ``EnvConfig`` (``--env``).
-    """
-
-    spec: RobotSpec
-    seeds: tuple[int, ...]
-    budget: Budget
-    envs: int = 512
-    heights: tuple[float, ...] = PAPER_HEIGHTS
-    eval_envs: int = 100
-    eval_seed: int = 0
-    design_step_height: float = 0.15
-    k_ff_schedule: str = "linear"
-    anneal_iterations: int = 2000
-    terrain_weights: tuple[float, float, float, float] = (0.6, 0.15, 0.15, 0.1)
-    progress: bool = False
-    init_from: str | None = None
-    rewards: RewardConfig | None = None
-    reward_overrides: tuple[str, ...] = ()
-    env_overrides: tuple[str, ...] = ()
-
-    def __post_init__(self) -> None:
-        if not self.seeds:
-            raise InvalidValueError("--seeds", self.seeds, "one seed or more")
-        if len(set(self.seeds)) != len(self.seeds):
-            raise InvalidValueError("--seeds", self.seeds, "distinct seeds")
-        if self.envs < 1:
-            raise InvalidValueError("--envs", self.envs, "an integer >= 1")
-        if self.eval_envs < 1:
-            raise InvalidValueError("--eval-envs", self.eval_envs, "an integer >= 1")
-        check_heights("--heights", self.heights)
+    def arms(self) -> tuple[Arm, ...]:
+        """The compared arms, the reference (the recipe itself) first."""
+        return self.recipe.arms_of(self.kind)
 
     def protocol(self) -> Protocol:
-        """The paper protocol with ``eval_envs`` simulations per height."""
-        return dataclasses.replace(Protocol(), envs=self.eval_envs)
+        """The paper protocol with this study's envs."""
+        return Protocol(envs=self.eval_envs)
 
 
-def plans_for(kind: str, seeds: Sequence[int], instruction: str = "optimized") -> list[RunPlan]:
-    """The runs of a comparison, grouped by instruction or variant, seeds innermost.
-
-    Args:
-        kind: ``instructions`` (cosine, optimized; variant ctbc) or ``ablations`` (the four
-            variants with ``instruction``).
-        seeds: Training seeds.
-        instruction: The ablations' instruction.
-
-    Raises:
-        InvalidValueError: An unknown kind or instruction.
-    """
-    if instruction not in INSTRUCTION_METHODS:
-        raise InvalidValueError("--instruction", instruction, " or ".join(INSTRUCTION_METHODS))
-    if kind == "instructions":
-        return [RunPlan(m, s, m, "ctbc") for m in INSTRUCTION_METHODS for s in seeds]
-    if kind == "ablations":
-        return [RunPlan(v, s, instruction, v) for v in VARIANTS for s in seeds]
-    raise InvalidValueError("kind", kind, " or ".join(KINDS))
+def run_name(arm: Arm, seed: int) -> str:
+    """A trial's name and folder name: ``<arm>-s<seed>``."""
+    return f"{arm.name}-s{seed}"
 
 
-def output_paths(out_dir: Path, kind: str) -> dict[str, Path]:
-    """``{"json", "md", "png"}`` outputs of a comparison."""
-    return {ext: Path(out_dir) / f"compare_{kind}.{ext}" for ext in ("json", "md", "png")}
+def run_dirs(settings: StudySettings, out_dir: Path) -> dict[tuple[str, int], Path]:
+    """Each (arm, seed)'s run folder: the study's own, or the reference's ``--use`` run."""
+    runs = Path(out_dir) / "runs"
+    dirs = {}
+    for arm in settings.arms:
+        for seed in settings.seeds:
+            if arm.is_reference and seed in settings.use:
+                dirs[arm.name, seed] = Path(settings.use[seed])
+            else:
+                dirs[arm.name, seed] = runs / run_name(arm, seed)
+    return dirs
 
 
-# --- training orchestration -------------------------------------------------------------------
-
-
-def new_run_configs(plan: RunPlan, settings: CompareSettings) -> tuple[Any, Any]:
-    """The env and train configs of a new run (as ``ctbc train`` builds them)."""
-    from learning.env_config import EnvConfig, override_env_config
-    from learning.terrain_batch import TerrainConfig
-    from learning.train import TrainConfig
-
-    train_config = TrainConfig(
-        variant=plan.variant,
-        seed=plan.seed,
-        k_ff_schedule=settings.k_ff_schedule,
-        anneal_iterations=settings.anneal_iterations,
-    )
-    env_config = EnvConfig(
-        num_envs=settings.envs,
-        seed=plan.seed,
-        terrain=TerrainConfig(weights=settings.terrain_weights),
-        rewards=(
-            RewardConfig.for_robot(settings.spec) if settings.rewards is None else settings.rewards
-        ),
-    )
-    return override_env_config(env_config, settings.env_overrides), train_config
-
-
-def _instructions(
-    method: str, settings: CompareSettings, env_config: Any, cache: dict[str, Any]
-) -> dict[str, Instruction]:
-    """Both legs' instructions of ``method`` (built once per comparison)."""
-    if method not in cache:
-        from learning.env import make_env
-
-        one = dataclasses.replace(env_config, num_envs=1)  # instructions need no batch
-        env = make_env(settings.spec, one, method, design_step_height=settings.design_step_height)
-        cache[method] = env.instructions
-    return dict(cache[method])
-
-
-def _differing(saved: dict[str, Any], wanted: dict[str, Any]) -> tuple[dict, dict]:
-    """The top-level entries of ``wanted`` that ``saved`` differs in: (saved's, wanted's)."""
-    keys = [k for k in wanted if saved.get(k) != wanted[k]]
-    return {k: saved.get(k) for k in keys}, {k: wanted[k] for k in keys}
-
-
-def _check_run_matches(run_dir: Path, plan: RunPlan, settings: CompareSettings) -> None:
-    """Refuse an existing run directory made with other settings than this comparison's."""
-    saved = load_run_folder(run_dir)
-    record, left, saved_spec = saved.record, saved.instructions["L"], saved.spec
-    checks: list[tuple[str, Any, Any]] = [
-        ("--robot/--set", saved_spec.name, settings.spec.name),
-        ("variant", record["train"]["variant"], plan.variant),
-        ("seed", record["train"]["seed"], plan.seed),
-        ("--envs", record["env"]["num_envs"], settings.envs),
-        ("instruction", left.method, plan.instruction),
-        ("--design-step", left.step.height, settings.design_step_height),
-        ("--k-ff", record["train"]["k_ff_schedule"], settings.k_ff_schedule),
-        ("--anneal-iterations", record["train"]["anneal_iterations"], settings.anneal_iterations),
-        ("--terrain", tuple(record["env"]["terrain"]["weights"]), settings.terrain_weights),
-        ("--init-from", record.get("init_from"), settings.init_from),
-    ]
-    saved_env = saved.env_config
-    wanted_env = new_run_configs(plan, settings)[0]
-    if saved_env != wanted_env:
-        env_diff = _differing(dataclasses.asdict(saved_env), dataclasses.asdict(wanted_env))
-        checks.append(("--env/--reward", *env_diff))
-    if saved_spec != settings.spec and saved_spec.name == settings.spec.name:
-        checks[0] = ("--set", *_differing(saved_spec.to_dict(), settings.spec.to_dict()))
-    for name, saved, wanted in checks:
-        if saved != wanted:
-            raise InvalidValueError(
-                "--out",
-                str(run_dir),
-                f"a run made with {name} {wanted} (it has {saved})",
-                "use another --out, or the settings that run was made with",
-            )
-
-
-def _progress_done(run_dir: Path, budget: Budget) -> tuple[int, float]:
-    """Iterations in the checkpoint and the TensorBoard training time [min] of a run."""
-    iterations = int(load_checkpoint(run_dir / CHECKPOINT)["iter"]) + 1
-    minutes = train_time_s(run_dir / "tb") / 60 if budget.minutes is not None else 0.0
-    return iterations, minutes
-
-
-def _remaining(run_dir: Path, budget: Budget) -> tuple[int | None, float | None]:
-    """``(iterations, minutes)`` still to train (both ``None``: the budget is spent)."""
-    iterations, minutes = _progress_done(run_dir, budget)
-    if budget.iterations is not None:
-        left = budget.iterations - iterations
-        return (left, None) if left > 0 else (None, None)
-    assert budget.minutes is not None
-    left_min = budget.minutes - minutes
-    return (None, left_min) if left_min > 0 else (None, None)
-
-
-def check_existing_run(run_dir: Path, plan: RunPlan, settings: CompareSettings) -> None:
-    """Refuse a run directory with a checkpoint that this comparison cannot use.
+def check_used_run(settings: StudySettings, seed: int, run: Path) -> None:
+    """A ``--use`` run must be the reference arm of this recipe text, seed and scale, finished.
 
     Raises:
-        InvalidValueError: It was made with other settings, or it finished another budget and
-            already holds all of this one or more (training it on would break the equal
-            budget; a larger iteration budget resumes it instead).
+        InvalidValueError: It is not (naming what differs).
     """
-    _check_run_matches(run_dir, plan, settings)
-    marker = read_json_object(run_dir / MARKER)
-    if marker is None or marker.get("budget") == settings.budget.to_dict():
-        return
-    if _remaining(run_dir, settings.budget) == (None, None):
-        budget = settings.budget
-        flag = "--iterations" if budget.iterations is not None else "--minutes"
-        value = budget.iterations if budget.iterations is not None else budget.minutes
-        raise InvalidValueError(
-            flag,
-            value,
-            f"the budget {run_dir} finished ({Budget(**marker['budget']).label()}) or more",
-            "use another --out for a smaller budget",
-        )
+    from learning.recipe_run import PROVENANCE, RECORD
 
+    record = read_json_object(Path(run) / RECORD)
+    if record is None:
+        raise InvalidValueError("--use", str(run), "a recipe run folder (ctbc train --recipe)")
+    recipe = settings.recipe
+    from learning.recipe_run import learning_settings
 
-def ensure_trained(
-    plan: RunPlan,
-    settings: CompareSettings,
-    runs_dir: Path,
-    cache: dict[str, Any] | None = None,
-    log: Log = log_to_stderr,
-) -> dict[str, Any]:
-    """Train, resume or reuse one run until it has finished the budget; return its marker.
-
-    * marker with this budget: reused as it is;
-    * checkpoint, no marker (interrupted) or a marker of a smaller iteration budget: resumed
-      (``resume=True``) for the rest of the budget;
-    * nothing, or only the files of a start that never reached a checkpoint: trained anew.
-
-    Returns:
-        The marker: ``budget``, ``iterations``, ``samples``, ``wall_clock_s`` (sum of the
-        training calls that completed), ``sessions`` (their ``train`` summaries), ``status``
-        of this call (``trained``, ``resumed``, ``reused``).
-
-    Raises:
-        InvalidValueError: The run directory was made with other settings, or it holds more
-            training than the budget (an equal budget could not be kept).
-    """
-    from learning.train import train
-
-    cache = {} if cache is None else cache
-    run_dir = Path(runs_dir) / plan.name
-    marker_path = run_dir / MARKER
-    marker = read_json_object(marker_path)
-    has_checkpoint = (run_dir / CHECKPOINT).is_file()
-    if marker is not None and has_checkpoint and marker.get("budget") == settings.budget.to_dict():
-        check_existing_run(run_dir, plan, settings)
-        log(f"compare: {plan.name}: reusing the finished run ({settings.budget.label()})")
-        return {**marker, "status": "reused"}
-    sessions: list[dict[str, Any]] = list(marker.get("sessions", [])) if marker else []
-    if has_checkpoint:
-        check_existing_run(run_dir, plan, settings)
-        iterations, minutes = _remaining(run_dir, settings.budget)
-        status = "resumed"
-        saved = load_run_folder(run_dir)
-        env_config, train_config = saved.env_config, saved.train_config
-        instructions = dict(saved.instructions)
-    else:
-        if run_dir.exists() and any(run_dir.iterdir()):
-            entries = {p.name for p in run_dir.iterdir()}
-            if not entries <= _START_FILES:
-                raise InvalidValueError(
-                    "--out",
-                    str(run_dir),
-                    "a run directory of ctbc compare (or none)",
-                    "move it away or use another --out",
-                )
-            log(f"compare: {plan.name}: no checkpoint yet, starting it again")
-            shutil.rmtree(run_dir)
-        status = "trained"
-        iterations, minutes = settings.budget.iterations, settings.budget.minutes
-        env_config, train_config = new_run_configs(plan, settings)
-        instructions = _instructions(plan.instruction, settings, env_config, cache)
-    if iterations is not None or minutes is not None:
-        left = Budget(iterations, None if iterations is not None else minutes).label()
-        verb = {"trained": "training", "resumed": "resuming"}[status]
-        log(f"compare: {plan.name}: {verb} for {left}")
-        summary = train(
-            settings.spec,
-            env_config,
-            train_config,
-            instructions,
-            run_dir,
-            iterations=iterations,
-            minutes=minutes,
-            resume=status == "resumed",
-            init_from=(
-                Path(settings.init_from)
-                if status == "trained" and settings.init_from is not None
-                else None
-            ),
-            progress=settings.progress,
-        )
-        sessions.append(summary)
-    else:  # interrupted after its last checkpoint: nothing left to train
-        log(f"compare: {plan.name}: the checkpoint has the whole budget, marking it finished")
-        status = "reused"
-    done = int(_progress_done(run_dir, settings.budget)[0])
-    marker = {
-        "run": plan.name,
-        "group": plan.group,
-        "instruction": plan.instruction,
-        "variant": plan.variant,
-        "seed": plan.seed,
-        "budget": settings.budget.to_dict(),
-        "finished": True,
-        "iterations": done,
-        "samples": done * train_config.num_steps_per_env * env_config.num_envs,
-        "wall_clock_s": round(sum(float(s["wall_clock_s"]) for s in sessions), 1),
-        "sessions": sessions,
-        "date": datetime.now(UTC).isoformat(timespec="seconds"),
+    wanted = {
+        "recipe": recipe.name,
+        "recipe_sha256": recipe.sha256,
+        "seed": seed,
+        "budget_scale": settings.budget_scale,
+        "arm": None,
     }
-    write_json_atomic(marker_path, marker)
-    return {**marker, "status": status}
+    theirs = learning_settings(record.get("extra", []))
+    if theirs != learning_settings(settings.extra):
+        raise InvalidValueError(
+            f"--use {seed}=",
+            str(run),
+            f"a run with the study's settings {learning_settings(settings.extra)}",
+            f"it was made with {theirs}: give the same --cfg",
+        )
+    for key, value in wanted.items():
+        if record.get(key) != value:
+            raise InvalidValueError(
+                f"--use {seed}=",
+                str(run),
+                f"a run with {key} {value!r}",
+                f"it has {record.get(key)!r}",
+            )
+    provenance = read_json_object(Path(run) / PROVENANCE) or {}
+    done = {s["name"] for s in provenance.get("stages", [])}
+    needed = [s.name for s in recipe.stages_until(settings.until)]
+    missing = [name for name in needed if name not in done]
+    if missing:
+        raise InvalidValueError(
+            f"--use {seed}=",
+            str(run),
+            f"a run that finished {', '.join(needed)}",
+            f"it lacks {', '.join(missing)}: finish it (ctbc train --recipe {recipe.name} "
+            f"--out {run} --resume) or leave --use out",
+        )
+
+
+def trial_waves(settings: StudySettings, out_dir: Path) -> list[list[Trial]]:
+    """The trials in two waves: the shared stages per seed, then every (arm, seed) run.
+
+    Trials whose runs are finished already are left out; a ``--use`` run is never a trial.
+    """
+    from learning.recipe_run import PROVENANCE
+
+    recipe, dirs = settings.recipe, run_dirs(settings, out_dir)
+    reference = settings.arms[0]
+    stages = recipe.stages_until(settings.until)
+    shared = [s for s in recipe.shared_stages() if s in stages]
+
+    def finished(run: Path, last: str) -> bool:
+        provenance = read_json_object(run / PROVENANCE) or {}
+        return last in {s["name"] for s in provenance.get("stages", [])}
+
+    def trial(arm: Arm, seed: int, until: str | None, reuse: Path | None) -> Trial:
+        return Trial(
+            name=run_name(arm, seed),
+            recipe=str(Path(recipe.path).resolve()),
+            out=str(dirs[arm.name, seed].resolve()),  # a Ray worker's cwd may be elsewhere
+            seed=seed,
+            arm=None if arm.is_reference else arm.name,
+            until=until,
+            budget_scale=settings.budget_scale,
+            reuse=None if reuse is None else str(reuse.resolve()),
+            extra=settings.extra,
+        )
+
+    first: list[Trial] = []
+    second: list[Trial] = []
+    for seed in settings.seeds:
+        ref_dir = dirs[reference.name, seed]
+        if seed not in settings.use and shared and not finished(ref_dir, shared[-1].name):
+            first.append(trial(reference, seed, shared[-1].name, None))
+        for arm in settings.arms:
+            if arm.is_reference and seed in settings.use:
+                continue
+            if finished(dirs[arm.name, seed], stages[-1].name):
+                continue
+            reuse = None if arm.is_reference or not shared else ref_dir
+            second.append(trial(arm, seed, settings.until, reuse))
+    return [wave for wave in (first, second) if wave]
 
 
 def evaluate_run(
-    run_dir: Path, settings: CompareSettings, log: Log = log_to_stderr
-) -> dict[str, Any]:
-    """The paper protocol on a run's checkpoint, cached in ``run_dir/compare_eval.json``.
+    run: Path, settings: StudySettings, cache_path: Path, log: Log
+) -> dict[str, Any] | None:
+    """The protocol on a run's kept policy, pooled over the evaluation seeds (cached).
 
-    The cache is used when its checkpoint iteration, heights, protocol and seed are this call's.
+    None when the run has no kept policy yet.
     """
     from learning.evaluation import evaluate, load_policy
+    from learning.recipe_run import kept_dir, sha256_file
+    from learning.run_folder import CHECKPOINT
 
-    policy = load_policy(run_dir)
+    policy_dir = kept_dir(run, settings.recipe.stages_until(settings.until)[-1].name)
+    if not (policy_dir / CHECKPOINT).is_file():
+        return None
     protocol = settings.protocol()
-    key = {
-        "iteration": policy.iteration,
-        "heights_m": list(settings.heights),
-        "protocol": dataclasses.asdict(protocol),
-        # The DR it resolves to: a library default that changes (a restitution gate) re-evaluates.
-        "randomization": dataclasses.asdict(protocol.randomization_config()),
-        "seed": settings.eval_seed,
-    }
-    key = json.loads(json.dumps(key))  # as the cache file holds it (tuples become lists)
-    cache_path = Path(run_dir) / EVAL_CACHE
+    key = json.loads(
+        json.dumps(
+            {
+                "checkpoint_sha256": sha256_file(policy_dir / CHECKPOINT),
+                "heights_m": list(settings.heights),
+                "protocol": dataclasses.asdict(protocol),
+                "randomization": dataclasses.asdict(protocol.randomization_config()),
+                "seeds": list(settings.eval_seeds),
+            }
+        )
+    )
     cached = read_json_object(cache_path)
     if cached is not None and cached.get("key") == key:
         return dict(cached["result"])
-    log(f"compare: {Path(run_dir).name}: evaluating ({protocol.envs} envs per height)")
-    # As the cache returns it, so a first evaluation and a cached one are equal.
-    result = evaluate(policy, settings.heights, protocol, settings.eval_seed)
-    result = json.loads(json.dumps(result))
+    log(f"compare: {cache_path.stem}: evaluating {policy_dir} ({protocol.envs} envs per height)")
+    policy = load_policy(policy_dir)
+    per_seed = {}
+    for seed in settings.eval_seeds:
+        rows = evaluate(policy, settings.heights, protocol, seed)["rows"]
+        per_seed[str(seed)] = [int(row["successes"]) for row in rows]
+    result = {
+        "policy": str(policy_dir),
+        "iteration": policy.iteration,
+        "k_ff": policy.k_ff,
+        "variant": policy.train_config.variant,
+        "per_eval_seed": per_seed,
+        "pooled": pooled_rows(list(settings.heights), list(per_seed.values()), protocol.envs),
+    }
+    cache_path.parent.mkdir(parents=True, exist_ok=True)
     write_json_atomic(cache_path, {"key": key, "result": result})
     return result
 
@@ -536,129 +346,212 @@ def train_time_s(tb_dir: Path) -> float:
     return _time_s(_scalars(tb_dir))
 
 
-# --- the comparison ---------------------------------------------------------------------------
+def run_curve(run: Path, stages: Sequence[str] | None = None) -> dict[str, list[float]]:
+    """Terrain level against cumulative env steps over the run's stages (its TensorBoard).
+
+    ``stages`` limits it to those stages' names (all by default).
+    """
+    from ctbc_hybrid.recipe_report import stage_runs
+
+    steps: list[float] = []
+    levels: list[float] = []
+    for stage in stage_runs(run):
+        if stages is not None and stage["name"] not in stages:
+            continue
+        iterations, values = terrain_curve(stage["run_dir"] / "tb")
+        steps += [stage["offset"] + (i + 1) * stage["samples_per_iteration"] for i in iterations]
+        levels += values
+    return {"env_steps": steps, "level": levels}
 
 
 def _run_entry(
-    plan: RunPlan, settings: CompareSettings, runs_dir: Path, cache: dict[str, Any], log: Log
-) -> dict[str, Any]:
-    """Train (or reuse) one run and evaluate it: its entry in the report's ``runs``."""
-    marker = ensure_trained(plan, settings, runs_dir, cache, log)
-    run_dir = runs_dir / plan.name
-    result = evaluate_run(run_dir, settings, log)
-    scalars = _scalars(run_dir / "tb")
-    steps, levels = _curve(scalars)
-    return {
-        "name": plan.name,
-        "group": plan.group,
-        "instruction": plan.instruction,
-        "variant": plan.variant,
-        "seed": plan.seed,
-        "run_dir": str(run_dir),
-        "status": marker["status"],
-        "iterations": marker["iterations"],
-        "samples": marker["samples"],
-        "wall_clock_s": marker["wall_clock_s"],
-        "train_time_s": round(_time_s(scalars), 1),
-        "final_level": levels[-1] if levels else None,
-        "curve": {"iteration": steps, "level": levels},
-        "eval_iteration": result["iteration"],
-        "k_ff": result["k_ff"],
-        "success": result["rows"],
-    }
-
-
-def _group_summary(runs: list[dict[str, Any]], heights: Sequence[float]) -> dict[str, Any]:
-    """One group's runs (its seeds) summed up: mean success per height, final levels."""
-    rates = np.array([[row["rate"] for row in r["success"]] for r in runs])
-    finals = [r["final_level"] for r in runs if r["final_level"] is not None]
-    return {
-        "heights_m": list(heights),
-        "mean_success_rate": [round(float(v), 4) for v in rates.mean(axis=0)],
-        "per_seed_success_rate": {str(r["seed"]): [x["rate"] for x in r["success"]] for r in runs},
-        "successes": int(sum(x["successes"] for r in runs for x in r["success"])),
-        "final_level_mean": float(np.mean(finals)) if finals else None,
-        "final_level_std": float(np.std(finals)) if finals else None,
-    }
-
-
-def run_comparison(
-    kind: str,
-    settings: CompareSettings,
+    arm: Arm,
+    seed: int,
+    run: Path,
+    settings: StudySettings,
     out_dir: Path,
-    instruction: str = "optimized",
-    command: str = "",
-    log: Log = log_to_stderr,
+    trial: dict[str, Any] | None,
+    log: Log,
 ) -> dict[str, Any]:
-    """Train (or reuse) every run, evaluate them, read their curves; return the report.
+    from learning.recipe_run import PROVENANCE
 
-    Args:
-        kind: ``instructions`` or ``ablations``.
-        settings: What every run shares.
-        out_dir: The comparison folder (runs go to ``out_dir/runs``).
-        instruction: The ablations' instruction.
-        command: The command line, recorded in the report.
-        log: Progress messages (stderr by default).
-
-    Returns:
-        JSON-ready report: settings, ``runs`` (one entry per run: training figures, the terrain
-        curve, the protocol rows), ``groups`` (per group: mean success per height, per-seed
-        rates, final levels), ``paper`` (ablations) or ``jig`` (instructions).
-    """
-    plans = plans_for(kind, settings.seeds, instruction)
-    runs_dir = Path(out_dir) / "runs"
-    runs_dir.mkdir(parents=True, exist_ok=True)
-    cache: dict[str, Any] = {}
-    for plan in plans:  # refuse unusable runs before training any
-        if (runs_dir / plan.name / CHECKPOINT).is_file():
-            check_existing_run(runs_dir / plan.name, plan, settings)
-    runs = [_run_entry(plan, settings, runs_dir, cache, log) for plan in plans]
-    groups = {
-        group: _group_summary([r for r in runs if r["group"] == group], settings.heights)
-        for group in dict.fromkeys(p.group for p in plans)
+    name = run_name(arm, seed)
+    provenance = read_json_object(run / PROVENANCE) or {}
+    names = [s.name for s in settings.recipe.stages_until(settings.until)]
+    stages = [s for s in provenance.get("stages", []) if s["name"] in names]
+    entry: dict[str, Any] = {
+        "name": name,
+        "arm": arm.name,
+        "seed": seed,
+        "run_dir": str(run),
+        "used": arm.is_reference and seed in settings.use,
+        "error": None if trial is None or trial["ok"] else trial["error"],
+        "stages": [
+            {
+                k: s.get(k)
+                for k in ("name", "env_steps", "wall_clock_s", "samples_per_s", "kept_iteration")
+            }
+            | {"reused_from": s.get("reused_from")}
+            for s in stages
+        ],
+        "env_steps": int(sum(s["env_steps"] for s in stages)),
+        "wall_clock_s": round(sum(float(s["wall_clock_s"]) for s in stages), 1),
     }
-    protocol = settings.protocol()
+    last = settings.recipe.stages_until(settings.until)[-1].name
+    entry["finished"] = any(s["name"] == last for s in stages)
+    entry["evaluation"] = (
+        evaluate_run(run, settings, out_dir / "evals" / f"{name}.json", log)
+        if entry["finished"]
+        else None
+    )
+    entry["curve"] = run_curve(run, names) if (run / "stages").is_dir() else {}
+    return entry
+
+
+def arm_summary(runs: list[dict[str, Any]], settings: StudySettings) -> dict[str, Any]:
+    """One arm's evaluated runs pooled over training and evaluation seeds, per height."""
+    evaluated = [r for r in runs if r["evaluation"] is not None]
+    per = [list(r["evaluation"]["per_eval_seed"].values()) for r in evaluated]
+    flat = [row for seeds in per for row in seeds]
+    n_envs = settings.eval_envs
+    rows = pooled_rows(list(settings.heights), flat, n_envs) if flat else []
+    total = int(sum(row["successes"] for row in rows))
+    of = len(flat) * n_envs * len(settings.heights)
+    lo, hi = wilson_interval(total, of) if of else (0.0, 1.0)
+    return {
+        "seeds": [r["seed"] for r in evaluated],
+        "missing_seeds": [r["seed"] for r in runs if r["evaluation"] is None],
+        "pooled": rows,
+        "total": total,
+        "of": of,
+        "total_ci95": [round(lo, 3), round(hi, 3)],
+        "per_seed_total": {
+            str(r["seed"]): int(sum(row["successes"] for row in r["evaluation"]["pooled"]))
+            for r in evaluated
+        },
+    }
+
+
+def training_aids(settings: StudySettings) -> dict[str, Any]:
+    """What every arm trains with beside the paper's method, from the resolved last stage.
+
+    The table's caption lists these: aids the arms keep, and what the ablations switch.
+    """
+    recipe = settings.recipe
+    stage = recipe.stages_until(settings.until)[-1]
+    setup = recipe.resolve(stage)
+    env, train = setup.env, setup.train
+    return {
+        "stage": stage.name,
+        "instruction": setup.instruction.source,
+        "k_ff_schedule": train.k_ff_schedule,
+        "practice_lift_rate_per_s": env.practice_lift_rate,
+        "instruction_release_s": env.instruction_release,
+        "trigger_follow_delay": env.trigger.follow_delay,
+        "periodic": dataclasses.asdict(env.periodic),
+        "terrain_levels": env.terrain.num_levels,
+        "arms_from": recipe.arms_from,
+        "shared_stages": [s.name for s in recipe.shared_stages()],
+    }
+
+
+def run_study(
+    settings: StudySettings,
+    out_dir: Path,
+    *,
+    backend: str = "auto",
+    cpus_per_trial: float = 2.0,
+    address: str | None = None,
+    command: str = "",
+    log: Log = lambda message: None,
+    train: bool = True,
+) -> dict[str, Any]:
+    """Train what is missing, evaluate, gather; returns the report (JSON-ready).
+
+    With ``train`` false nothing is trained: the report covers what the folders hold.
+
+    Raises:
+        InvalidValueError: A bad ``--use`` run, backend or cluster (before any trial starts).
+    """
+    out_dir = Path(out_dir)
+    for seed, run in settings.use.items():
+        check_used_run(settings, seed, Path(run))
+    start = time.monotonic()
+    trial_results: dict[str, dict[str, Any]] = {}
+    waves = trial_waves(settings, out_dir) if train else []
+    for index, wave in enumerate(waves):
+        if index:  # the second wave: a seed whose shared stages failed cannot take them over
+            failed = {n for n, r in trial_results.items() if not r["ok"]}
+            skipped = [t for t in wave if t.reuse and Path(t.reuse).name in failed]
+            for t in skipped:
+                trial_results[t.name] = {
+                    "ok": False,
+                    "error": f"its seed's shared stages failed ({Path(t.reuse or '').name})",
+                }
+            wave = [t for t in wave if t not in skipped]
+        log(f"compare: wave {index + 1}: {', '.join(t.name for t in wave) or 'nothing'}")
+        results = run_trials(
+            wave, backend=backend, cpus_per_trial=cpus_per_trial, address=address, log=log
+        )
+        for name, result in results.items():
+            if name in trial_results and trial_results[name]["ok"] and result["ok"]:
+                continue
+            trial_results[name] = result
+            if not result["ok"]:
+                log(f"compare: trial {name} failed: {result['error']}")
+    dirs = run_dirs(settings, out_dir)
+    runs = [
+        _run_entry(
+            arm,
+            seed,
+            dirs[arm.name, seed],
+            settings,
+            out_dir,
+            trial_results.get(run_name(arm, seed)),
+            log,
+        )
+        for arm in settings.arms
+        for seed in settings.seeds
+    ]
+    budgets = {r["env_steps"] for r in runs if r["finished"]}
     report: dict[str, Any] = {
-        "kind": kind,
-        "robot": settings.spec.name,
-        "spec": settings.spec.to_dict(),
+        "kind": settings.kind,
+        "recipe": settings.recipe.name,
+        "recipe_path": str(settings.recipe.path),
+        "recipe_sha256": settings.recipe.sha256,
+        "arms": [a.to_dict() for a in settings.arms],
         "seeds": list(settings.seeds),
-        "budget": settings.budget.to_dict(),
-        "envs": settings.envs,
+        "budget_scale": settings.budget_scale,
+        "until": settings.until,
+        "equal_budget": len(budgets) <= 1,
+        "env_steps_per_run": sorted(budgets),
         "heights_m": list(settings.heights),
-        "protocol": dataclasses.asdict(protocol),
-        "eval_seed": settings.eval_seed,
-        "design_step_height_m": settings.design_step_height,
-        "k_ff_schedule": settings.k_ff_schedule,
-        "anneal_iterations": settings.anneal_iterations,
-        "terrain_weights": list(settings.terrain_weights),
-        "init_from": settings.init_from,
-        "reward_overrides": list(settings.reward_overrides),
-        "env_overrides": list(settings.env_overrides),
-        "instruction": instruction if kind == "ablations" else None,
+        "eval_seeds": list(settings.eval_seeds),
+        "protocol": dataclasses.asdict(settings.protocol()),
+        "aids": training_aids(settings),
         "runs": runs,
-        "groups": groups,
+        "summary": {
+            arm.name: arm_summary([r for r in runs if r["arm"] == arm.name], settings)
+            for arm in settings.arms
+        },
+        "trials": {
+            name: {k: v for k, v in result.items() if k != "provenance"}
+            for name, result in trial_results.items()
+        },
+        "backend": backend,
+        "cpus_per_trial": cpus_per_trial,
+        "address": address,
+        "wall_clock_s": round(time.monotonic() - start, 1),
         "date": datetime.now(UTC).isoformat(timespec="seconds"),
-        "machine": platform.machine(),
+        "machine": platform.node() or platform.machine(),
         "command": command,
     }
-    if kind == "ablations":
+    if settings.kind == "ablations":
         report["paper"] = {
             "source": PAPER_TABLE_SOURCE,
             "heights_m": list(PAPER_HEIGHTS),
             "success_percent": {k: list(v) for k, v in PAPER_ABLATION_ROWS.items()},
         }
-    else:
-        log("compare: jig check of optimized vs cosine")
-        from ctbc_hybrid.jig_compare import compare_methods
-
-        report["jig"] = compare_methods(
-            settings.spec,
-            settings.heights,
-            methods=("optimized", "cosine"),
-            tread=protocol.tread,
-            speed=protocol.speed,
-        )
     return report
 
 
@@ -669,127 +562,138 @@ def _cm(height: float) -> str:
     return f"{100 * height:g} cm"
 
 
-def _paper_value(variant: str, height: float) -> str:
-    for h, value in zip(PAPER_HEIGHTS, PAPER_ABLATION_ROWS[variant], strict=True):
-        if abs(h - height) < 1e-6:
-            return str(value)
-    return "-"
+def _label(report: dict[str, Any], arm: str) -> str:
+    return VARIANT_LABELS.get(arm, arm) if report["kind"] == "ablations" else arm
 
 
-def _group_label(report: dict[str, Any], group: str) -> str:
-    return VARIANT_LABELS.get(group, group) if report["kind"] == "ablations" else group
+def _paper_cells(report: dict[str, Any], arm: str) -> list[str] | None:
+    paper = report.get("paper", {}).get("success_percent", {}).get(arm)
+    if paper is None:
+        return None
+    by_height = dict(zip(report["paper"]["heights_m"], paper, strict=True))
+    cells = []
+    for h in report["heights_m"]:
+        match = [v for k, v in by_height.items() if abs(k - h) < 1e-6]
+        cells.append(f"{match[0]}" if match else "-")
+    return cells
 
 
 def success_table(report: dict[str, Any]) -> str:
-    """Success rate per group and height: mean over seeds, per-seed counts in brackets.
-
-    Ablations get the paper's row of each variant under ours.
-    """
+    """Per arm: pooled success (%) with 95 % interval per height, the total, per-seed totals."""
     heights = report["heights_m"]
+    n_heights = len(heights)
     lines = [
-        "| | " + " | ".join(_cm(h) for h in heights) + " |",
-        "|---" * (len(heights) + 1) + "|",
+        "| arm | " + " | ".join(_cm(h) for h in heights) + " | total | per training seed |",
+        "|---" * (n_heights + 3) + "|",
     ]
-    for group, summary in report["groups"].items():
-        mine = [r for r in report["runs"] if r["group"] == group]
-        cells = []
-        for i, mean in enumerate(summary["mean_success_rate"]):
-            seeds = ", ".join(
-                f"s{r['seed']} {r['success'][i]['successes']}/{r['success'][i]['envs']}"
-                for r in mine
-            )
-            cells.append(f"{100 * mean:.0f} ({seeds})")
-        ours = " (ours)" if report["kind"] == "ablations" else ""
-        lines.append(f"| {_group_label(report, group)}{ours} | " + " | ".join(cells) + " |")
-        if report["kind"] == "ablations":
-            paper = [_paper_value(group, h) for h in heights]
-            lines.append(f"| {_group_label(report, group)} (paper) | " + " | ".join(paper) + " |")
+    for arm in report["arms"]:
+        name = arm["name"]
+        summary = report["summary"][name]
+        if summary["pooled"]:
+            cells = [
+                f"{100 * row['rate']:.0f} [{100 * row['ci95'][0]:.0f}-{100 * row['ci95'][1]:.0f}]"
+                for row in summary["pooled"]
+            ]
+            of = summary["of"]
+            lo, hi = (round(v * of) for v in summary["total_ci95"])
+            total = f"**{summary['total']} of {of}** [{lo}-{hi}]"
+            per_seed = ", ".join(f"s{s} {k}" for s, k in summary["per_seed_total"].items())
+        else:
+            cells, total, per_seed = ["-"] * n_heights, "-", "not evaluated"
+        if summary["missing_seeds"]:
+            per_seed += f" (not finished: seeds {summary['missing_seeds']})"
+        lines.append(
+            f"| {_label(report, name)} | " + " | ".join(cells) + f" | {total} | {per_seed} |"
+        )
+        paper = _paper_cells(report, name)
+        if paper is not None:
+            lines.append(f"| {_label(report, name)} (paper) | " + " | ".join(paper) + " | | |")
     return "\n".join(lines) + "\n"
 
 
 def runs_table(report: dict[str, Any]) -> str:
-    """Training figures per run."""
+    """Per run: status, env steps, wall-clock and samples/s per stage."""
     lines = [
-        "| run | status | iterations | samples | wall-clock [s] | train time (TB) [s] "
-        "| final terrain level | k_ff at eval |",
-        "|---|---|---|---|---|---|---|---|",
+        "| run | status | env steps | wall-clock [s] | stages (env steps, samples/s) |",
+        "|---|---|---|---|---|",
     ]
-    for r in report["runs"]:
-        level = "-" if r["final_level"] is None else f"{r['final_level']:.3f}"
+    for run in report["runs"]:
+        if run["error"]:
+            status = f"failed: {run['error']}"
+        elif run["finished"]:
+            status = "finished" + (" (--use)" if run["used"] else "")
+        else:
+            status = "not finished"
+        stages = "; ".join(
+            f"{s['name']} {s['env_steps'] / 1e6:.2f}M, {s['samples_per_s']:.0f}/s"
+            + (" (shared)" if s.get("reused_from") else "")
+            for s in run["stages"]
+        )
         lines.append(
-            f"| {r['name']} | {r['status']} | {r['iterations']} | {r['samples']} | "
-            f"{r['wall_clock_s']} | {r['train_time_s']} | {level} | {r['k_ff']:.3f} |"
+            f"| {run['name']} | {status} | {run['env_steps']} | {run['wall_clock_s']} | {stages} |"
         )
     return "\n".join(lines) + "\n"
 
 
-def _jig_cell(entry: dict[str, Any]) -> str:
-    if "error" in entry:
-        return "infeasible" if "feasible" in entry["error"] else "error"
-    result = entry["result"]
-    if result["cleared"]:
-        return "yes"
-    if not result["triggered"]:
-        return "no (no trigger)"
-    if result["max_riser_force"] > 20.0:
-        return f"no (riser {result['max_riser_force']:.0f} N)"
-    return "no (off tread)"
-
-
-def jig_table(jig: dict[str, Any], heights: Sequence[float]) -> str:
-    """Jig result per method and height (``yes``: the wheel lands on the tread cleanly)."""
-    lines = [
-        "| method | " + " | ".join(_cm(h) for h in heights) + " | highest cleared |",
-        "|---" * (len(heights) + 2) + "|",
-    ]
-    for method, report in jig["methods"].items():
-        cells = [_jig_cell(entry) for entry in report["results"]]
-        top = report["highest_cleared"]
-        lines.append(
-            f"| {method} | " + " | ".join(cells) + f" | {'-' if top is None else _cm(top)} |"
+def caption(report: dict[str, Any]) -> str:
+    """What every arm keeps and what each switches, from the recipe's resolved settings."""
+    aids = report["aids"]
+    periodic = aids["periodic"]
+    follow = aids["trigger_follow_delay"] or "none (each leg lifts on its own contact)"
+    arms = "; ".join(
+        f"{_label(report, a['name'])}: " + (", ".join(a["cfg"]) or "the recipe itself")
+        for a in report["arms"]
+    )
+    text = (
+        f"Every arm: recipe `{report['recipe']}` ({report['recipe_sha256'][:12]}) at budget "
+        f"scale {report['budget_scale']:g}, the same iterations and env steps per stage"
+        + ("" if report["equal_budget"] else " (**budgets differ: runs not all finished**)")
+        + f"; stages {', '.join(aids['shared_stages']) or 'none'} trained once per seed and "
+        f"shared, the arms' settings from `{aids['arms_from']}` on. Training aids kept in every "
+        f"arm: instruction `{aids['instruction']}` with k_ff `{aids['k_ff_schedule']}`, "
+        f"practice lifts on open ground at {aids['practice_lift_rate_per_s']:g}/s (with the "
+        f"trigger only), the instruction released over {aids['instruction_release_s']:g} s, "
+        f"the other leg's follow delay {follow}, a {aids['terrain_levels']}-level terrain "
+        f"curriculum. Arms: {arms}."
+    )
+    if report["kind"] == "ablations":
+        text += (
+            f" Without the contact trigger, legs lift on a clock: every {periodic['period']:g} s "
+            f"alternating, {periodic['lift_duration']:g} s each, from {periodic['arm_delay']:g} s "
+            "after a reset."
         )
-    return "\n".join(lines) + "\n"
+    return text
 
 
 def markdown(report: dict[str, Any]) -> str:
-    """The comparison's Markdown: success table, training table, and paper rows or the jig."""
+    """The comparison's Markdown: caption, success table, paper rows, runs."""
     protocol = report["protocol"]
-    budget = Budget(**report["budget"]).label()
     seeds = ",".join(str(s) for s in report["seeds"])
-    if report["kind"] == "instructions":
-        title = "Instructions: cosine vs optimized (variant ctbc)"
-    else:
-        title = f"Ablations (instruction: {report['instruction']})"
+    eval_seeds = ",".join(str(s) for s in report["eval_seeds"])
+    title = {"ablations": "Ablations", "instructions": "Instructions"}[report["kind"]]
     lines = [
-        f"## {title}",
+        f"## {title} through recipe `{report['recipe']}`",
         "",
-        f"Robot `{report['robot']}`, seeds {seeds}, {budget} per run, {report['envs']} envs, "
-        f"terrain weights {report['terrain_weights']}, k_ff {report['k_ff_schedule']} "
-        f"(N_ann {report['anneal_iterations']}); {report['date']}.",
+        f"Command: `{report['command']}`; {report['date']} on {report['machine']}; "
+        f"{len(report['trials'])} trials this call ({report['backend']} backend, "
+        f"{report['cpus_per_trial']:g} CPUs each), {report['wall_clock_s']:.0f} s.",
         "",
-        f"Success rate (%), protocol `{protocol['name']}`: {protocol['envs']} envs per height, "
-        f"DR {'on' if protocol['randomization'] else 'off'}, {protocol['step_count']} steps, "
-        f"tread {protocol['tread']:g} m, {protocol['speed']:g} m/s, {protocol['time_limit']:g} s; "
-        "mean over seeds, per seed successes/envs in brackets.",
+        caption(report),
+        "",
+        f"Success rate (%) with 95 % Wilson interval, paper protocol: {protocol['envs']} envs per "
+        f"height and evaluation seed, evaluation seeds {eval_seeds} and training seeds {seeds} "
+        f"pooled, DR {'on' if protocol['randomization'] else 'off'}, {protocol['step_count']} "
+        f"steps, tread {protocol['tread']:g} m, {protocol['speed']:g} m/s, "
+        f"{protocol['time_limit']:g} s. Total: successes over every height.",
         "",
         success_table(report),
     ]
-    if report["kind"] == "ablations":
+    if "paper" in report:
         lines += [
-            f"Paper rows: {report['paper']['source']}; 100 envs, 3 seeds, 80 000 iterations "
-            "('-': height not in the paper).",
+            f"Paper rows: {report['paper']['source']} (100 envs, 3 seeds).",
             "",
         ]
-    lines += ["Training per run.", "", runs_table(report)]
-    if "jig" in report:
-        jig = report["jig"]
-        lines += [
-            f"Jig (instruction alone, planned per height; leg {jig['leg']}, "
-            f"{jig['speed_m_s']:g} m/s, tread {jig['tread_m']:g} m, margin {jig['margin_m']:g} m, "
-            f"trigger {jig['trigger_threshold_n']:g} N; as `ctbc jig compare`).",
-            "",
-            jig_table(jig, report["heights_m"]),
-        ]
+    lines += ["Runs.", "", runs_table(report)]
     return "\n".join(lines)
 
 
@@ -808,66 +712,85 @@ def seed_band(curves: Sequence[dict[int, float]]) -> tuple[list[int], np.ndarray
     return steps, values.mean(axis=1), values.std(axis=1)
 
 
-def plot(report: dict[str, Any], path: Path) -> None:
-    """Terrain level vs iteration (mean and ±std over seeds per group) beside success vs height.
+def level_band(
+    runs: Sequence[dict[str, Any]],
+) -> tuple[list[float], np.ndarray, np.ndarray]:
+    """Mean and std of the terrain level over runs at the env steps all of them reached."""
+    curves = [
+        dict(zip(r["curve"].get("env_steps", []), r["curve"].get("level", []), strict=True))
+        for r in runs
+    ]
+    curves = [c for c in curves if c]
+    steps, mean, std = seed_band(curves)
+    return [float(s) for s in steps], mean, std
 
-    Written through a temporary file and a rename.
-    """
+
+def plot(report: dict[str, Any], path: Path) -> None:
+    """Terrain level vs env steps (mean ± std over seeds per arm) beside pooled success."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from ctbc_hybrid.files import save_figure_atomic
+
     fig, (ax, ax_success) = plt.subplots(1, 2, figsize=(11, 4.2))
     colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     heights = 100 * np.array(report["heights_m"])
     width = 0.8 * float(np.min(np.diff(heights))) if len(heights) > 1 else 1.0
-    groups = list(report["groups"])
-    for k, group in enumerate(groups):
+    arms = [a["name"] for a in report["arms"]]
+    for k, arm in enumerate(arms):
         color = colors[k % len(colors)]
-        label = _group_label(report, group)
-        curves = [
-            dict(zip(r["curve"]["iteration"], r["curve"]["level"], strict=True))
-            for r in report["runs"]
-            if r["group"] == group
-        ]
-        steps, mean, std = seed_band(curves)
+        mine = [r for r in report["runs"] if r["arm"] == arm]
+        steps, mean, std = level_band(mine)
         if steps:
-            ax.plot(steps, mean, color=color, label=f"{label} (n={len(curves)})")
-            if len(curves) > 1:
-                ax.fill_between(steps, mean - std, mean + std, color=color, alpha=0.25, lw=0)
-            if len(steps) == 1:
-                ax.plot(steps, mean, "o", color=color)
-        for c in curves:  # a seed's iterations beyond the band (a wall-clock budget's spread)
-            tail = sorted(s for s in c if not steps or s >= steps[-1])
-            if len(tail) > 1:
-                ax.plot(tail, [c[s] for s in tail], color=color, lw=0.8, ls="--", alpha=0.8)
-        offset = (k - (len(groups) - 1) / 2) * width / max(len(groups), 1)
-        mean_rate = 100 * np.array(report["groups"][group]["mean_success_rate"])
-        ax_success.bar(heights + offset, mean_rate, width / max(len(groups), 1), color=color)
-        for rates in report["groups"][group]["per_seed_success_rate"].values():
-            ax_success.plot(heights + offset, 100 * np.array(rates), ".", color="k", ms=4)
-    ax.set_xlabel("iteration")
+            x = np.array(steps) / 1e6
+            ax.plot(x, mean, color=color, label=f"{_label(report, arm)} (n={len(mine)})")
+            if len(mine) > 1:
+                ax.fill_between(x, mean - std, mean + std, color=color, alpha=0.25, lw=0)
+        summary = report["summary"][arm]
+        if summary["pooled"]:
+            offset = (k - (len(arms) - 1) / 2) * width / max(len(arms), 1)
+            rates = 100 * np.array([row["rate"] for row in summary["pooled"]])
+            lo = 100 * np.array([row["ci95"][0] for row in summary["pooled"]])
+            hi = 100 * np.array([row["ci95"][1] for row in summary["pooled"]])
+            ax_success.bar(
+                heights + offset,
+                rates,
+                width / max(len(arms), 1),
+                color=color,
+                yerr=[rates - lo, hi - rates],
+                capsize=2,
+                label=_label(report, arm),
+            )
+    ax.set_xlabel("cumulative env steps [M]")
     ax.set_ylabel("terrain level (mean over envs)")
-    ax.set_title("terrain level vs iteration (mean ± std over seeds; dashed: one seed)")
+    ax.set_title("terrain level (mean ± std over training seeds)")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     ax_success.set_xlabel("step height [cm]")
-    ax_success.set_ylabel("success rate [%]")
+    ax_success.set_ylabel("success rate [%] (95 % interval)")
     ax_success.set_ylim(0, 105)
     ax_success.set_xticks(heights)
-    ax_success.set_title(f"success ({report['protocol']['envs']} envs; dots: seeds)")
+    ax_success.set_title("paper protocol, seeds pooled")
     ax_success.grid(alpha=0.3, axis="y")
     fig.suptitle(
-        f"{report['robot']}: compare {report['kind']}, {Budget(**report['budget']).label()} per run"
+        f"{report['recipe']}: compare {report['kind']} (budget scale {report['budget_scale']:g})"
     )
     fig.tight_layout()
     save_figure_atomic(fig, path, dpi=120)
     plt.close(fig)
 
 
+def output_paths(out_dir: Path, kind: str) -> dict[str, Path]:
+    """``compare_<kind>.{json,md,png}`` in ``out_dir``."""
+    return {ext: Path(out_dir) / f"compare_{kind}.{ext}" for ext in ("json", "md", "png")}
+
+
 def write_outputs(report: dict[str, Any], out_dir: Path) -> dict[str, Path]:
-    """Write ``compare_<kind>.{json,md,png}`` (each through a rename); return the paths."""
+    """Write ``compare_<kind>.{json,md,png}`` (each through a rename); returns the paths."""
+    from ctbc_hybrid.files import write_text_atomic
+
     paths = output_paths(out_dir, report["kind"])
     write_json_atomic(paths["json"], report)
     write_text_atomic(paths["md"], markdown(report))

@@ -322,7 +322,10 @@ def _reuse_stage(
         and theirs.get("init_levels") == stage.init_levels
     )
     kept = stage_dir(source, stage.name) / "kept" / CHECKPOINT
-    if not same or not kept.is_file() or sha256_file(kept) != theirs.get("kept_sha256"):
+    # A packed run keeps no snapshot of a stage whose children finished (``pack``): its record
+    # still chains it to them, and a child trained anew from it fails, naming the parent.
+    intact = not kept.is_file() or sha256_file(kept) == theirs.get("kept_sha256")
+    if not same or not theirs.get("kept_sha256") or not intact:
         log(f"recipe {recipe.name}: stage {stage.name} differs from {source}'s: trained anew")
         return None
     if stage.parent is not None:
@@ -381,7 +384,11 @@ def _run_stage(
     parent = kept_dir(out, stage.parent) if stage.parent else None
     if parent is not None and not (parent / CHECKPOINT).is_file():
         raise InvalidValueError(
-            f"stage {stage.name!r}.parent", stage.parent, "a finished stage with a kept snapshot"
+            f"stage {stage.name!r}.parent",
+            stage.parent,
+            "a finished stage with a kept snapshot",
+            f"{parent} is missing (a packed run keeps only what its own next stage needs): "
+            "reuse a run that keeps it, or train without --reuse",
         )
     folder.mkdir(parents=True, exist_ok=True)
     checkpoint = run_dir / CHECKPOINT

@@ -1,107 +1,92 @@
-"""``ctbc compare``: instructions or ablations at an equal training budget, evaluated alike.
+"""``ctbc compare``: a recipe's arms (ablations, instructions) at an equal budget, evaluated alike.
 
-``ctbc compare instructions --robot tron1 --seeds 1,2 --minutes 15 --out cmp`` trains cosine and
-optimized runs (variant ctbc) per seed; ``ctbc compare ablations ...`` the paper's four variants.
-Both write ``compare_<kind>.{json,md,png}`` into ``--out`` and print the Markdown; see
-:mod:`ctbc_hybrid.compare` for the layout and the reuse of finished runs.
+``ctbc compare ablations --recipe tron1 --seeds 0,1 --out cmp`` trains every arm of the recipe's
+``[compare.ablations]`` table per seed as a resumable recipe run (Ray places them when installed),
+evaluates each with the paper protocol on evaluation seeds 0 and 1 pooled, and writes
+``compare_ablations.{json,md,png}`` into ``--out``; see :mod:`ctbc_hybrid.compare`.
 """
 
 from __future__ import annotations
 
 import argparse
-import math
 from pathlib import Path
 
-from ctbc_hybrid.commands.common import (
-    add_force_argument,
-    add_override_arguments,
-    add_robot_arguments,
-    check_writable,
-    robot_from_args,
-)
+from ctbc_hybrid.commands.common import check_writable
+from ctbc_hybrid.trials import BACKENDS
 from ctbc_hybrid.value_lists import parse_heights
 from models.errors import InvalidValueError
 
-DEFAULT_TERRAIN = "stairs=0.6,slope=0.15,discrete=0.15,flat=0.1"
-
 
 def register(commands: argparse._SubParsersAction) -> None:
-    """Add ``compare instructions`` and ``compare ablations``."""
+    """Add ``compare ablations`` and ``compare instructions``."""
     parser = commands.add_parser(
         "compare",
-        help="train and evaluate instructions or ablations at an equal budget, with tables "
-        "and a terrain-level figure",
-        description="Train one run per instruction (or variant) and seed with the same budget, "
-        "evaluate each with the paper protocol, and write compare_<kind>.{json,md,png}. "
-        "Finished runs in --out/runs are reused; interrupted ones are resumed.",
+        help="train a recipe's arms (ablations or instructions) per seed at an equal budget, "
+        "evaluate, tabulate",
+        description="Train every arm of a recipe's [compare.KIND] table per training seed as a "
+        "resumable recipe run (trials placed by Ray when installed, else one after another), "
+        "evaluate each with the paper protocol, and write compare_KIND.{json,md,png}. "
+        "Rerun the same command to resume.",
     )
     kinds = parser.add_subparsers(dest="kind", metavar="KIND", parser_class=type(parser))
     kinds.required = True
-    instructions = kinds.add_parser(
-        "instructions",
-        help="cosine vs optimized instruction (variant ctbc)",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
-    )
-    ablations = kinds.add_parser(
-        "ablations",
-        help="ctbc, no-ff, no-trigger, none (the paper's ablations)",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
-    )
-    for sub in (instructions, ablations):
-        _add_common_arguments(sub)
-    ablations.add_argument(
-        "--instruction",
-        choices=["optimized", "cosine"],
-        default="optimized",
-        help="the instruction of the variants that play one",
-    )
+    for kind, text in (
+        ("ablations", "the paper's ablations: ctbc, no-ff, no-trigger, none"),
+        ("instructions", "the recipe's instruction against others (e.g. cosine vs optimized)"),
+    ):
+        sub = kinds.add_parser(
+            kind, help=text, formatter_class=argparse.ArgumentDefaultsHelpFormatter
+        )
+        _add_arguments(sub)
     parser.set_defaults(handler=run)
 
 
-def _add_common_arguments(parser: argparse.ArgumentParser) -> None:
-    add_robot_arguments(parser)
-    parser.add_argument("--seeds", required=True, help="comma-separated training seeds, e.g. 1,2,3")
-    budget = parser.add_mutually_exclusive_group(required=True)
-    budget.add_argument("--iterations", type=int, help="PPO iterations per run")
-    budget.add_argument("--minutes", type=float, help="wall-clock budget per run [min]")
+def _add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--recipe", default="tron1", help="recipe (ctbc recipe list) or .toml file")
+    parser.add_argument("--seeds", required=True, help="training seeds, comma-separated, e.g. 0,1")
     parser.add_argument("--out", type=Path, required=True, help="comparison folder")
-    parser.add_argument("--envs", type=int, default=512, help="training simulations per run")
+    parser.add_argument(
+        "--arms", help="only these arms (comma-separated; the recipe itself is always in)"
+    )
+    parser.add_argument(
+        "--use",
+        action="append",
+        default=[],
+        metavar="SEED=RUN",
+        help="the recipe's own finished run of SEED as its reference arm (read only), e.g. "
+        "0=checkpoints/tron1-recipe-v3-s0",
+    )
+    parser.add_argument(
+        "--budget-scale", type=float, default=1.0, metavar="F", help="every trial's budget scale"
+    )
+    parser.add_argument("--until", metavar="STAGE", help="train every trial up to this stage")
     parser.add_argument(
         "--heights",
-        help="evaluated step heights [m], comma-separated and/or LO:HI:STEP ranges; none: the "
-        "paper's 8-22 cm",
+        help="evaluated step heights [m] (LO:HI:STEP and/or comma-separated; "
+        "default: the paper's 8-22 cm)",
     )
-    parser.add_argument("--eval-envs", type=int, default=100, help="protocol envs per height")
-    parser.add_argument("--eval-seed", type=int, default=0, help="seed of every evaluation")
+    parser.add_argument("--eval-seeds", default="0,1", help="evaluation seeds, pooled")
+    parser.add_argument("--eval-envs", type=int, default=100, help="envs per height and seed")
+    parser.add_argument("--backend", default="auto", choices=BACKENDS, help="where trials run")
+    parser.add_argument("--cpus-per-trial", type=float, default=2.0, help="Ray CPUs per trial")
+    parser.add_argument("--address", help="an existing Ray cluster's address (ray start --head)")
     parser.add_argument(
-        "--design-step",
-        type=float,
-        default=0.15,
-        help="step height the instructions are planned for [m]",
-    )
-    parser.add_argument(
-        "--k-ff",
-        dest="k_ff",
-        default="linear",
-        choices=["linear", "constant", "cosine", "exponential"],
-        help="k_ff schedule (linear: the paper's annealing)",
-    )
-    parser.add_argument("--anneal-iterations", type=int, default=2000, help="N_ann [iterations]")
-    parser.add_argument(
-        "--terrain", default=DEFAULT_TERRAIN, help="training terrain mix (as ctbc train)"
+        "--cfg",
+        action="append",
+        default=[],
+        metavar="ROOT.PATH=VALUE",
+        help="a setting of every trial, recorded by each run (e.g. train.update_threads=1)",
     )
     parser.add_argument(
-        "--init-from",
-        help="start every run from this run directory's weights (e.g. a flat-ground stage, "
-        "as ctbc train --init-from)",
+        "--report-only", action="store_true", help="train nothing: report what the folders hold"
     )
-    add_override_arguments(parser, " (every run)")
-    parser.add_argument("--no-progress", action="store_true", help="no progress bars")
-    add_force_argument(parser)
+    parser.add_argument(
+        "--force", action="store_true", help="overwrite another study's report in --out"
+    )
 
 
-def parse_seeds(text: str) -> tuple[int, ...]:
-    """``"1,2,3"`` -> ``(1, 2, 3)``.
+def parse_seeds(flag: str, text: str) -> tuple[int, ...]:
+    """``"0,1,2"`` -> ``(0, 1, 2)``.
 
     Raises:
         InvalidValueError: Not comma-separated integers >= 0, or a seed given twice.
@@ -110,77 +95,88 @@ def parse_seeds(text: str) -> tuple[int, ...]:
         seeds = tuple(int(part) for part in text.split(","))
     except ValueError:
         raise InvalidValueError(
-            "--seeds", text, "comma-separated integers", "e.g. --seeds 1,2,3"
+            flag, text, "comma-separated integers", f"e.g. {flag} 0,1"
         ) from None
     if any(s < 0 for s in seeds):
-        raise InvalidValueError("--seeds", text, "seeds >= 0")
+        raise InvalidValueError(flag, text, "seeds >= 0")
     if len(set(seeds)) != len(seeds):
-        raise InvalidValueError("--seeds", text, "distinct seeds")
+        raise InvalidValueError(flag, text, "distinct seeds", "each seed once")
     return seeds
 
 
+def _uses(items: list[str]) -> dict[int, Path]:
+    out: dict[int, Path] = {}
+    for item in items:
+        seed, eq, run = item.partition("=")
+        if not eq or not seed.isdigit() or not run:
+            raise InvalidValueError("--use", item, "SEED=RUN", "e.g. --use 0=runs/tron1-s0")
+        if int(seed) in out:
+            raise InvalidValueError("--use", item, "one run per seed")
+        out[int(seed)] = Path(run)
+    return out
+
+
 def run(args: argparse.Namespace) -> int:
-    """Validate, refuse existing outputs without --force, compare, write and print."""
-    from ctbc_hybrid.commands.train import reward_config, terrain_weights
-    from ctbc_hybrid.compare import (
-        Budget,
-        CompareSettings,
-        output_paths,
-        run_comparison,
-        write_outputs,
-    )
-    from ctbc_hybrid.compare import markdown as compare_markdown
+    """Validate everything, then train what is missing, evaluate, write and print."""
+    import dataclasses
+    import sys
+
+    from ctbc_hybrid.compare import StudySettings, markdown, output_paths, run_study, write_outputs
+    from ctbc_hybrid.files import read_json_object
+    from ctbc_hybrid.trials import choose_backend
     from learning.evaluation import PAPER_HEIGHTS
-    from learning.train import CHECKPOINT
+    from learning.recipe import load_recipe, split_assignments
 
-    seeds = parse_seeds(args.seeds)
+    recipe = load_recipe(args.recipe)
+    seeds = parse_seeds("--seeds", args.seeds)
     heights = PAPER_HEIGHTS if args.heights is None else parse_heights("--heights", args.heights)
-    for flag, value in (("--envs", args.envs), ("--eval-envs", args.eval_envs)):
-        if value < 1:
-            raise InvalidValueError(flag, value, "an integer >= 1")
-    if not (args.design_step > 0 and math.isfinite(args.design_step)):
-        raise InvalidValueError("--design-step", args.design_step, "> 0 m")
-    if args.anneal_iterations < 1:
-        raise InvalidValueError("--anneal-iterations", args.anneal_iterations, ">= 1")
-    budget = Budget(args.iterations, args.minutes)
-    if args.init_from is not None and not (Path(args.init_from) / CHECKPOINT).is_file():
-        raise InvalidValueError(
-            "--init-from",
-            args.init_from,
-            f"a run directory with a {CHECKPOINT}",
-            "e.g. checkpoints/tron1-f2-s0 (the flat-ground stage)",
-        )
-    spec = robot_from_args(args)
-    settings = CompareSettings(
-        spec=spec,
+    split_assignments(args.cfg)
+    if args.arms is not None:
+        wanted = [a for a in args.arms.split(",") if a]
+        for name in wanted:
+            arm = recipe.arm(name)
+            if arm.kind != args.kind:
+                raise InvalidValueError(
+                    "--arms", name, f"an arm of {args.kind}", f"it is of {arm.kind}"
+                )
+        keep = {a.name for a in recipe.arms if a.kind != args.kind or a.is_reference} | set(wanted)
+        recipe = dataclasses.replace(recipe, arms=tuple(a for a in recipe.arms if a.name in keep))
+    settings = StudySettings(
+        recipe=recipe,
+        kind=args.kind,
         seeds=seeds,
-        budget=budget,
-        envs=args.envs,
-        heights=heights,
+        budget_scale=args.budget_scale,
+        until=args.until,
+        heights=tuple(heights),
+        eval_seeds=parse_seeds("--eval-seeds", args.eval_seeds),
         eval_envs=args.eval_envs,
-        eval_seed=args.eval_seed,
-        design_step_height=args.design_step,
-        k_ff_schedule=args.k_ff,
-        anneal_iterations=args.anneal_iterations,
-        terrain_weights=terrain_weights(args.terrain),
-        progress=not args.no_progress,
-        init_from=args.init_from,
-        rewards=reward_config(list(args.reward), spec),
-        reward_overrides=tuple(args.reward),
-        env_overrides=tuple(args.env_overrides),
+        use=_uses(args.use),
+        extra=tuple(args.cfg),
     )
-    if settings.env_overrides or settings.reward_overrides:
-        from ctbc_hybrid.compare import new_run_configs, plans_for
-
-        new_run_configs(plans_for(args.kind, seeds)[0], settings)  # bad overrides fail here, early
-    check_writable(list(output_paths(args.out, args.kind).values()), args.force)
-    report = run_comparison(
-        args.kind,
+    if not args.report_only:
+        choose_backend(args.backend, args.address)
+    paths = output_paths(args.out, args.kind)
+    previous = read_json_object(paths["json"])
+    same_study = previous is not None and (
+        previous.get("recipe"),
+        previous.get("kind"),
+        previous.get("seeds"),
+    ) == (recipe.name, args.kind, list(seeds))
+    if not same_study:
+        check_writable(list(paths.values()), args.force)
+    report = run_study(
         settings,
         args.out,
-        instruction=getattr(args, "instruction", "optimized"),
+        backend=args.backend,
+        cpus_per_trial=args.cpus_per_trial,
+        address=args.address,
         command="ctbc " + " ".join(getattr(args, "argv", [])),
+        log=lambda message: print(message, file=sys.stderr, flush=True),
+        train=not args.report_only,
     )
     write_outputs(report, args.out)
-    print(compare_markdown(report))
-    return 0
+    print(markdown(report))
+    failed = [name for name, trial in report["trials"].items() if not trial["ok"]]
+    for name in failed:
+        print(f"trial {name} failed: {report['trials'][name]['error']}", file=sys.stderr)
+    return 1 if failed else 0

@@ -57,3 +57,49 @@ def assert_one_line_exit_2(
 def one_line_exit_2() -> Callable[..., None]:
     """:func:`assert_one_line_exit_2`, for tests (conftest modules are not importable here)."""
     return assert_one_line_exit_2
+
+
+#: The miniature study every compare test shares (see :func:`mini_study`).
+STUDY_HEIGHTS = "0.08,0.12"
+
+
+def _study_argv(run: Path, out: Path) -> list[str]:
+    """``ctbc compare ablations`` in miniature: ``run`` as seed 0's reference, the no-ff arm."""
+    return [
+        "compare", "ablations", "--recipe", "tron1", "--seeds", "0", "--arms", "no-ff",
+        "--use", f"0={run}", "--budget-scale", "0.01", "--until", "stairs-curriculum",
+        "--cfg", "env.num_envs=16", "--heights", STUDY_HEIGHTS, "--eval-envs", "2",
+        "--eval-seeds", "0,1", "--backend", "local", "--out", str(out),
+    ]  # fmt: skip
+
+
+def _file_times(path: Path) -> dict[str, int]:
+    """Every file under ``path`` with its modification time [ns]."""
+    return {str(p): p.stat().st_mtime_ns for p in sorted(path.rglob("*")) if p.is_file()}
+
+
+@pytest.fixture(scope="session")
+def mini_study(mini_run, tmp_path_factory) -> tuple[Path, dict, dict[str, int]]:
+    """A miniature ``ctbc compare ablations`` (the no-ff arm up to stairs-curriculum, from the
+    miniature recipe run's flat-drive): its folder, its report and the reference run's files
+    before it ran."""
+    import json
+
+    from ctbc_hybrid.cli import main
+
+    out = tmp_path_factory.mktemp("study")
+    before = _file_times(mini_run.path)
+    assert main(_study_argv(mini_run.path, out)) == 0
+    return out, json.loads((out / "compare_ablations.json").read_text()), before
+
+
+@pytest.fixture(scope="session")
+def study_argv() -> Callable[[Path, Path], list[str]]:
+    """The miniature study's argv for a reference run and an out folder."""
+    return _study_argv
+
+
+@pytest.fixture(scope="session")
+def file_times() -> Callable[[Path], dict[str, int]]:
+    """Every file under a folder with its modification time [ns]."""
+    return _file_times

@@ -57,8 +57,8 @@ def test_help_lists_every_command(capsys) -> None:
 
 def test_command_choices_are_the_library_lists() -> None:
     # --help needs no torch, so a few commands write their choices out; they must stay the
-    # library's lists (learning.train.VARIANTS, ctbc_hybrid.compare.INSTRUCTION_METHODS).
-    from ctbc_hybrid.compare import INSTRUCTION_METHODS
+    # library's lists (learning.train.VARIANTS, ctbc_hybrid.trials.BACKENDS).
+    from ctbc_hybrid.trials import BACKENDS
     from learning.train import VARIANTS
 
     def choices(parser: argparse.ArgumentParser, dest: str) -> tuple[str, ...]:
@@ -67,8 +67,8 @@ def test_command_choices_are_the_library_lists() -> None:
     commands = _commands(build_parser())
     assert choices(commands["train"], "variant") == VARIANTS
     assert choices(commands["profile"], "method") == METHODS
-    ablations = _commands(commands["compare"])["ablations"]
-    assert sorted(choices(ablations, "instruction")) == sorted(INSTRUCTION_METHODS)
+    for kind in ("ablations", "instructions"):
+        assert choices(_commands(commands["compare"])[kind], "backend") == BACKENDS
 
 
 @pytest.mark.parametrize("robot", ["tron1", "r0"])

@@ -1,13 +1,12 @@
 """``ctbc results``: RESULTS.md from one command, on a committed run with tiny settings.
 
-One generation (2 envs, one height, one speed, one jig height, a fake compare folder written
-by :func:`ctbc_hybrid.compare.write_outputs`) is made once for the module; the other tests reuse
+One generation (2 envs, one height, one speed, one jig height, the miniature ``ctbc compare``
+study as its compare folder) is made once for the module; the other tests reuse
 it or fail before simulating anything.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import re
 import shlex
@@ -18,10 +17,7 @@ import pytest
 
 from ctbc_hybrid import results
 from ctbc_hybrid.cli import main
-from ctbc_hybrid.compare import write_outputs
-from learning.evaluation import Protocol
 
-COMPARE_COMMAND = "ctbc compare instructions --seeds 1 --iterations 1 --envs 8 --out cmp"
 TINY = [
     "--envs",
     "2",
@@ -46,62 +42,16 @@ def _run(capsys, *argv: str) -> tuple[int, str, str]:
     return code, captured.out, captured.err
 
 
-def fake_compare_dir(path: Path) -> Path:
-    """``compare_instructions.{json,md,png}`` as ``ctbc compare`` writes them, without training."""
-    success = [{"height_m": 0.08, "successes": 1, "envs": 4, "rate": 0.25, "ci95": [0.05, 0.7]}]
-    runs = [
-        {
-            "name": f"{group}-s1",
-            "group": group,
-            "seed": 1,
-            "status": "trained",
-            "iterations": 1,
-            "samples": 192,
-            "wall_clock_s": 12.5,
-            "train_time_s": 10.0,
-            "final_level": 0.5,
-            "k_ff": 1.0,
-            "curve": {"iteration": [0], "level": [0.5]},
-            "success": success,
-        }
-        for group in ("cosine", "optimized")
-    ]
-    group = {
-        "heights_m": [0.08],
-        "mean_success_rate": [0.25],
-        "per_seed_success_rate": {"1": [0.25]},
-        "successes": 1,
-        "final_level_mean": 0.5,
-        "final_level_std": 0.0,
-    }
-    report = {
-        "kind": "instructions",
-        "robot": "tron1",
-        "seeds": [1],
-        "budget": {"iterations": 1, "minutes": None},
-        "envs": 8,
-        "heights_m": [0.08],
-        "protocol": dataclasses.asdict(dataclasses.replace(Protocol(), envs=4)),
-        "terrain_weights": [0.6, 0.15, 0.15, 0.1],
-        "k_ff_schedule": "linear",
-        "anneal_iterations": 2000,
-        "instruction": None,
-        "runs": runs,
-        "groups": {"cosine": group, "optimized": group},
-        "date": "2026-01-01T00:00:00+00:00",
-        "command": COMPARE_COMMAND,
-    }
-    path.mkdir(parents=True)
-    write_outputs(report, path)
-    return path
-
-
 @pytest.fixture(scope="module")
-def generated(tmp_path_factory, mini_policy, record_figures) -> tuple[Path, list[str], dict]:
-    """A finished tiny ``ctbc results``: the out folder, its argv and the figures it drew."""
+def generated(
+    tmp_path_factory, mini_policy, mini_study, record_figures
+) -> tuple[Path, list[str], dict]:
+    """A finished tiny ``ctbc results`` (the miniature study as its compare folder): the out
+    folder, its argv and the figures it drew."""
     base = tmp_path_factory.mktemp("results")
     with record_figures() as figures:
-        cmp = fake_compare_dir(base / "cmp")
+        cmp = base / "cmp"
+        shutil.copytree(mini_study[0], cmp)
         argv = ["results", "--policy", str(mini_policy), *TINY, "--compare", str(cmp)]
         argv += ["--out", str(base / "docs" / "RESULTS.md")]
         code = main(argv)
@@ -182,25 +132,29 @@ def test_success_tables_match_the_json(generated, success_rows) -> None:
     assert jig[0]["result"]["command"] == jig[0]["command"]
 
 
-def test_figures_are_written_next_to_it_and_compare_is_included(generated) -> None:
+def test_figures_are_written_next_to_it_and_compare_is_included(generated, mini_study) -> None:
     docs, _, _ = generated
+    study = mini_study[1]
     markdown = (docs / "RESULTS.md").read_text()
     links = re.findall(r"!\[[^]]*\]\(([^)]+)\)", markdown)
     assert len(links) == 4
     for link in links:
         assert link.startswith("results/") and (docs / link).read_bytes()[:4] == b"\x89PNG"
     cmp = docs.parent / "cmp"
-    assert (docs / "results" / "cmp-compare_instructions.png").read_bytes() == (
-        cmp / "compare_instructions.png"
+    assert (docs / "results" / "cmp-compare_ablations.png").read_bytes() == (
+        cmp / "compare_ablations.png"
     ).read_bytes()
     body = _sections(markdown)[results.SECTIONS["compare"]]
-    assert f"`{COMPARE_COMMAND}`" in body and "2026-01-01T00:00:00+00:00" in body
-    assert "#### Instructions: cosine vs optimized" in body  # the included ## is demoted
-    assert "| cosine | 25 (s1 1/4) |" in body
-    assert f"not available: {cmp} has no compare_ablations.md" in body
+    assert f"`{study['command']}`" in body and study["date"] in body
+    assert "#### Ablations through recipe `tron1`" in body  # the included ## is demoted
+    no_ff = study["summary"]["no-ff"]
+    assert "| CTBC w/o feedforward | " in body and f"**{no_ff['total']} of 8**" in body
+    assert f"not available: {cmp} has no compare_instructions.md" in body
     report = json.loads((docs / "RESULTS.json").read_text())
-    part = report["sections"]["compare"]["parts"][0]
-    assert part["command"] == COMPARE_COMMAND and part["extra"]["training_wall_clock_s"] == 25.0
+    part = next(p for p in report["sections"]["compare"]["parts"] if "ablations" in p["label"])
+    train_s = sum(r["wall_clock_s"] for r in study["runs"])
+    assert part["command"] == study["command"]
+    assert part["extra"]["training_wall_clock_s"] == pytest.approx(train_s, abs=0.1)
 
 
 def _errorbars(ax) -> dict[str, tuple[list[float], list[float]]]:
@@ -239,13 +193,6 @@ def test_figures_show_the_numbers_of_the_tables(generated) -> None:
     series = _errorbars(ax)
     assert set(series) == {"tron1 policy on r0 (n=2)", "r0 policy on r0 (n=2)"}
     assert all(x == [5.0] for x, _ in series.values())
-    # The comparison: a terrain-level curve per group beside one bar per group and height.
-    level, success = figures["compare_instructions.png"].axes
-    assert {"cosine (n=1)", "optimized (n=1)"} <= {line.get_label() for line in level.get_lines()}
-    assert level.get_xlabel() == "iteration"
-    bars = [patch.get_height() for patch in success.patches]
-    assert bars == [pytest.approx(25.0), pytest.approx(25.0)]
-    assert success.get_xlabel() == "step height [cm]"
 
 
 def test_reuse_takes_over_only_the_evaluations_of_the_same_command_and_inputs(
