@@ -23,6 +23,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from controllers.cosine import PAPER_PERIOD
 from controllers.lift_optimizer import LiftPlanner, LiftProblem
 from ctbc_hybrid.commands.common import add_robot_arguments, robot_from_args
 from models.errors import InvalidValueError
@@ -88,7 +89,7 @@ def run_profile_bench(args: argparse.Namespace) -> int:
         raise InvalidValueError("--repeats", args.repeats, ">= 1")
     spec = robot_from_args(args)
     planner = LiftPlanner(leg_from_spec(spec, "L"), spec.name, "L")
-    problem = LiftProblem(step_height=args.step_height, knots=args.knots, duration=0.6)
+    problem = LiftProblem(step_height=args.step_height, knots=args.knots, duration=PAPER_PERIOD)
     planner.solve(problem, warm=False)  # build and JIT-free warm-up
     cold, warm, cold_it, warm_it = [], [], [], []
     eval_share: list[float] = []
@@ -113,7 +114,7 @@ def run_profile_bench(args: argparse.Namespace) -> int:
         "robot": spec.name,
         "step_height_m": args.step_height,
         "knots": args.knots,
-        "duration_s": 0.6,
+        "duration_s": PAPER_PERIOD,
         "repeats": args.repeats,
         "cold_solve_ms": round(cold_ms, 2),
         "warm_solve_ms": round(warm_ms, 2),

@@ -27,6 +27,7 @@ from controllers.blind_lift import (
     plan_blind_lift,
     summary_text,
 )
+from controllers.cosine import PAPER_PERIOD
 from controllers.lift_optimizer import DEFAULT_ACCELERATION_LIMIT, LiftPlanner, LiftProblem
 from ctbc_hybrid.commands.common import (
     add_force_argument,
@@ -139,7 +140,9 @@ def register(commands: argparse._SubParsersAction) -> None:
         "--amplitude", type=float, help="cosine hip amplitude A [rad] (default: 10 cm of lift)"
     )
     parser.add_argument(
-        "--duration", default="0.6", help="optimized lift duration [s], or `free` (minimum time)"
+        "--duration",
+        default=f"{PAPER_PERIOD:g}",
+        help="optimized lift duration [s], or `free` (minimum time)",
     )
     parser.add_argument("--cost", choices=["effort", "jerk"], default="effort")
     parser.add_argument("--knots", type=int, default=30, help="time intervals of the profile")
