@@ -108,7 +108,9 @@ def mini_run(tmp_path_factory) -> MiniRun:
 @pytest.fixture(scope="session")
 def mini_policy(mini_run) -> Path:
     """The miniature run's policy (its last stage's kept snapshot), a run directory of its own."""
-    return mini_run.path / "stages" / "stairs-refine" / "kept"
+    from learning.recipe import load_recipe
+
+    return mini_run.path / "stages" / load_recipe("tron1").stages[-1].name / "kept"
 
 
 @contextlib.contextmanager

@@ -66,7 +66,7 @@ def test_command_choices_are_the_library_lists() -> None:
 
     commands = _commands(build_parser())
     assert choices(commands["train"], "variant") == VARIANTS
-    assert choices(commands["profile"], "method") == METHODS
+    assert choices(commands["profile"], "method") == (*METHODS, "blind")
     for kind in ("ablations", "instructions"):
         assert choices(_commands(commands["compare"])[kind], "backend") == BACKENDS
 

@@ -8,6 +8,11 @@ import shutil
 import pytest
 
 from ctbc_hybrid.cli import main
+from learning.recipe import load_recipe
+
+#: The tron1 recipe's stages, and its last (whose kept snapshot is the run's policy) and parent.
+STAGES = [stage.name for stage in load_recipe("tron1").stages]
+LAST, PARENT = STAGES[-1], STAGES[-2]
 
 
 def test_recipe_list_and_show_print_stages_budgets_and_settings(capsys) -> None:
@@ -95,7 +100,7 @@ def test_a_finished_run_resumes_to_nothing_to_do(tmp_path, mini_run, capsys) -> 
     argv = ["train", "--recipe", "tron1", "--out", str(run), "--resume", "--no-progress"]
     assert main([*argv, "--update-threads", "1"]) == 0  # a runtime setting may change
     summary = json.loads(capsys.readouterr().out)
-    assert summary["complete"] and summary["policy"] == "stages/stairs-refine/kept"
+    assert summary["complete"] and summary["policy"] == f"stages/{LAST}/kept"
 
 
 def test_ship_installs_the_kept_policy_with_provenance_and_pooled_evaluations(
@@ -106,13 +111,11 @@ def test_ship_installs_the_kept_policy_with_provenance_and_pooled_evaluations(
     from models.errors import InvalidValueError
 
     target = ship_run(mini_run.path, "mini", envs=1, seeds=(0, 1), root=tmp_path, log=print)
-    kept = mini_run.path / "stages" / "stairs-refine" / "kept"
+    kept = mini_run.path / "stages" / LAST / "kept"
     assert (target / "checkpoint.pt").read_bytes() == (kept / "checkpoint.pt").read_bytes()
     provenance = json.loads((target / "provenance.json").read_text())
     assert provenance["recipe"]["recipe"] == "tron1" and provenance["complete"]
-    assert [s["name"] for s in provenance["stages"]] == [
-        "flat-drive", "stairs-curriculum", "stairs-refine"
-    ]  # fmt: skip
+    assert [s["name"] for s in provenance["stages"]] == STAGES
     pooled = provenance["evaluations"]["paper_pooled"]
     seeds = [provenance["evaluations"][f"paper_seed{s}"] for s in (0, 1)]
     for i in range(len(PAPER_HEIGHTS)):
@@ -148,7 +151,7 @@ def test_progress_evaluates_the_latest_snapshot_at_each_budget_and_caches(
         assert point.env_steps <= budget
     report = progress(run, every=every, seeds=(1,), envs=1, baseline=None, log=lambda _: None)
     assert [r["budget"] for r in report["rows"]] == [every, 2 * every, 3 * every, None]
-    assert "| kept: stairs-refine @" in markdown(report)
+    assert f"| kept: {LAST} @" in markdown(report)
     calls = []
     monkeypatch.setattr(learning.evaluation, "evaluate", lambda *a, **k: calls.append(a))
     again = progress(run, every=every, seeds=(1,), envs=1, baseline=None, log=lambda _: None)
@@ -185,25 +188,25 @@ def test_a_packed_run_in_progress_resumes_and_selects_from_what_was_packed(
 ) -> None:
     run = tmp_path / "run"
     shutil.copytree(mini_run.path, run)
-    # stairs-refine as if killed after its last checkpoint, before its selection.
-    shutil.rmtree(run / "stages" / "stairs-refine" / "kept")
-    (run / "stages" / "stairs-refine" / "stage.json").unlink()
-    (run / "stages" / "stairs-refine" / "selection.json").unlink()
+    # The last stage as if killed after its last checkpoint, before its selection.
+    shutil.rmtree(run / "stages" / LAST / "kept")
+    (run / "stages" / LAST / "stage.json").unlink()
+    (run / "stages" / LAST / "selection.json").unlink()
     packed = tmp_path / "packed"
     assert main(["recipe", "pack", str(run), "--out", str(packed)]) == 0
     files = {p.relative_to(packed).as_posix() for p in packed.rglob("*") if p.is_file()}
     assert not any(f.endswith("console.log") for f in files)
-    assert "stages/stairs-refine/run/checkpoint.pt" in files
-    assert "stages/stairs-curriculum/kept/checkpoint.pt" in files  # the refine stage's parent
+    assert f"stages/{LAST}/run/checkpoint.pt" in files
+    assert f"stages/{PARENT}/kept/checkpoint.pt" in files  # the last stage's parent
     assert "stages/flat-drive/kept/checkpoint.pt" not in files  # no stage left starts from it
-    assert "stages/stairs-curriculum/run/checkpoint.pt" not in files
-    candidates = json.loads((mini_run.path / "stages/stairs-refine/stage.json").read_text())
+    assert f"stages/{PARENT}/run/checkpoint.pt" not in files
+    candidates = json.loads((mini_run.path / "stages" / LAST / "stage.json").read_text())
     snapshots = {f for f in files if "/snapshots/" in f}
     assert len(snapshots) == len(candidates["selection"]["candidates"]) - 1
     capsys.readouterr()
     argv = ["train", "--recipe", "tron1", "--out", str(packed), "--resume", "--no-progress"]
     assert main(argv) == 0
-    stage = json.loads((packed / "stages" / "stairs-refine" / "stage.json").read_text())
+    stage = json.loads((packed / "stages" / LAST / "stage.json").read_text())
     assert stage["selection"] == candidates["selection"]
     assert stage["kept_sha256"] == candidates["kept_sha256"]
     assert main(["recipe", "pack", str(run), "--out", str(packed)]) == 2  # not empty

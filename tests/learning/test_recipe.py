@@ -250,5 +250,6 @@ def test_init_levels_carries_the_parents_terrain_levels(mini_run) -> None:
 def test_a_recipe_run_is_a_policy_for_eval(mini_run) -> None:
     from learning.evaluation import resolve_policy
 
-    assert resolve_policy(mini_run.path) == mini_run.path / "stages" / "stairs-refine" / "kept"
+    last = load_recipe("tron1").stages[-1].name
+    assert resolve_policy(mini_run.path) == mini_run.path / "stages" / last / "kept"
     assert resolve_policy(Path(mini_run.path / "stages" / "flat-drive" / "run")).name == "run"
