@@ -54,7 +54,7 @@ def _add_arguments(parser: argparse.ArgumentParser) -> None:
         default=[],
         metavar="SEED=RUN",
         help="the recipe's own finished run of SEED as its reference arm (read only), e.g. "
-        "0=checkpoints/tron1-recipe-v3-s0",
+        "0=runs/tron1-s0",
     )
     parser.add_argument(
         "--budget-scale", type=float, default=1.0, metavar="F", help="every trial's budget scale"
