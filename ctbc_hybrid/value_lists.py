@@ -126,3 +126,22 @@ def _check_range(
     else:
         valid = f"finite {what}"
     raise InvalidValueError(option, text, valid.rstrip(), fix)
+
+
+def parse_seeds(flag: str, text: str) -> tuple[int, ...]:
+    """``"0,1,2"`` -> ``(0, 1, 2)``.
+
+    Raises:
+        InvalidValueError: Not comma-separated integers >= 0, or a seed given twice.
+    """
+    try:
+        seeds = tuple(int(part) for part in text.split(","))
+    except ValueError:
+        raise InvalidValueError(
+            flag, text, "comma-separated integers", f"e.g. {flag} 0,1"
+        ) from None
+    if any(s < 0 for s in seeds):
+        raise InvalidValueError(flag, text, "seeds >= 0")
+    if len(set(seeds)) != len(seeds):
+        raise InvalidValueError(flag, text, "distinct seeds", "each seed once")
+    return seeds

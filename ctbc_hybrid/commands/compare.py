@@ -13,7 +13,7 @@ from pathlib import Path
 
 from ctbc_hybrid.commands.common import check_writable
 from ctbc_hybrid.trials import BACKENDS
-from ctbc_hybrid.value_lists import parse_heights
+from ctbc_hybrid.value_lists import parse_heights, parse_seeds
 from models.errors import InvalidValueError
 
 
@@ -83,25 +83,6 @@ def _add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--force", action="store_true", help="overwrite another study's report in --out"
     )
-
-
-def parse_seeds(flag: str, text: str) -> tuple[int, ...]:
-    """``"0,1,2"`` -> ``(0, 1, 2)``.
-
-    Raises:
-        InvalidValueError: Not comma-separated integers >= 0, or a seed given twice.
-    """
-    try:
-        seeds = tuple(int(part) for part in text.split(","))
-    except ValueError:
-        raise InvalidValueError(
-            flag, text, "comma-separated integers", f"e.g. {flag} 0,1"
-        ) from None
-    if any(s < 0 for s in seeds):
-        raise InvalidValueError(flag, text, "seeds >= 0")
-    if len(set(seeds)) != len(seeds):
-        raise InvalidValueError(flag, text, "distinct seeds", "each seed once")
-    return seeds
 
 
 def _uses(items: list[str]) -> dict[int, Path]:

@@ -152,11 +152,9 @@ def run_show(args: argparse.Namespace) -> int:
 def run_progress(args: argparse.Namespace) -> int:
     """Evaluate (cached) and print the progress table; write RUN/progress.md and .png."""
     from ctbc_hybrid.recipe_report import markdown, plot, progress
+    from ctbc_hybrid.value_lists import parse_seeds
 
-    try:
-        seeds = tuple(int(s) for s in args.seeds.split(","))
-    except ValueError:
-        raise InvalidValueError("--seeds", args.seeds, "comma-separated integers") from None
+    seeds = parse_seeds("--seeds", args.seeds)
     report = progress(
         args.run,
         every=args.every * 1e6,
