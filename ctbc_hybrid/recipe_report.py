@@ -123,56 +123,51 @@ def _evaluate_cached(
     return list(cache[key])
 
 
-def progress(
-    run: Path,
-    *,
-    every: float = 25e6,
-    seeds: tuple[int, ...] = (0, 1),
-    envs: int = 100,
-    baseline: str | None = "tron1",
-    log: Any = print,
-) -> dict[str, Any]:
-    """The progress report of a recipe run (see the module docstring); cached evaluations.
+@dataclass
+class _Rows:
+    """Paper-protocol rows of a run's policies on the reporting seeds, cached in the run."""
 
-    Raises:
-        InvalidValueError: Not a recipe run, ``every`` <= 0, ``envs`` < 1, no seeds.
-    """
-    from learning.evaluation import PAPER_CTBC_ROW, PAPER_HEIGHTS, pooled_rows
-    from learning.recipe_run import final_policy
+    cache_path: Path
+    cache: dict[str, Any]
+    seeds: tuple[int, ...]
+    envs: int
+    log: Any
 
-    if not every > 0:
-        raise InvalidValueError("--every", every, "> 0 million env steps")
-    if envs < 1 or not seeds:
-        raise InvalidValueError("--envs/--seeds", (envs, seeds), "envs >= 1 and a seed or more")
-    run = Path(run)
-    stages = stage_runs(run)
-    cache_path = run / CACHE
-    cache = read_json_object(cache_path) or {}
-    rows = []
+    def row(
+        self, label: str, policy_dir: Path, iteration: int | None, key: str, steps: int | None
+    ) -> dict[str, Any]:
+        from learning.evaluation import PAPER_HEIGHTS, pooled_rows
 
-    def row(label: str, policy_dir: Path, iteration: int | None, key: str, steps: int | None):
         per_seed = {}
-        for seed in seeds:
-            k = f"{key}/seed{seed}/envs{envs}"
-            if k not in cache:
-                log(f"progress: evaluating {label}, seed {seed}")
-            per_seed[seed] = _evaluate_cached(cache, k, policy_dir, iteration, seed, envs)
-            write_json_atomic(cache_path, cache)
-        pooled = pooled_rows(PAPER_HEIGHTS, list(per_seed.values()), envs)
+        for seed in self.seeds:
+            k = f"{key}/seed{seed}/envs{self.envs}"
+            if k not in self.cache:
+                self.log(f"progress: evaluating {label}, seed {seed}")
+            per_seed[seed] = _evaluate_cached(self.cache, k, policy_dir, iteration, seed, self.envs)
+            write_json_atomic(self.cache_path, self.cache)
+        pooled = pooled_rows(PAPER_HEIGHTS, list(per_seed.values()), self.envs)
         return {
             "label": label,
             "env_steps": steps,
             "successes": [r["successes"] for r in pooled],
             "total": sum(r["successes"] for r in pooled),
-            "of": envs * len(seeds) * len(PAPER_HEIGHTS),
+            "of": self.envs * len(self.seeds) * len(PAPER_HEIGHTS),
             "ci95": [r["ci95"] for r in pooled],
             "per_seed": {str(s): v for s, v in per_seed.items()},
         }
 
-    # A budget's point, once evaluated, is kept in the cache: the snapshot file may be gone
-    # since (a run in progress is committed without the snapshots it no longer needs).
-    chosen: dict[str, Any] = cache.setdefault("points", {})
+
+def _budget_rows(
+    run: Path, stages: list[dict[str, Any]], every: float, rows: _Rows
+) -> tuple[list[dict[str, Any]], list[str]]:
+    """One row per budget point, and the points whose snapshot was packed away unevaluated.
+
+    A budget's point, once evaluated, is kept in the cache: the snapshot file may be gone since
+    (a run in progress is committed without the snapshots it no longer needs).
+    """
+    chosen: dict[str, Any] = rows.cache.setdefault("points", {})
     skipped: list[str] = []
+    out = []
     fresh = {f"{b:g}": p for b, p in budget_points(stages, every)}
     for name in sorted(set(chosen) | set(fresh), key=float):
         if float(name) % every and name not in fresh:
@@ -190,54 +185,78 @@ def progress(
                 continue
         budget = float(name)
         label = f"{budget / 1e6:g}M: {stage} @ {iteration}"
-        run_dir = Path(run) / "stages" / stage / "run"
-        row_ = row(label, run_dir, snapshot, f"{stage}/{iteration}", steps)
+        run_dir = run / "stages" / stage / "run"
+        row_ = rows.row(label, run_dir, snapshot, f"{stage}/{iteration}", steps)
         chosen[name] = {"stage": stage, "iteration": iteration, "env_steps": steps,
                         "snapshot": snapshot}  # fmt: skip
-        write_json_atomic(cache_path, cache)
-        rows.append({**row_, "budget": budget})
+        write_json_atomic(rows.cache_path, rows.cache)
+        out.append({**row_, "budget": budget})
+    return out, skipped
+
+
+def _stage_summary(s: dict[str, Any]) -> dict[str, Any]:
+    steps = s["iterations"] * s["samples_per_iteration"]
+    return {
+        "name": s["name"],
+        "iterations": s["iterations"],
+        "env_steps": steps,
+        "wall_clock_s": round(s["wall_clock_s"], 1),
+        "samples_per_s": round(steps / max(s["wall_clock_s"], 1e-9), 1),
+        "done": s["done"] is not None,
+    }
+
+
+def progress(
+    run: Path,
+    *,
+    every: float = 25e6,
+    seeds: tuple[int, ...] = (0, 1),
+    envs: int = 100,
+    baseline: str | None = "tron1",
+    log: Any = print,
+) -> dict[str, Any]:
+    """The progress report of a recipe run (see the module docstring); cached evaluations.
+
+    Raises:
+        InvalidValueError: Not a recipe run, ``every`` <= 0, ``envs`` < 1, no seeds.
+    """
+    from learning.evaluation import PAPER_CTBC_ROW, PAPER_HEIGHTS
+    from learning.recipe_run import final_policy
+
+    if not every > 0:
+        raise InvalidValueError("--every", every, "> 0 million env steps")
+    if envs < 1 or not seeds:
+        raise InvalidValueError("--envs/--seeds", (envs, seeds), "envs >= 1 and a seed or more")
+    run = Path(run)
+    stages = stage_runs(run)
+    cache_path = run / CACHE
+    rows = _Rows(cache_path, read_json_object(cache_path) or {}, seeds, envs, log)
+    table, skipped = _budget_rows(run, stages, every, rows)
     final = final_policy(run)
     provenance = read_json_object(run / "provenance.json") or {}
     if final is not None and provenance.get("complete"):
         last = provenance["stages"][-1]
         label = f"kept: {last['name']} @ {last['kept_iteration']}"
-        rows.append(
-            {
-                **row(label, final, None, f"kept/{last['name']}", provenance["env_steps"]),
-                "budget": None,
-            }
-        )
+        kept = rows.row(label, final, None, f"kept/{last['name']}", provenance["env_steps"])
+        table.append({**kept, "budget": None})
     base = None
     if baseline:
-        base = row(f"shipped {baseline}", Path(baseline), None, f"baseline/{baseline}", None)
+        base = rows.row(f"shipped {baseline}", Path(baseline), None, f"baseline/{baseline}", None)
     n = envs * len(seeds)
-    report = {
+    return {
         "run": str(run),
         "every": every,
         "seeds": list(seeds),
         "envs": envs,
         "heights_m": list(PAPER_HEIGHTS),
-        "rows": rows,
+        "rows": table,
         "baseline": base,
         "paper_row": list(PAPER_CTBC_ROW),
         "skipped": skipped,
         "paper_pooled": round(sum(PAPER_CTBC_ROW) / 100 * n),
-        "stages": [
-            {
-                "name": s["name"],
-                "iterations": s["iterations"],
-                "env_steps": s["iterations"] * s["samples_per_iteration"],
-                "wall_clock_s": round(s["wall_clock_s"], 1),
-                "samples_per_s": round(
-                    s["iterations"] * s["samples_per_iteration"] / max(s["wall_clock_s"], 1e-9), 1
-                ),
-                "done": s["done"] is not None,
-            }
-            for s in stages
-        ],
+        "stages": [_stage_summary(s) for s in stages],
         "date": time.strftime("%Y-%m-%d %H:%M %Z"),
     }
-    return report
 
 
 def markdown(report: dict[str, Any]) -> str:
