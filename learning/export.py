@@ -384,14 +384,33 @@ def _instruction_record(
     }
 
 
-def deploy_record(
-    policy: LoadedPolicy, onnx_files: dict[str, Any], onnx_errors: dict[str, float]
-) -> dict[str, Any]:
-    """The ``deploy.json`` content of a loaded run (see the module docstring), hashed."""
-    spec, train = policy.spec, policy.train_config
-    switches = variant_env_config(EnvConfig(num_envs=1), train.variant)
-    sim_dt, decimation = float(_env_value(policy, "sim_dt")), int(_env_value(policy, "decimation"))
-    dt = sim_dt * decimation
+_PD_RECORD: dict[str, Any] = {
+    "rate": "physics_step",
+    "law": {
+        "position": "tau = kp (q_target - q) - kd qd",
+        "velocity": "tau = kd (qd_target - qd)",
+    },
+    "clip": "tau to +-torque_limit_nm",
+    "targets": "constant over the control step; q and qd read anew at every physics "
+    "step (a torque held over the control step is not this law)",
+    "mujoco": "position / velocity actuators (kp, kv = kd, forcerange) under the "
+    "implicitfast integrator realise this law exactly; motors need the runner to "
+    "compute tau every physics step",
+}
+
+_ESTIMATOR_RECORD: dict[str, Any] = {
+    "input": "history",
+    "output": "velocity_estimate",
+    "components": ["vx", "vy", "vz"],
+    "meaning": "base linear velocity",
+    "frame": "base",
+    "units": "m/s",
+    "feeds": "actor.onnx's velocity_estimate input, unscaled",
+}
+
+
+def _joint_records(spec: Any) -> list[dict[str, Any]]:
+    """Each joint's control mode, default position, gains, action scale and limits."""
     q0 = default_joint_angles(spec)
     joints = []
     for joint in _robot_joints(spec):
@@ -409,7 +428,11 @@ def deploy_record(
                 "observed_position": not wheel,
             }
         )
-    scale = {str(j["name"]): float(j["action_scale"]) for j in joints}
+    return joints
+
+
+def _observation_record() -> dict[str, Any]:
+    """The actor observation's terms in order: slices, scales, training noise, meaning."""
     terms = []
     for term, sl in zip(ACTOR_LAYOUT.terms, ACTOR_LAYOUT.slices.values(), strict=True):
         term_scale = term.scale if isinstance(term.scale, tuple) else (term.scale,) * term.size
@@ -423,8 +446,79 @@ def deploy_record(
                 "meaning": TERM_MEANING[term.name],
             }
         )
+    return {
+        "size": ACTOR_LAYOUT.size,
+        "dtype": "float32",
+        "terms": terms,
+        "value": "each term's value times its scale (elementwise), concatenated in this "
+        "order; actor.onnx normalises it itself; read after the control step's physics",
+    }
+
+
+def _commands_record(policy: LoadedPolicy) -> dict[str, Any]:
+    """The velocity command a runner sends, and how a heading command becomes a yaw rate."""
     commands = policy.env_config.commands
     heading = commands.heading
+    return {
+        "mode": "yaw_rate" if heading is None else "heading",
+        "vx_mps": 0.5,
+        "vy_mps": 0.0,
+        "heading_rad": float(heading[0]) if heading is not None else None,
+        "heading_gain_per_s": None if heading is None else commands.heading_gain,
+        "yaw_rate_clip_rad_s": [float(v) for v in commands.yaw_rate],
+        "yaw_rate_rad_s": 0.0 if heading is None else None,
+        "trained_vx_mps": [float(v) for v in commands.vx],
+        "yaw": "atan2(2 (w z + x y), 1 - 2 (y^2 + z^2)) of the base quaternion (w, x, y, z)",
+        "rule": "yaw rate = clip(heading_gain_per_s * wrap(heading_rad - yaw), "
+        "yaw_rate_clip_rad_s), wrap to (-pi, pi]"
+        if heading is not None
+        else "yaw rate = yaw_rate_rad_s",
+        "update": "at the reset and after every control step's physics, from that state, "
+        "before the observation",
+    }
+
+
+def _actions_record(policy: LoadedPolicy, joints: list[dict[str, Any]]) -> dict[str, Any]:
+    """How the policy's output and the instruction fuse into joint targets."""
+    return {
+        "size": len(joints),
+        "order": [j["name"] for j in joints],
+        "policy_clip": float(_env_value(policy, "action_clip")),
+        "k_fb": float(_env_value(policy, "k_fb")),
+        "k_ff": policy.k_ff,
+        "fused": "a = k_fb clip(a_pi, -policy_clip, policy_clip) + k_ff a_ff",
+        "targets": "position joints: q_target = default_position_rad + action_scale a; "
+        "velocity joints: qd_target = action_scale a",
+        "last_actions": "the observation's last_actions is the fused a of the step just "
+        "taken (0 after a reset)",
+    }
+
+
+def _history_record(train: Any) -> dict[str, Any]:
+    """The estimator's observation history: length, frame and flattening order."""
+    return {
+        "length": train.history_length,
+        "frame_size": ACTOR_LAYOUT.size,
+        "frame": "the observation vector (scaled, not normalised)",
+        "flatten": "whole_frames_oldest_first",
+        "flatten_meaning": "history[i * frame_size:(i + 1) * frame_size] is frame i, frame "
+        "0 the oldest and the last the current observation (not term by term)",
+        "reset_fill": "first_observation",
+        "update": "after each control step, the new observation is pushed before the "
+        "estimator runs",
+    }
+
+
+def deploy_record(
+    policy: LoadedPolicy, onnx_files: dict[str, Any], onnx_errors: dict[str, float]
+) -> dict[str, Any]:
+    """The ``deploy.json`` content of a loaded run (see the module docstring), hashed."""
+    spec, train = policy.spec, policy.train_config
+    switches = variant_env_config(EnvConfig(num_envs=1), train.variant)
+    sim_dt, decimation = float(_env_value(policy, "sim_dt")), int(_env_value(policy, "decimation"))
+    dt = sim_dt * decimation
+    joints = _joint_records(spec)
+    scale = {str(j["name"]): float(j["action_scale"]) for j in joints}
     trigger = _trigger_record(policy, switches, dt)
     lift = trigger["lift_steps"] * dt
     randomization = policy.record.get("env", {}).get("randomization", {})
@@ -441,19 +535,7 @@ def deploy_record(
         "control": {"dt_s": dt, "rate_hz": 1.0 / dt, "sim_dt_s": sim_dt, "decimation": decimation},
         "base": {"free_joint": names.FREE_JOINT, "imu_site": names.IMU_SITE},
         "joints": joints,
-        "pd": {
-            "rate": "physics_step",
-            "law": {
-                "position": "tau = kp (q_target - q) - kd qd",
-                "velocity": "tau = kd (qd_target - qd)",
-            },
-            "clip": "tau to +-torque_limit_nm",
-            "targets": "constant over the control step; q and qd read anew at every physics "
-            "step (a torque held over the control step is not this law)",
-            "mujoco": "position / velocity actuators (kp, kv = kd, forcerange) under the "
-            "implicitfast integrator realise this law exactly; motors need the runner to "
-            "compute tau every physics step",
-        },
+        "pd": copy.deepcopy(_PD_RECORD),
         "latency": {
             "actuation_delay_physics_steps": 0,
             "actuation_delay_s": 0.0,
@@ -461,70 +543,16 @@ def deploy_record(
             "step's targets while j < actuation_delay_physics_steps, then this step's",
             "trained_with_s": [float(v) for v in trained_delay],
         },
-        "commands": {
-            "mode": "yaw_rate" if heading is None else "heading",
-            "vx_mps": 0.5,
-            "vy_mps": 0.0,
-            "heading_rad": float(heading[0]) if heading is not None else None,
-            "heading_gain_per_s": None if heading is None else commands.heading_gain,
-            "yaw_rate_clip_rad_s": [float(v) for v in commands.yaw_rate],
-            "yaw_rate_rad_s": 0.0 if heading is None else None,
-            "trained_vx_mps": [float(v) for v in commands.vx],
-            "yaw": "atan2(2 (w z + x y), 1 - 2 (y^2 + z^2)) of the base quaternion (w, x, y, z)",
-            "rule": "yaw rate = clip(heading_gain_per_s * wrap(heading_rad - yaw), "
-            "yaw_rate_clip_rad_s), wrap to (-pi, pi]"
-            if heading is not None
-            else "yaw rate = yaw_rate_rad_s",
-            "update": "at the reset and after every control step's physics, from that state, "
-            "before the observation",
-        },
-        "observation": {
-            "size": ACTOR_LAYOUT.size,
-            "dtype": "float32",
-            "terms": terms,
-            "value": "each term's value times its scale (elementwise), concatenated in this "
-            "order; actor.onnx normalises it itself; read after the control step's physics",
-        },
-        "history": None,
-        "estimator": None,
-        "actions": {
-            "size": len(joints),
-            "order": [j["name"] for j in joints],
-            "policy_clip": float(_env_value(policy, "action_clip")),
-            "k_fb": float(_env_value(policy, "k_fb")),
-            "k_ff": policy.k_ff,
-            "fused": "a = k_fb clip(a_pi, -policy_clip, policy_clip) + k_ff a_ff",
-            "targets": "position joints: q_target = default_position_rad + action_scale a; "
-            "velocity joints: qd_target = action_scale a",
-            "last_actions": "the observation's last_actions is the fused a of the step just "
-            "taken (0 after a reset)",
-        },
+        "commands": _commands_record(policy),
+        "observation": _observation_record(),
+        "history": _history_record(train) if train.estimator else None,
+        "estimator": copy.deepcopy(_ESTIMATOR_RECORD) if train.estimator else None,
+        "actions": _actions_record(policy, joints),
         "trigger": trigger,
         "instruction": _instruction_record(policy, switches, lift, scale),
         "onnx": onnx_files,
         "onnx_max_abs_error": onnx_errors,
     }
-    if train.estimator:
-        record["history"] = {
-            "length": train.history_length,
-            "frame_size": ACTOR_LAYOUT.size,
-            "frame": "the observation vector (scaled, not normalised)",
-            "flatten": "whole_frames_oldest_first",
-            "flatten_meaning": "history[i * frame_size:(i + 1) * frame_size] is frame i, frame "
-            "0 the oldest and the last the current observation (not term by term)",
-            "reset_fill": "first_observation",
-            "update": "after each control step, the new observation is pushed before the "
-            "estimator runs",
-        }
-        record["estimator"] = {
-            "input": "history",
-            "output": "velocity_estimate",
-            "components": ["vx", "vy", "vz"],
-            "meaning": "base linear velocity",
-            "frame": "base",
-            "units": "m/s",
-            "feeds": "actor.onnx's velocity_estimate input, unscaled",
-        }
     record["contract_sha256"] = contract_hash(record)
     return record
 
