@@ -272,6 +272,90 @@ class _Nlp:
 PARAMS = ("r", "h", "tread", "v", "margin", "T", "z_base", "ramp", "q_h0", "q_k0", "w_time")
 
 
+class _Constraints:
+    """The NLP's constraint rows in order, with bounds and each named block's slice."""
+
+    def __init__(self) -> None:
+        self.g: list[ca.SX] = []
+        self.lbg: list[float] = []
+        self.ubg: list[float] = []
+        self.slices: dict[str, slice] = {}
+
+    def add(self, name: str, expr: ca.SX, lo: float, hi: float) -> None:
+        start_g = int(sum(x.numel() for x in self.g))
+        self.g.append(expr)
+        self.lbg.extend([lo] * int(expr.numel()))
+        self.ubg.extend([hi] * int(expr.numel()))
+        self.slices[name] = slice(start_g, start_g + int(expr.numel()))
+
+
+def _add_motion_constraints(
+    cons: _Constraints, q: ca.SX, qd: ca.SX, a: ca.SX, dt: ca.SX, par: dict[str, ca.SX]
+) -> None:
+    """Constant-acceleration integration between knots; start at the pose at rest, end at rest."""
+    n = a.shape[1]
+    for k in range(n):
+        step = q[:, k + 1] - (q[:, k] + dt * qd[:, k] + 0.5 * dt * dt * a[:, k])
+        cons.add(f"dyn_q{k}", step, 0.0, 0.0)
+        cons.add(f"dyn_qd{k}", qd[:, k + 1] - (qd[:, k] + dt * a[:, k]), 0.0, 0.0)
+    cons.add("start_q", q[:, 0] - ca.vertcat(par["q_h0"], par["q_k0"]), 0.0, 0.0)
+    cons.add("start_qd", qd[:, 0], 0.0, 0.0)
+    cons.add("end_qd", qd[:, n], 0.0, 0.0)
+
+
+def _add_clearance_constraints(
+    cons: _Constraints,
+    centre: list[ca.SX],
+    phi: ca.SX,
+    boxes: list[list[tuple[Any, Any]]],
+    edge: ca.SX,
+    dt: ca.SX,
+    par: dict[str, ca.SX],
+) -> None:
+    """The wheel clear of the floor, of the step's boxes and of its corner.
+
+    Outside each box along a separating direction; the corner margin ramps in over ``ramp`` s.
+    """
+    r, h = par["r"], par["h"]
+    n = len(centre) - 1
+    floor = ca.vertcat(*[centre[k][1] - r for k in range(1, n + 1)])
+    cons.add("floor", floor, 0.0, np.inf)
+    for j, box in enumerate(boxes):
+        rows = []
+        for k in range(1, n + 1):
+            normal = ca.vertcat(ca.cos(phi[j, k - 1]), ca.sin(phi[j, k - 1]))
+            for vx, vz in box:
+                vertex = ca.vertcat(vx, vz)
+                rows.append(ca.dot(normal, centre[k] - vertex) - r)
+        cons.add(f"box{j + 1}", ca.vertcat(*rows), 0.0, np.inf)
+    corner = []
+    for k in range(1, n + 1):
+        need = r + par["margin"] * ca.fmin(1.0, (k * dt / par["ramp"]) ** 2)
+        corner.append(ca.sumsqr(centre[k] - ca.vertcat(edge, h)) - need * need)
+    cons.add("corner", ca.vertcat(*corner), 0.0, np.inf)
+
+
+def _objective(
+    cost: Cost,
+    free_time: bool,
+    a: ca.SX,
+    phi: ca.SX,
+    dt: ca.SX,
+    t_var: ca.SX,
+    par: dict[str, ca.SX],
+) -> ca.SX:
+    """Effort or jerk (plus time when the duration is free), and the directions' smoothing."""
+    if cost == "effort":
+        objective = dt * ca.sumsqr(a)
+    else:
+        objective = ca.sumsqr(a[:, 1:] - a[:, :-1]) / dt
+    if free_time:
+        objective = par["w_time"] * t_var + 1e-3 * objective
+    # The separating directions are free wherever the wheel is far from a box; a small smoothness
+    # term makes them unique, which keeps the KKT system regular and warm starts short.
+    return objective + PHI_SMOOTHING * ca.sumsqr(phi[:, 1:] - phi[:, :-1])
+
+
 def build_lift_problem(leg: Leg, knots: int, cost: Cost, free_time: bool) -> _Nlp:
     """Build the NLP for a leg, a knot count, a cost and fixed or free duration.
 
@@ -312,56 +396,16 @@ def build_lift_problem(leg: Leg, knots: int, cost: Cost, free_time: bool) -> _Nl
         [(end1, 2 * h), (end1, -1.0), (end1 + FAR, 2 * h), (end1 + FAR, -1.0)],
     ]
 
-    g: list[ca.SX] = []
-    lbg: list[float] = []
-    ubg: list[float] = []
-    dyn_slices: dict[str, slice] = {}
-
-    def add(name: str, expr: ca.SX, lo: float, hi: float) -> None:
-        start_g = int(sum(x.numel() for x in g))
-        g.append(expr)
-        lbg.extend([lo] * int(expr.numel()))
-        ubg.extend([hi] * int(expr.numel()))
-        dyn_slices[name] = slice(start_g, start_g + int(expr.numel()))
-
-    for k in range(n):
-        add(
-            f"dyn_q{k}", q[:, k + 1] - (q[:, k] + dt * qd[:, k] + 0.5 * dt * dt * a[:, k]), 0.0, 0.0
-        )
-        add(f"dyn_qd{k}", qd[:, k + 1] - (qd[:, k] + dt * a[:, k]), 0.0, 0.0)
-    add("start_q", q[:, 0] - ca.vertcat(par["q_h0"], par["q_k0"]), 0.0, 0.0)
-    add("start_qd", qd[:, 0], 0.0, 0.0)
-    add("end_qd", qd[:, n], 0.0, 0.0)
-    add("touchdown", centre[n][1] - (h + r), 0.0, 0.0)
-    add("over_tread", centre[n][0] - edge - OVER_TREAD_MARGIN, 0.0, np.inf)
-    add("on_first_tread", edge + par["tread"] - centre[n][0], 0.0, np.inf)
+    cons = _Constraints()
+    _add_motion_constraints(cons, q, qd, a, dt, par)
+    cons.add("touchdown", centre[n][1] - (h + r), 0.0, 0.0)
+    cons.add("over_tread", centre[n][0] - edge - OVER_TREAD_MARGIN, 0.0, np.inf)
+    cons.add("on_first_tread", edge + par["tread"] - centre[n][0], 0.0, np.inf)
     torques = ca.vertcat(*[dyn(q[:, k], qd[:, k], a[:, k]) for k in range(n)])
-    add("torque", torques, -np.inf, np.inf)  # bounds set per solve from the leg's limits
-    floor = ca.vertcat(*[centre[k][1] - r for k in range(1, n + 1)])
-    add("floor", floor, 0.0, np.inf)
-    for j, box in enumerate(boxes):
-        rows = []
-        for k in range(1, n + 1):
-            normal = ca.vertcat(ca.cos(phi[j, k - 1]), ca.sin(phi[j, k - 1]))
-            for vx, vz in box:
-                vertex = ca.vertcat(vx, vz)
-                rows.append(ca.dot(normal, centre[k] - vertex) - r)
-        add(f"box{j + 1}", ca.vertcat(*rows), 0.0, np.inf)
-    corner = []
-    for k in range(1, n + 1):
-        need = r + par["margin"] * ca.fmin(1.0, (k * dt / par["ramp"]) ** 2)
-        corner.append(ca.sumsqr(centre[k] - ca.vertcat(edge, h)) - need * need)
-    add("corner", ca.vertcat(*corner), 0.0, np.inf)
-
-    if cost == "effort":
-        objective = dt * ca.sumsqr(a)
-    else:
-        objective = ca.sumsqr(a[:, 1:] - a[:, :-1]) / dt
-    if free_time:
-        objective = par["w_time"] * t_var + 1e-3 * objective
-    # The separating directions are free wherever the wheel is far from a box; a small smoothness
-    # term makes them unique, which keeps the KKT system regular and warm starts short.
-    objective += PHI_SMOOTHING * ca.sumsqr(phi[:, 1:] - phi[:, :-1])
+    cons.add("torque", torques, -np.inf, np.inf)  # bounds set per solve from the leg's limits
+    _add_clearance_constraints(cons, centre, phi, boxes, edge, dt, par)
+    objective = _objective(cost, free_time, a, phi, dt, t_var, par)
+    g, lbg, ubg, dyn_slices = cons.g, cons.lbg, cons.ubg, cons.slices
     nlp = {"x": w, "p": p, "f": objective, "g": ca.vertcat(*g)}
     solver = ca.nlpsol("lift", "ipopt", nlp, ipopt_options(warm=False))
     warm_solver = ca.nlpsol("lift_warm", "ipopt", nlp, ipopt_options(warm=True))
