@@ -498,6 +498,36 @@ def _check_leg_joint(model: pinocchio.Model, joint_id: int, role: str) -> None:
         )
 
 
+def _reference(model: pinocchio.Model, q_reference: npt.ArrayLike) -> np.ndarray:
+    reference = np.array(q_reference, dtype=float)
+    if reference.shape != (model.nq,) or not np.all(np.isfinite(reference)):
+        raise InvalidValueError(
+            "q_reference",
+            f"array of shape {reference.shape}",
+            f"a finite array of shape ({model.nq},) (model.nq)",
+            "start from pinocchio.neutral(model)",
+        )
+    return reference
+
+
+def _centre_functions(
+    q_hip: casadi.SX, q_knee: casadi.SX, transforms: dict[str, _Transform]
+) -> dict[str, casadi.Function]:
+    """The wheel centre and its Jacobian in each frame, as CasADi functions of (hip, knee)."""
+    inputs = [q_hip, q_knee]
+    names_in = ["q_hip", "q_knee"]
+    leg_q = casadi.vertcat(q_hip, q_knee)
+    functions: dict[str, casadi.Function] = {}
+    for frame_name, transform in transforms.items():
+        centre = _sx(transform.translation)
+        name = f"wheel_centre_in_{frame_name}"
+        functions[name] = casadi.Function(name, inputs, [centre], names_in, [name])
+        jac_name = f"wheel_centre_jacobian_in_{frame_name}"
+        jacobian = casadi.jacobian(centre, leg_q)
+        functions[jac_name] = casadi.Function(jac_name, inputs, [jacobian], names_in, [jac_name])
+    return functions
+
+
 def leg_kinematics(
     model: pinocchio.Model,
     hip_joint: str,
@@ -531,14 +561,7 @@ def leg_kinematics(
     wheel_id, wheel_offset = _wheel_target(model, wheel_frame_or_joint, knee_id)
     _check_leg_joint(model, hip_id, "hip")
     _check_leg_joint(model, knee_id, "knee")
-    reference = np.array(q_reference, dtype=float)
-    if reference.shape != (model.nq,) or not np.all(np.isfinite(reference)):
-        raise InvalidValueError(
-            "q_reference",
-            f"array of shape {reference.shape}",
-            f"a finite array of shape ({model.nq},) (model.nq)",
-            "start from pinocchio.neutral(model)",
-        )
+    reference = _reference(model, q_reference)
     if knee_id == hip_id:
         raise InvalidValueError("knee_joint", knee_joint, "a joint other than the hip")
     knee_path = _joint_path(model, knee_id, hip_id)
@@ -563,22 +586,9 @@ def leg_kinematics(
     world_to_root = _chain(model, q, _joint_path(model, root_id, 0), axes)
     centre_in_world = world_to_root @ centre_in_root
 
-    inputs = [q_hip, q_knee]
-    names_in = ["q_hip", "q_knee"]
-    leg_q = casadi.vertcat(q_hip, q_knee)
-    functions: dict[str, casadi.Function] = {}
-    for frame_name, transform in (
-        ("hip", centre_in_hip),
-        ("root", centre_in_root),
-        ("world", centre_in_world),
-    ):
-        centre = _sx(transform.translation)
-        name = f"wheel_centre_in_{frame_name}"
-        functions[name] = casadi.Function(name, inputs, [centre], names_in, [name])
-        jac_name = f"wheel_centre_jacobian_in_{frame_name}"
-        jacobian = casadi.jacobian(centre, leg_q)
-        functions[jac_name] = casadi.Function(jac_name, inputs, [jacobian], names_in, [jac_name])
-
+    functions = _centre_functions(
+        q_hip, q_knee, {"hip": centre_in_hip, "root": centre_in_root, "world": centre_in_world}
+    )
     return LegKinematics(
         hip_joint=hip_joint,
         knee_joint=knee_joint,
