@@ -203,6 +203,38 @@ class ProjectionResult:
     problem: ProjectionProblem
 
 
+def _checked_reference(reference: ArrayLike, dt: float) -> np.ndarray:
+    r = np.array(reference, dtype=np.float64)
+    if r.ndim != 2 or r.shape[0] < 3 or r.shape[1] < 1:
+        raise InvalidValueError(
+            "reference",
+            f"array of shape {r.shape}",
+            "shape (N, J) with N >= 3, J >= 1",
+            "reshape one joint's profile to (N, 1)",
+        )
+    if not np.isfinite(r).all():
+        raise InvalidValueError("reference", "array with NaN/inf", "finite angles [rad]")
+    if not (math.isfinite(dt) and dt > 0.0):
+        raise InvalidValueError("dt", dt, "> 0 s (finite)")
+    return r
+
+
+def _position_limits(
+    position_lower: ArrayLike, position_upper: ArrayLike, shape: tuple[int, int]
+) -> tuple[np.ndarray, np.ndarray]:
+    lower = _broadcast("position_lower", position_lower, shape)
+    upper = _broadcast("position_upper", position_upper, shape)
+    if (lower > upper).any():
+        k, j = np.argwhere(lower > upper)[0]
+        raise InvalidValueError(
+            "position_lower",
+            float(lower[k, j]),
+            f"<= position_upper = {upper[k, j]} (joint {j})",
+            "swap or widen the limits",
+        )
+    return lower, upper
+
+
 def build_projection_problem(
     reference: ArrayLike,
     dt: float,
@@ -238,31 +270,11 @@ def build_projection_problem(
             ``<= 0``), boundary positions outside the position limits, or a move from ``s`` to
             ``e`` that the velocity/acceleration limits cannot make in ``N`` knots.
     """
-    r = np.array(reference, dtype=np.float64)
-    if r.ndim != 2 or r.shape[0] < 3 or r.shape[1] < 1:
-        raise InvalidValueError(
-            "reference",
-            f"array of shape {r.shape}",
-            "shape (N, J) with N >= 3, J >= 1",
-            "reshape one joint's profile to (N, 1)",
-        )
-    if not np.isfinite(r).all():
-        raise InvalidValueError("reference", "array with NaN/inf", "finite angles [rad]")
-    if not (math.isfinite(dt) and dt > 0.0):
-        raise InvalidValueError("dt", dt, "> 0 s (finite)")
+    r = _checked_reference(reference, dt)
     n_knots, n_joints = r.shape
     layout = ProjectionLayout(n_knots, n_joints)
 
-    lower = _broadcast("position_lower", position_lower, (n_knots, n_joints))
-    upper = _broadcast("position_upper", position_upper, (n_knots, n_joints))
-    if (lower > upper).any():
-        k, j = np.argwhere(lower > upper)[0]
-        raise InvalidValueError(
-            "position_lower",
-            float(lower[k, j]),
-            f"<= position_upper = {upper[k, j]} (joint {j})",
-            "swap or widen the limits",
-        )
+    lower, upper = _position_limits(position_lower, position_upper, (n_knots, n_joints))
     v = _limit("velocity_limit", velocity_limit, n_joints, "rad/s")
     a = _limit("acceleration_limit", acceleration_limit, n_joints, "rad/s^2")
     w = _broadcast("weights", 1.0 if weights is None else weights, (n_knots, n_joints))
