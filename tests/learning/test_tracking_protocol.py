@@ -1,4 +1,4 @@
-"""The flat-ground tracking protocol on the committed run 2 checkpoint (no training)."""
+"""The flat-ground tracking protocol: its rows' consistency, and the shipped flat policy tracks."""
 
 from __future__ import annotations
 
@@ -18,6 +18,16 @@ def test_tracking_rows_are_consistent(mini_policy) -> None:
             # Jensen: the mean of |cmd - v| is at least |cmd - mean v|.
             assert row["mean_abs_error"] >= abs(row["command_mps"] - row["mean_vx"]) - 1e-9
             assert row["vx_std_over_envs"] >= 0 and row["mean_abs_yaw_rate"] >= 0
+
+
+def test_the_shipped_flat_policy_holds_the_commanded_speed_without_falling() -> None:
+    # The shipped flat-driving policy measured 0.307 / 0.818 m/s here, no falls, no lifts.
+    policy = load_policy("tron1-flat")
+    result = evaluate_tracking(policy, (0.3, 0.8), envs=6, seconds=3.0, settle=1.5)
+    for row in result["rows"]:
+        assert row["falls"] == 0 and row["lift_starts_per_env_s"] == 0.0
+        assert abs(row["mean_vx"] - row["command_mps"]) < 0.1
+        assert row["mean_abs_error"] < 0.15 and row["mean_abs_yaw_rate"] < 0.1
 
 
 def test_eval_cli_tracking_writes_json(tmp_path, capsys, mini_policy) -> None:
