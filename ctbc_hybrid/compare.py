@@ -455,6 +455,46 @@ def training_aids(settings: StudySettings) -> dict[str, Any]:
     }
 
 
+def _train_waves(
+    waves: list[list[Trial]],
+    backend: str,
+    cpus_per_trial: float,
+    address: str | None,
+    log: Log,
+) -> dict[str, dict[str, Any]]:
+    """Run the trials wave by wave; each trial's result by name (a failed one says why)."""
+    trial_results: dict[str, dict[str, Any]] = {}
+    for index, wave in enumerate(waves):
+        if index:  # the second wave: a seed whose shared stages failed cannot take them over
+            failed = {n for n, r in trial_results.items() if not r["ok"]}
+            skipped = [t for t in wave if t.reuse and Path(t.reuse).name in failed]
+            for t in skipped:
+                trial_results[t.name] = {
+                    "ok": False,
+                    "error": f"its seed's shared stages failed ({Path(t.reuse or '').name})",
+                }
+            wave = [t for t in wave if t not in skipped]
+        log(f"compare: wave {index + 1}: {', '.join(t.name for t in wave) or 'nothing'}")
+        results = run_trials(
+            wave, backend=backend, cpus_per_trial=cpus_per_trial, address=address, log=log
+        )
+        for name, result in results.items():
+            if name in trial_results and trial_results[name]["ok"] and result["ok"]:
+                continue
+            trial_results[name] = result
+            if not result["ok"]:
+                log(f"compare: trial {name} failed: {result['error']}")
+    return trial_results
+
+
+def _paper_ablations() -> dict[str, Any]:
+    return {
+        "source": PAPER_TABLE_SOURCE,
+        "heights_m": list(PAPER_HEIGHTS),
+        "success_percent": {k: list(v) for k, v in PAPER_ABLATION_ROWS.items()},
+    }
+
+
 def run_study(
     settings: StudySettings,
     out_dir: Path,
@@ -477,28 +517,8 @@ def run_study(
     for seed, run in settings.use.items():
         check_used_run(settings, seed, Path(run))
     start = time.monotonic()
-    trial_results: dict[str, dict[str, Any]] = {}
     waves = trial_waves(settings, out_dir) if train else []
-    for index, wave in enumerate(waves):
-        if index:  # the second wave: a seed whose shared stages failed cannot take them over
-            failed = {n for n, r in trial_results.items() if not r["ok"]}
-            skipped = [t for t in wave if t.reuse and Path(t.reuse).name in failed]
-            for t in skipped:
-                trial_results[t.name] = {
-                    "ok": False,
-                    "error": f"its seed's shared stages failed ({Path(t.reuse or '').name})",
-                }
-            wave = [t for t in wave if t not in skipped]
-        log(f"compare: wave {index + 1}: {', '.join(t.name for t in wave) or 'nothing'}")
-        results = run_trials(
-            wave, backend=backend, cpus_per_trial=cpus_per_trial, address=address, log=log
-        )
-        for name, result in results.items():
-            if name in trial_results and trial_results[name]["ok"] and result["ok"]:
-                continue
-            trial_results[name] = result
-            if not result["ok"]:
-                log(f"compare: trial {name} failed: {result['error']}")
+    trial_results = _train_waves(waves, backend, cpus_per_trial, address, log)
     dirs = run_dirs(settings, out_dir)
     runs = [
         _run_entry(
@@ -547,11 +567,7 @@ def run_study(
         "command": command,
     }
     if settings.kind == "ablations":
-        report["paper"] = {
-            "source": PAPER_TABLE_SOURCE,
-            "heights_m": list(PAPER_HEIGHTS),
-            "success_percent": {k: list(v) for k, v in PAPER_ABLATION_ROWS.items()},
-        }
+        report["paper"] = _paper_ablations()
     return report
 
 
