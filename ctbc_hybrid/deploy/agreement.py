@@ -87,6 +87,46 @@ def compare(
     }
 
 
+def _start_runners(controllers: list[Controller], speeds: list[float]) -> list[Any]:
+    """One MuJoCo state per runner, reset to the home keyframe, commanded its episode's speed."""
+    datas = []
+    for c, vx in zip(controllers, speeds, strict=True):
+        data = mujoco.MjData(c.model)
+        mujoco.mj_resetDataKeyframe(c.model, data, c.model.key("home").id)
+        mujoco.mj_forward(c.model, data)
+        c.commands_rule = dict(c.commands_rule, vx_mps=vx)
+        c.reset(data)
+        datas.append(data)
+    return datas
+
+
+def _sync_runners(
+    env: Any,
+    controllers: list[Controller],
+    datas: list[Any],
+    running: list[bool],
+    warm: Any,
+    groups: dict[str, Any],
+    history: Any,
+) -> None:
+    """Give each running runner the env's state at the step's start.
+
+    That is its physics state, observation, history and last action; the runner's trigger keeps
+    its own state.
+    """
+    for i, (c, data) in enumerate(zip(controllers, datas, strict=True)):
+        if running[i]:
+            data.qpos[:], data.qvel[:] = env.qpos[i], env.qvel[i]
+            data.qacc_warmstart[:] = warm[i]
+            c.fused[:] = env.state.actions[i]
+            c.obs[:] = groups["policy"][i]
+            c.frames[:] = history.frames[i]
+
+
+def _widen(diff: dict[str, float], key: str, env_value: Any, runner_value: Any) -> None:
+    diff[key] = max(diff[key], float(np.abs(env_value - runner_value).max()))
+
+
 def _compare_height(
     env: Any,
     policy: Any,
@@ -109,14 +149,7 @@ def _compare_height(
     env.state.commands[:, 0] = speeds
     history = policy.new_history(n)
     groups = history.start(env.observations(), env.state.base_lin_vel)
-    datas = []
-    for c, vx in zip(controllers, speeds, strict=True):
-        data = mujoco.MjData(c.model)
-        mujoco.mj_resetDataKeyframe(c.model, data, c.model.key("home").id)
-        mujoco.mj_forward(c.model, data)
-        c.commands_rule = dict(c.commands_rule, vx_mps=vx)
-        c.reset(data)
-        datas.append(data)
+    datas = _start_runners(controllers, speeds)
     diff = {"obs": 0.0, "actions": 0.0, "fused": 0.0, "torques": 0.0, "start_obs": 0.0}
     diff["start_obs"] = max(
         float(np.abs(groups["policy"][i] - c.obs).max()) for i, c in enumerate(controllers)
@@ -131,15 +164,8 @@ def _compare_height(
     warm = env.batch.bind("qacc_warmstart") if sync else None
     for k in range(1, steps + 1):
         if warm is not None:
-            # The env's physics state at the step's start, its observation, history and last
-            # action; the runner's trigger keeps its own state.
-            for i, (c, data) in enumerate(zip(controllers, datas, strict=True)):
-                if not (env_end[i] or run_end[i]):
-                    data.qpos[:], data.qvel[:] = env.qpos[i], env.qvel[i]
-                    data.qacc_warmstart[:] = warm[i]
-                    c.fused[:] = env.state.actions[i]
-                    c.obs[:] = groups["policy"][i]
-                    c.frames[:] = history.frames[i]
+            running = [not (a or b) for a, b in zip(env_end, run_end, strict=True)]
+            _sync_runners(env, controllers, datas, running, warm, groups, history)
         actions = policy.act(groups)
         obs, _, done, info = env.step(actions)
         groups = history.step(obs, env.state.base_lin_vel)
@@ -158,19 +184,27 @@ def _compare_height(
                 elif done[i] and not info["time_outs"][i]:
                     env_end[i] = "terminated"
             if env_running and record is not None:
-                diff["obs"] = max(diff["obs"], float(np.abs(obs["policy"][i] - record.obs).max()))
-                diff["actions"] = max(
-                    diff["actions"], float(np.abs(actions[i] - record.actions).max())
-                )
-                diff["fused"] = max(
-                    diff["fused"], float(np.abs(env.state.actions[i] - record.fused).max())
-                )
-                diff["torques"] = max(
-                    diff["torques"], float(np.abs(env.state.tau[i] - record.torques).max())
-                )
+                _widen(diff, "obs", obs["policy"][i], record.obs)
+                _widen(diff, "actions", actions[i], record.actions)
+                _widen(diff, "fused", env.state.actions[i], record.fused)
+                _widen(diff, "torques", env.state.tau[i], record.torques)
                 compared += 1
         if all(env_end) and all(run_end):
             break
+    return _height_result(height, env_end, run_end, env_lifts, run_lifts, compared, diff)
+
+
+def _height_result(
+    height: float,
+    env_end: list[str],
+    run_end: list[str],
+    env_lifts: list[list[tuple[int, int]]],
+    run_lifts: list[list[tuple[int, int]]],
+    compared: int,
+    diff: dict[str, float],
+) -> dict[str, Any]:
+    """One height's outcomes, lifts and largest differences, env beside runner."""
+    n = len(env_end)
     env_end = [e or "time-out" for e in env_end]
     run_end = [e or "time-out" for e in run_end]
     matched = sum(a == b for a, b in zip(env_lifts, run_lifts, strict=True))
