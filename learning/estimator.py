@@ -21,6 +21,7 @@ happens).
 
 from __future__ import annotations
 
+import time
 from collections.abc import Sequence
 from itertools import chain
 
@@ -266,6 +267,7 @@ class EstimatorPPO(PPO):
         self.estimator_optimizer = torch.optim.Adam(
             actor.estimator.parameters(), lr=estimator_learning_rate
         )
+        self.estimator_seconds: list[float] = []  # each update_estimator's wall-clock [s]
 
     def update(self) -> dict[str, float]:
         """PPO's update, then the estimator's; adds ``"estimator"`` to the loss dict.
@@ -288,6 +290,7 @@ class EstimatorPPO(PPO):
 
     def update_estimator(self, history: torch.Tensor, target: torch.Tensor) -> float:
         """Minimise the MSE on (history, target) pairs; returns the mean minibatch loss."""
+        start = time.perf_counter()
         estimator = self._raw_actor.estimator
         total, count = 0.0, 0
         for _ in range(self.num_learning_epochs):
@@ -301,6 +304,7 @@ class EstimatorPPO(PPO):
                 count += 1
         # PPO clips the actor's gradient norm over all its parameters: leave no stale ones here.
         self.estimator_optimizer.zero_grad(set_to_none=True)
+        self.estimator_seconds.append(time.perf_counter() - start)
         return total / max(count, 1)
 
     def save(self) -> dict:

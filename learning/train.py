@@ -331,7 +331,8 @@ class TrainingRunner(OnPolicyRunner):
         logger.after_iteration = self._after_iteration
         logger.purge_step = start_iteration or None
         self._logger = logger
-        self.alg.update = _with_threads(self.alg.update, config.update_threads)
+        self.update_seconds: list[float] = []  # PPO + estimator update of each iteration [s]
+        self.alg.update = _with_threads(self.alg.update, config.update_threads, self.update_seconds)
         self.climb_env = env
         self.run_dir = Path(run_dir)
         self.snapshot_interval = config.snapshot_interval
@@ -437,14 +438,21 @@ def _check_budget(iterations: int | None, minutes: float | None) -> None:
             raise InvalidValueError(name, value, "> 0")
 
 
-def _with_threads(update: Callable[[], dict[str, float]], threads: int) -> Callable[[], Any]:
-    """``update`` run on ``threads`` torch threads, then back to the rollouts' one."""
+def _with_threads(
+    update: Callable[[], dict[str, float]], threads: int, seconds: list[float]
+) -> Callable[[], Any]:
+    """``update`` run on ``threads`` torch threads, then back to the rollouts' one.
+
+    Each call's wall-clock is appended to ``seconds``.
+    """
 
     def threaded() -> dict[str, float]:
         torch.set_num_threads(threads)
+        start = time.perf_counter()
         try:
             return update()
         finally:
+            seconds.append(time.perf_counter() - start)
             torch.set_num_threads(1)
 
     return threaded
@@ -636,6 +644,10 @@ def _progress_bar(
         yield advance
 
 
+def _median_after_first(seconds: list[float]) -> float | None:
+    return round(statistics.median(seconds[1:] or seconds), 4) if seconds else None
+
+
 def _summary(runner: TrainingRunner, done: int, wall: float) -> dict[str, Any]:
     env, seconds = runner.climb_env, runner.iteration_seconds
     samples = done * int(runner.cfg["num_steps_per_env"]) * env.num_envs
@@ -647,9 +659,12 @@ def _summary(runner: TrainingRunner, done: int, wall: float) -> dict[str, Any]:
         "wall_clock_s": round(wall, 1),
         "samples_per_s": round(samples / max(wall, 1e-9), 1),
         # Collection + update of one iteration, the first (warm-up) left out when others ran.
-        "iteration_s_median": round(statistics.median(seconds[1:] or seconds), 4)
-        if seconds
-        else None,
+        "iteration_s_median": _median_after_first(seconds),
+        # The update's share: PPO with the estimator, and the estimator's own minibatches.
+        "update_s_median": _median_after_first(runner.update_seconds),
+        "estimator_update_s_median": _median_after_first(
+            getattr(runner.alg, "estimator_seconds", [])
+        ),
         "terrain_level_mean": float(env.level.mean()),
         "k_ff": env.k_ff,
     }

@@ -79,6 +79,14 @@ def register(commands: argparse._SubParsersAction) -> None:
     train.add_argument(
         "--update-threads", type=int, default=2, help="torch threads of the PPO update"
     )
+    train.add_argument(
+        "--cfg",
+        action="append",
+        default=[],
+        metavar="ROOT.PATH=VALUE",
+        help="a training or env setting, as ctbc train --cfg, e.g. "
+        "--cfg train.num_learning_epochs=3 (--envs and --update-threads win over it)",
+    )
     train.add_argument("--json", type=Path, help="also write the result here")
     train.set_defaults(handler=run_train_bench)
 
@@ -316,22 +324,35 @@ def run_train_bench(args: argparse.Namespace) -> int:
     import torch
 
     from learning.env import make_env
-    from learning.env_config import EnvConfig
+    from learning.env_config import EnvConfig, override_config
+    from learning.recipe import split_assignments
     from learning.train import TrainConfig, train
 
     for name in ("envs", "iterations", "repeats"):
         if getattr(args, name) < 1:
             raise InvalidValueError(f"--{name}", getattr(args, name), ">= 1")
     spec = robot_from_args(args)
-    config = EnvConfig(num_envs=args.envs)
-    train_config = TrainConfig(
+    groups = split_assignments(args.cfg)
+    for root in ("robot", "instruction"):
+        if groups[root]:
+            raise InvalidValueError(
+                "--cfg",
+                f"{root}.{groups[root][0]}",
+                "train.* or env.* settings",
+                "use --robot/--set",
+            )
+    config = override_config(EnvConfig(), groups["env"], "--cfg env")
+    config = dataclasses.replace(config, num_envs=args.envs)
+    train_config = override_config(TrainConfig(), groups["train"], "--cfg train")
+    train_config = dataclasses.replace(
+        train_config,
         save_interval=max(args.iterations, 1),
         snapshot_interval=0,
         update_threads=args.update_threads,
     )
     env = make_env(spec, config)
     samples_per_iteration = args.envs * train_config.num_steps_per_env
-    steady, wall, collect = [], [], []
+    steady, wall, collect, update, estimator = [], [], [], [], []
     for repeat in range(args.repeats):
         with tempfile.TemporaryDirectory() as tmp:
             summary = train(
@@ -344,6 +365,8 @@ def run_train_bench(args: argparse.Namespace) -> int:
                 progress=False,
             )
         steady.append(samples_per_iteration / summary["iteration_s_median"])
+        update.append(summary["update_s_median"])
+        estimator.append(summary["estimator_update_s_median"] or 0.0)
         wall.append(summary["samples_per_s"])
         torch.manual_seed(repeat)
         collect.append(_collection_rate(env, args.iterations * train_config.num_steps_per_env))
@@ -363,10 +386,19 @@ def run_train_bench(args: argparse.Namespace) -> int:
         "collection_only_samples_per_s": round(median(collect), 1),
         "collection_only_samples_per_s_each": [round(v, 1) for v in collect],
         "ratio": round(median(steady) / median(collect), 3),
+        "cfg": list(args.cfg),
+        "num_learning_epochs": train_config.num_learning_epochs,
+        "num_mini_batches": train_config.num_mini_batches,
+        "estimator": train_config.estimator,
+        "iteration_s": round(samples_per_iteration / median(steady), 4),
+        "update_s": round(median(update), 4),
+        "estimator_update_s": round(median(estimator), 4),
+        "update_share": round(median(update) * median(steady) / samples_per_iteration, 3),
         "measures": "train: median iteration (collection + PPO and estimator update) after the "
         "first, median over repeats; train_wall: the whole train call, set-up and checkpoint "
         "included; collection_only: the same env steps with a same-sized MLP's inference and no "
-        "update, run right after each repeat",
+        "update, run right after each repeat; update_s: the median iteration's PPO + estimator "
+        "update, estimator_update_s the estimator's part, update_share update_s / iteration_s",
         "targets": {"minimum_samples_per_s": 8000, "target_samples_per_s": 15000},
         "machine": platform.machine(),
     }

@@ -347,9 +347,11 @@ def test_the_update_runs_on_its_threads_and_rollouts_go_back_to_one() -> None:
         raise RuntimeError("boom")
 
     torch.set_num_threads(1)
+    seconds: list[float] = []
     with pytest.raises(RuntimeError):
-        _with_threads(update, 2)()
-    assert seen == [2] and torch.get_num_threads() == 1
+        _with_threads(update, 2, seconds)()
+    # A failed update is timed too: the wall-clock list stays one entry per call.
+    assert seen == [2] and torch.get_num_threads() == 1 and len(seconds) == 1 and seconds[0] >= 0
     with pytest.raises(InvalidValueError, match="update_threads"):
         TrainConfig(update_threads=0)
     with pytest.raises(InvalidValueError, match="snapshot_interval"):
