@@ -2,12 +2,13 @@
 
 Used by ``ctbc model check`` and ``ctbc demo`` to report, for a generated or exported robot, the
 largest forward-kinematics difference of every joint anchor and wheel centre, total masses and
-the largest centre-of-mass difference over random configurations.
+the largest centre-of-mass difference over random configurations; and by ``ctbc model import``
+(:func:`compare_with_urdf`) to check an imported spec against the URDF it came from.
 """
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import mujoco
 import numpy as np
@@ -15,6 +16,9 @@ import pinocchio as pin
 
 from models import names
 from models.loaders import pinocchio_configuration
+
+if TYPE_CHECKING:
+    from models.urdf_import import UrdfImport
 
 
 def random_qpos(m: mujoco.MjModel, rng: np.random.Generator) -> np.ndarray:
@@ -79,4 +83,112 @@ def compare_models(
         "total_mass_pinocchio_kg": float(pin.computeTotalMass(pin_model)),
         "total_mass_mujoco_kg": float(mj_model.body_mass.sum()),
         "joint_limits_equal": limits_equal,
+    }
+
+
+def _set_angle(model: pin.Model, q: np.ndarray, jid: int, angle: float) -> None:
+    joint = model.joints[jid]
+    if joint.nq == 2:
+        q[joint.idx_q : joint.idx_q + 2] = [np.cos(angle), np.sin(angle)]
+    else:
+        q[joint.idx_q] = angle
+
+
+def _random_angle(model: pin.Model, jid: int, rng: np.random.Generator) -> float:
+    joint = model.joints[jid]
+    if joint.nq == 2:
+        return float(rng.uniform(-np.pi, np.pi))
+    lo, hi = model.lowerPositionLimit[joint.idx_q], model.upperPositionLimit[joint.idx_q]
+    if not (np.isfinite(lo) and np.isfinite(hi)):
+        lo, hi = -np.pi, np.pi
+    return float(rng.uniform(lo, hi))
+
+
+def compare_with_urdf(
+    imported: UrdfImport, urdf_model: pin.Model, samples: int = 100, seed: int = 0
+) -> dict[str, Any]:
+    """How far an imported spec's models are from the URDF it was imported from.
+
+    ``urdf_model`` is Pinocchio's model of the original URDF with a free-flyer root (every
+    joint, the locked ones included). At ``samples`` random configurations (base anywhere in a
+    2 m cube, any orientation; the spec's joints uniform in its limits, the URDF's the same
+    angles times :attr:`~models.urdf_import.UrdfImport.signs`, every other URDF joint uniform in
+    its own limits), the largest world-frame difference of the wheel centres and of the joint
+    anchors; the total masses; the centre of mass at the spec's default pose (the other joints
+    at 0); and :func:`compare_models` of the spec's own Pinocchio and MuJoCo models.
+
+    Returns:
+        ``samples``, ``max_wheel_centre_error_m``, ``max_joint_anchor_error_m``,
+        ``total_mass_urdf_kg``, ``total_mass_spec_kg``, ``total_mass_relative_error``,
+        ``default_pose_com_error_m``, and ``spec_pinocchio_mujoco_fk_error_m``,
+        ``spec_pinocchio_mujoco_com_error_m``, ``spec_joint_limits_equal``.
+    """
+    from models.kinematic_tree import default_joint_angles
+    from models.loaders import load_mujoco, load_pinocchio
+
+    spec = imported.spec
+    spec_model = load_pinocchio(spec)
+    sd, ud = spec_model.createData(), urdf_model.createData()
+    pairs = []  # (spec joint id, urdf joint id, sign, wheel offset or None)
+    for side, leg in imported.joints.items():
+        for kind, urdf_name in leg.by_kind().items():
+            offset = imported.wheel_offsets.get(urdf_name) if kind == "wheel" else None
+            point = None if offset is None else np.asarray(offset)
+            pairs.append(
+                (
+                    spec_model.getJointId(names.joint_name(kind, side)),
+                    urdf_model.getJointId(urdf_name),
+                    imported.signs[urdf_name],
+                    point,
+                )
+            )
+    mapped = {p[1] for p in pairs}
+    others = [j for j in range(2, urdf_model.njoints) if j not in mapped]
+    rng = np.random.default_rng(seed)
+    wheel_error = anchor_error = 0.0
+    for _ in range(samples):
+        qs, qu = pin.neutral(spec_model), pin.neutral(urdf_model)
+        quat = rng.normal(size=4)
+        base = np.concatenate([rng.uniform(-1.0, 1.0, 3), quat / np.linalg.norm(quat)])
+        qs[:7] = qu[:7] = base
+        for sj, uj, sign, _ in pairs:
+            angle = _random_angle(spec_model, sj, rng)
+            _set_angle(spec_model, qs, sj, angle)
+            _set_angle(urdf_model, qu, uj, sign * angle)
+        for uj in others:
+            if urdf_model.joints[uj].nq in (1, 2):
+                _set_angle(urdf_model, qu, uj, _random_angle(urdf_model, uj, rng))
+        pin.forwardKinematics(spec_model, sd, qs)
+        pin.forwardKinematics(urdf_model, ud, qu)
+        for sj, uj, _, wheel_point in pairs:
+            spec_point = sd.oMi[sj].translation
+            if wheel_point is None:
+                gap = float(np.abs(spec_point - ud.oMi[uj].translation).max())
+                anchor_error = max(anchor_error, gap)
+            else:
+                gap = float(np.abs(spec_point - ud.oMi[uj].act(wheel_point)).max())
+                wheel_error = max(wheel_error, gap)
+    qs, qu = pin.neutral(spec_model), pin.neutral(urdf_model)
+    defaults = default_joint_angles(spec)
+    for sj, uj, sign, _ in pairs:
+        angle = defaults[spec_model.names[sj]]
+        _set_angle(spec_model, qs, sj, angle)
+        _set_angle(urdf_model, qu, uj, sign * angle)
+    com_error = float(
+        np.abs(pin.centerOfMass(spec_model, sd, qs) - pin.centerOfMass(urdf_model, ud, qu)).max()
+    )
+    mass_urdf = float(pin.computeTotalMass(urdf_model))
+    mass_spec = float(pin.computeTotalMass(spec_model))
+    own = compare_models(spec_model, load_mujoco(spec), samples, seed)
+    return {
+        "samples": samples,
+        "max_wheel_centre_error_m": wheel_error,
+        "max_joint_anchor_error_m": anchor_error,
+        "total_mass_urdf_kg": mass_urdf,
+        "total_mass_spec_kg": mass_spec,
+        "total_mass_relative_error": abs(mass_spec - mass_urdf) / mass_urdf,
+        "default_pose_com_error_m": com_error,
+        "spec_pinocchio_mujoco_fk_error_m": own["max_fk_error_m"],
+        "spec_pinocchio_mujoco_com_error_m": own["max_com_error_m"],
+        "spec_joint_limits_equal": own["joint_limits_equal"],
     }

@@ -10,14 +10,19 @@ and a 2 rad/s knee speed limit (paper, Sec. IV, Cowarobot R0). We read 11 cm as 
 (the R0 section says "small-diameter"), i.e. a 0.055 m wheel radius, which also makes its 7.5 cm
 climb "beyond its wheel radius" as the paper claims. Its geometry is a Tron1-like leg scaled to
 0.32 m links; every R0 number except those four is an assumption.
+
+Wherever a preset is named (``--robot``), a spec file may be instead: ``--robot FILE.json``
+(:func:`get_robot`), as ``ctbc model export`` or ``ctbc model import`` write it.
 """
 
 from __future__ import annotations
 
+import json
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
-from models.errors import UnknownNameError
+from models.errors import InvalidValueError, UnknownNameError
 from models.robot_spec import RobotSpec, parse_overrides
 
 
@@ -152,21 +157,54 @@ def r0() -> RobotSpec:
 PRESETS: dict[str, Callable[[], RobotSpec]] = {"tron1": tron1, "r0": r0}
 
 
-def get_robot(name: str, **overrides: Any) -> RobotSpec:
-    """A preset by name with any fields overridden, validated.
+def is_spec_file(name: str) -> bool:
+    """Whether ``--robot`` names a spec file (``*.json``, as ``ctbc model export/import`` write)."""
+    return name.endswith(".json")
 
-    Example: ``get_robot("tron1", wheel_radius=0.10, base_mass=11.0)``.
+
+def robot_from_file(path: str | Path) -> RobotSpec:
+    """The spec in a JSON file written by ``ctbc model export`` or ``ctbc model import``.
+
+    Raises:
+        InvalidValueError: The file is missing, not JSON, or not a spec (names the field).
+        UnknownNameError: The file has a key that is not a ``RobotSpec`` field.
+    """
+    path = Path(path)
+    try:
+        data = json.loads(path.read_text())
+    except OSError as exc:
+        raise InvalidValueError(
+            "--robot",
+            str(path),
+            f"a preset ({', '.join(PRESETS)}) or a spec file that exists",
+            f"{exc.strerror or exc}; write one with ctbc model export or ctbc model import",
+        ) from None
+    except ValueError as exc:
+        raise InvalidValueError("--robot", str(path), "a JSON spec file", str(exc)) from None
+    if not isinstance(data, dict):
+        raise InvalidValueError("--robot", str(path), "a JSON object of RobotSpec fields")
+    return RobotSpec.from_dict(data)
+
+
+def get_robot(name: str, **overrides: Any) -> RobotSpec:
+    """A preset by name, or a spec file (``*.json``), with any fields overridden, validated.
+
+    Example: ``get_robot("tron1", wheel_radius=0.10, base_mass=11.0)``,
+    ``get_robot("robots/hobby.json")``.
 
     Raises:
         UnknownNameError: ``name`` is not a preset or an override is not a field.
-        InvalidValueError: An override is out of range.
+        InvalidValueError: An override is out of range, or the spec file is missing or bad.
     """
-    if name not in PRESETS:
-        raise UnknownNameError("robot", name, PRESETS)
-    spec = PRESETS[name]()
+    if is_spec_file(name):
+        spec = robot_from_file(name)
+    elif name not in PRESETS:
+        raise UnknownNameError("robot", name, [*PRESETS, "FILE.json"])
+    else:
+        spec = PRESETS[name]()
     return spec.replace(**overrides) if overrides else spec
 
 
 def robot_from_cli(name: str, assignments: list[str] | tuple[str, ...] = ()) -> RobotSpec:
-    """A preset with ``FIELD=VALUE`` overrides as given on the command line (``--set``)."""
+    """A preset or spec file with ``FIELD=VALUE`` overrides as on the command line (``--set``)."""
     return get_robot(name, **parse_overrides(assignments))

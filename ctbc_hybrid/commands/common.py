@@ -22,8 +22,14 @@ class DefaultsHelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
 def add_robot_arguments(
     parser: argparse.ArgumentParser, default: str | None = "tron1", what: str = "robot preset"
 ) -> None:
-    """``--robot NAME`` and repeatable ``--set FIELD=VALUE``."""
-    parser.add_argument("--robot", default=default, help=f"{what}, one of: {', '.join(PRESETS)}")
+    """``--robot NAME|FILE.json`` and repeatable ``--set FIELD=VALUE``."""
+    parser.add_argument(
+        "--robot",
+        default=default,
+        metavar="NAME|FILE.json",
+        help=f"{what}: one of {', '.join(PRESETS)}, or a spec file written by "
+        "`ctbc model export` or `ctbc model import`",
+    )
     parser.add_argument(
         "--set",
         dest="overrides",
@@ -36,7 +42,7 @@ def add_robot_arguments(
 
 
 def robot_from_args(args: argparse.Namespace) -> RobotSpec:
-    """The spec named by ``--robot`` with ``--set`` overrides applied."""
+    """The spec named by ``--robot`` (a preset or a spec file) with ``--set`` overrides applied."""
     return robot_from_cli(args.robot, args.overrides)
 
 

@@ -1,4 +1,4 @@
-"""``ctbc model``: export a robot's URDF, MJCF and spec; list the spec's fields."""
+"""``ctbc model``: export a robot's URDF, MJCF and spec; import a URDF; list the spec's fields."""
 
 from __future__ import annotations
 
@@ -21,12 +21,12 @@ from models.errors import InvalidValueError
 from models.kinematic_tree import standing_height
 from models.loaders import load_mujoco, load_pinocchio
 from models.mjcf import build_mjcf
-from models.robot_spec import field_docs
+from models.robot_spec import field_docs, parse_overrides
 from models.urdf import build_urdf
 
 
 def register(commands: argparse._SubParsersAction) -> None:
-    """Add ``model export`` and ``model fields``."""
+    """Add ``model export``, ``model check``, ``model import`` and ``model fields``."""
     parser = commands.add_parser("model", help="robot models: export URDF/MJCF/JSON, list fields")
     sub = parser.add_subparsers(dest="model_command", metavar="SUBCOMMAND")
     sub.required = True
@@ -63,6 +63,7 @@ def register(commands: argparse._SubParsersAction) -> None:
     )
     check.add_argument("--samples", type=int, default=100, help="random configurations")
     check.set_defaults(handler=run_check)
+    _register_import(sub)
     fields = sub.add_parser("fields", help="list RobotSpec fields with units and values")
     add_robot_arguments(fields)
     fields.set_defaults(handler=run_fields)
@@ -137,4 +138,177 @@ def run_fields(args: argparse.Namespace) -> int:
     width = max(len(n) for n in values)
     for name, value in values.items():
         print(f"{name:<{width}}  {json.dumps(value):<28}  {docs.get(name, '')}")
+    return 0
+
+
+def _register_import(sub: argparse._SubParsersAction) -> None:
+    from models import urdf_import as ui
+
+    parser = sub.add_parser(
+        "import",
+        help="import a wheeled biped's URDF as a spec file DIR/NAME.json (the format of "
+        "model export), checked against the URDF",
+        description="Read link offsets, masses, centres of mass, inertias, joint limits, the "
+        "wheel radius and collision shapes from a URDF (Pinocchio for the kinematics and "
+        "inertias), map them onto RobotSpec, print what was approximated or dropped, check the "
+        "spec against the URDF (wheel centres to "
+        f"{ui.FK_TOLERANCE:g} m over random configurations, total mass, centre of mass at the "
+        "default pose, and the spec's Pinocchio vs MuJoCo models) and write DIR/NAME.json. "
+        "Refused (exit 2, nothing written): no wheel joint, a wheel joint that is not "
+        "continuous, a leg that is not an abad-hip-knee-wheel serial chain from the base, named "
+        "joints that do not exist, a link with non-positive mass or inertia, a wheel radius "
+        f"more than {ui.WHEEL_RADIUS_TOLERANCE:g} m from the collision cylinder's, an "
+        f"inertia error beyond {ui.MAX_INERTIA_ERROR:g}, a collision volume change beyond "
+        f"{ui.MAX_VOLUME_CHANGE:.0%}, legs that are not mirror images. Use the spec with "
+        "--robot DIR/NAME.json.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    parser.add_argument("--urdf", type=Path, required=True, help="the robot's URDF file")
+    parser.add_argument("--name", required=True, help="robot name (file name and model name)")
+    parser.add_argument("--out", type=Path, required=True, help="output folder")
+    for kind in ("abad", "hip", "knee", "wheel"):
+        parser.add_argument(
+            f"--{kind}",
+            default=None,
+            metavar="LEFT,RIGHT",
+            help=f"the two {kind} joint names (default: found from the wheels, by name: "
+            f"{', '.join(ui.NAME_PATTERNS['wheel'])}, or the only two continuous joints, and "
+            "their chains to the base)"
+            if kind == "wheel"
+            else f"the two {kind} joint names (default: found on the wheels' chains)",
+        )
+    parser.add_argument(
+        "--wheel-radius",
+        type=float,
+        default=None,
+        help="wheel radius [m] (default: the wheel link's collision cylinder; stated and "
+        "found must agree)",
+    )
+    parser.add_argument(
+        "--leg-link-radius",
+        type=float,
+        default=None,
+        help="capsule radius of the leg links [m] (default: the length-weighted mean radius of "
+        "their collision primitives)",
+    )
+    parser.add_argument(
+        "--tyre", choices=("solid", "pneumatic"), default="solid", help="tyre contact model"
+    )
+    parser.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="FIELD=VALUE",
+        help="set a RobotSpec field last, e.g. the ones no URDF carries: --set leg_kp=6 "
+        "--set default_knee=0.3",
+    )
+    parser.add_argument(
+        "--samples", type=int, default=100, help="random configurations of the URDF check"
+    )
+    parser.add_argument("--json", type=Path, default=None, help="also write the report here")
+    add_force_argument(parser)
+    parser.set_defaults(handler=run_import)
+
+
+def _joint_pairs(args: argparse.Namespace) -> dict[str, tuple[str, str]]:
+    pairs: dict[str, tuple[str, str]] = {}
+    for kind in ("abad", "hip", "knee", "wheel"):
+        value = getattr(args, kind)
+        if value is None:
+            continue
+        parts = [p.strip() for p in value.split(",")]
+        if len(parts) != 2 or not all(parts):
+            raise InvalidValueError(f"--{kind}", value, "LEFT,RIGHT: two joint names")
+        pairs[kind] = (parts[0], parts[1])
+    return pairs
+
+
+def _import_lines(report: dict) -> list[str]:
+    """The import report, as the lines ``ctbc model import`` prints."""
+    lines = [f"imported {report['source']} as {report['robot']}"]
+    for side, leg in report["joints"].items():
+        signs = report["signs"]
+        listed = ", ".join(
+            f"{kind}={name}{' (sign -1)' if signs[name] < 0 else ''}" for kind, name in leg.items()
+        )
+        lines.append(f"  leg {side}: {listed}")
+    mass = report["total_mass_kg"]
+    lines.append(f"  total mass: URDF {mass['urdf']:.6g} kg, spec {mass['spec']:.6g} kg")
+    errors = ", ".join(f"{k} {v:.3g}" for k, v in report["inertia_error"].items())
+    lines.append(f"  inertia error (||I - diag||_2 / max moment, base axes): {errors}")
+    asym = ", ".join(f"{k} {v:.3g}" for k, v in report["mass_asymmetry"].items())
+    lines.append(f"  left/right mass asymmetry (averaged): {asym}")
+    for item in report["limits_narrowed"]:
+        lines.append(f"  limits narrowed to both legs' common range: {item}")
+    col = report["collision"]
+    lines.append(f"  base box: {col['base']}")
+    lines.append(
+        f"  leg link radius {col['leg_link_radius_m']['used']:.6g} m "
+        f"(fitted {col['leg_link_radius_m']['fitted']}), wheel radius "
+        f"{col['wheel_radius_m']['used']:.6g} m (cylinder {col['wheel_radius_m']['cylinder']}, "
+        f"stated {col['wheel_radius_m']['stated']})"
+    )
+    for group, v in col["volumes"].items():
+        lines.append(
+            f"  collision volume {group}: URDF {v['urdf_m3']:.4g} m^3 -> spec "
+            f"{v['spec_m3']:.4g} m^3 ({v['change']:+.1%})"
+        )
+    for key, value in report["approximated"].items():
+        lines.append(f"  {key}: {value:.3g}")
+    assumed = ", ".join(
+        f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}" for k, v in report["assumed"].items()
+    )
+    lines.append(f"  assumed (no URDF carries them; --set to change): {assumed}")
+    dropped = report["dropped"]
+    lines.append(
+        f"  dropped: {len(dropped['meshes'])} mesh(es), locked joints "
+        f"{dropped['locked_joints'] or 'none'}, transmissions {dropped['transmissions'] or 'none'}"
+        f", {dropped['gazebo_tags']} gazebo tag(s)"
+    )
+    for mesh in dropped["meshes"]:
+        lines.append(f"    {mesh}")
+    a = report["agreement"]
+    lines.append(
+        f"  check vs URDF ({a['samples']} random configurations): wheel centres "
+        f"{a['max_wheel_centre_error_m']:.2e} m, joint anchors "
+        f"{a['max_joint_anchor_error_m']:.2e} m, "
+        f"total mass {a['total_mass_relative_error']:.2e} (relative), CoM at the default pose "
+        f"{a['default_pose_com_error_m']:.2e} m"
+    )
+    lines.append(
+        f"  check spec Pinocchio vs MuJoCo: FK {a['spec_pinocchio_mujoco_fk_error_m']:.2e} m, CoM "
+        f"{a['spec_pinocchio_mujoco_com_error_m']:.2e} m, joint limits equal "
+        f"{a['spec_joint_limits_equal']}"
+    )
+    return lines
+
+
+def run_import(args: argparse.Namespace) -> int:
+    """Import the URDF, print the report, write DIR/NAME.json (and ``--json``)."""
+    from models.urdf_import import import_urdf
+
+    if args.samples < 1:
+        raise InvalidValueError("--samples", args.samples, ">= 1")
+    overrides = parse_overrides(args.overrides)
+    result = import_urdf(
+        args.urdf,
+        args.name,
+        joints=_joint_pairs(args),  # type: ignore[arg-type]
+        wheel_radius=args.wheel_radius,
+        leg_link_radius=args.leg_link_radius,
+        tyre=args.tyre,
+        overrides=overrides,
+        samples=args.samples,
+    )
+    spec = result.spec
+    path = args.out / f"{spec.name}.json"
+    paths = [path] + ([args.json] if args.json else [])
+    check_writable(paths, args.force)
+    write_text_atomic(path, json.dumps(spec.to_dict(), indent=2) + "\n")
+    if args.json:
+        write_text_atomic(args.json, json.dumps(result.report, indent=2) + "\n")
+    for line in _import_lines(result.report):
+        print(line)
+    print(f"wrote {path} (use it with --robot {path})")
     return 0

@@ -1,0 +1,998 @@
+"""Import a wheeled biped's URDF as a :class:`~models.robot_spec.RobotSpec` (``ctbc model import``).
+
+Pinocchio parses the kinematics and inertias (``pin.buildModelFromXML``, so fixed links are
+merged into their parent bodies as the field does); the collision shapes, joint axes and
+transmissions are read from the XML, since Pinocchio's geometry parser would need the mesh files.
+
+What the spec can describe, and therefore what the import maps the URDF onto:
+
+- per leg, a serial chain abad (about x), hip pitch (about y), knee pitch (about y) and a
+  continuous wheel joint (about y) from the base link; the base frame is REP 103's (x forward,
+  z up), and the leg with the wheel at +y is the left one;
+- the right leg the mirror image of the left (``y -> -y``); joint origins must mirror to
+  :data:`MIRROR_TOLERANCE`, masses may differ by :data:`MAX_MASS_ASYMMETRY` (the spec takes the
+  mean of the two sides, and the mass-weighted mean centre of mass);
+- link frames parallel to the base frame at the zero configuration: the URDF's rotated joint
+  origins are composed away (each offset, centre of mass and inertia is expressed in base axes),
+  and a joint whose axis points the other way than LimX's convention (:mod:`models.names`) gets
+  a sign: ``q_spec = sign * q_urdf`` (:attr:`UrdfImport.signs`);
+- principal inertias aligned with those frames: the diagonal of each body's inertia in base
+  axes (exact about the joint axis; the rest of the error is reported and bounded by
+  :data:`MAX_INERTIA_ERROR`);
+- collision shapes: the base box is the bounding box of the base's boxes, cylinders and spheres;
+  the leg links' capsules have one radius, the length-weighted mean radius of the leg links'
+  cylinders (boxes: the radius of equal cross-section; spheres: their radius); the wheel is the
+  wheel link's collision cylinder (axis along the wheel joint). Meshes are dropped.
+
+Movable joints outside the legs are locked at 0 (their bodies merged into their parents);
+transmissions and ``<gazebo>`` tags are dropped. The fields no URDF carries (PD gains, action
+scales, armature, tyre contact) are Tron1's scaled to the robot (:func:`assumed_fields`);
+``overrides`` (``--set``) change any field last.
+
+Before a spec is returned it is checked against the URDF itself (:func:`models.checks.
+compare_with_urdf`): wheel centres and joint anchors over random configurations inside the limits,
+total mass, centre of mass at the default pose, and the spec's own Pinocchio/MuJoCo agreement.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import xml.etree.ElementTree as ET
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+
+from models import names
+from models.errors import InvalidValueError, UnknownNameError
+from models.names import JointKind, Side
+from models.robot_spec import TYRES, RobotSpec, field_names
+
+#: Right-leg joint origins must mirror the left's to this [m].
+MIRROR_TOLERANCE = 1e-6
+#: Joint axes in the base frame must be along x or y to this (sine of the angle) [-].
+AXIS_TOLERANCE = 1e-6
+#: A stated wheel radius may differ from the collision cylinder's by this [m].
+WHEEL_RADIUS_TOLERANCE = 1e-3
+#: The wheel cylinder's centre may sit this far off the wheel axis, and the wheel's centre of
+#: mass this far from the wheel centre (the spec puts it there) [m].
+WHEEL_CENTRE_TOLERANCE = 1e-3
+#: A wheel cylinder axis may be this far (sine of the angle) from the wheel joint axis [-].
+WHEEL_CYLINDER_AXIS_TOLERANCE = 1e-3
+#: Largest relative mass difference between a left link and its right mirror [-].
+MAX_MASS_ASYMMETRY = 0.02
+#: Largest inertia error of a body: ``||I - I_spec||_2 / lambda_max(I)`` in base axes [-].
+MAX_INERTIA_ERROR = 0.5
+#: Largest relative change of a collision group's volume (base, leg links, wheel) [-].
+MAX_VOLUME_CHANGE = 1.0
+#: Agreement of the spec with the URDF: wheel centres and joint anchors [m], total mass
+#: (relative), centre of mass at the default pose [m].
+FK_TOLERANCE = 1e-6
+MASS_TOLERANCE = 1e-9
+COM_TOLERANCE = 1e-3
+
+#: Spec fields no URDF carries, set by :func:`assumed_fields` (or ``--set``).
+ASSUMED_FIELDS = (
+    "tyre",
+    "tyre_timeconst",
+    "tyre_dampratio",
+    "tyre_friction",
+    "leg_armature",
+    "wheel_armature",
+    "leg_kp",
+    "leg_kd",
+    "wheel_kd",
+    "leg_action_scale",
+    "wheel_action_scale",
+    "default_abad",
+    "default_hip",
+    "default_knee",
+)
+
+#: Name fragments of each joint kind, tried in this order on the joint's name (lower case).
+NAME_PATTERNS: dict[JointKind, tuple[str, ...]] = {
+    "abad": ("abad", "abduct", "hip_roll", "hiproll", "haa", "roll"),
+    "hip": ("hip_pitch", "hippitch", "hfe", "thigh", "hip"),
+    "knee": ("knee", "kfe", "shank", "calf", "tibia"),
+    "wheel": ("wheel", "foot", "tire", "tyre"),
+}
+
+#: Spec axis of each kind for the left leg, in the base frame.
+_LEFT_AXES = {kind: np.asarray(names.JOINT_AXES[kind]["L"]) for kind in names.JOINT_KINDS}
+_MIRROR = np.diag([1.0, -1.0, 1.0])
+
+
+@dataclass(frozen=True)
+class LegJoints:
+    """The URDF joint names of one leg, base to wheel."""
+
+    abad: str
+    hip: str
+    knee: str
+    wheel: str
+
+    def by_kind(self) -> dict[JointKind, str]:
+        """Kind -> joint name."""
+        return {"abad": self.abad, "hip": self.hip, "knee": self.knee, "wheel": self.wheel}
+
+
+@dataclass(frozen=True)
+class UrdfImport:
+    """An imported robot.
+
+    Attributes:
+        spec: The spec (checked against the URDF).
+        joints: Side -> the URDF's joint names of that leg.
+        signs: URDF joint name -> ``+1`` or ``-1``: ``q_spec = sign * q_urdf``.
+        wheel_offsets: URDF wheel joint name -> wheel centre in that joint's frame [m] (the
+            collision cylinder's centre on the axis; zero when it sits at the joint origin).
+        report: What was approximated or dropped, and the agreement figures (JSON-ready).
+        urdf_text: The URDF as read.
+    """
+
+    spec: RobotSpec
+    joints: dict[Side, LegJoints]
+    signs: dict[str, float]
+    wheel_offsets: dict[str, tuple[float, float, float]]
+    report: dict[str, Any]
+    urdf_text: str
+
+
+@dataclass(frozen=True)
+class _Shape:
+    kind: str  # box, cylinder, sphere
+    rot: np.ndarray  # in the base frame at q = 0
+    pos: np.ndarray
+    size: tuple[float, ...]  # box (x, y, z); cylinder (radius, length); sphere (radius,)
+    link: str
+
+    @property
+    def volume(self) -> float:
+        if self.kind == "box":
+            return float(np.prod(self.size))
+        if self.kind == "cylinder":
+            return math.pi * self.size[0] ** 2 * self.size[1]
+        return 4.0 / 3.0 * math.pi * self.size[0] ** 3
+
+    def aabb(self) -> tuple[np.ndarray, np.ndarray]:
+        if self.kind == "box":
+            half = np.abs(self.rot) @ (np.asarray(self.size) / 2)
+        elif self.kind == "cylinder":
+            axis = self.rot[:, 2]
+            r, length = self.size
+            half = np.abs(axis) * length / 2 + r * np.sqrt(np.clip(1 - axis**2, 0, None))
+        else:
+            half = np.full(3, self.size[0])
+        return self.pos - half, self.pos + half
+
+
+def _floats(text: str | None, n: int, default: tuple[float, ...], where: str) -> np.ndarray:
+    if text is None:
+        return np.asarray(default, dtype=float)
+    try:
+        values = [float(v) for v in text.split()]
+    except ValueError:
+        values = []
+    if len(values) != n or not all(math.isfinite(v) for v in values):
+        raise InvalidValueError(where, text, f"{n} finite numbers")
+    return np.asarray(values)
+
+
+def _origin(element: ET.Element | None, where: str) -> tuple[np.ndarray, np.ndarray]:
+    origin = element.find("origin") if element is not None else None
+    xyz = _floats(origin.get("xyz") if origin is not None else None, 3, (0, 0, 0), where)
+    rpy = _floats(origin.get("rpy") if origin is not None else None, 3, (0, 0, 0), where)
+    return pin.rpy.rpyToMatrix(*rpy), xyz
+
+
+def _attr(element: ET.Element, name: str, where: str) -> float:
+    text = element.get(name)
+    try:
+        value = float(text) if text is not None else math.nan
+    except ValueError:
+        value = math.nan
+    if not math.isfinite(value):
+        raise InvalidValueError(f"{where} {name}", text, "a finite number")
+    return value
+
+
+@dataclass(frozen=True)
+class _XmlJoint:
+    name: str
+    type: str
+    parent: str
+    child: str
+    axis: np.ndarray
+
+
+def _parse_xml(text: str, source: str) -> tuple[ET.Element, dict[str, _XmlJoint]]:
+    try:
+        root = ET.fromstring(text)
+    except ET.ParseError as exc:
+        raise InvalidValueError(
+            "urdf", source, "a URDF file that parses as XML", str(exc)
+        ) from None
+    if root.tag != "robot":
+        raise InvalidValueError("urdf", source, "a <robot> root element", f"found <{root.tag}>")
+    joints: dict[str, _XmlJoint] = {}
+    for el in root.findall("joint"):
+        name = el.get("name", "")
+        parent, child = el.find("parent"), el.find("child")
+        if parent is None or child is None:
+            raise InvalidValueError(f"joint {name}", None, "a <parent> and a <child> link")
+        axis_el = el.find("axis")
+        axis = _floats(
+            axis_el.get("xyz") if axis_el is not None else None, 3, (1, 0, 0), f"joint {name} axis"
+        )
+        if el.get("type") in ("revolute", "continuous", "prismatic"):
+            norm = float(np.linalg.norm(axis))
+            if norm < 1e-9:
+                raise InvalidValueError(f"joint {name} axis", axis.tolist(), "a non-zero vector")
+            axis = axis / norm
+        joints[name] = _XmlJoint(
+            name, el.get("type", ""), parent.get("link", ""), child.get("link", ""), axis
+        )
+    return root, joints
+
+
+def _check_inertials(root: ET.Element) -> None:
+    """Every link's mass > 0 and inertia positive definite (where the link gives one)."""
+    for link in root.findall("link"):
+        name = link.get("name", "")
+        inertial = link.find("inertial")
+        if inertial is None:
+            continue
+        mass_el, inertia_el = inertial.find("mass"), inertial.find("inertia")
+        mass = _attr(mass_el, "value", f"link {name} mass") if mass_el is not None else 0.0
+        if mass <= 0:
+            raise InvalidValueError(
+                f"link {name} mass",
+                mass,
+                "> 0 kg",
+                "a link with an <inertial> must have a positive mass (drop the <inertial> of a "
+                "massless frame link)",
+            )
+        if inertia_el is None:
+            raise InvalidValueError(f"link {name} inertia", None, "an <inertia> element")
+        keys = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
+        ixx, ixy, ixz, iyy, iyz, izz = (_attr(inertia_el, k, f"link {name}") for k in keys)
+        tensor = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
+        smallest = float(np.linalg.eigvalsh(tensor).min())
+        if smallest <= 0:
+            raise InvalidValueError(
+                f"link {name} inertia",
+                [ixx, ixy, ixz, iyy, iyz, izz],
+                "a positive-definite tensor (every principal moment > 0 kg m^2)",
+                f"its smallest principal moment is {smallest:.3g}; check the CAD export",
+            )
+
+
+def _movable(joint: _XmlJoint) -> bool:
+    return joint.type not in ("fixed", "")
+
+
+def _chain(joints: Mapping[str, _XmlJoint], wheel: str) -> list[str]:
+    """Movable joints from the root link down to ``wheel`` (included), in order."""
+    by_child = {j.child: j for j in joints.values()}
+    chain: list[str] = []
+    link = joints[wheel].parent
+    seen = {joints[wheel].child}
+    chain.append(wheel)
+    while link in by_child:
+        if link in seen:
+            raise InvalidValueError(f"joint {wheel}", None, "a tree (the URDF has a loop)")
+        seen.add(link)
+        joint = by_child[link]
+        if _movable(joint):
+            chain.append(joint.name)
+        link = joint.parent
+    return chain[::-1]
+
+
+def _descendant_joints(joints: Mapping[str, _XmlJoint], link: str) -> list[str]:
+    by_parent: dict[str, list[_XmlJoint]] = {}
+    for j in joints.values():
+        by_parent.setdefault(j.parent, []).append(j)
+    out, stack = [], [link]
+    while stack:
+        for j in by_parent.get(stack.pop(), []):
+            out.append(j.name)
+            stack.append(j.child)
+    return out
+
+
+def _matches(name: str, kind: JointKind) -> bool:
+    lowered = name.lower()
+    return any(p in lowered for p in NAME_PATTERNS[kind])
+
+
+def find_leg_joints(
+    joints: Mapping[str, _XmlJoint], given: Mapping[JointKind, tuple[str, str]] | None = None
+) -> list[LegJoints]:
+    """The two legs' joints: wheels by name (``NAME_PATTERNS``) or given, then their chains.
+
+    ``given``: kind -> (one leg's joint, the other's), as ``--wheel A,B``; sides are decided by
+    the wheel centres later, so the order within a pair does not matter.
+
+    Raises:
+        UnknownNameError: A given joint that is not in the URDF.
+        InvalidValueError: No (or not two) wheel joints, a wheel joint that is not continuous,
+            a leg that is not an abad-hip-knee-wheel serial chain from the base, or given joints
+            that are not on it.
+    """
+    given = dict(given or {})
+    for kind, pair in given.items():
+        for name in pair:
+            if name not in joints:
+                raise UnknownNameError(f"{kind} joint", name, joints)
+    movable = [j.name for j in joints.values() if _movable(j)]
+    if "wheel" in given:
+        wheels = list(given["wheel"])
+    else:
+        wheels = [n for n in movable if _matches(n, "wheel")]
+        if len(wheels) != 2:
+            wheels = [n for n in movable if joints[n].type == "continuous"]
+    if len(wheels) != 2:
+        raise InvalidValueError(
+            "wheel joint",
+            wheels,
+            "two wheel joints (a name with 'wheel', or the only two continuous joints)",
+            "name them with --wheel LEFT,RIGHT",
+        )
+    legs = []
+    for wheel in wheels:
+        if joints[wheel].type != "continuous":
+            raise InvalidValueError(
+                f"joint {wheel} type",
+                joints[wheel].type,
+                "continuous (a wheel turns without limits)",
+                "make the wheel joint continuous or name another with --wheel",
+            )
+        chain = _chain(joints, wheel)
+        if len(chain) == 3:
+            raise InvalidValueError(
+                f"leg of joint {wheel}",
+                chain,
+                "abad, hip, knee and wheel joints (RobotSpec describes legs with an abduction "
+                "joint; hip-knee-wheel legs are not supported yet)",
+                "add a fixed-range abad joint to the URDF",
+            )
+        if len(chain) != 4:
+            raise InvalidValueError(
+                f"leg of joint {wheel}",
+                chain,
+                "a serial chain of 4 movable joints from the base: abad, hip, knee, wheel",
+                "lock the extra joints (make them fixed) or name the leg's joints",
+            )
+        for name in chain[:3]:
+            if joints[name].type != "revolute":
+                raise InvalidValueError(
+                    f"joint {name} type", joints[name].type, "revolute (with position limits)"
+                )
+        for name in _descendant_joints(joints, joints[chain[0]].child):
+            if name not in chain and _movable(joints[name]):
+                raise InvalidValueError(
+                    f"joint {name}",
+                    joints[name].type,
+                    f"no movable joint branching off the leg of {wheel} (a leg is a serial "
+                    "chain from the base)",
+                    "make it fixed",
+                )
+        legs.append(LegJoints(*chain))
+    for kind, pair in given.items():
+        found = [getattr(leg, kind) for leg in legs]
+        for name in pair:
+            if name not in found:
+                raise InvalidValueError(
+                    f"--{kind}",
+                    name,
+                    f"the {kind} joint of a leg: the legs' movable joints from the base are "
+                    + "; ".join(", ".join(leg.by_kind().values()) for leg in legs),
+                    "name the joints of the wheels' chains",
+                )
+    return legs
+
+
+def _body_inertia(model: pin.Model, jid: int) -> tuple[float, np.ndarray, np.ndarray]:
+    inertia = model.inertias[jid]
+    return float(inertia.mass), np.array(inertia.lever), np.array(inertia.inertia)
+
+
+def _inertia_error(full: np.ndarray, approx: np.ndarray) -> float:
+    scale = float(np.linalg.eigvalsh(full).max())
+    return float(np.linalg.norm(full - approx, 2) / scale) if scale > 0 else 0.0
+
+
+def _shapes(
+    root: ET.Element, model: pin.Model, data: pin.Data
+) -> tuple[dict[int, list[_Shape]], list[str]]:
+    """Collision primitives per Pinocchio joint (body) in the base frame at q = 0; meshes."""
+    frame_of = {f.name: i for i, f in enumerate(model.frames) if f.type == pin.FrameType.BODY}
+    shapes: dict[int, list[_Shape]] = {}
+    meshes: list[str] = []
+    for link in root.findall("link"):
+        lname = link.get("name", "")
+        for tag in ("collision", "visual"):
+            for el in link.findall(tag):
+                geometry = el.find("geometry")
+                if geometry is None or len(geometry) == 0:
+                    continue
+                shape_el = geometry[0]
+                if shape_el.tag == "mesh" or tag == "visual":
+                    if shape_el.tag == "mesh":
+                        meshes.append(f"{lname} {tag} mesh {shape_el.get('filename', '')}")
+                    continue
+                if lname not in frame_of:
+                    continue
+                placement = data.oMf[frame_of[lname]]
+                rot, pos = _origin(el, f"link {lname} {tag} origin")
+                where = f"link {lname} {tag} {shape_el.tag}"
+                if shape_el.tag == "box":
+                    size = tuple(_floats(shape_el.get("size"), 3, (0, 0, 0), where))
+                elif shape_el.tag in ("cylinder", "capsule"):
+                    size = (_attr(shape_el, "radius", where), _attr(shape_el, "length", where))
+                elif shape_el.tag == "sphere":
+                    size = (_attr(shape_el, "radius", where),)
+                else:
+                    meshes.append(f"{lname} {tag} {shape_el.tag}")
+                    continue
+                if min(size) <= 0:
+                    raise InvalidValueError(where, list(size), "positive dimensions [m]")
+                kind = "cylinder" if shape_el.tag == "capsule" else shape_el.tag
+                world_rot = placement.rotation @ rot
+                world_pos = placement.rotation @ pos + placement.translation
+                jid = model.frames[frame_of[lname]].parentJoint
+                shapes.setdefault(jid, []).append(_Shape(kind, world_rot, world_pos, size, lname))
+    return shapes, meshes
+
+
+def _limits(model: pin.Model, jid: int, sign: float, name: str) -> dict[str, Any]:
+    joint = model.joints[jid]
+    iq, iv = joint.idx_q, joint.idx_v
+    velocity, effort = float(model.velocityLimit[iv]), float(model.effortLimit[iv])
+    for what, value in (("velocity", velocity), ("effort", effort)):
+        if not (math.isfinite(value) and value > 0):
+            raise InvalidValueError(
+                f"joint {name} {what} limit", value, "> 0", f"give <limit {what}=...> in the URDF"
+            )
+    out: dict[str, Any] = {"velocity": velocity, "effort": effort}
+    if joint.nq == 1:
+        lo, hi = float(model.lowerPositionLimit[iq]), float(model.upperPositionLimit[iq])
+        if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+            raise InvalidValueError(
+                f"joint {name} limit", [lo, hi], "finite lower < upper [rad]", "fix its <limit>"
+            )
+        out["range"] = tuple(sorted((sign * lo, sign * hi)))
+    return out
+
+
+def assumed_fields(
+    total_mass: float, leg_length: float, wheel_radius: float, wheel_axial: float, tyre: str
+) -> dict[str, Any]:
+    """The fields no URDF carries: Tron1's, scaled to the robot (stated assumptions).
+
+    With ``M`` the total mass, ``L`` thigh + shank length and ``r`` the wheel radius, against
+    the ``tron1`` preset's values: ``leg_kp`` x ``M L`` (the same sag under the robot's weight),
+    ``leg_kd`` x ``M L^1.5`` (the same damping ratio of a leg of inertia ``M L^2``),
+    ``leg_armature`` x ``M L^2``, ``wheel_kd`` x ``M r``, ``wheel_armature`` x the wheel's axial
+    inertia, ``wheel_action_scale`` x ``1 / r`` (the same rim speed per unit action),
+    ``leg_action_scale`` as Tron1's. Tyre contact: the ``tron1`` preset's for ``pneumatic``, the
+    ``r0`` preset's for ``solid``. The default pose is the zero configuration (clipped into the
+    ranges by the caller).
+    """
+    from models.presets import r0, tron1
+
+    if tyre not in TYRES:
+        raise UnknownNameError("tyre", tyre, TYRES)
+    ref = tron1()
+    ref_len = ref.thigh_length + ref.shank_length
+    ml = total_mass * leg_length / (ref.total_mass * ref_len)
+    tyre_ref = ref if tyre == "pneumatic" else r0()
+    return {
+        "tyre": tyre,
+        "tyre_timeconst": tyre_ref.tyre_timeconst,
+        "tyre_dampratio": tyre_ref.tyre_dampratio,
+        "tyre_friction": tyre_ref.tyre_friction,
+        "leg_kp": ref.leg_kp * ml,
+        "leg_kd": ref.leg_kd * ml * math.sqrt(leg_length / ref_len),
+        "leg_armature": ref.leg_armature * ml * leg_length / ref_len,
+        "wheel_kd": ref.wheel_kd * total_mass * wheel_radius / (ref.total_mass * ref.wheel_radius),
+        "wheel_armature": ref.wheel_armature * wheel_axial / ref.wheel_inertia_axial,
+        "leg_action_scale": ref.leg_action_scale,
+        "wheel_action_scale": ref.wheel_action_scale * ref.wheel_radius / wheel_radius,
+    }
+
+
+def _axis_sign(axis_base: np.ndarray, kind: JointKind, side: Side, joint: str) -> float:
+    expected = np.asarray(names.JOINT_AXES[kind][side], dtype=float)
+    dot = float(axis_base @ expected)
+    if np.linalg.norm(np.cross(axis_base, expected)) > AXIS_TOLERANCE:
+        along = "x" if kind == "abad" else "y"
+        raise InvalidValueError(
+            f"joint {joint} axis",
+            [round(float(v), 6) for v in axis_base],
+            f"+-{along} in the base frame at the zero configuration (RobotSpec's {kind} turns "
+            f"about {along}; base frame x forward, z up)",
+            "check the joint's axis and origin rpy, or name the joints with --abad/--hip/--knee",
+        )
+    return 1.0 if dot > 0 else -1.0
+
+
+def _read(path_or_text: str | Path) -> tuple[str, str]:
+    if isinstance(path_or_text, Path) or not str(path_or_text).lstrip().startswith("<"):
+        path = Path(path_or_text)
+        if not path.is_file():
+            raise InvalidValueError("--urdf", str(path), "an existing URDF file")
+        return path.read_text(), str(path)
+    return str(path_or_text), "<string>"
+
+
+def import_urdf(
+    urdf: str | Path,
+    name: str,
+    *,
+    joints: Mapping[JointKind, tuple[str, str]] | None = None,
+    wheel_radius: float | None = None,
+    leg_link_radius: float | None = None,
+    tyre: str = "solid",
+    overrides: Mapping[str, Any] | None = None,
+    samples: int = 100,
+) -> UrdfImport:
+    """Import ``urdf`` (a path, or the XML text) as the spec ``name``; see the module docstring.
+
+    Args:
+        urdf: The URDF file, or its XML text.
+        name: The spec's name (``RobotSpec.name``: file and model names).
+        joints: Kind -> the two legs' joint names, for kinds not to find by ``NAME_PATTERNS``.
+        wheel_radius: Stated wheel radius [m]; must agree with the collision cylinder to
+            :data:`WHEEL_RADIUS_TOLERANCE` where there is one, and is needed where there is none.
+        leg_link_radius: Stated capsule radius of the leg links [m] (default: fitted).
+        tyre: ``"solid"`` or ``"pneumatic"`` (:func:`assumed_fields`).
+        overrides: Spec fields to set last (``--set``), e.g. ``{"leg_kp": 5.0}``.
+        samples: Random configurations of the agreement check.
+
+    Raises:
+        InvalidValueError: Bad input (see ``ctbc model import --help``), an approximation beyond
+            its bound, or a spec that does not agree with the URDF.
+        UnknownNameError: A named joint that is not in the URDF, or an unknown override.
+    """
+    from models.checks import compare_with_urdf
+
+    text, source = _read(urdf)
+    root, xml_joints = _parse_xml(text, source)
+    _check_inertials(root)
+    legs = find_leg_joints(xml_joints, joints)
+    try:
+        model = pin.buildModelFromXML(text, pin.JointModelFreeFlyer())
+    except (RuntimeError, ValueError) as exc:
+        raise InvalidValueError("urdf", source, "a URDF Pinocchio can parse", str(exc)) from None
+    chain_names = {n for leg in legs for n in leg.by_kind().values()}
+    extra = [model.names[j] for j in range(2, model.njoints) if model.names[j] not in chain_names]
+    reduced = model
+    if extra:
+        reduced = pin.buildReducedModel(
+            model, [model.getJointId(n) for n in extra], pin.neutral(model)
+        )
+    data = reduced.createData()
+    q0 = pin.neutral(reduced)
+    pin.forwardKinematics(reduced, data, q0)
+    pin.updateFramePlacements(reduced, data)
+
+    # Sides: the leg whose wheel is at +y is the left one.
+    def wheel_y(leg: LegJoints) -> float:
+        return float(data.oMi[reduced.getJointId(leg.wheel)].translation[1])
+
+    ordered = sorted(legs, key=wheel_y, reverse=True)
+    if wheel_y(ordered[0]) <= 0 or wheel_y(ordered[1]) >= 0:
+        raise InvalidValueError(
+            "wheel joints",
+            [leg.wheel for leg in ordered],
+            "one wheel at +y and one at -y in the base frame (x forward, z up)",
+            "check the base frame's orientation",
+        )
+    sides: dict[Side, LegJoints] = {"L": ordered[0], "R": ordered[1]}
+
+    shapes, meshes = _shapes(root, reduced, data)
+    signs: dict[str, float] = {}
+    per_side: dict[Side, dict[str, Any]] = {}
+    for side, leg in sides.items():
+        info: dict[str, Any] = {}
+        for kind, jname in leg.by_kind().items():
+            jid = reduced.getJointId(jname)
+            rot = data.oMi[jid].rotation
+            axis = rot @ xml_joints[jname].axis
+            sign = _axis_sign(axis, kind, side, jname)
+            signs[jname] = sign
+            mass, lever, inertia = _body_inertia(reduced, jid)
+            info[kind] = {
+                "jid": jid,
+                "pos": np.array(data.oMi[jid].translation),
+                "rot": np.array(rot),
+                "mass": mass,
+                "com": rot @ lever,  # from the joint origin, base axes
+                "inertia": rot @ inertia @ rot.T,
+                "limits": _limits(reduced, jid, sign, jname),
+            }
+        per_side[side] = info
+
+    # Wheel centre: the collision cylinder's centre on the axis (or the joint origin).
+    wheel_fit: dict[Side, dict[str, Any]] = {}
+    for side in names.SIDES:
+        w = per_side[side]["wheel"]
+        axis = np.array([0.0, 1.0, 0.0])
+        cylinders = [s for s in shapes.get(w["jid"], []) if s.kind == "cylinder"]
+        fit: dict[str, Any] = {"offset": np.zeros(3), "radius": None, "width": None}
+        if cylinders:
+            cyl = max(cylinders, key=lambda s: s.size[0])
+            where = f"link {cyl.link} collision cylinder"
+            if np.linalg.norm(np.cross(cyl.rot[:, 2], axis)) > WHEEL_CYLINDER_AXIS_TOLERANCE:
+                raise InvalidValueError(
+                    f"{where} axis",
+                    [round(float(v), 6) for v in cyl.rot[:, 2]],
+                    f"along the wheel joint {sides[side].wheel}'s axis (+-y in the base frame)",
+                    "a cylinder's axis is its origin's z; set its rpy",
+                )
+            rel = cyl.pos - w["pos"]
+            along = float(rel @ axis)
+            off = float(np.linalg.norm(rel - along * axis))
+            if off > WHEEL_CENTRE_TOLERANCE:
+                raise InvalidValueError(
+                    f"{where} centre",
+                    round(off, 6),
+                    f"on the wheel axis of {sides[side].wheel} to {WHEEL_CENTRE_TOLERANCE} m",
+                    "an eccentric wheel cannot be described",
+                )
+            fit = {"offset": along * axis, "radius": cyl.size[0], "width": cyl.size[1]}
+        wheel_fit[side] = fit
+    cyl_radius = wheel_fit["L"]["radius"]
+    if cyl_radius is None and wheel_radius is None:
+        raise InvalidValueError(
+            "--wheel-radius",
+            None,
+            f"a radius [m]: the wheel link of {sides['L'].wheel} has no collision cylinder",
+            "pass --wheel-radius R or add the wheel's collision cylinder",
+        )
+    if cyl_radius is not None and wheel_radius is not None:
+        if abs(cyl_radius - wheel_radius) > WHEEL_RADIUS_TOLERANCE:
+            raise InvalidValueError(
+                "--wheel-radius",
+                wheel_radius,
+                f"within {WHEEL_RADIUS_TOLERANCE} m of the collision cylinder of "
+                f"{sides['L'].wheel}'s link (radius {cyl_radius:g} m)",
+                "drop --wheel-radius or fix the URDF",
+            )
+    radius = float(wheel_radius if wheel_radius is not None else cyl_radius)
+
+    # Left and mirrored right: positions must mirror; masses, CoMs and inertias are averaged.
+    fields: dict[str, Any] = {"name": name}
+    approximations: dict[str, Any] = {}
+    centres: dict[Side, dict[str, np.ndarray]] = {}
+    for side in names.SIDES:
+        info = per_side[side]
+        w = info["wheel"]
+        centre = w["pos"] + wheel_fit[side]["offset"]
+        centres[side] = {
+            "abad": info["abad"]["pos"],
+            "hip": info["hip"]["pos"],
+            "knee": info["knee"]["pos"],
+            "wheel": centre,
+        }
+    for kind in names.JOINT_KINDS:
+        gap = float(np.abs(_MIRROR @ centres["R"][kind] - centres["L"][kind]).max())
+        if gap > MIRROR_TOLERANCE:
+            raise InvalidValueError(
+                f"joint {sides['R'].by_kind()[kind]} origin",
+                [round(float(v), 9) for v in centres["R"][kind]],
+                f"the mirror image (y -> -y) of {sides['L'].by_kind()[kind]}'s to "
+                f"{MIRROR_TOLERANCE} m (it is {gap:.3g} m off)",
+                "RobotSpec describes mirror-symmetric legs",
+            )
+    c = centres["L"]
+    fields["base_to_abad"] = c["abad"]
+    fields["abad_to_hip"] = c["hip"] - c["abad"]
+    fields["hip_to_knee"] = c["knee"] - c["hip"]
+    fields["knee_to_wheel"] = c["wheel"] - c["knee"]
+
+    inertia_errors: dict[str, float] = {}
+    asymmetry: dict[str, float] = {}
+    for kind in names.JOINT_KINDS:
+        left, right = per_side["L"][kind], per_side["R"][kind]
+        m_l, m_r = left["mass"], right["mass"]
+        link = sides["L"].by_kind()[kind]
+        if min(m_l, m_r) <= 0:
+            raise InvalidValueError(
+                f"body of joint {link if m_l <= 0 else sides['R'].by_kind()[kind]} mass",
+                min(m_l, m_r),
+                "> 0 kg",
+            )
+        asym = abs(m_l - m_r) / max(m_l, m_r)
+        asymmetry[kind] = asym
+        if asym > MAX_MASS_ASYMMETRY:
+            raise InvalidValueError(
+                f"body of joint {sides['R'].by_kind()[kind]} mass",
+                m_r,
+                f"within {MAX_MASS_ASYMMETRY:.0%} of its left mirror {link}'s {m_l:g} kg",
+                "RobotSpec describes mirror-symmetric legs",
+            )
+        offset = wheel_fit["L"]["offset"] if kind == "wheel" else np.zeros(3)
+        offset_r = wheel_fit["R"]["offset"] if kind == "wheel" else np.zeros(3)
+        com = (m_l * (left["com"] - offset) + m_r * _MIRROR @ (right["com"] - offset_r)) / (
+            m_l + m_r
+        )
+        tensor = (left["inertia"] + _MIRROR @ right["inertia"] @ _MIRROR) / 2
+        # Moments about the body's own CoM move with the averaged CoM by the parallel-axis
+        # theorem; the two sides' CoMs coincide after mirroring when the robot is symmetric.
+        diag = np.diag(np.diag(tensor))
+        if kind == "wheel":
+            radial = (tensor[0, 0] + tensor[2, 2]) / 2
+            diag = np.diag([radial, tensor[1, 1], radial])
+            fields["wheel_mass"] = (m_l + m_r) / 2
+            fields["wheel_inertia_axial"] = float(tensor[1, 1])
+            fields["wheel_inertia_radial"] = float(radial)
+            if np.linalg.norm(com) > WHEEL_CENTRE_TOLERANCE:
+                raise InvalidValueError(
+                    f"link of joint {link} centre of mass",
+                    [round(float(v), 6) for v in com],
+                    f"within {WHEEL_CENTRE_TOLERANCE} m of the wheel centre (RobotSpec puts it "
+                    "there)",
+                    "an unbalanced wheel cannot be described",
+                )
+            approximations["wheel_com_dropped_m"] = float(np.linalg.norm(com))
+        else:
+            fields[f"{kind}_mass"] = (m_l + m_r) / 2
+            fields[f"{kind}_com"] = com
+            fields[f"{kind}_inertia"] = np.diag(diag)
+        err = _inertia_error(tensor, diag)
+        inertia_errors[link] = err
+        if err > MAX_INERTIA_ERROR:
+            raise InvalidValueError(
+                f"link of joint {link} inertia",
+                [round(float(v), 9) for v in tensor.flatten()],
+                f"an inertia within {MAX_INERTIA_ERROR} (relative) of its diagonal in base axes "
+                f"(this one is {err:.3g} off)",
+                "RobotSpec describes inertias aligned with the base axes at the zero pose",
+            )
+    base_mass, base_lever, base_inertia = _body_inertia(reduced, 1)
+    base_diag = np.diag(np.diag(base_inertia))
+    base_link = _root_link(root, xml_joints)
+    inertia_errors[base_link] = _inertia_error(base_inertia, base_diag)
+    if inertia_errors[base_link] > MAX_INERTIA_ERROR:
+        raise InvalidValueError(
+            f"link {base_link} inertia",
+            [round(float(v), 9) for v in base_inertia.flatten()],
+            f"within {MAX_INERTIA_ERROR} (relative) of its diagonal in base axes",
+        )
+    if base_mass <= 0:
+        raise InvalidValueError(f"link {base_link} mass", base_mass, "> 0 kg")
+    fields["base_mass"] = base_mass
+    fields["base_com"] = base_lever
+    fields["base_inertia"] = np.diag(base_diag)
+
+    # Joint limits (left; the right's mirrored, intersected).
+    narrowed: list[str] = []
+    for kind in ("abad", "hip", "knee"):
+        lim_l = per_side["L"][kind]["limits"]
+        lim_r = per_side["R"][kind]["limits"]
+        lo_r, hi_r = lim_r["range"]
+        mirrored = (lo_r, hi_r) if names.MIRROR_SIGN[kind] > 0 else (-hi_r, -lo_r)
+        lo = max(lim_l["range"][0], mirrored[0])
+        hi = min(lim_l["range"][1], mirrored[1])
+        if (lo, hi) != lim_l["range"] or (lo, hi) != mirrored:
+            narrowed.append(f"{kind}: left {lim_l['range']}, right mirrored {mirrored}")
+        if not lo < hi:
+            raise InvalidValueError(
+                f"joint {sides['R'].by_kind()[kind]} limit",
+                lim_r["range"],
+                f"a range overlapping the mirror of {sides['L'].by_kind()[kind]}'s",
+            )
+        fields[f"{kind}_range"] = (lo, hi)
+        fields[f"{kind}_velocity_limit"] = min(lim_l["velocity"], lim_r["velocity"])
+        fields[f"{kind}_torque_limit"] = min(lim_l["effort"], lim_r["effort"])
+    wl, wr = per_side["L"]["wheel"]["limits"], per_side["R"]["wheel"]["limits"]
+    fields["wheel_velocity_limit"] = min(wl["velocity"], wr["velocity"])
+    fields["wheel_torque_limit"] = min(wl["effort"], wr["effort"])
+
+    # Collision shapes.
+    volumes: dict[str, dict[str, float]] = {}
+    base_shapes = shapes.get(1, [])
+    if base_shapes:
+        lows, highs = zip(*(s.aabb() for s in base_shapes), strict=True)
+        low, high = np.min(lows, axis=0), np.max(highs, axis=0)
+        fields["base_size"] = high - low
+        fields["base_box_centre"] = (high + low) / 2
+        base_method = f"bounding box of {len(base_shapes)} primitive(s)"
+        urdf_volume = sum(s.volume for s in base_shapes)
+    else:
+        a, b, cc = np.diag(base_inertia)
+        size = [
+            math.sqrt(max(6.0 * v / base_mass, 1e-12)) for v in (b + cc - a, a + cc - b, a + b - cc)
+        ]
+        fields["base_size"] = np.asarray(size)
+        fields["base_box_centre"] = base_lever
+        base_method = "no primitive: the uniform box of the base's inertia"
+        urdf_volume = float("nan")
+    volumes["base"] = {"urdf_m3": urdf_volume, "spec_m3": float(np.prod(fields["base_size"]))}
+
+    leg_shapes = [
+        s for k in ("abad", "hip", "knee") for s in shapes.get(per_side["L"][k]["jid"], [])
+    ]
+    weighted = []
+    for s in leg_shapes:
+        if s.kind == "cylinder":
+            weighted.append((s.size[0], s.size[1]))
+        elif s.kind == "sphere":
+            weighted.append((s.size[0], 2 * s.size[0]))
+        else:
+            small = sorted(s.size)[:2]
+            weighted.append((math.sqrt(small[0] * small[1] / math.pi), max(s.size)))
+    fitted_radius = (
+        sum(r * w for r, w in weighted) / sum(w for _, w in weighted) if weighted else None
+    )
+    if leg_link_radius is None and fitted_radius is None:
+        raise InvalidValueError(
+            "--leg-link-radius",
+            None,
+            "a radius [m]: the leg links have no box, cylinder or sphere collision (meshes are "
+            "dropped)",
+            "pass --leg-link-radius R",
+        )
+    link_r = leg_link_radius if leg_link_radius is not None else fitted_radius
+    assert link_r is not None
+    fields["leg_link_radius"] = link_r
+    wheel_width = wheel_fit["L"]["width"]
+    if wheel_width is None:
+        m_w, axial, rad = (
+            fields["wheel_mass"],
+            fields["wheel_inertia_axial"],
+            fields["wheel_inertia_radial"],
+        )
+        w2 = 12.0 * rad / m_w - 3.0 * radius**2
+        if not 0 < w2 < (2 * radius) ** 2:
+            raise InvalidValueError(
+                f"link of joint {sides['L'].wheel}",
+                None,
+                "a collision cylinder (for the wheel's width)",
+                "add the wheel's collision cylinder",
+            )
+        wheel_width = math.sqrt(w2)
+        del axial
+    fields["wheel_radius"] = radius
+    fields["wheel_width"] = float(wheel_width)
+
+    # Assumed fields, the default pose, overrides; then the spec.
+    leg_length = float(
+        np.linalg.norm(fields["hip_to_knee"]) + np.linalg.norm(fields["knee_to_wheel"])
+    )
+    total = base_mass + 2 * sum(fields[f"{k}_mass"] for k in ("abad", "hip", "knee", "wheel"))
+    assumed = assumed_fields(total, leg_length, radius, fields["wheel_inertia_axial"], tyre)
+    fields.update(assumed)
+    for kind in ("abad", "hip", "knee"):
+        lo, hi = fields[f"{kind}_range"]
+        fields[f"default_{kind}"] = min(max(0.0, lo), hi)
+    clean = {k: _rounded(v) for k, v in fields.items()}
+    for key in overrides or {}:
+        if key not in field_names():
+            raise UnknownNameError("RobotSpec field", key, field_names())
+    clean.update(overrides or {})
+    spec = RobotSpec(**{n: clean[n] for n in field_names()})
+
+    # Volumes of the spec's shapes (kinematic_tree's capsules and cylinders).
+    capsule = lambda length: math.pi * link_r**2 * length + 4.0 / 3.0 * math.pi * link_r**3  # noqa: E731
+    shank = float(np.linalg.norm(spec.knee_to_wheel))
+    keep = max(0.0, 1.0 - (spec.wheel_radius - link_r) / shank)
+    volumes["leg_links"] = {
+        "urdf_m3": sum(s.volume for s in leg_shapes) if leg_shapes else float("nan"),
+        "spec_m3": capsule(float(np.linalg.norm(spec.abad_to_hip)))
+        + capsule(spec.thigh_length)
+        + (capsule(shank * keep) if keep > 0 else 0.0),
+    }
+    wheel_shapes = shapes.get(per_side["L"]["wheel"]["jid"], [])
+    volumes["wheel"] = {
+        "urdf_m3": sum(s.volume for s in wheel_shapes) if wheel_shapes else float("nan"),
+        "spec_m3": math.pi * spec.wheel_radius**2 * spec.wheel_width,
+    }
+    for group, v in volumes.items():
+        change = (v["spec_m3"] - v["urdf_m3"]) / v["urdf_m3"] if v["urdf_m3"] > 0 else float("nan")
+        v["change"] = change
+        if math.isfinite(change) and abs(change) > MAX_VOLUME_CHANGE:
+            raise InvalidValueError(
+                f"{group} collision volume",
+                round(v["urdf_m3"], 9),
+                f"a shape the spec's fits within {MAX_VOLUME_CHANGE:.0%} of its volume "
+                f"(the fit is {change:+.0%})",
+                "simplify the URDF's collision shapes, or state --leg-link-radius",
+            )
+
+    wheel_offsets: dict[str, tuple[float, float, float]] = {
+        sides[s].wheel: tuple(  # type: ignore[misc]
+            float(v) for v in per_side[s]["wheel"]["rot"].T @ wheel_fit[s]["offset"]
+        )
+        for s in names.SIDES
+    }
+    transmissions = [t.get("name", "") for t in root.findall("transmission")]
+    dropped = {
+        "meshes": meshes,
+        "locked_joints": extra,
+        "transmissions": transmissions,
+        "gazebo_tags": len(root.findall("gazebo")),
+    }
+    urdf_mass = float(pin.computeTotalMass(model))
+    result = UrdfImport(spec, sides, signs, wheel_offsets, {}, text)  # report: below
+    agreement = compare_with_urdf(result, model, samples=samples)
+    report = {
+        "robot": name,
+        "source": source,
+        "joints": {s: dataclasses.asdict(leg) for s, leg in sides.items()},
+        "signs": {k: int(v) for k, v in signs.items()},
+        "total_mass_kg": {"urdf": urdf_mass, "spec": spec.total_mass},
+        "inertia_error": inertia_errors,
+        "mass_asymmetry": asymmetry,
+        "limits_narrowed": narrowed,
+        "collision": {
+            "base": base_method,
+            "leg_link_radius_m": {"fitted": fitted_radius, "used": link_r},
+            "wheel_radius_m": {"cylinder": cyl_radius, "stated": wheel_radius, "used": radius},
+            "volumes": volumes,
+        },
+        "approximated": approximations,
+        "assumed": {k: getattr(spec, k) for k in ASSUMED_FIELDS},
+        "overrides": dict(overrides or {}),
+        "dropped": dropped,
+        "agreement": agreement,
+        "bounds": {
+            "fk_m": FK_TOLERANCE,
+            "mass_relative": MASS_TOLERANCE,
+            "com_m": COM_TOLERANCE,
+            "inertia_error": MAX_INERTIA_ERROR,
+            "volume_change": MAX_VOLUME_CHANGE,
+            "mass_asymmetry": MAX_MASS_ASYMMETRY,
+            "wheel_radius_m": WHEEL_RADIUS_TOLERANCE,
+        },
+    }
+    _refuse_disagreement(agreement)
+    return dataclasses.replace(result, report=report)
+
+
+def _rounded(value: Any) -> Any:
+    """Floats to 12 significant digits (as the generated URDF writes them), arrays to tuples.
+
+    Round-off below 1e-12 (of rotated frames: no length, mass or inertia of a robot is that
+    small) becomes 0.
+    """
+    if isinstance(value, np.ndarray):
+        return tuple(_rounded(float(v)) for v in value)
+    if isinstance(value, float):
+        return 0.0 if abs(value) < 1e-12 else float(f"{value:.12g}")
+    return value
+
+
+def _root_link(root: ET.Element, joints: Mapping[str, _XmlJoint]) -> str:
+    children = {j.child for j in joints.values()}
+    roots = [el.get("name", "") for el in root.findall("link") if el.get("name") not in children]
+    return roots[0] if roots else ""
+
+
+def _refuse_disagreement(agreement: Mapping[str, Any]) -> None:
+    """Refuse a spec that does not agree with its URDF (or whose two models disagree)."""
+    checks = (
+        ("max_wheel_centre_error_m", FK_TOLERANCE, "m"),
+        ("max_joint_anchor_error_m", FK_TOLERANCE, "m"),
+        ("total_mass_relative_error", MASS_TOLERANCE, ""),
+        ("default_pose_com_error_m", COM_TOLERANCE, "m"),
+        ("spec_pinocchio_mujoco_fk_error_m", FK_TOLERANCE, "m"),
+        ("spec_pinocchio_mujoco_com_error_m", FK_TOLERANCE, "m"),
+    )
+    for key, bound, unit in checks:
+        if not agreement[key] <= bound:
+            raise InvalidValueError(
+                key,
+                agreement[key],
+                f"<= {bound:g} {unit}".rstrip(),
+                "the imported spec does not reproduce the URDF; report the URDF",
+            )
+    if not agreement["spec_joint_limits_equal"]:
+        raise InvalidValueError("spec_joint_limits_equal", False, "True")
