@@ -531,6 +531,334 @@ def _read(path_or_text: str | Path) -> tuple[str, str]:
     return str(path_or_text), "<string>"
 
 
+@dataclass(frozen=True)
+class _Parsed:
+    """A URDF read: its XML, Pinocchio's models (full; extra joints locked), the two legs."""
+
+    text: str
+    source: str
+    root: ET.Element
+    joints: dict[str, _XmlJoint]
+    model: pin.Model  # every joint, free-flyer root
+    reduced: pin.Model  # the legs' joints only (the others locked at 0)
+    data: pin.Data  # of ``reduced`` at the zero configuration
+    sides: dict[Side, LegJoints]
+    locked: list[str]
+    notes: list[str]
+
+
+def _parse(urdf: str | Path, given: Mapping[JointKind, tuple[str, str]] | None) -> _Parsed:
+    text, source = _read(urdf)
+    root, xml_joints = _parse_xml(text, source)
+    _check_inertials(root)
+    legs = find_leg_joints(xml_joints, given)
+    try:
+        model = pin.buildModelFromXML(text, pin.JointModelFreeFlyer())
+    except (RuntimeError, ValueError) as exc:
+        raise InvalidValueError("urdf", source, "a URDF Pinocchio can parse", str(exc)) from None
+    chain = {n for leg in legs for n in leg.by_kind().values()}
+    locked = [model.names[j] for j in range(2, model.njoints) if model.names[j] not in chain]
+    reduced = model
+    if locked:
+        ids = [model.getJointId(n) for n in locked]
+        reduced = pin.buildReducedModel(model, ids, pin.neutral(model))
+    data = reduced.createData()
+    pin.forwardKinematics(reduced, data, pin.neutral(reduced))
+    pin.updateFramePlacements(reduced, data)
+
+    def wheel_y(leg: LegJoints) -> float:
+        return float(data.oMi[reduced.getJointId(leg.wheel)].translation[1])
+
+    left, right = sorted(legs, key=wheel_y, reverse=True)
+    if wheel_y(left) <= 0 or wheel_y(right) >= 0:
+        raise InvalidValueError(
+            "wheel joints",
+            [left.wheel, right.wheel],
+            "one wheel at +y and one at -y in the base frame (x forward, z up)",
+            "check the base frame's orientation",
+        )
+    notes = [
+        f"{kind} joint {name}: found by its place on the leg (its name matches none of "
+        f"{', '.join(NAME_PATTERNS[kind])}); confirm it or name it with --{kind}"
+        for leg in (left, right)
+        for kind, name in leg.by_kind().items()
+        if kind not in (given or {}) and not _matches(name, kind)
+    ]
+    return _Parsed(
+        text, source, root, xml_joints, model, reduced, data, {"L": left, "R": right}, locked, notes
+    )
+
+
+def _leg_bodies(p: _Parsed) -> tuple[dict[Side, dict[str, Any]], dict[str, float]]:
+    """Per side and kind: joint id, origin, rotation, mass, CoM and inertia in base axes, limits."""
+    signs: dict[str, float] = {}
+    per_side: dict[Side, dict[str, Any]] = {}
+    for side, leg in p.sides.items():
+        info: dict[str, Any] = {}
+        for kind, jname in leg.by_kind().items():
+            jid = p.reduced.getJointId(jname)
+            rot = np.array(p.data.oMi[jid].rotation)
+            sign = _axis_sign(rot @ p.joints[jname].axis, kind, side, jname)
+            signs[jname] = sign
+            mass, lever, inertia = _body_inertia(p.reduced, jid)
+            info[kind] = {
+                "jid": jid,
+                "pos": np.array(p.data.oMi[jid].translation),
+                "rot": rot,
+                "mass": mass,
+                "com": rot @ lever,  # from the joint origin, base axes
+                "inertia": rot @ inertia @ rot.T,
+                "limits": _limits(p.reduced, jid, sign, jname),
+            }
+        per_side[side] = info
+    return per_side, signs
+
+
+def _wheel_cylinder(
+    wheel: dict[str, Any], shapes: list[_Shape], joint: str
+) -> tuple[np.ndarray, float | None, float | None]:
+    """The wheel centre's offset from the joint origin (base axes), radius, width (or None)."""
+    axis = np.array([0.0, 1.0, 0.0])
+    cylinders = [s for s in shapes if s.kind == "cylinder"]
+    if not cylinders:
+        return np.zeros(3), None, None
+    cyl = max(cylinders, key=lambda s: s.size[0])
+    where = f"link {cyl.link} collision cylinder"
+    if np.linalg.norm(np.cross(cyl.rot[:, 2], axis)) > WHEEL_CYLINDER_AXIS_TOLERANCE:
+        raise InvalidValueError(
+            f"{where} axis",
+            [round(float(v), 6) for v in cyl.rot[:, 2]],
+            f"along the wheel joint {joint}'s axis (+-y in the base frame)",
+            "a cylinder's axis is its origin's z; set its rpy",
+        )
+    rel = cyl.pos - wheel["pos"]
+    along = float(rel @ axis)
+    off = float(np.linalg.norm(rel - along * axis))
+    if off > WHEEL_CENTRE_TOLERANCE:
+        raise InvalidValueError(
+            f"{where} centre",
+            round(off, 6),
+            f"on the wheel axis of {joint} to {WHEEL_CENTRE_TOLERANCE} m",
+            "an eccentric wheel cannot be described",
+        )
+    return along * axis, cyl.size[0], cyl.size[1]
+
+
+def _chosen_radius(stated: float | None, cylinder: float | None, joint: str) -> float:
+    if cylinder is None and stated is None:
+        raise InvalidValueError(
+            "--wheel-radius",
+            None,
+            f"a radius [m]: the wheel link of {joint} has no collision cylinder",
+            "pass --wheel-radius R or add the wheel's collision cylinder",
+        )
+    if cylinder is not None and stated is not None:
+        if abs(cylinder - stated) > WHEEL_RADIUS_TOLERANCE:
+            raise InvalidValueError(
+                "--wheel-radius",
+                stated,
+                f"within {WHEEL_RADIUS_TOLERANCE} m of the collision cylinder of {joint}'s link "
+                f"(radius {cylinder:g} m)",
+                "drop --wheel-radius or fix the URDF",
+            )
+    return float(stated if stated is not None else cylinder)  # type: ignore[arg-type]
+
+
+def _offsets(
+    sides: dict[Side, LegJoints], centres: dict[Side, dict[str, np.ndarray]]
+) -> dict[str, np.ndarray]:
+    """The spec's link offsets from the left leg; the right leg must be its mirror image."""
+    for kind in names.JOINT_KINDS:
+        gap = float(np.abs(_MIRROR @ centres["R"][kind] - centres["L"][kind]).max())
+        if gap > MIRROR_TOLERANCE:
+            raise InvalidValueError(
+                f"joint {sides['R'].by_kind()[kind]} origin",
+                [round(float(v), 9) for v in centres["R"][kind]],
+                f"the mirror image (y -> -y) of {sides['L'].by_kind()[kind]}'s to "
+                f"{MIRROR_TOLERANCE} m (it is {gap:.3g} m off)",
+                "RobotSpec describes mirror-symmetric legs",
+            )
+    c = centres["L"]
+    return {
+        "base_to_abad": c["abad"],
+        "abad_to_hip": c["hip"] - c["abad"],
+        "hip_to_knee": c["knee"] - c["hip"],
+        "knee_to_wheel": c["wheel"] - c["knee"],
+    }
+
+
+def _checked_inertia(tensor: np.ndarray, diag: np.ndarray, what: str) -> float:
+    err = _inertia_error(tensor, diag)
+    if err > MAX_INERTIA_ERROR:
+        raise InvalidValueError(
+            f"{what} inertia",
+            [round(float(v), 9) for v in tensor.flatten()],
+            f"an inertia within {MAX_INERTIA_ERROR} (relative) of its diagonal in base axes "
+            f"(this one is {err:.3g} off)",
+            "RobotSpec describes inertias aligned with the base axes at the zero pose",
+        )
+    return err
+
+
+def _leg_inertials(
+    sides: dict[Side, LegJoints],
+    per_side: dict[Side, dict[str, Any]],
+    wheel_offsets: dict[Side, np.ndarray],
+) -> tuple[dict[str, Any], dict[str, float], dict[str, float], float]:
+    """Leg masses, CoMs and inertias: left and mirrored right averaged (mass-weighted CoM).
+
+    Returns the fields, the inertia error per body (named by its joint), the mass asymmetry per
+    kind, and the wheel CoM's distance from the wheel centre that the spec drops.
+    """
+    fields: dict[str, Any] = {}
+    errors: dict[str, float] = {}
+    asymmetry: dict[str, float] = {}
+    wheel_com = 0.0
+    for kind in names.JOINT_KINDS:
+        left, right = per_side["L"][kind], per_side["R"][kind]
+        m_l, m_r = left["mass"], right["mass"]
+        joint_l, joint_r = sides["L"].by_kind()[kind], sides["R"].by_kind()[kind]
+        if min(m_l, m_r) <= 0:
+            raise InvalidValueError(
+                f"body of joint {joint_l if m_l <= 0 else joint_r} mass", min(m_l, m_r), "> 0 kg"
+            )
+        asymmetry[kind] = abs(m_l - m_r) / max(m_l, m_r)
+        if asymmetry[kind] > MAX_MASS_ASYMMETRY:
+            raise InvalidValueError(
+                f"body of joint {joint_r} mass",
+                m_r,
+                f"within {MAX_MASS_ASYMMETRY:.0%} of its left mirror {joint_l}'s {m_l:g} kg",
+                "RobotSpec describes mirror-symmetric legs",
+            )
+        shift_l = wheel_offsets["L"] if kind == "wheel" else np.zeros(3)
+        shift_r = wheel_offsets["R"] if kind == "wheel" else np.zeros(3)
+        com = (m_l * (left["com"] - shift_l) + m_r * _MIRROR @ (right["com"] - shift_r)) / (
+            m_l + m_r
+        )
+        tensor = (left["inertia"] + _MIRROR @ right["inertia"] @ _MIRROR) / 2
+        if kind == "wheel":
+            radial = (tensor[0, 0] + tensor[2, 2]) / 2
+            diag = np.diag([radial, tensor[1, 1], radial])
+            wheel_com = float(np.linalg.norm(com))
+            if wheel_com > WHEEL_CENTRE_TOLERANCE:
+                raise InvalidValueError(
+                    f"link of joint {joint_l} centre of mass",
+                    [round(float(v), 6) for v in com],
+                    f"within {WHEEL_CENTRE_TOLERANCE} m of the wheel centre (RobotSpec puts it "
+                    "there)",
+                    "an unbalanced wheel cannot be described",
+                )
+            fields["wheel_mass"] = (m_l + m_r) / 2
+            fields["wheel_inertia_axial"] = float(tensor[1, 1])
+            fields["wheel_inertia_radial"] = float(radial)
+        else:
+            diag = np.diag(np.diag(tensor))
+            fields[f"{kind}_mass"] = (m_l + m_r) / 2
+            fields[f"{kind}_com"] = com
+            fields[f"{kind}_inertia"] = np.diag(diag)
+        errors[joint_l] = _checked_inertia(tensor, diag, f"body of joint {joint_l}")
+    return fields, errors, asymmetry, wheel_com
+
+
+def _limit_fields(
+    sides: dict[Side, LegJoints], per_side: dict[Side, dict[str, Any]]
+) -> tuple[dict[str, Any], list[str]]:
+    """Ranges (the left's and the mirrored right's intersection), speed and torque limits."""
+    fields: dict[str, Any] = {}
+    narrowed: list[str] = []
+    for kind in ("abad", "hip", "knee"):
+        lim_l, lim_r = per_side["L"][kind]["limits"], per_side["R"][kind]["limits"]
+        lo_r, hi_r = lim_r["range"]
+        mirrored = (lo_r, hi_r) if names.MIRROR_SIGN[kind] > 0 else (-hi_r, -lo_r)
+        lo, hi = max(lim_l["range"][0], mirrored[0]), min(lim_l["range"][1], mirrored[1])
+        if not lo < hi:
+            raise InvalidValueError(
+                f"joint {sides['R'].by_kind()[kind]} limit",
+                lim_r["range"],
+                f"a range overlapping the mirror of {sides['L'].by_kind()[kind]}'s",
+            )
+        if (lo, hi) != lim_l["range"] or (lo, hi) != mirrored:
+            narrowed.append(f"{kind}: left {lim_l['range']}, right mirrored {mirrored}")
+        fields[f"{kind}_range"] = (lo, hi)
+        fields[f"{kind}_velocity_limit"] = min(lim_l["velocity"], lim_r["velocity"])
+        fields[f"{kind}_torque_limit"] = min(lim_l["effort"], lim_r["effort"])
+    wl, wr = per_side["L"]["wheel"]["limits"], per_side["R"]["wheel"]["limits"]
+    fields["wheel_velocity_limit"] = min(wl["velocity"], wr["velocity"])
+    fields["wheel_torque_limit"] = min(wl["effort"], wr["effort"])
+    return fields, narrowed
+
+
+def _base_box(
+    shapes: list[_Shape], mass: float, com: np.ndarray, inertia: np.ndarray
+) -> tuple[dict[str, Any], str, float]:
+    """The base box: bounding box of the base's primitives, or the uniform box of its inertia."""
+    if shapes:
+        lows, highs = zip(*(s.aabb() for s in shapes), strict=True)
+        low, high = np.min(lows, axis=0), np.max(highs, axis=0)
+        fields = {"base_size": high - low, "base_box_centre": (high + low) / 2}
+        return fields, f"bounding box of {len(shapes)} primitive(s)", sum(s.volume for s in shapes)
+    a, b, c = np.diag(inertia)
+    # A uniform box of sides x, y, z has ixx = m (y^2 + z^2) / 12, ...
+    squares = [6.0 * v / mass for v in (b + c - a, a + c - b, a + b - c)]
+    size = np.sqrt(np.maximum(squares, 1e-12))
+    fields = {"base_size": size, "base_box_centre": com}
+    return fields, "no primitive: the uniform box of the base's inertia", math.nan
+
+
+def _leg_link_radius(shapes: list[_Shape]) -> float | None:
+    """Length-weighted mean radius of the leg links' primitives (None: there are none)."""
+    weighted = []
+    for s in shapes:
+        if s.kind == "cylinder":
+            weighted.append((s.size[0], s.size[1]))
+        elif s.kind == "sphere":
+            weighted.append((s.size[0], 2 * s.size[0]))
+        else:
+            small = sorted(s.size)[:2]
+            weighted.append((math.sqrt(small[0] * small[1] / math.pi), max(s.size)))
+    if not weighted:
+        return None
+    return sum(r * w for r, w in weighted) / sum(w for _, w in weighted)
+
+
+def _volumes(
+    spec: RobotSpec, base_urdf: float, leg: list[_Shape], wheel: list[_Shape]
+) -> dict[str, dict[str, float]]:
+    """Collision volume per group, the URDF's primitives vs the spec's shapes; bounded."""
+    r = spec.leg_link_radius
+
+    def capsule(length: float) -> float:
+        return math.pi * r**2 * length + 4.0 / 3.0 * math.pi * r**3
+
+    shank = spec.shank_length
+    keep = max(0.0, 1.0 - (spec.wheel_radius - r) / shank)
+    spec_leg = capsule(float(np.linalg.norm(spec.abad_to_hip))) + capsule(spec.thigh_length)
+    spec_leg += capsule(shank * keep) if keep > 0 else 0.0
+    volumes = {
+        "base": {"urdf_m3": base_urdf, "spec_m3": float(np.prod(spec.base_size))},
+        "leg_links": {
+            "urdf_m3": sum(s.volume for s in leg) if leg else math.nan,
+            "spec_m3": spec_leg,
+        },
+        "wheel": {
+            "urdf_m3": sum(s.volume for s in wheel) if wheel else math.nan,
+            "spec_m3": math.pi * spec.wheel_radius**2 * spec.wheel_width,
+        },
+    }
+    for group, v in volumes.items():
+        change = (v["spec_m3"] - v["urdf_m3"]) / v["urdf_m3"] if v["urdf_m3"] > 0 else math.nan
+        v["change"] = change
+        if math.isfinite(change) and abs(change) > MAX_VOLUME_CHANGE:
+            raise InvalidValueError(
+                f"{group} collision volume",
+                round(v["urdf_m3"], 9),
+                f"a shape the spec's fits within {MAX_VOLUME_CHANGE:.0%} of its volume "
+                f"(the fit is {change:+.0%})",
+                "simplify the URDF's collision shapes, or state --leg-link-radius",
+            )
+    return volumes
+
+
 def import_urdf(
     urdf: str | Path,
     name: str,
@@ -562,277 +890,57 @@ def import_urdf(
     """
     from models.checks import compare_with_urdf
 
-    text, source = _read(urdf)
-    root, xml_joints = _parse_xml(text, source)
-    _check_inertials(root)
-    legs = find_leg_joints(xml_joints, joints)
-    try:
-        model = pin.buildModelFromXML(text, pin.JointModelFreeFlyer())
-    except (RuntimeError, ValueError) as exc:
-        raise InvalidValueError("urdf", source, "a URDF Pinocchio can parse", str(exc)) from None
-    chain_names = {n for leg in legs for n in leg.by_kind().values()}
-    extra = [model.names[j] for j in range(2, model.njoints) if model.names[j] not in chain_names]
-    reduced = model
-    if extra:
-        reduced = pin.buildReducedModel(
-            model, [model.getJointId(n) for n in extra], pin.neutral(model)
+    for key in overrides or {}:
+        if key not in field_names():
+            raise UnknownNameError("RobotSpec field", key, field_names())
+    p = _parse(urdf, joints)
+    sides = p.sides
+    shapes, meshes = _shapes(p.root, p.reduced, p.data)
+    per_side, signs = _leg_bodies(p)
+
+    # Wheels: the centre is the collision cylinder's centre on the axis (or the joint origin).
+    cylinders = {
+        side: _wheel_cylinder(
+            per_side[side]["wheel"], shapes.get(per_side[side]["wheel"]["jid"], []), leg.wheel
         )
-    data = reduced.createData()
-    q0 = pin.neutral(reduced)
-    pin.forwardKinematics(reduced, data, q0)
-    pin.updateFramePlacements(reduced, data)
-
-    # Sides: the leg whose wheel is at +y is the left one.
-    def wheel_y(leg: LegJoints) -> float:
-        return float(data.oMi[reduced.getJointId(leg.wheel)].translation[1])
-
-    ordered = sorted(legs, key=wheel_y, reverse=True)
-    if wheel_y(ordered[0]) <= 0 or wheel_y(ordered[1]) >= 0:
-        raise InvalidValueError(
-            "wheel joints",
-            [leg.wheel for leg in ordered],
-            "one wheel at +y and one at -y in the base frame (x forward, z up)",
-            "check the base frame's orientation",
-        )
-    sides: dict[Side, LegJoints] = {"L": ordered[0], "R": ordered[1]}
-
-    shapes, meshes = _shapes(root, reduced, data)
-    signs: dict[str, float] = {}
-    per_side: dict[Side, dict[str, Any]] = {}
-    for side, leg in sides.items():
-        info: dict[str, Any] = {}
-        for kind, jname in leg.by_kind().items():
-            jid = reduced.getJointId(jname)
-            rot = data.oMi[jid].rotation
-            axis = rot @ xml_joints[jname].axis
-            sign = _axis_sign(axis, kind, side, jname)
-            signs[jname] = sign
-            mass, lever, inertia = _body_inertia(reduced, jid)
-            info[kind] = {
-                "jid": jid,
-                "pos": np.array(data.oMi[jid].translation),
-                "rot": np.array(rot),
-                "mass": mass,
-                "com": rot @ lever,  # from the joint origin, base axes
-                "inertia": rot @ inertia @ rot.T,
-                "limits": _limits(reduced, jid, sign, jname),
-            }
-        per_side[side] = info
-
-    # Wheel centre: the collision cylinder's centre on the axis (or the joint origin).
-    wheel_fit: dict[Side, dict[str, Any]] = {}
-    for side in names.SIDES:
-        w = per_side[side]["wheel"]
-        axis = np.array([0.0, 1.0, 0.0])
-        cylinders = [s for s in shapes.get(w["jid"], []) if s.kind == "cylinder"]
-        fit: dict[str, Any] = {"offset": np.zeros(3), "radius": None, "width": None}
-        if cylinders:
-            cyl = max(cylinders, key=lambda s: s.size[0])
-            where = f"link {cyl.link} collision cylinder"
-            if np.linalg.norm(np.cross(cyl.rot[:, 2], axis)) > WHEEL_CYLINDER_AXIS_TOLERANCE:
-                raise InvalidValueError(
-                    f"{where} axis",
-                    [round(float(v), 6) for v in cyl.rot[:, 2]],
-                    f"along the wheel joint {sides[side].wheel}'s axis (+-y in the base frame)",
-                    "a cylinder's axis is its origin's z; set its rpy",
-                )
-            rel = cyl.pos - w["pos"]
-            along = float(rel @ axis)
-            off = float(np.linalg.norm(rel - along * axis))
-            if off > WHEEL_CENTRE_TOLERANCE:
-                raise InvalidValueError(
-                    f"{where} centre",
-                    round(off, 6),
-                    f"on the wheel axis of {sides[side].wheel} to {WHEEL_CENTRE_TOLERANCE} m",
-                    "an eccentric wheel cannot be described",
-                )
-            fit = {"offset": along * axis, "radius": cyl.size[0], "width": cyl.size[1]}
-        wheel_fit[side] = fit
-    cyl_radius = wheel_fit["L"]["radius"]
-    if cyl_radius is None and wheel_radius is None:
-        raise InvalidValueError(
-            "--wheel-radius",
-            None,
-            f"a radius [m]: the wheel link of {sides['L'].wheel} has no collision cylinder",
-            "pass --wheel-radius R or add the wheel's collision cylinder",
-        )
-    if cyl_radius is not None and wheel_radius is not None:
-        if abs(cyl_radius - wheel_radius) > WHEEL_RADIUS_TOLERANCE:
-            raise InvalidValueError(
-                "--wheel-radius",
-                wheel_radius,
-                f"within {WHEEL_RADIUS_TOLERANCE} m of the collision cylinder of "
-                f"{sides['L'].wheel}'s link (radius {cyl_radius:g} m)",
-                "drop --wheel-radius or fix the URDF",
-            )
-    radius = float(wheel_radius if wheel_radius is not None else cyl_radius)
-
-    # Left and mirrored right: positions must mirror; masses, CoMs and inertias are averaged.
-    fields: dict[str, Any] = {"name": name}
-    approximations: dict[str, Any] = {}
-    centres: dict[Side, dict[str, np.ndarray]] = {}
-    for side in names.SIDES:
-        info = per_side[side]
-        w = info["wheel"]
-        centre = w["pos"] + wheel_fit[side]["offset"]
-        centres[side] = {
-            "abad": info["abad"]["pos"],
-            "hip": info["hip"]["pos"],
-            "knee": info["knee"]["pos"],
-            "wheel": centre,
+        for side, leg in sides.items()
+    }
+    wheel_offsets = {side: cyl[0] for side, cyl in cylinders.items()}
+    _, cyl_radius, cyl_width = cylinders["L"]
+    radius = _chosen_radius(wheel_radius, cyl_radius, sides["L"].wheel)
+    centres = {
+        side: {
+            **{k: per_side[side][k]["pos"] for k in ("abad", "hip", "knee")},
+            "wheel": per_side[side]["wheel"]["pos"] + wheel_offsets[side],
         }
-    for kind in names.JOINT_KINDS:
-        gap = float(np.abs(_MIRROR @ centres["R"][kind] - centres["L"][kind]).max())
-        if gap > MIRROR_TOLERANCE:
-            raise InvalidValueError(
-                f"joint {sides['R'].by_kind()[kind]} origin",
-                [round(float(v), 9) for v in centres["R"][kind]],
-                f"the mirror image (y -> -y) of {sides['L'].by_kind()[kind]}'s to "
-                f"{MIRROR_TOLERANCE} m (it is {gap:.3g} m off)",
-                "RobotSpec describes mirror-symmetric legs",
-            )
-    c = centres["L"]
-    fields["base_to_abad"] = c["abad"]
-    fields["abad_to_hip"] = c["hip"] - c["abad"]
-    fields["hip_to_knee"] = c["knee"] - c["hip"]
-    fields["knee_to_wheel"] = c["wheel"] - c["knee"]
+        for side in names.SIDES
+    }
 
-    inertia_errors: dict[str, float] = {}
-    asymmetry: dict[str, float] = {}
-    for kind in names.JOINT_KINDS:
-        left, right = per_side["L"][kind], per_side["R"][kind]
-        m_l, m_r = left["mass"], right["mass"]
-        link = sides["L"].by_kind()[kind]
-        if min(m_l, m_r) <= 0:
-            raise InvalidValueError(
-                f"body of joint {link if m_l <= 0 else sides['R'].by_kind()[kind]} mass",
-                min(m_l, m_r),
-                "> 0 kg",
-            )
-        asym = abs(m_l - m_r) / max(m_l, m_r)
-        asymmetry[kind] = asym
-        if asym > MAX_MASS_ASYMMETRY:
-            raise InvalidValueError(
-                f"body of joint {sides['R'].by_kind()[kind]} mass",
-                m_r,
-                f"within {MAX_MASS_ASYMMETRY:.0%} of its left mirror {link}'s {m_l:g} kg",
-                "RobotSpec describes mirror-symmetric legs",
-            )
-        offset = wheel_fit["L"]["offset"] if kind == "wheel" else np.zeros(3)
-        offset_r = wheel_fit["R"]["offset"] if kind == "wheel" else np.zeros(3)
-        com = (m_l * (left["com"] - offset) + m_r * _MIRROR @ (right["com"] - offset_r)) / (
-            m_l + m_r
-        )
-        tensor = (left["inertia"] + _MIRROR @ right["inertia"] @ _MIRROR) / 2
-        # Moments about the body's own CoM move with the averaged CoM by the parallel-axis
-        # theorem; the two sides' CoMs coincide after mirroring when the robot is symmetric.
-        diag = np.diag(np.diag(tensor))
-        if kind == "wheel":
-            radial = (tensor[0, 0] + tensor[2, 2]) / 2
-            diag = np.diag([radial, tensor[1, 1], radial])
-            fields["wheel_mass"] = (m_l + m_r) / 2
-            fields["wheel_inertia_axial"] = float(tensor[1, 1])
-            fields["wheel_inertia_radial"] = float(radial)
-            if np.linalg.norm(com) > WHEEL_CENTRE_TOLERANCE:
-                raise InvalidValueError(
-                    f"link of joint {link} centre of mass",
-                    [round(float(v), 6) for v in com],
-                    f"within {WHEEL_CENTRE_TOLERANCE} m of the wheel centre (RobotSpec puts it "
-                    "there)",
-                    "an unbalanced wheel cannot be described",
-                )
-            approximations["wheel_com_dropped_m"] = float(np.linalg.norm(com))
-        else:
-            fields[f"{kind}_mass"] = (m_l + m_r) / 2
-            fields[f"{kind}_com"] = com
-            fields[f"{kind}_inertia"] = np.diag(diag)
-        err = _inertia_error(tensor, diag)
-        inertia_errors[link] = err
-        if err > MAX_INERTIA_ERROR:
-            raise InvalidValueError(
-                f"link of joint {link} inertia",
-                [round(float(v), 9) for v in tensor.flatten()],
-                f"an inertia within {MAX_INERTIA_ERROR} (relative) of its diagonal in base axes "
-                f"(this one is {err:.3g} off)",
-                "RobotSpec describes inertias aligned with the base axes at the zero pose",
-            )
-    base_mass, base_lever, base_inertia = _body_inertia(reduced, 1)
-    base_diag = np.diag(np.diag(base_inertia))
-    base_link = _root_link(root, xml_joints)
-    inertia_errors[base_link] = _inertia_error(base_inertia, base_diag)
-    if inertia_errors[base_link] > MAX_INERTIA_ERROR:
-        raise InvalidValueError(
-            f"link {base_link} inertia",
-            [round(float(v), 9) for v in base_inertia.flatten()],
-            f"within {MAX_INERTIA_ERROR} (relative) of its diagonal in base axes",
-        )
+    fields: dict[str, Any] = {"name": name, **_offsets(sides, centres)}
+    leg_fields, inertia_errors, asymmetry, wheel_com = _leg_inertials(
+        sides, per_side, wheel_offsets
+    )
+    fields.update(leg_fields)
+    base_link = _root_link(p.root, p.joints)
+    base_mass, base_lever, base_inertia = _body_inertia(p.reduced, 1)
     if base_mass <= 0:
         raise InvalidValueError(f"link {base_link} mass", base_mass, "> 0 kg")
-    fields["base_mass"] = base_mass
-    fields["base_com"] = base_lever
-    fields["base_inertia"] = np.diag(base_diag)
+    base_diag = np.diag(np.diag(base_inertia))
+    inertia_errors[base_link] = _checked_inertia(base_inertia, base_diag, f"link {base_link}")
+    fields.update(base_mass=base_mass, base_com=base_lever, base_inertia=np.diag(base_diag))
+    limit_fields, narrowed = _limit_fields(sides, per_side)
+    fields.update(limit_fields)
 
-    # Joint limits (left; the right's mirrored, intersected).
-    narrowed: list[str] = []
-    for kind in ("abad", "hip", "knee"):
-        lim_l = per_side["L"][kind]["limits"]
-        lim_r = per_side["R"][kind]["limits"]
-        lo_r, hi_r = lim_r["range"]
-        mirrored = (lo_r, hi_r) if names.MIRROR_SIGN[kind] > 0 else (-hi_r, -lo_r)
-        lo = max(lim_l["range"][0], mirrored[0])
-        hi = min(lim_l["range"][1], mirrored[1])
-        if (lo, hi) != lim_l["range"] or (lo, hi) != mirrored:
-            narrowed.append(f"{kind}: left {lim_l['range']}, right mirrored {mirrored}")
-        if not lo < hi:
-            raise InvalidValueError(
-                f"joint {sides['R'].by_kind()[kind]} limit",
-                lim_r["range"],
-                f"a range overlapping the mirror of {sides['L'].by_kind()[kind]}'s",
-            )
-        fields[f"{kind}_range"] = (lo, hi)
-        fields[f"{kind}_velocity_limit"] = min(lim_l["velocity"], lim_r["velocity"])
-        fields[f"{kind}_torque_limit"] = min(lim_l["effort"], lim_r["effort"])
-    wl, wr = per_side["L"]["wheel"]["limits"], per_side["R"]["wheel"]["limits"]
-    fields["wheel_velocity_limit"] = min(wl["velocity"], wr["velocity"])
-    fields["wheel_torque_limit"] = min(wl["effort"], wr["effort"])
-
-    # Collision shapes.
-    volumes: dict[str, dict[str, float]] = {}
-    base_shapes = shapes.get(1, [])
-    if base_shapes:
-        lows, highs = zip(*(s.aabb() for s in base_shapes), strict=True)
-        low, high = np.min(lows, axis=0), np.max(highs, axis=0)
-        fields["base_size"] = high - low
-        fields["base_box_centre"] = (high + low) / 2
-        base_method = f"bounding box of {len(base_shapes)} primitive(s)"
-        urdf_volume = sum(s.volume for s in base_shapes)
-    else:
-        a, b, cc = np.diag(base_inertia)
-        size = [
-            math.sqrt(max(6.0 * v / base_mass, 1e-12)) for v in (b + cc - a, a + cc - b, a + b - cc)
-        ]
-        fields["base_size"] = np.asarray(size)
-        fields["base_box_centre"] = base_lever
-        base_method = "no primitive: the uniform box of the base's inertia"
-        urdf_volume = float("nan")
-    volumes["base"] = {"urdf_m3": urdf_volume, "spec_m3": float(np.prod(fields["base_size"]))}
-
+    base_fields, base_method, base_volume = _base_box(
+        shapes.get(1, []), base_mass, base_lever, base_inertia
+    )
+    fields.update(base_fields)
     leg_shapes = [
         s for k in ("abad", "hip", "knee") for s in shapes.get(per_side["L"][k]["jid"], [])
     ]
-    weighted = []
-    for s in leg_shapes:
-        if s.kind == "cylinder":
-            weighted.append((s.size[0], s.size[1]))
-        elif s.kind == "sphere":
-            weighted.append((s.size[0], 2 * s.size[0]))
-        else:
-            small = sorted(s.size)[:2]
-            weighted.append((math.sqrt(small[0] * small[1] / math.pi), max(s.size)))
-    fitted_radius = (
-        sum(r * w for r, w in weighted) / sum(w for _, w in weighted) if weighted else None
-    )
-    if leg_link_radius is None and fitted_radius is None:
+    fitted_radius = _leg_link_radius(leg_shapes)
+    link_r = leg_link_radius if leg_link_radius is not None else fitted_radius
+    if link_r is None:
         raise InvalidValueError(
             "--leg-link-radius",
             None,
@@ -840,17 +948,9 @@ def import_urdf(
             "dropped)",
             "pass --leg-link-radius R",
         )
-    link_r = leg_link_radius if leg_link_radius is not None else fitted_radius
-    assert link_r is not None
     fields["leg_link_radius"] = link_r
-    wheel_width = wheel_fit["L"]["width"]
-    if wheel_width is None:
-        m_w, axial, rad = (
-            fields["wheel_mass"],
-            fields["wheel_inertia_axial"],
-            fields["wheel_inertia_radial"],
-        )
-        w2 = 12.0 * rad / m_w - 3.0 * radius**2
+    if cyl_width is None:  # the width of a uniform disc of the wheel's moments
+        w2 = 12.0 * fields["wheel_inertia_radial"] / fields["wheel_mass"] - 3.0 * radius**2
         if not 0 < w2 < (2 * radius) ** 2:
             raise InvalidValueError(
                 f"link of joint {sides['L'].wheel}",
@@ -858,77 +958,37 @@ def import_urdf(
                 "a collision cylinder (for the wheel's width)",
                 "add the wheel's collision cylinder",
             )
-        wheel_width = math.sqrt(w2)
-        del axial
-    fields["wheel_radius"] = radius
-    fields["wheel_width"] = float(wheel_width)
+        cyl_width = math.sqrt(w2)
+    fields.update(wheel_radius=radius, wheel_width=float(cyl_width))
 
-    # Assumed fields, the default pose, overrides; then the spec.
+    # The fields no URDF carries, the default pose, the overrides; then the spec.
     leg_length = float(
         np.linalg.norm(fields["hip_to_knee"]) + np.linalg.norm(fields["knee_to_wheel"])
     )
-    total = base_mass + 2 * sum(fields[f"{k}_mass"] for k in ("abad", "hip", "knee", "wheel"))
-    assumed = assumed_fields(total, leg_length, radius, fields["wheel_inertia_axial"], tyre)
-    fields.update(assumed)
+    total = base_mass + 2 * sum(fields[f"{k}_mass"] for k in names.JOINT_KINDS)
+    fields.update(assumed_fields(total, leg_length, radius, fields["wheel_inertia_axial"], tyre))
     for kind in ("abad", "hip", "knee"):
         lo, hi = fields[f"{kind}_range"]
         fields[f"default_{kind}"] = min(max(0.0, lo), hi)
     clean = {k: _rounded(v) for k, v in fields.items()}
-    for key in overrides or {}:
-        if key not in field_names():
-            raise UnknownNameError("RobotSpec field", key, field_names())
     clean.update(overrides or {})
     spec = RobotSpec(**{n: clean[n] for n in field_names()})
-
-    # Volumes of the spec's shapes (kinematic_tree's capsules and cylinders).
-    capsule = lambda length: math.pi * link_r**2 * length + 4.0 / 3.0 * math.pi * link_r**3  # noqa: E731
-    shank = float(np.linalg.norm(spec.knee_to_wheel))
-    keep = max(0.0, 1.0 - (spec.wheel_radius - link_r) / shank)
-    volumes["leg_links"] = {
-        "urdf_m3": sum(s.volume for s in leg_shapes) if leg_shapes else float("nan"),
-        "spec_m3": capsule(float(np.linalg.norm(spec.abad_to_hip)))
-        + capsule(spec.thigh_length)
-        + (capsule(shank * keep) if keep > 0 else 0.0),
-    }
     wheel_shapes = shapes.get(per_side["L"]["wheel"]["jid"], [])
-    volumes["wheel"] = {
-        "urdf_m3": sum(s.volume for s in wheel_shapes) if wheel_shapes else float("nan"),
-        "spec_m3": math.pi * spec.wheel_radius**2 * spec.wheel_width,
-    }
-    for group, v in volumes.items():
-        change = (v["spec_m3"] - v["urdf_m3"]) / v["urdf_m3"] if v["urdf_m3"] > 0 else float("nan")
-        v["change"] = change
-        if math.isfinite(change) and abs(change) > MAX_VOLUME_CHANGE:
-            raise InvalidValueError(
-                f"{group} collision volume",
-                round(v["urdf_m3"], 9),
-                f"a shape the spec's fits within {MAX_VOLUME_CHANGE:.0%} of its volume "
-                f"(the fit is {change:+.0%})",
-                "simplify the URDF's collision shapes, or state --leg-link-radius",
-            )
+    volumes = _volumes(spec, base_volume, leg_shapes, wheel_shapes)
 
-    wheel_offsets: dict[str, tuple[float, float, float]] = {
-        sides[s].wheel: tuple(  # type: ignore[misc]
-            float(v) for v in per_side[s]["wheel"]["rot"].T @ wheel_fit[s]["offset"]
-        )
+    offsets_in_joint = {
+        sides[s].wheel: tuple(float(v) for v in per_side[s]["wheel"]["rot"].T @ wheel_offsets[s])
         for s in names.SIDES
     }
-    transmissions = [t.get("name", "") for t in root.findall("transmission")]
-    dropped = {
-        "meshes": meshes,
-        "locked_joints": extra,
-        "transmissions": transmissions,
-        "gazebo_tags": len(root.findall("gazebo")),
-    }
-    urdf_mass = float(pin.computeTotalMass(model))
-    result = UrdfImport(spec, sides, signs, wheel_offsets, {}, text)  # report: below
-    agreement = compare_with_urdf(result, model, samples=samples)
+    result = UrdfImport(spec, sides, signs, offsets_in_joint, {}, p.text)  # type: ignore[arg-type]
+    agreement = compare_with_urdf(result, p.model, samples=samples)
     report = {
         "robot": name,
-        "source": source,
+        "source": p.source,
         "joints": {s: dataclasses.asdict(leg) for s, leg in sides.items()},
         "signs": {k: int(v) for k, v in signs.items()},
-        "total_mass_kg": {"urdf": urdf_mass, "spec": spec.total_mass},
+        "notes": p.notes,
+        "total_mass_kg": {"urdf": float(pin.computeTotalMass(p.model)), "spec": spec.total_mass},
         "inertia_error": inertia_errors,
         "mass_asymmetry": asymmetry,
         "limits_narrowed": narrowed,
@@ -938,10 +998,15 @@ def import_urdf(
             "wheel_radius_m": {"cylinder": cyl_radius, "stated": wheel_radius, "used": radius},
             "volumes": volumes,
         },
-        "approximated": approximations,
+        "approximated": {"wheel_com_dropped_m": wheel_com},
         "assumed": {k: getattr(spec, k) for k in ASSUMED_FIELDS},
         "overrides": dict(overrides or {}),
-        "dropped": dropped,
+        "dropped": {
+            "meshes": meshes,
+            "locked_joints": p.locked,
+            "transmissions": [t.get("name", "") for t in p.root.findall("transmission")],
+            "gazebo_tags": len(p.root.findall("gazebo")),
+        },
         "agreement": agreement,
         "bounds": {
             "fk_m": FK_TOLERANCE,

@@ -233,6 +233,8 @@ def _import_lines(report: dict) -> list[str]:
             f"{kind}={name}{' (sign -1)' if signs[name] < 0 else ''}" for kind, name in leg.items()
         )
         lines.append(f"  leg {side}: {listed}")
+    for note in report["notes"]:
+        lines.append(f"  note: {note}")
     mass = report["total_mass_kg"]
     lines.append(f"  total mass: URDF {mass['urdf']:.6g} kg, spec {mass['spec']:.6g} kg")
     errors = ", ".join(f"{k} {v:.3g}" for k, v in report["inertia_error"].items())
