@@ -22,7 +22,9 @@ What the spec can describe, and therefore what the import maps the URDF onto:
 - collision shapes: the base box is the bounding box of the base's boxes, cylinders and spheres;
   the leg links' capsules have one radius, the length-weighted mean radius of the leg links'
   cylinders (boxes: the radius of equal cross-section; spheres: their radius); the wheel is the
-  wheel link's collision cylinder (axis along the wheel joint). Meshes are dropped.
+  wheel link's collision cylinder (axis along the wheel joint; its centre, moved along the axis,
+  is the spec's wheel centre); a wheel without one needs its radius stated, is centred at its
+  centre of mass and is as wide as the uniform disc of its moments. Meshes are dropped.
 
 Movable joints outside the legs are locked at 0 (their bodies merged into their parents);
 transmissions and ``<gazebo>`` tags are dropped. The fields no URDF carries (PD gains, action
@@ -617,11 +619,15 @@ def _leg_bodies(p: _Parsed) -> tuple[dict[Side, dict[str, Any]], dict[str, float
 def _wheel_cylinder(
     wheel: dict[str, Any], shapes: list[_Shape], joint: str
 ) -> tuple[np.ndarray, float | None, float | None]:
-    """The wheel centre's offset from the joint origin (base axes), radius, width (or None)."""
+    """The wheel centre's offset from the joint origin (base axes), radius, width (or None).
+
+    The centre is the collision cylinder's, on the axis; without a cylinder, the point of the
+    axis nearest the wheel's centre of mass.
+    """
     axis = np.array([0.0, 1.0, 0.0])
     cylinders = [s for s in shapes if s.kind == "cylinder"]
     if not cylinders:
-        return np.zeros(3), None, None
+        return float(wheel["com"] @ axis) * axis, None, None
     cyl = max(cylinders, key=lambda s: s.size[0])
     where = f"link {cyl.link} collision cylinder"
     if np.linalg.norm(np.cross(cyl.rot[:, 2], axis)) > WHEEL_CYLINDER_AXIS_TOLERANCE:

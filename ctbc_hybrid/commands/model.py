@@ -21,6 +21,7 @@ from models.errors import InvalidValueError
 from models.kinematic_tree import standing_height
 from models.loaders import load_mujoco, load_pinocchio
 from models.mjcf import build_mjcf
+from models.presets import PRESETS
 from models.robot_spec import field_docs, parse_overrides
 from models.urdf import build_urdf
 
@@ -292,6 +293,14 @@ def run_import(args: argparse.Namespace) -> int:
 
     if args.samples < 1:
         raise InvalidValueError("--samples", args.samples, ">= 1")
+    if args.name in PRESETS:
+        raise InvalidValueError(
+            "--name",
+            args.name,
+            f"a name other than a preset's name ({', '.join(PRESETS)})",
+            "code that goes by the robot's name (a profile's default height range, the "
+            "reports' preset rows) would take the import for the preset",
+        )
     overrides = parse_overrides(args.overrides)
     result = import_urdf(
         args.urdf,

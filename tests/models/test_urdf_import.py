@@ -230,7 +230,48 @@ def _broken(kind: str) -> str:
     if kind == "bad inertia":
         start = text.index('<link name="right_shin">')
         return text[:start] + re.sub(r'ixx="[^"]+"', 'ixx="-1e-3"', text[start:], count=1)
+    if kind == "asymmetric":
+        return _edit(
+            text,
+            '<origin xyz="0.03 0 -0.1" rpy="3.14159265358979 0.4',
+            '<origin xyz="0.031 0 -0.1" rpy="3.14159265358979 0.4',
+        )
+    if kind == "mesh wheel":
+        for side in ("left", "right"):
+            start = text.index(f'<link name="{side}_wheel">')
+            stop = text.index("</link>", start)
+            wheel = re.sub(r"<cylinder [^>]*>", '<mesh filename="tyre.stl"/>', text[start:stop])
+            text = text[:start] + wheel + text[stop:]
+        return text
     return text
+
+
+def test_joints_named_explicitly_and_a_wheel_radius_stated_import_the_same(hobby) -> None:
+    named = import_urdf(
+        FIXTURE,
+        "hobby",
+        joints={
+            "abad": ("right_hip_roll", "left_hip_roll"),
+            "knee": ("left_knee", "right_knee"),
+            "wheel": ("right_wheel", "left_wheel"),
+        },
+        wheel_radius=0.0305,
+        samples=2,
+    )
+    assert named.spec == hobby.spec.replace(
+        wheel_radius=0.0305,
+        **{k: getattr(named.spec, k) for k in ("wheel_kd", "wheel_action_scale")},
+    )
+    assert named.joints == hobby.joints
+
+
+def test_a_wheel_with_only_a_mesh_needs_its_radius_stated(tmp_path) -> None:
+    with pytest.raises(InvalidValueError, match="no collision cylinder"):
+        import_urdf(_broken("mesh wheel"), "x", samples=2)
+    stated = import_urdf(_broken("mesh wheel"), "x", wheel_radius=0.03, samples=2)
+    # Its width is the uniform disc's of the wheel's moments (the fixture's 0.016 m disc).
+    assert math.isclose(stated.spec.wheel_width, 0.016, rel_tol=1e-9)
+    assert stated.report["agreement"]["max_wheel_centre_error_m"] <= FK_TOLERANCE
 
 
 @pytest.mark.parametrize(
@@ -252,6 +293,8 @@ def _broken(kind: str) -> str:
         ("zero mass", [], "link left_thigh mass=0.0 is invalid: expected > 0 kg"),
         ("bad inertia", [], "link right_shin inertia"),
         ("radius", ["--wheel-radius", "0.035"], "collision cylinder of left_wheel"),
+        ("asymmetric", [], "joint right_knee origin"),
+        ("preset name", ["--name", "tron1"], "a preset's name"),
     ],
 )
 def test_bad_urdfs_exit_2_with_one_line_and_write_nothing(
@@ -260,7 +303,7 @@ def test_bad_urdfs_exit_2_with_one_line_and_write_nothing(
     urdf = tmp_path / "robot.urdf"
     urdf.write_text(_broken(kind))
     out = tmp_path / "out"
-    argv = ["model", "import", "--urdf", str(urdf), "--name", "x", "--out", str(out), *extra]
+    argv = ["model", "import", "--urdf", str(urdf), "--out", str(out), "--name", "x", *extra]
     assert main([*argv, "--samples", "2"]) == 2
     captured = capsys.readouterr()
     lines = captured.err.strip().splitlines()
