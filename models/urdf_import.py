@@ -993,6 +993,15 @@ def import_urdf(
         "source": p.source,
         "joints": {s: dataclasses.asdict(leg) for s, leg in sides.items()},
         "signs": {k: int(v) for k, v in signs.items()},
+        # The spec's (and deploy contract's) joint names: angle = sign x the URDF joint's.
+        "joint_map": {
+            names.joint_name(kind, side): {"urdf": urdf_name, "sign": int(signs[urdf_name])}
+            for side, leg in sides.items()
+            for kind, urdf_name in leg.by_kind().items()
+        },
+        "wheel_centre_offset_m": {
+            leg.wheel: float(np.linalg.norm(wheel_offsets[side])) for side, leg in sides.items()
+        },
         "notes": p.notes,
         "total_mass_kg": {"urdf": float(pin.computeTotalMass(p.model)), "spec": spec.total_mass},
         "inertia_error": inertia_errors,

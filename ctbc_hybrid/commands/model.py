@@ -228,18 +228,29 @@ def _joint_pairs(args: argparse.Namespace) -> dict[str, tuple[str, str]]:
 def _import_lines(report: dict) -> list[str]:
     """The import report, as the lines ``ctbc model import`` prints."""
     lines = [f"imported {report['source']} as {report['robot']}"]
-    for side, leg in report["joints"].items():
-        signs = report["signs"]
+    lines.append("  joints (the spec's and the deploy contract's names = sign x the URDF's):")
+    for side in ("L", "R"):
         listed = ", ".join(
-            f"{kind}={name}{' (sign -1)' if signs[name] < 0 else ''}" for kind, name in leg.items()
+            f"{spec_name} = {'+' if m['sign'] > 0 else '-'}{m['urdf']}"
+            for spec_name, m in report["joint_map"].items()
+            if f"_{side}_" in spec_name
         )
-        lines.append(f"  leg {side}: {listed}")
+        lines.append(f"    {listed}")
+    for wheel, offset in report["wheel_centre_offset_m"].items():
+        if offset > 0:
+            lines.append(
+                f"  wheel centre of {wheel}: the tyre cylinder's, {offset:.4g} m along the axis "
+                "from the joint origin"
+            )
     for note in report["notes"]:
         lines.append(f"  note: {note}")
     mass = report["total_mass_kg"]
     lines.append(f"  total mass: URDF {mass['urdf']:.6g} kg, spec {mass['spec']:.6g} kg")
     errors = ", ".join(f"{k} {v:.3g}" for k, v in report["inertia_error"].items())
-    lines.append(f"  inertia error (||I - diag||_2 / max moment, base axes): {errors}")
+    lines.append(
+        "  inertia error per body, named by its joint (||I - diag||_2 / largest moment, base "
+        f"axes; exact about the joint axis): {errors}"
+    )
     asym = ", ".join(f"{k} {v:.3g}" for k, v in report["mass_asymmetry"].items())
     lines.append(f"  left/right mass asymmetry (averaged): {asym}")
     for item in report["limits_narrowed"]:

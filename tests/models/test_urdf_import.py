@@ -178,7 +178,10 @@ def test_import_writes_the_spec_file_model_export_writes(tmp_path, capsys) -> No
     argv = ["model", "import", "--urdf", str(FIXTURE), "--name", "hobby", "--out", str(out)]
     assert main([*argv, "--samples", "5"]) == 0
     printed = capsys.readouterr().out
-    assert "left_hip_pitch (sign -1)" in printed and "locked joints ['head_pan']" in printed
+    assert (
+        "hip_L_Joint = -left_hip_pitch" in printed and "abad_R_Joint = -right_hip_roll" in printed
+    )
+    assert "locked joints ['head_pan']" in printed and "0.008 m along the axis" in printed
     assert "thigh.stl" in printed and "check vs URDF" in printed
     assert (
         main(["model", "export", "--robot", str(out / "hobby.json"), "--out", str(tmp_path)]) == 0
