@@ -6,7 +6,10 @@ settings every stage shares, and stages, each with
 - a ``name`` that says what it is (``flat-drive``, ``stairs-curriculum``, ...) and ``why`` (one
   line: the reason the stage exists);
 - its ``parent`` (the stage whose kept snapshot it starts from; none for the first) and whether
-  its envs start at the parent's terrain levels (``init_levels``);
+  its envs start at the parent's terrain levels (``init_levels``); a stage without a parent
+  starts from new networks, or with ``init_from = "NAME"`` from the weights of a policy shipped
+  in the package (``learning/policies/NAME``; the run records that checkpoint's sha256 and its
+  own env steps only, so a report adds the source's: its ``provenance.json`` has them);
 - its budget in PPO ``iterations`` (env steps follow from the batch: iterations x
   ``env.num_envs`` x ``train.num_steps_per_env``; wall-clock is reported, never the budget);
 - its config overrides (``[stage.cfg]``), dotted paths into the configuration tree (below);
@@ -119,6 +122,7 @@ class Stage:
     init_levels: bool = False
     cfg: tuple[str, ...] = ()
     select: Selection = field(default_factory=Selection)
+    init_from: str | None = None  # a shipped policy's name, for a stage without a parent
 
 
 @dataclass(frozen=True)
@@ -444,7 +448,7 @@ def parse_recipe(data: dict[str, Any], path: Path, text: str) -> Recipe:
     about = str(head.get("about", ""))
     cfg = tuple(_flatten(data.get("cfg", {}), "cfg"))
     stages: list[Stage] = []
-    known = {"name", "why", "iterations", "parent", "init_levels", "cfg", "select"}
+    known = {"name", "why", "iterations", "parent", "init_levels", "cfg", "select", "init_from"}
     raw = data.get("stage", [])
     if not isinstance(raw, list) or not raw:
         raise InvalidValueError("stage", raw, "one [[stage]] table or more")
@@ -467,6 +471,7 @@ def parse_recipe(data: dict[str, Any], path: Path, text: str) -> Recipe:
         init_levels = bool(table.get("init_levels", False))
         if init_levels and parent is None:
             raise InvalidValueError(f"{where}.init_levels", True, "a stage with a parent")
+        init_from = _init_from(table, parent, where)
         iterations = _get(table, "iterations", int, where)
         if iterations < 1:
             raise InvalidValueError(f"{where}.iterations", iterations, ">= 1")
@@ -478,6 +483,7 @@ def parse_recipe(data: dict[str, Any], path: Path, text: str) -> Recipe:
             init_levels,
             tuple(_flatten(table.get("cfg", {}), f"{where}.cfg")),
             _selection(table.get("select", {}), f"{where}.select"),
+            init_from,
         )
         stages.append(stage)
     arms, arms_from = _arms(data.get("compare"), stages)
@@ -493,6 +499,22 @@ def parse_recipe(data: dict[str, Any], path: Path, text: str) -> Recipe:
                 f"a multiple of train.snapshot_interval ({setup.train.snapshot_interval})",
             )
     return recipe
+
+
+def _init_from(table: dict[str, Any], parent: str | None, where: str) -> str | None:
+    """A stage's ``init_from``: a shipped policy's name, only where there is no parent."""
+    from learning.policies import policy_dir, shipped_policies
+
+    name = table.get("init_from")
+    if name is None:
+        return None
+    if parent is not None:
+        raise InvalidValueError(f"{where}.init_from", name, "only on a stage without a parent")
+    if not isinstance(name, str) or policy_dir(name) is None:
+        raise InvalidValueError(
+            f"{where}.init_from", name, f"a shipped policy: {', '.join(shipped_policies())}"
+        )
+    return name
 
 
 def _arms(table: Any, stages: list[Stage]) -> tuple[tuple[Arm, ...], str | None]:

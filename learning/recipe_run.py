@@ -319,6 +319,7 @@ def _reuse_stage(
         and learning_settings(theirs.get("settings", [])) == learning_settings(setup.assignments)
         and theirs.get("budget_iterations") == iterations
         and theirs.get("parent") == stage.parent
+        and theirs.get("init_from") == stage.init_from
         and theirs.get("init_levels") == stage.init_levels
     )
     kept = stage_dir(source, stage.name) / "kept" / CHECKPOINT
@@ -381,7 +382,7 @@ def _run_stage(
     iterations, setup, select = _stage_setup(recipe, stage, seed, scale, extra)
     folder = stage_dir(out, stage.name)
     run_dir = folder / "run"
-    parent = kept_dir(out, stage.parent) if stage.parent else None
+    parent = kept_dir(out, stage.parent) if stage.parent else _shipped(stage.init_from)
     if parent is not None and not (parent / CHECKPOINT).is_file():
         raise InvalidValueError(
             f"stage {stage.name!r}.parent",
@@ -417,6 +418,7 @@ def _run_stage(
         "name": stage.name,
         "why": stage.why,
         "parent": stage.parent,
+        "init_from": stage.init_from,
         "parent_checkpoint_sha256": None if parent is None else sha256_file(parent / CHECKPOINT),
         "init_levels": stage.init_levels,
         "settings": list(setup.assignments),
@@ -444,6 +446,13 @@ def _run_stage(
         f"({record['samples_per_s']:.0f} samples/s), kept iteration {chosen}"
     )
     return record
+
+
+def _shipped(name: str | None) -> Path | None:
+    """The folder of the shipped policy a first stage starts from (``init_from``), if any."""
+    from learning.policies import policy_dir
+
+    return None if name is None else policy_dir(name)
 
 
 def _train_stage(

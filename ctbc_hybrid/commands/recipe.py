@@ -113,7 +113,11 @@ def run_show(args: argparse.Namespace) -> int:
         setup = recipe.resolve(stage, args.seed, extra)
         steps = stage.iterations * setup.samples_per_iteration
         total += steps
-        parent = stage.parent or "nothing (new networks)"
+        parent = stage.parent or (
+            f"the shipped policy {stage.init_from}'s weights"
+            if stage.init_from
+            else "nothing (new networks)"
+        )
         levels = ", at its terrain levels" if stage.init_levels else ""
         print(f"\nstage {stage.name}: from {parent}{levels}")
         print(f"  why: {stage.why}")
@@ -146,7 +150,23 @@ def run_show(args: argparse.Namespace) -> int:
             f"friction {setup.env.randomization.friction_range}"
         )
     print(f"\ntotal: {total / 1e6:.2f}M env steps ({len(recipe.stages)} stages)")
+    for stage in recipe.stages:
+        if stage.init_from:
+            borrowed = _shipped_env_steps(stage.init_from)
+            print(
+                f"  plus {stage.init_from}'s own training ({borrowed / 1e6:.2f}M env steps, its "
+                f"provenance.json): {(total + borrowed) / 1e6:.2f}M env steps in all"
+            )
     return 0
+
+
+def _shipped_env_steps(name: str) -> int:
+    """Env steps a shipped policy was trained with, from its ``provenance.json``."""
+    from ctbc_hybrid.files import read_json_object
+    from learning.policies import POLICY_ROOT
+
+    provenance = read_json_object(POLICY_ROOT / name / "provenance.json") or {}
+    return int(provenance.get("env_steps", 0))
 
 
 def run_progress(args: argparse.Namespace) -> int:

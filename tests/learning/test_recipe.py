@@ -88,6 +88,11 @@ iterations = 4
         ),
         ('[[stage]]\nname = "b"\nwhy = "x"\niterations = 2\n[stage.cfg]\nenv.nope = 1\n', "nope"),
         ('[[stage]]\nname = "b"\nwhy = "x"\niterations = 2\n[stage.cfg]\nppo.x = 1\n', "ROOT"),
+        (
+            '[[stage]]\nname = "b"\nwhy = "x"\niterations = 2\nparent = "a"\ninit_from = "tron1"\n',
+            "only on a stage without a parent",
+        ),
+        ('[[stage]]\nname = "b"\nwhy = "x"\niterations = 2\ninit_from = "nope"\n', "tron1-flat"),
     ],
 )
 def test_a_broken_recipe_names_the_key(tmp_path, extra, needle) -> None:
@@ -253,3 +258,27 @@ def test_a_recipe_run_is_a_policy_for_eval(mini_run) -> None:
     last = load_recipe("tron1").stages[-1].name
     assert resolve_policy(mini_run.path) == mini_run.path / "stages" / last / "kept"
     assert resolve_policy(Path(mini_run.path / "stages" / "flat-drive" / "run")).name == "run"
+
+
+def test_a_first_stage_starts_from_a_shipped_policys_weights(tmp_path) -> None:
+    """init_from: r0 from tron1-flat's weights (the r0 recipe's flat-drive), recorded by hash."""
+    from ctbc_hybrid.cli import main
+    from learning.policies import policy_dir
+    from learning.run_folder import CHECKPOINT, load_checkpoint
+
+    path = tmp_path / "r.toml"
+    text = BASE.replace('robot = "tron1"', 'robot = "r0"').replace(
+        "iterations = 4", 'iterations = 1\ninit_from = "tron1-flat"\n[stage.cfg]\nenv.num_envs = 4'
+    )
+    path.write_text(text)
+    run = tmp_path / "run"
+    assert main(["train", "--recipe", str(path), "--out", str(run), "--no-progress"]) == 0
+    record = json.loads((run / "stages" / "a" / "stage.json").read_text())
+    source = policy_dir("tron1-flat")
+    assert source is not None and record["init_from"] == "tron1-flat"
+    assert record["parent_checkpoint_sha256"] == sha256_file(source / CHECKPOINT)
+    # The run started from those weights: one PPO iteration moves them only a little.
+    ours = load_checkpoint(run / "stages" / "a" / "run" / CHECKPOINT)["actor_state_dict"]
+    theirs = load_checkpoint(source / CHECKPOINT)["actor_state_dict"]
+    key = next(k for k in theirs if k.endswith("weight") and "estimator" not in k)
+    assert (ours[key] - theirs[key]).abs().max() < 0.05
