@@ -129,6 +129,42 @@ def lift_reach(leg: Leg, grid: int = 61) -> float:
     return max(rise, 0.0)
 
 
+#: A PD-target bound this large [rad] or [rad/s] is off (the NLP's rows never bind).
+LEAD_OFF = 10.0
+RATE_OFF = 1e3
+#: The fields of :class:`BlindLiftProblem` that bound the PD targets.
+TARGET_BOUND_FIELDS = ("hip_lead_limit", "knee_lead_limit", "target_step_limit",
+                       "target_rate_limit", "hip_target_limit", "knee_target_limit")  # fmt: skip
+#: The fields whose defaults depend on the robot (:data:`ROBOT_SETTINGS`).
+ROBOT_FIELDS = (*TARGET_BOUND_FIELDS, "apex_weight", "release_time", "margin")
+#: Per preset, the :data:`ROBOT_FIELDS` that differ from :class:`BlindLiftProblem`'s defaults
+#: (which are Tron1's, measured on its free-base jig: docs/figures/blind/RESULTS-free-jig-v2.md).
+#: r0 keeps the settings its profile was planned and checked with before the PD-target bounds
+#: existed (docs/figures/blind/README.md): no bound, the 0.1 s release, the 4 cm corner margin;
+#: no r0 policy balances a free-base jig, so nothing measured would choose others.
+ROBOT_SETTINGS: dict[str, dict[str, float]] = {
+    "tron1": {},
+    "r0": {
+        **{name: LEAD_OFF for name in TARGET_BOUND_FIELDS if name != "target_rate_limit"},
+        "target_rate_limit": RATE_OFF,
+        "apex_weight": 0.0,
+        "release_time": 0.1,
+        "margin": 0.04,
+    },
+}
+
+
+def robot_settings(robot: str) -> dict[str, float]:
+    """``robot``'s defaults of the :data:`ROBOT_FIELDS` (:data:`ROBOT_SETTINGS`).
+
+    Every robot not listed gets :class:`BlindLiftProblem`'s defaults (Tron1's).
+    """
+    defaults = BlindLiftProblem()
+    settings = {name: getattr(defaults, name) for name in ROBOT_FIELDS}
+    settings.update(ROBOT_SETTINGS.get(robot, {}))
+    return settings
+
+
 def _smootherstep(u: Any) -> Any:
     """C2 ramp 0 -> 1 on [0, 1] (``6u^5 - 15u^4 + 10u^3``), held at 1 after; works on SX."""
     return u * u * u * (u * (6 * u - 15) + 10)
@@ -156,6 +192,13 @@ _BOUNDS: dict[str, tuple[float, float, str]] = {
     "reaction_weight": (0.0, 1e6, ""),
     "effort_weight": (0.0, 1e6, ""),
     "time_weight": (0.0, 1e6, ""),
+    "hip_lead_limit": (1e-3, LEAD_OFF, "rad"),
+    "knee_lead_limit": (1e-3, LEAD_OFF, "rad"),
+    "target_step_limit": (0.0, LEAD_OFF, "rad"),
+    "target_rate_limit": (1e-2, RATE_OFF, "rad/s"),
+    "hip_target_limit": (1e-3, LEAD_OFF, "rad"),
+    "knee_target_limit": (1e-3, LEAD_OFF, "rad"),
+    "apex_weight": (0.0, 1e6, ""),
 }
 _INTEGERS = ("scenario_heights", "scenario_speeds", "lift_knots", "segment_knots")
 
@@ -208,6 +251,22 @@ class BlindLiftProblem:
         reaction_weight: Weight of the support moment change in the cost [1/(N^2 m^2 s)].
         effort_weight: Weight of the joint accelerations in the cost [s^3/rad^2].
         time_weight: Weight of the duration in the cost [1/s].
+        hip_lead_limit: Largest ``|PD target - planned angle|`` of the hip [rad]: the lead
+            ``(tau + kd qd) / kp`` the targets add to the plan (swing-leg inverse dynamics),
+            i.e. the torque the PD is asked for beyond holding the plan, over ``kp``; it
+            acts on the base at the hip. At every knot.
+        knee_lead_limit: The same for the knee [rad].
+        target_step_limit: Largest ``|PD target offset|`` at the trigger, per joint [rad]:
+            the step from the policy's own target the instruction adds at once (the
+            planned angle is the default pose there, so this is the lead at ``t = 0``).
+        target_rate_limit: Largest speed of the PD target offsets between knots, per joint
+            [rad/s] (what the env plays is linear between knots).
+        hip_target_limit: Largest ``|PD target offset|`` of the hip at any knot [rad]: how
+            far the instruction moves the policy's hip target in all (the plan's offset plus
+            its lead). The hip's swing is what pitches a balancing robot most.
+        knee_target_limit: The same for the knee [rad].
+        apex_weight: Weight of the wheel's highest rise above its standing height in the
+            cost [1/m]: the lowest peak that still clears the top of the height range.
     """
 
     height_range: tuple[float, float] = (0.0, 0.22)
@@ -215,13 +274,13 @@ class BlindLiftProblem:
     scenario_heights: int = 8
     scenario_speeds: int = 3
     tread: float = 0.30
-    margin: float = 0.04
+    margin: float = 0.02
     margin_ramp: float = 0.15
     over_tread_margin: float = 0.02
     riser_margin: float = 0.01
     roll_over_fraction: float = 0.15
     pre_trigger_time: float = 0.08
-    release_time: float = 0.1
+    release_time: float = 0.25
     descent_speed_limit: float = 1.5
     acceleration_limit: float = 150.0
     end_acceleration_limit: float = 60.0
@@ -233,6 +292,13 @@ class BlindLiftProblem:
     reaction_weight: float = 1e-3
     effort_weight: float = 1e-3
     time_weight: float = 1.0
+    hip_lead_limit: float = 0.8
+    knee_lead_limit: float = 0.8
+    target_step_limit: float = 0.2
+    target_rate_limit: float = 20.0
+    hip_target_limit: float = LEAD_OFF
+    knee_target_limit: float = LEAD_OFF
+    apex_weight: float = 5.0
 
     def __post_init__(self) -> None:
         for name, (low, high, unit) in _BOUNDS.items():
@@ -390,6 +456,7 @@ def _support_moment(leg: Leg) -> ca.Function:
 PARAMS = (
     "r", "tread", "margin", "ramp", "m_o", "m_2", "t_p", "t_rel", "w_max", "z_b",
     "q_h0", "q_k0", "P_x", "P_z", "w_time", "w_react", "w_effort", "j_max", "guard",
+    "kp_inv", "kd", "lead_h", "lead_k", "step_max", "rate_max", "w_apex", "tgt_h", "tgt_k",
 )  # fmt: skip
 
 
@@ -481,13 +548,15 @@ def build_blind_problem(leg: Leg, problem: BlindLiftProblem) -> _BlindNlp:
     a = ca.SX.sym("a", 2, n)
     phi = ca.SX.sym("phi", heights_n * speeds_n, n)
     dur = ca.SX.sym("dur", 1 + segments)
-    w = ca.vertcat(ca.vec(q), ca.vec(qd), ca.vec(a), ca.vec(phi), dur)
+    apex = ca.SX.sym("apex")
+    w = ca.vertcat(ca.vec(q), ca.vec(qd), ca.vec(a), ca.vec(phi), dur, apex)
     sizes = {
         "q": 2 * (n + 1),
         "qd": 2 * (n + 1),
         "a": 2 * n,
         "phi": phi.numel(),
         "dur": 1 + segments,
+        "apex": 1,
     }
     slices, offset = {}, 0
     for key, size in sizes.items():
@@ -504,6 +573,9 @@ def build_blind_problem(leg: Leg, problem: BlindLiftProblem) -> _BlindNlp:
     # and the support moment of the cost.
     tau = [dyn(q[:, k], qd[:, k], a[:, k]) for k in range(n)] + [dyn(q[:, n], qd[:, n], a[:, -1])]
     _add_joint_rows(rows, problem, hs, q, qd, a, dts, par, rel, p0, jac_fk, tau)
+    _add_target_rows(rows, problem, q, qd, dts, par, tau, dyn)
+    rise = ca.vertcat(*[rel[k][2] - p0[2] for k in range(1, n + 1)])
+    rows.add("apex", apex - rise, 0, np.inf)
     # The lift phase's interval midpoints on the exact quadratic joint path: the corner is
     # also kept there (a short, low profile passes its knots and cuts the corner between them).
     mids = [
@@ -515,6 +587,7 @@ def build_blind_problem(leg: Leg, problem: BlindLiftProblem) -> _BlindNlp:
     ]
     _add_scenario_rows(rows, problem, hs, es, vs, par, q, phi, times, rel, mids)
     objective = _objective(problem, a, qd, q, dts, dur, phi, par, reaction, tau, dyn)
+    objective += par["w_apex"] * apex
     nlp = {"x": w, "p": p, "f": objective, "g": ca.vertcat(*rows.expr)}
     solver = ca.nlpsol("blind_lift", "ipopt", nlp, ipopt_options(warm=False))
     centre = ca.horzcat(*[ca.vertcat(r[0], r[2]) for r in rel])
@@ -577,6 +650,45 @@ def _add_joint_rows(
         touch.append(rel[k][2] - p0[2] - hs[j])
     rows.add("touchdown_height", ca.vertcat(*touch), 0, 0)
     rows.add("duration", ca.sum1(ca.vertcat(*dts)), 0, np.inf)  # upper bound per solve
+
+
+def target_leads(q: Any, qd: Any, tau: list[Any], kp_inv: Any, kd: Any) -> list[Any]:
+    """PD-target leads ``(tau_k + kd qd_k) / kp`` per knot (:meth:`BlindLiftPlanner._pd_lead`)."""
+    return [(tau[k] + kd * qd[:, k]) * kp_inv for k in range(len(tau))]
+
+
+def _add_target_rows(
+    rows: _Rows,
+    problem: BlindLiftProblem,
+    q: ca.SX,
+    qd: ca.SX,
+    dts: list[ca.SX],
+    par: dict[str, ca.SX],
+    tau: list[ca.SX],
+    dyn: ca.Function,
+) -> None:
+    """What the policy's PD is played: the lead, the step at the trigger, the target's rate.
+
+    The targets are the plan plus ``(tau + kd qd) / kp`` (:meth:`BlindLiftPlanner._pd_lead`:
+    each knot's own interval acceleration, the last knot's at rest); the offsets the env adds
+    to the policy's targets are ``q - q_0`` plus that lead, linear between knots.
+    """
+    n = problem.knots
+    torques = [*tau[:n], dyn(q[:, n], qd[:, n], ca.DM.zeros(2))]
+    leads = target_leads(q, qd, torques, par["kp_inv"], par["kd"])
+    limit = ca.vertcat(par["lead_h"], par["lead_k"])
+    rows.add("target_lead", ca.vertcat(*[lead / limit for lead in leads]), -1.0, 1.0)
+    rows.add("target_step", leads[0] / par["step_max"], -1.0, 1.0)
+    q0 = ca.vertcat(par["q_h0"], par["q_k0"])
+    targets = [q[:, k] - q0 + leads[k] for k in range(n + 1)]
+    reach_limit = ca.vertcat(par["tgt_h"], par["tgt_k"])
+    rows.add("target_offset", ca.vertcat(*[t / reach_limit for t in targets]), -1.0, 1.0)
+    change = [targets[k + 1] - targets[k] for k in range(n)]
+    reach = [par["rate_max"] * dts[k] for k in range(n)]
+    rows.add("target_rate", ca.vertcat(*[c - d for c, d in zip(change, reach, strict=True)]),
+             -np.inf, 0.0)  # fmt: skip
+    rows.add("target_rate", ca.vertcat(*[c + d for c, d in zip(change, reach, strict=True)]),
+             0.0, np.inf)  # fmt: skip
 
 
 def _add_scenario_rows(
@@ -878,6 +990,15 @@ class BlindLiftPlanner:
             "w_effort": problem.effort_weight,
             "j_max": problem.jerk_limit,
             "guard": corner_guard(problem, r),
+            "kp_inv": 0.0 if self.kp is None else 1.0 / self.kp,
+            "kd": self.kd,
+            "lead_h": problem.hip_lead_limit,
+            "lead_k": problem.knee_lead_limit,
+            "step_max": max(problem.target_step_limit, 1e-9),
+            "rate_max": problem.target_rate_limit,
+            "w_apex": problem.apex_weight,
+            "tgt_h": problem.hip_target_limit,
+            "tgt_k": problem.knee_target_limit,
         }
         scalars = [values[name] for name in PARAMS]
         heights = problem.heights(r)
@@ -945,6 +1066,7 @@ class BlindLiftPlanner:
         ).T.ravel()
         x0[nlp.slices["phi"]] = self._phi_guess(problem, r, t, wx, p0[2] + wz, p0).ravel(order="F")
         x0[nlp.slices["dur"]] = np.r_[t_lift, t_down]
+        x0[nlp.slices["apex"]] = float(np.max(wz))
         return x0
 
     def _inverse_kinematics(self, wx: np.ndarray, wz: np.ndarray) -> np.ndarray:
@@ -1237,6 +1359,7 @@ def blind_summary(result: BlindLiftResult, leg: Leg) -> dict[str, Any]:
             "hip": round(peaks["hip_torque_step"], 2),
             "knee": round(peaks["knee_torque_step"], 2),
         },
+        "pd_target": _target_summary(ins, problem),
         "touchdown_speed_max_m_s": round(max(row["speed"] for row in check.touchdown), 3),
         "min_corner_gap_m": round(check.min_corner_gap, 4),
         "check": {
@@ -1253,6 +1376,23 @@ def blind_summary(result: BlindLiftResult, leg: Leg) -> dict[str, Any]:
             "build_s": round(result.build_time_s, 2),
         },
     }
+
+
+def _target_summary(instruction: Instruction, problem: BlindLiftProblem) -> dict[str, Any]:
+    """The played PD targets (:func:`target_measures`) beside their bounds, per joint."""
+    measures = target_measures(instruction)
+    limits = {
+        "lead": [problem.hip_lead_limit, problem.knee_lead_limit],
+        "step": [problem.target_step_limit] * 2,
+        "rate": [problem.target_rate_limit] * 2,
+        "offset": [problem.hip_target_limit, problem.knee_target_limit],
+    }
+    out: dict[str, Any] = {}
+    for key, values in measures.items():
+        out[key] = {"hip": round(float(values[0]), 3), "knee": round(float(values[1]), 3)}
+        if key in limits:
+            out[key + "_limit"] = {"hip": limits[key][0], "knee": limits[key][1]}
+    return out
 
 
 def summary_text(summary: dict[str, Any]) -> str:
@@ -1276,6 +1416,7 @@ def summary_text(summary: dict[str, Any]) -> str:
         f"{torque['knee']:.1f} / {t_limit['knee']:g} N m",
         f"  on the base  support moment change <= {s['support_moment_change_max_nm']:.1f} N m; "
         f"torque step at the trigger hip {step['hip']:.1f}, knee {step['knee']:.1f} N m",
+        _target_line(s["pd_target"]),
         f"  touchdown    <= {s['touchdown_speed_max_m_s']:.2f} m/s; corner gap >= "
         f"{s['min_corner_gap_m'] * 100:.1f} cm",
         f"  check        {verdict} on {check['heights']} heights x {check['speeds']} speeds "
@@ -1284,6 +1425,22 @@ def summary_text(summary: dict[str, Any]) -> str:
         f"{solver['solve_s']:g} s (+ {solver['build_s']:g} s build)",
     ]
     return "\n".join(lines)
+
+
+def _target_line(target: dict[str, Any]) -> str:
+    """One line of the PD targets: lead, step at the trigger, rate, largest offset."""
+
+    def pair(key: str, unit: str) -> str:
+        value, limit = target[key], target.get(key + "_limit")
+        text = f"{value['hip']:.2f}/{value['knee']:.2f}"
+        if limit is not None and min(limit.values()) < LEAD_OFF:
+            text += f" (<= {limit['hip']:g}/{limit['knee']:g})"
+        return f"{text} {unit}"
+
+    return (
+        f"  PD targets   hip/knee lead {pair('lead', 'rad')}, at the trigger {pair('step', 'rad')}"
+        f", rate {pair('rate', 'rad/s')}, offset {pair('offset', 'rad')}"
+    )
 
 
 def _problem_dict(problem: BlindLiftProblem) -> dict[str, Any]:
@@ -1307,6 +1464,10 @@ def problem_from_instruction(instruction: Instruction) -> BlindLiftProblem:
             "make one with ctbc profile --method blind",
         )
     data = dict(instruction.params["problem"])
+    # Profiles planned before the PD-target bounds existed were planned without them.
+    for name in TARGET_BOUND_FIELDS:
+        data.setdefault(name, RATE_OFF if name == "target_rate_limit" else LEAD_OFF)
+    data.setdefault("apex_weight", 0.0)
     data["height_range"] = tuple(data["height_range"])
     data["speed_range"] = tuple(data["speed_range"])
     return BlindLiftProblem(**data)
@@ -1534,8 +1695,70 @@ def _joint_checks(
     out["descent_speed"] = float(np.max(-fine.vz[descent])) - problem.descent_speed_limit
     out["descent_speed"] -= SPEED_SLACK
     out["duration"] = abs(instruction.duration - problem.lift_duration) - 1e-6
+    out.update(_target_checks(leg, problem, instruction, q, qd, acc))
     del r
     return out, {}
+
+
+def played_targets(instruction: Instruction) -> np.ndarray:
+    """The PD-target offsets an instruction plays (2, K) [rad]: hip, knee."""
+    assert instruction.hip_target is not None and instruction.knee_target is not None
+    return np.vstack([instruction.hip_target, instruction.knee_target])
+
+
+def target_measures(instruction: Instruction) -> dict[str, np.ndarray]:
+    """What the PD targets do, per joint (hip, knee), from the instruction's own arrays.
+
+    ``lead``: largest ``|target - planned offset|`` [rad] over the knots; ``step``: ``|target|``
+    at the trigger [rad]; ``rate``: largest ``|d target / dt|`` between knots [rad/s];
+    ``offset``: largest ``|target|`` [rad].
+    """
+    targets = played_targets(instruction)
+    planned = np.vstack([instruction.hip, instruction.knee])
+    rate = np.diff(targets, axis=1) / np.diff(instruction.t)
+    return {
+        "lead": np.max(np.abs(targets - planned), axis=1),
+        "step": np.abs(targets[:, 0]),
+        "rate": np.max(np.abs(rate), axis=1),
+        "offset": np.max(np.abs(targets), axis=1),
+    }
+
+
+def _target_checks(
+    leg: Leg,
+    problem: BlindLiftProblem,
+    instruction: Instruction,
+    q: np.ndarray,
+    qd: np.ndarray,
+    acc: np.ndarray,
+) -> dict[str, float]:
+    """The played PD targets: their lead, step and rate bounds, and that they are the plan's.
+
+    ``target_model``: the targets equal the plan plus ``(tau + kd qd) / kp`` recomputed here
+    with Pinocchio's RNEA (each knot's own interval acceleration, rest at the last), so the
+    bounds checked on the file are the ones the plan was solved under.
+    """
+    measures = target_measures(instruction)
+    leads = np.array([problem.hip_lead_limit, problem.knee_lead_limit])
+    offsets = np.array([problem.hip_target_limit, problem.knee_target_limit])
+    gains = instruction.params.get("pd_gains")
+    acc_knots = np.column_stack([acc, np.zeros(2)])
+    if gains is None:
+        lead = np.zeros_like(q)
+    else:
+        kp, kd = float(gains[0]), float(gains[1])
+        tau = np.column_stack([swing_torque(leg, q[:, k], qd[:, k], acc_knots[:, k])
+                               for k in range(q.shape[1])])  # fmt: skip
+        lead = (tau + kd * qd) / kp
+    q0 = np.array([[leg.q_hip_reference], [leg.q_knee_reference]])
+    model = q - q0 + lead
+    return {
+        "target_lead": float(np.max(measures["lead"] - leads)) - 1e-6,
+        "target_step": float(np.max(measures["step"])) - problem.target_step_limit - 1e-6,
+        "target_offset": float(np.max(measures["offset"] - offsets)) - 1e-6,
+        "target_rate": float(np.max(measures["rate"])) - problem.target_rate_limit * (1 + 1e-6),
+        "target_model": float(np.max(np.abs(played_targets(instruction) - model))) - 1e-6,
+    }
 
 
 def _scenario_checks(

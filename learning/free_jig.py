@@ -10,8 +10,12 @@ instruction does to the balance and whether it gets the wheel onto the tread:
 
 - ``pitch_excursion``: the largest |base pitch - base pitch at the first trigger| from the
   first trigger on [rad] (the kick a profile gives a balancing robot);
+- ``roll_excursion``: the same for base roll [rad] (a lifted wheel leaves the robot on one
+  wheel: it falls sideways as readily as forwards);
 - ``fell``: the env terminated (tilt, base or abad contact, too low, non-finite) after the
-  first trigger;
+  first trigger, and ``fall_time``: how long after it [s];
+- ``airborne``: how long the first-lifted wheel was off every surface after the trigger [s]
+  (until it first touched down again, within the run);
 - ``onto_tread``: the first-lifted wheel rested on the first tread (bottom within
   ``ON_TREAD_TOLERANCE`` of the tread, centre past the edge, in contact) within
   ``ONTO_TREAD_WINDOW`` of the trigger.
@@ -89,6 +93,12 @@ def _pitch(quat: np.ndarray) -> np.ndarray:
     return np.arcsin(np.clip(2.0 * (w * y - z * x), -1.0, 1.0))
 
 
+def _roll(quat: np.ndarray) -> np.ndarray:
+    """Base roll [rad] (rotation about x) of (w, x, y, z) quaternions."""
+    w, x, y, z = quat.T
+    return np.arctan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
+
+
 def run_free_jig(
     policy: LoadedPolicy,
     instruction: Instruction,
@@ -140,7 +150,33 @@ def run_free_jig(
     for i, h in enumerate(heights):
         part = slice(i * per, (i + 1) * per)
         rows.append(_row(h, {key: value[part] for key, value in trace.items()}))
-    return {"rows": rows, "config": dataclasses.asdict(config), "k_ff": policy.k_ff}
+    return {
+        "rows": rows,
+        "profile": profile_stats(instruction),
+        "config": dataclasses.asdict(config),
+        "k_ff": policy.k_ff,
+    }
+
+
+def profile_stats(instruction: Instruction) -> dict[str, float]:
+    """What an instruction asks of the leg, to read beside its free-jig rows.
+
+    ``peak_rise_m``: the planned wheel centre's highest rise above its start [m] (the
+    kinematic path, base pitch 0); ``hip/knee_target_max_rad``: the largest PD-target offset
+    per joint; ``hip/knee_target_at_trigger_rad``: the offset at ``t = 0`` (the step the
+    policy's targets take at the trigger); ``hip/knee_lead_max_rad``: the largest
+    ``|target - planned offset|``.
+    """
+    assert instruction.hip_target is not None and instruction.knee_target is not None
+    out = {"peak_rise_m": round(float(np.max(instruction.wheel_z - instruction.wheel_z[0])), 4)}
+    for joint, target, planned in (
+        ("hip", instruction.hip_target, instruction.hip),
+        ("knee", instruction.knee_target, instruction.knee),
+    ):
+        out[f"{joint}_target_max_rad"] = round(float(np.max(np.abs(target))), 3)
+        out[f"{joint}_target_at_trigger_rad"] = round(float(target[0]), 3)
+        out[f"{joint}_lead_max_rad"] = round(float(np.max(np.abs(target - planned))), 3)
+    return out
 
 
 def _rollout(
@@ -153,8 +189,11 @@ def _rollout(
     groups = history.start(env.observations(), env.state.base_lin_vel)
     t_first = np.full(n, np.nan)
     side = np.zeros(n, dtype=np.int64)
-    pitch0 = np.zeros(n)
-    excursion = np.zeros(n)
+    pitch0, roll0 = np.zeros(n), np.zeros(n)
+    excursion, roll_excursion = np.zeros(n), np.zeros(n)
+    fall_time = np.full(n, np.nan)
+    lifted_off = np.zeros(n, dtype=bool)  # the lifted wheel has left the ground
+    airborne = np.full(n, np.nan)
     fell = np.zeros(n, dtype=bool)
     onto = np.zeros(n, dtype=bool)
     done_any = np.zeros(n, dtype=bool)
@@ -165,13 +204,25 @@ def _rollout(
         groups = history.step(obs, env.state.base_lin_vel)
         t = (k + 1) * env.config.dt
         s = env.state
-        pitch = _pitch(s.base_quat)
+        pitch, roll = _pitch(s.base_quat), _roll(s.base_quat)
         first = np.isnan(t_first) & env.trigger.started.any(axis=1) & ~done_any
         side[first] = np.argmax(env.trigger.started[first], axis=1)
-        t_first[first], pitch0[first] = t, pitch[first]
+        t_first[first], pitch0[first], roll0[first] = t, pitch[first], roll[first]
         live = ~np.isnan(t_first) & ~done_any
-        excursion[live] = np.maximum(excursion[live], np.abs(pitch[live] - pitch0[live]))
-        fell |= live & done & ~info["time_outs"]
+        # A finished env is reset within the step: its state is the new episode's, so only
+        # envs that go on are measured.
+        going = live & ~done
+        excursion[going] = np.maximum(excursion[going], np.abs(pitch[going] - pitch0[going]))
+        roll_excursion[going] = np.maximum(
+            roll_excursion[going], np.abs(_wrap(roll[going] - roll0[going]))
+        )
+        falling = live & done & ~info["time_outs"]
+        fell |= falling
+        fall_time[falling] = t - t_first[falling]
+        touching = s.wheel_contact[rows, side]
+        lifted_off |= going & ~touching
+        landed = going & lifted_off & touching & np.isnan(airborne)
+        airborne[landed] = t - t_first[landed]
         wheel = s.wheel_pos[rows, side]
         on = (
             (np.abs(wheel[:, 2] - r - height) < ON_TREAD_TOLERANCE)
@@ -179,27 +230,45 @@ def _rollout(
             & (wheel[:, 0] < config.start_x + config.tread)
             & s.wheel_contact[rows, side]
         )
-        onto |= live & on & (t - t_first <= ONTO_TREAD_WINDOW)
+        onto |= going & on & (t - t_first <= ONTO_TREAD_WINDOW)
         done_any |= done
     return {
         "triggered": ~np.isnan(t_first),
         "fell": fell,
         "onto_tread": onto,
         "pitch_excursion": excursion,
+        "roll_excursion": roll_excursion,
+        "fall_time": fall_time,
+        "airborne": airborne,
     }
+
+
+def _wrap(angle: np.ndarray) -> np.ndarray:
+    """Angles wrapped into [-pi, pi)."""
+    return (angle + np.pi) % (2.0 * np.pi) - np.pi
+
+
+def _stat(values: np.ndarray, how: Any) -> float | None:
+    """``how`` of the finite ``values``, rounded; ``None`` when there are none."""
+    values = values[np.isfinite(values)]
+    return round(float(how(values)), 4) if values.size else None
 
 
 def _row(height: float, trace: Mapping[str, np.ndarray]) -> dict[str, Any]:
     triggered = trace["triggered"]
     excursion = trace["pitch_excursion"][triggered]
+    roll = trace["roll_excursion"][triggered]
     return {
         "height_m": height,
         "envs": int(triggered.size),
         "triggered": int(triggered.sum()),
         "fell": int(trace["fell"].sum()),
         "onto_tread": int(trace["onto_tread"].sum()),
-        "pitch_excursion_mean_rad": round(float(excursion.mean()), 4) if excursion.size else None,
-        "pitch_excursion_max_rad": round(float(excursion.max()), 4) if excursion.size else None,
+        "pitch_excursion_mean_rad": _stat(excursion, np.mean),
+        "pitch_excursion_max_rad": _stat(excursion, np.max),
+        "roll_excursion_mean_rad": _stat(roll, np.mean),
+        "fall_time_median_s": _stat(trace["fall_time"], np.median),
+        "airborne_median_s": _stat(trace["airborne"][triggered], np.median),
     }
 
 
@@ -217,8 +286,8 @@ def markdown(results: Mapping[str, Mapping[str, Any]]) -> str:
     """One table: per height and instruction, falls, onto-tread and pitch excursion."""
     lines = [
         "| height [m] | instruction | triggered | fell | onto tread | pitch excursion "
-        "mean / max [rad] |",
-        "|---|---|---|---|---|---|",
+        "mean / max [rad] | roll excursion mean [rad] | fell after [s] | wheel airborne [s] |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     names = list(results)
     first = results[names[0]]["rows"]
@@ -230,9 +299,29 @@ def markdown(results: Mapping[str, Mapping[str, Any]]) -> str:
                 if r["pitch_excursion_mean_rad"] is None
                 else f"{r['pitch_excursion_mean_rad']:.3f} / {r['pitch_excursion_max_rad']:.3f}"
             )
+            extra = [r.get(key) for key in ("roll_excursion_mean_rad", "fall_time_median_s",
+                                              "airborne_median_s")]  # fmt: skip
+            cells = " | ".join("-" if v is None else f"{v:.3f}" if i == 0 else f"{v:.2f}"
+                               for i, v in enumerate(extra))  # fmt: skip
             lines.append(
                 f"| {row['height_m']:g} | {name} | {r['triggered']}/{r['envs']} | {r['fell']} | "
-                f"{r['onto_tread']} | {pitch} |"
+                f"{r['onto_tread']} | {pitch} | {cells} |"
+            )
+    profiles = [(name, results[name].get("profile")) for name in names]
+    if all(profile is not None for _, profile in profiles):
+        lines += [
+            "",
+            "| instruction | planned peak rise [m] | largest target offset hip / knee [rad] | "
+            "at the trigger hip / knee [rad] | largest lead hip / knee [rad] |",
+            "|---|---|---|---|---|",
+        ]
+        for name, p in profiles:
+            assert p is not None
+            lines.append(
+                f"| {name} | {p['peak_rise_m']:.3f} | {p['hip_target_max_rad']:.2f} / "
+                f"{p['knee_target_max_rad']:.2f} | {p['hip_target_at_trigger_rad']:.2f} / "
+                f"{p['knee_target_at_trigger_rad']:.2f} | {p['hip_lead_max_rad']:.2f} / "
+                f"{p['knee_lead_max_rad']:.2f} |"
             )
     return "\n".join(lines) + "\n"
 

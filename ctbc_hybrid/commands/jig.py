@@ -52,7 +52,12 @@ def register(commands: argparse._SubParsersAction) -> None:
     )
     add_robot_arguments(parser)
     parser.add_argument("--leg", choices=["L", "R"], default="L")
-    parser.add_argument("--instruction", type=Path, help="instruction JSON (ctbc profile)")
+    parser.add_argument(
+        "--instruction",
+        type=Path,
+        action="append",
+        help="instruction JSON (ctbc profile); `jig free` takes several (repeat the flag)",
+    )
     parser.add_argument(
         "--step-height",
         type=float,
@@ -96,7 +101,10 @@ def register(commands: argparse._SubParsersAction) -> None:
         "it; `policy`, the policy's own",
     )
     free.add_argument(
-        "--policy", default=FREE_POLICY, help="balancing policy: run directory or shipped name"
+        "--policy",
+        action="append",
+        help=f"balancing policy: run directory or shipped name; repeat for one table per "
+        f"policy, same heights, seeds and instructions (default: {FREE_POLICY})",
     )
     free.add_argument("--envs", type=int, default=16, help="simulations per height")
     free.add_argument("--seconds", type=float, default=3.5, help="simulated time per run [s]")
@@ -120,11 +128,17 @@ def run(args: argparse.Namespace) -> int:
         return _free(args)
     spec = robot_from_args(args)
     if args.mode != "compare":
-        if args.instruction is None:
+        if not args.instruction:
             raise InvalidValueError("--instruction", None, "an instruction JSON file")
+        if len(args.instruction) > 1:
+            raise InvalidValueError(
+                "--instruction", [str(p) for p in args.instruction], "one file", "only `jig free` "
+                "takes several",
+            )  # fmt: skip
+        (path,) = args.instruction
         if args.heights is not None:
-            return _sweep(spec, Instruction.load(args.instruction), args)
-        instruction = at_step(Instruction.load(args.instruction), args.step_height, args.at_speed)
+            return _sweep(spec, Instruction.load(path), args)
+        instruction = at_step(Instruction.load(path), args.step_height, args.at_speed)
         result = run_jig(spec, instruction, trigger_threshold=args.threshold)
         print(json.dumps(result.to_dict(), indent=2))
         return 0
@@ -178,14 +192,20 @@ def _sweep(spec: Any, instruction: Instruction, args: argparse.Namespace) -> int
 
 
 def _free(args: argparse.Namespace) -> int:
-    """``jig free``: each instruction on the free robot at every height, one table."""
+    """``jig free``: each instruction on the free robot at every height, one table per policy.
+
+    With ``--out DIR``: ``DIR/free_jig.json`` (every row, the command) and ``DIR/free_jig.md``
+    (what made it: command, date, machine, commit, wall and CPU time; then the tables).
+    """
+    import time
+
     from learning.evaluation import load_policy
     from learning.free_jig import FreeJigConfig, compare_instructions, free_instructions
     from learning.free_jig import markdown as free_markdown
 
     if args.heights is None:
         raise InvalidValueError("--heights", None, "step heights [m]", "e.g. --heights 0.04,0.15")
-    if args.instruction is None and not args.method:
+    if not args.instruction and not args.method:
         raise InvalidValueError(
             "--instruction", None, "an instruction file and/or --method cosine|policy"
         )
@@ -200,22 +220,84 @@ def _free(args: argparse.Namespace) -> int:
     )
     paths = [] if args.out is None else [args.out / "free_jig.json", args.out / "free_jig.md"]
     check_writable(paths, args.force)
-    policy = load_policy(args.policy)
-    files = [] if args.instruction is None else [args.instruction]
-    instructions = free_instructions(policy, files, args.method)
-    results = compare_instructions(policy, instructions, heights, config)
-    text = free_markdown(results)
-    print(
-        f"free-base jig: {args.policy} (k_ff {policy.k_ff:g}) balancing, {config.envs_per_height} "
-        f"envs per height, DR {'off' if args.no_dr else 'on'}, {config.speed:g} m/s"
-    )
-    print(text)
+    files = list(args.instruction or [])
+    stems = [Path(f).stem for f in files]
+    if len(set(stems)) != len(stems):
+        raise InvalidValueError(
+            "--instruction", [str(f) for f in files], "files with different names",
+            "the tables name each instruction by its file name",
+        )  # fmt: skip
+    command = "ctbc " + " ".join(getattr(args, "argv", []))
+    wall, cpu = time.perf_counter(), time.process_time()
+    tables, report_rows = [], {}
+    for name in args.policy or [FREE_POLICY]:
+        policy = load_policy(name)
+        instructions = free_instructions(policy, files, args.method)
+        results = compare_instructions(policy, instructions, heights, config)
+        heading = (
+            f"free-base jig: {name} (k_ff {policy.k_ff:g}) balancing, "
+            f"{config.envs_per_height} envs per height, DR {'off' if args.no_dr else 'on'}, "
+            f"seed {config.seed}, {config.speed:g} m/s"
+        )
+        text = free_markdown(results)
+        print(heading)
+        print(text)
+        tables.append(f"## {heading}\n\n{text}")
+        report_rows[name] = {"k_ff": policy.k_ff, "results": results}
+    wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
     if paths:
+        (name,) = report_rows if len(report_rows) == 1 else (None,)
         report: dict[str, Any] = {
-            "policy": str(args.policy),
-            "command": "ctbc " + " ".join(getattr(args, "argv", [])),
-            "results": results,
+            "command": command,
+            "date_utc": _utc_now(),
+            "machine": _machine(),
+            "commit": _commit(),
+            "wall_s": round(wall, 1),
+            "cpu_s": round(cpu, 1),
+            "policies": report_rows,
         }
+        if name is not None:  # one policy: its results at the top level, as before
+            report.update(policy=name, results=report_rows[name]["results"])
         paths[0].write_text(json.dumps(report, indent=1) + "\n")
-        paths[1].write_text(text)
+        paths[1].write_text(_free_header(report) + "\n" + "\n".join(tables))
     return 0
+
+
+def _utc_now() -> str:
+    import datetime
+
+    return datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC")
+
+
+def _machine() -> str:
+    from ctbc_hybrid.results import machine_info, machine_line
+
+    return machine_line(machine_info()).removeprefix("Machine: ").rstrip(".")
+
+
+def _commit() -> str:
+    """The repository's HEAD commit, short ("unknown" outside git)."""
+    import subprocess
+
+    root = Path(__file__).resolve().parents[2]
+    try:
+        head = subprocess.run(
+            ["git", "-C", str(root), "rev-parse", "--short", "HEAD"],
+            capture_output=True, text=True, check=True, timeout=30,
+        ).stdout.strip()  # fmt: skip
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+    return head or "unknown"
+
+
+def _free_header(report: dict[str, Any]) -> str:
+    """What made a free-jig table: command, date, machine, commit, times, what the columns mean."""
+    return (
+        "# Free-base jig\n\n"
+        f"Written by `{report['command']}` on {report['date_utc']} at commit {report['commit']} "
+        f"(its working tree), on {report['machine']}; wall {report['wall_s']:g} s, CPU "
+        f"{report['cpu_s']:g} s.\n\n"
+        "Per height and instruction: envs whose trigger fired, envs that fell after it, envs "
+        "whose lifted wheel rested on the first tread within 1.2 s of it, and the base pitch "
+        "excursion from the first trigger on (mean / max) [rad] (`learning/free_jig.py`).\n"
+    )

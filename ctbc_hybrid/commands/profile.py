@@ -14,17 +14,21 @@ highest top such a profile reaches.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 from pathlib import Path
+from typing import Any
 
 from controllers.blind_lift import (
     BLIND,
     DEFAULT_SPEED_RANGE,
+    ROBOT_FIELDS,
     BlindLiftPlanner,
     BlindLiftProblem,
     blind_summary,
     default_height_range,
     plan_blind_lift,
+    robot_settings,
     summary_text,
 )
 from controllers.cosine import PAPER_PERIOD
@@ -39,6 +43,11 @@ from ctbc_hybrid.lift_methods import METHODS, make_instruction, summary
 from ctbc_hybrid.value_lists import parse_heights, parse_values
 from models.errors import InvalidValueError
 from models.leg import leg_from_urdf
+
+#: The optimized lift's corner margin when --margin is not given [m] (LiftProblem's default).
+DEFAULT_MARGIN: float = next(
+    f.default for f in dataclasses.fields(LiftProblem) if f.name == "margin"
+)  # type: ignore[assignment]
 
 
 def register(commands: argparse._SubParsersAction) -> None:
@@ -79,7 +88,12 @@ def register(commands: argparse._SubParsersAction) -> None:
     )
     parser.add_argument("--tread", type=float, default=0.30, help="tread depth [m]")
     parser.add_argument("--speed", type=float, default=0.5, help="forward base speed [m/s]")
-    parser.add_argument("--margin", type=float, default=0.04, help="clearance from the step [m]")
+    parser.add_argument(
+        "--margin",
+        type=float,
+        help="clearance from the step [m] (default: 0.04; --method blind: the robot's corner "
+        "margin, 0.02 for tron1)",
+    )
     parser.add_argument(
         "--method",
         choices=(*METHODS, BLIND),
@@ -113,6 +127,59 @@ def register(commands: argparse._SubParsersAction) -> None:
         default=defaults.pre_trigger_time,
         help="time from the first riser contact to the lift acting [s]: the trigger's window "
         "and the actuator delay (the jig table's `trigger after contact` column measures it)",
+    )
+    blind.add_argument(
+        "--release-time",
+        type=float,
+        help="time over which the leg's deflection against the riser (built up during "
+        "--pre-trigger-time) is given back to the wheel [s]: a gentler lift keeps the wheel "
+        "at the riser longer (default: the robot's)",
+    )
+    blind.add_argument(
+        "--hip-lead-limit",
+        type=float,
+        metavar="RAD",
+        help="largest |PD target - planned hip angle| [rad]: the lead (tau + kd qd) / kp the "
+        "targets add to the plan, i.e. the extra hip torque asked of the PD (it pitches the "
+        "base) over kp (default: the robot's, see controllers.blind_lift.ROBOT_SETTINGS)",
+    )
+    blind.add_argument(
+        "--knee-lead-limit",
+        type=float,
+        metavar="RAD",
+        help="the same for the knee [rad] (default: the robot's)",
+    )
+    blind.add_argument(
+        "--target-step-limit",
+        type=float,
+        metavar="RAD",
+        help="largest PD target offset at the trigger, per joint [rad]: the step added at once "
+        "to the policy's own targets (default: the robot's)",
+    )
+    blind.add_argument(
+        "--target-rate-limit",
+        type=float,
+        metavar="RAD_S",
+        help="largest speed of the PD target offsets, per joint [rad/s] (default: the robot's)",
+    )
+    blind.add_argument(
+        "--hip-target-limit",
+        type=float,
+        metavar="RAD",
+        help="largest PD target offset of the hip at any time [rad]: how far the instruction "
+        "moves the policy's hip target in all, the plan plus its lead (default: the robot's)",
+    )
+    blind.add_argument(
+        "--knee-target-limit",
+        type=float,
+        metavar="RAD",
+        help="the same for the knee [rad] (default: the robot's)",
+    )
+    blind.add_argument(
+        "--apex-weight",
+        type=float,
+        help="cost weight of the wheel's highest rise [1/m]: higher gives the lowest peak that "
+        "still clears the top of --height-range (default: the robot's)",
     )
     blind.add_argument(
         "--scenario-heights",
@@ -194,7 +261,7 @@ def problem_from_args(args: argparse.Namespace, step_height: float) -> LiftProbl
         step_height=step_height,
         tread=args.tread,
         speed=args.speed,
-        margin=args.margin,
+        margin=DEFAULT_MARGIN if args.margin is None else args.margin,
         duration=_duration(args.duration),
         knots=args.knots,
         cost=args.cost,
@@ -303,17 +370,21 @@ def blind_problem_from_args(
     v_lo, v_hi = parse_values(
         "--speed-range", args.speed_range, what="speeds", unit="m/s", example="0.45,0.55", count=2
     )
-    return BlindLiftProblem(
+    settings: dict[str, Any] = dict(robot_settings(planner.robot))
+    for name in ROBOT_FIELDS:
+        if getattr(args, name, None) is not None:
+            settings[name] = getattr(args, name)
+    problem = BlindLiftProblem(
         height_range=heights,
         speed_range=(v_lo, v_hi),
         scenario_speeds=1 if v_lo == v_hi else args.scenario_speeds,
         scenario_heights=args.scenario_heights,
         lift_knots=args.lift_knots,
         tread=args.tread,
-        margin=args.margin,
         descent_speed_limit=args.descent_speed_limit,
         pre_trigger_time=args.pre_trigger_time,
     )
+    return dataclasses.replace(problem, **settings)
 
 
 def run_blind(args: argparse.Namespace) -> int:

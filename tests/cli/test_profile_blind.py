@@ -18,6 +18,7 @@ from controllers.blind_lift import (
     check_blind_profile,
     is_blind,
     problem_from_instruction,
+    robot_settings,
 )
 from controllers.instruction import Instruction
 from ctbc_hybrid.cli import main
@@ -146,4 +147,27 @@ def test_bad_blind_input_exits_2(tmp_path, one_line_exit_2):
     one_line_exit_2([*base, "--speed-range", "0,0.5"], "speed_range", tmp_path)
     one_line_exit_2([*base, "--step-height", "0.1"], "--step-height", tmp_path)
     one_line_exit_2([*base, "--pre-trigger-time", "0.9"], "pre_trigger_time", tmp_path)
+    one_line_exit_2([*base, "--hip-lead-limit", "0"], "hip_lead_limit", tmp_path)
+    one_line_exit_2([*base, "--target-rate-limit", "-1"], "target_rate_limit", tmp_path)
     assert BlindLiftProblem().speed_range == (0.45, 0.55)
+
+
+def test_the_pd_target_bounds_come_from_the_flags_or_the_robot(shared):
+    from ctbc_hybrid.cli import build_parser
+    from ctbc_hybrid.commands.profile import blind_problem_from_args
+
+    planner, _, _ = shared
+    base = ["profile", "--robot", "tron1", "--method", "blind", "--out", "x.json"]
+    args = build_parser().parse_args(base)
+    problem = blind_problem_from_args(args, planner)
+    for name, value in robot_settings("tron1").items():
+        assert getattr(problem, name) == value, name
+    flags = ["--hip-lead-limit", "0.7", "--knee-lead-limit", "0.9", "--target-step-limit",
+             "0.25", "--target-rate-limit", "12", "--apex-weight", "3", "--release-time", "0.3",
+             "--hip-target-limit", "0.6"]  # fmt: skip
+    problem = blind_problem_from_args(build_parser().parse_args([*base, *flags]), planner)
+    assert (problem.hip_lead_limit, problem.knee_lead_limit) == (0.7, 0.9)
+    assert (problem.target_step_limit, problem.target_rate_limit) == (0.25, 12.0)
+    assert (problem.apex_weight, problem.release_time) == (3.0, 0.3)
+    knee = robot_settings("tron1")["knee_target_limit"]  # not given: the robot's
+    assert (problem.hip_target_limit, problem.knee_target_limit) == (0.6, knee)

@@ -12,17 +12,23 @@ import pinocchio as pin
 import pytest
 
 from controllers.blind_lift import (
+    LEAD_OFF,
+    RATE_OFF,
+    TARGET_BOUND_FIELDS,
     BlindLiftPlanner,
     BlindLiftProblem,
     BlindLiftResult,
     BlindRangeError,
     _support_moment,
     base_path,
+    blind_summary,
     check_blind_profile,
     highest_reachable_top,
     is_blind,
     plan_blind_lift,
     problem_from_instruction,
+    robot_settings,
+    target_measures,
 )
 from controllers.clearance import contact_offset, wheel_step_clearance
 from controllers.instruction import Instruction
@@ -238,3 +244,76 @@ def test_an_unreachable_range_names_the_highest_top():
     assert top is None
     with pytest.raises(BlindRangeError, match="speed_range"):
         plan_blind_lift(_FakePlanner(0.0), BlindLiftProblem())  # type: ignore[arg-type]
+
+
+def test_the_pd_targets_keep_their_bounds(planner, solved):
+    ins, problem = solved.instruction, SMALL
+    measures = target_measures(ins)
+    # What the policy's PD is played: the lead over the plan, the step at the trigger, the rate.
+    leads = np.array([problem.hip_lead_limit, problem.knee_lead_limit])
+    assert np.all(measures["lead"] <= leads + 1e-5), measures
+    assert np.all(measures["step"] <= problem.target_step_limit + 1e-5), measures
+    assert np.all(measures["rate"] <= problem.target_rate_limit * (1 + 1e-5)), measures
+    # The bounds bind: without them the targets lead the plan by more (section 25: 1.78 rad).
+    assert np.max(measures["lead"] / leads) > 0.9 or np.max(measures["rate"]) > 0.9 * (
+        problem.target_rate_limit
+    )
+    # The targets are the plan plus (tau + kd qd) / kp, recomputed by the check with RNEA.
+    check = solved.check
+    for group in ("target_lead", "target_step", "target_rate", "target_offset", "target_model"):
+        assert check.violations[group] <= 0, (group, check.violations[group])
+    summary = blind_summary(solved, planner.leg)["pd_target"]
+    assert summary["lead_limit"] == {"hip": problem.hip_lead_limit, "knee": problem.knee_lead_limit}
+    assert summary["step"]["hip"] == pytest.approx(measures["step"][0], abs=1e-3)
+
+
+def test_the_check_catches_targets_out_of_bounds(planner, solved):
+    ins = solved.instruction
+    # A kick at the trigger: the target starts 0.3 rad above what the plan asks for.
+    kick = np.zeros_like(ins.t)
+    kick[0] = 0.3
+    kicked = dataclasses.replace(ins, hip_target=ins.hip_target + kick)
+    check = check_blind_profile(kicked, planner.leg)
+    assert check.violations["target_model"] > 0.29 and check.violations["target_step"] > 0
+    assert not check.ok
+    # Bounds below what the file plays fail on the same file, each in its own group.
+    m = target_measures(ins)
+    tight = dataclasses.replace(
+        SMALL,
+        hip_lead_limit=0.9 * m["lead"][0],
+        target_rate_limit=0.9 * m["rate"].max(),
+        knee_target_limit=0.9 * m["offset"][1],
+    )
+    violations = check_blind_profile(ins, planner.leg, tight).violations
+    for group in ("target_lead", "target_rate", "target_offset"):
+        assert violations[group] > 0, group
+    assert violations["target_step"] <= 0 and violations["target_model"] <= 0
+
+
+def test_a_profile_planned_before_the_target_bounds_reads_as_unbounded(solved):
+    data = solved.instruction.to_dict()
+    for name in (*TARGET_BOUND_FIELDS, "apex_weight"):
+        del data["params"]["problem"][name]
+    old = problem_from_instruction(Instruction.from_dict(data))
+    assert old.hip_lead_limit == old.knee_lead_limit == old.target_step_limit == LEAD_OFF
+    assert old.hip_target_limit == old.knee_target_limit == LEAD_OFF
+    assert old.target_rate_limit == RATE_OFF and old.apex_weight == 0.0
+    # Such a file passes its check without bounds (the section-25 profile is one).
+    assert check_blind_profile(Instruction.from_dict(data), leg_of_tron1()).ok
+
+
+def leg_of_tron1() -> Leg:
+    return BlindLiftPlanner.for_robot(get_robot("tron1")).leg
+
+
+def test_bad_target_bounds_name_the_field():
+    for name, value in (("hip_lead_limit", 0.0), ("knee_lead_limit", -1.0),
+                        ("target_step_limit", float("nan")), ("target_rate_limit", 1e9),
+                        ("apex_weight", -1.0)):  # fmt: skip
+        with pytest.raises(InvalidValueError, match=name):
+            BlindLiftProblem(**{name: value})
+    assert set(robot_settings("tron1")) == {*TARGET_BOUND_FIELDS, "apex_weight", "release_time",
+                                            "margin"}  # fmt: skip
+    assert robot_settings("my-robot") == robot_settings("tron1")
+    # r0 keeps what its checked profile was planned with (no bound; nothing measured on r0).
+    assert robot_settings("r0")["hip_lead_limit"] == LEAD_OFF

@@ -45,6 +45,10 @@ def test_jig_free_rows_per_height_and_instruction_add_up(flat_policy, tmp_path, 
     assert main(argv) == 0
     report = json.loads((out / "free_jig.json").read_text())
     assert report["command"].startswith("ctbc jig free")
+    # What made it: date, machine, commit and times, in the file and atop its table.
+    assert report["date_utc"].endswith("UTC") and "CPU" in report["machine"]
+    assert report["commit"] and report["wall_s"] > 0 and report["cpu_s"] > 0
+    assert list(report["policies"]) == ["tron1-flat"]
     results = report["results"]
     assert list(results) == ["cosine"]
     for result in results.values():
@@ -56,9 +60,20 @@ def test_jig_free_rows_per_height_and_instruction_add_up(flat_policy, tmp_path, 
             assert 0 <= r["onto_tread"] <= r["triggered"]
             if r["triggered"]:
                 assert 0 <= r["pitch_excursion_mean_rad"] <= r["pitch_excursion_max_rad"]
+                assert 0 <= r["roll_excursion_mean_rad"] < 3.2
+            fell_after = r["fall_time_median_s"]
+            assert (fell_after is None) == (r["fell"] == 0)
+            assert fell_after is None or 0 < fell_after <= 2.4
         assert sum(r["envs"] for r in rows) == result["config"]["envs_per_height"] * len(rows)
     table = (out / "free_jig.md").read_text()
-    assert table.count("| cosine |") == 2 and "| 0.15 | cosine | " in table
+    assert table.count("| cosine |") == 3 and "| 0.15 | cosine | " in table  # 2 heights, 1 profile
+    assert f"Written by `{report['command']}` on {report['date_utc']}" in table
+    assert "## free-base jig: tron1-flat" in table and "roll excursion" in table
+    # What the cosine asks of the leg: its 10 cm kinematic lift, from rest, no lead.
+    profile = results["cosine"]["profile"]
+    assert profile["peak_rise_m"] == pytest.approx(0.10, abs=2e-3)
+    assert profile["hip_target_at_trigger_rad"] == pytest.approx(0.0, abs=1e-9)
+    assert profile["hip_lead_max_rad"] == 0.0 and "| cosine | 0.100 |" in table
 
 
 @pytest.mark.parametrize(
@@ -68,6 +83,7 @@ def test_jig_free_rows_per_height_and_instruction_add_up(flat_policy, tmp_path, 
         (["--heights", "0.1"], "--instruction"),
         (["--method", "cosine", "--heights", "0.1", "--envs", "0"], "envs_per_height"),
         (["--method", "sine", "--heights", "0.1"], "--method"),
+        (["--instruction", "a/x.json", "--instruction", "b/x.json", "--heights", "0.1"], "names"),
     ],
 )
 def test_jig_free_bad_input_exits_2_with_one_line(argv, needle, capsys):
