@@ -2,36 +2,45 @@
 
 Every user error (a :class:`models.errors.CtbcError`, a bad argument, an unwritable path) ends
 with one line on stderr and exit status 2, never a traceback.
+
+``ctbc COMMAND ...`` imports only that command's module (:data:`COMMANDS`), so a command answers
+a bad argument or ``--help`` without loading the others' dependencies (torch, MuJoCo, CasADi);
+``ctbc --help`` loads them all to list them.
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib
 import sys
 from collections.abc import Sequence
 from typing import NoReturn
 
 from ctbc_hybrid import __version__
-from ctbc_hybrid.commands import (
-    bench,
-    compare,
-    demo,
-    deploy,
-    evaluate,
-    export,
-    jig,
-    model,
-    play,
-    profile,
-    recipe,
-    results,
-    ship,
-    terrain,
-    train,
-)
+from ctbc_hybrid.commands.common import DefaultsHelpFormatter
 from models.errors import CtbcError
 
 EXIT_USER_ERROR = 2
+
+#: Every command and the module under ``ctbc_hybrid.commands`` that registers it, in the order
+#: ``ctbc --help`` lists them.
+COMMANDS = {
+    "model": "model",
+    "profile": "profile",
+    "jig": "jig",
+    "terrain": "terrain",
+    "recipe": "recipe",
+    "train": "train",
+    "eval": "evaluate",
+    "export": "export",
+    "deploy": "deploy",
+    "compare": "compare",
+    "demo": "demo",
+    "ship": "ship",
+    "bench": "bench",
+    "play": "play",
+    "results": "results",
+}
 
 
 class OneLineParser(argparse.ArgumentParser):
@@ -42,8 +51,14 @@ class OneLineParser(argparse.ArgumentParser):
         self.exit(EXIT_USER_ERROR, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The full ``ctbc`` parser with every sub-command."""
+def build_parser(only: str | None = None) -> argparse.ArgumentParser:
+    """The ``ctbc`` parser with every sub-command, or with command ``only`` alone.
+
+    Each (sub-)command without a description of its own gets its one-line help as one, each
+    required option's help ends with "(required)", and every command's help shows the defaults
+    that are values (:class:`~ctbc_hybrid.commands.common.DefaultsHelpFormatter`: none for
+    None, False or []).
+    """
     parser = OneLineParser(
         prog="ctbc",
         description=(
@@ -55,20 +70,40 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"ctbc-hybrid {__version__}")
     commands = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=OneLineParser)
     commands.required = True
-    first = (model, profile, jig, terrain, recipe, train, evaluate, export, deploy, compare, demo)
-    for module in first:
-        module.register(commands)
-    ship.register(commands)
-    bench.register(commands)
-    play.register(commands)
-    results.register(commands)
+    names = list(COMMANDS) if only is None else [only]
+    for module in dict.fromkeys(COMMANDS[name] for name in names):
+        importlib.import_module(f"ctbc_hybrid.commands.{module}").register(commands)
+    _complete_help(parser)
     return parser
+
+
+def _complete_help(parser: argparse.ArgumentParser) -> None:
+    """Descriptions from the one-line helps and "(required)" on required options, recursively."""
+    for action in parser._actions:
+        if action.required and action.option_strings and action.help:
+            if "(required)" not in action.help:
+                action.help = f"{action.help} (required)"
+        if not isinstance(action, argparse._SubParsersAction):
+            continue
+        helps = {choice.dest: choice.help for choice in action._choices_actions}
+        for name, sub in action.choices.items():
+            if sub.formatter_class in (
+                argparse.HelpFormatter,
+                argparse.ArgumentDefaultsHelpFormatter,
+            ):
+                sub.formatter_class = DefaultsHelpFormatter
+            text = helps.get(name)
+            if not sub.description and text:
+                sub.description = (
+                    text[0].upper() + text[1:] + ("" if text.endswith((".", "?", "!")) else ".")
+                )
+            _complete_help(sub)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``ctbc`` script; returns the exit status."""
-    parser = build_parser()
     argv = list(sys.argv[1:] if argv is None else argv)
+    parser = build_parser(argv[0] if argv and argv[0] in COMMANDS else None)
     args = parser.parse_args(argv)
     args.argv = argv
     try:

@@ -1,9 +1,11 @@
 """Pictures of lift instructions: the leg over the step at several instants, and joint curves.
 
 Each instruction gets a column: on top the sagittal view (world frame, base pitch zero) with the
-step boxes, the planned wheel-centre path and the leg (hip-knee-wheel) with its wheel circle at a
-few instants; below the hip and knee offsets [rad] and speeds [rad/s] against time, with the
-speed limits dashed. Draws on its own Agg canvas (no pyplot state).
+step boxes, the planned wheel-centre and base-frame paths and the leg (hip-knee-wheel) with its
+wheel circle at a few instants, coloured by time since the trigger (the colour bar); below the
+hip and knee offsets from the default pose [rad] (what the instruction adds to the joint
+targets) and their speeds [rad/s] against time, with the joint speed limits dashed. Draws on its
+own Agg canvas (no pyplot state).
 """
 
 from __future__ import annotations
@@ -14,6 +16,8 @@ from pathlib import Path
 
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.cm import ScalarMappable
+from matplotlib.colors import LinearSegmentedColormap, Normalize
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle, Rectangle
 
@@ -21,6 +25,8 @@ from controllers.instruction import Instruction
 from models.leg import Leg
 
 SNAPSHOTS = 6
+#: Colours of the leg snapshots, from the trigger (blue) to the end of the lift (red).
+TIME_COLOURS = LinearSegmentedColormap.from_list("time", [(0.1, 0.2, 0.9), (0.9, 0.2, 0.1)])
 
 
 def _step_patches(ax, instruction: Instruction, x_max: float) -> None:
@@ -49,6 +55,56 @@ def _draw_leg(ax, leg: Leg, instruction: Instruction, index: int, colour) -> Non
     ax.add_patch(Circle(points[-1], instruction.wheel_radius, fill=False, color=colour, lw=1.2))
 
 
+def draw_sagittal(ax, instruction: Instruction, leg: Leg) -> None:
+    """The sagittal view of one instruction on ``ax``, with its time colour bar.
+
+    The step boxes, the planned wheel-centre path, the base frame origin's path (dashed) and
+    the leg at :data:`SNAPSHOTS` instants, coloured by time since the trigger.
+    """
+    ins = instruction
+    x_max = float(max(ins.wheel_x.max(), ins.base_x.max()) + 0.3)
+    x_min = float(min(ins.wheel_x.min(), ins.base_x.min()) - 0.3)
+    _step_patches(ax, ins, x_max)
+    ax.plot(ins.wheel_x, ins.wheel_z, color="tab:blue", lw=1, label="wheel centre (planned)")
+    ax.plot(ins.base_x, ins.base_z, color="0.3", lw=1, ls="--", label="base frame origin")
+    indices = np.linspace(0, len(ins.t) - 1, SNAPSHOTS).astype(int)
+    norm = Normalize(float(ins.t[0]), float(ins.t[-1]))
+    for index in indices:
+        _draw_leg(ax, leg, ins, int(index), TIME_COLOURS(norm(float(ins.t[index]))))
+    ax.set_xlim(x_min, x_max)
+    ax.set_ylim(-0.05, float(ins.base_z.max()) + 0.1)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("z [m]")
+    ax.legend(fontsize=7, loc="upper right")
+    bar = ax.figure.colorbar(
+        ScalarMappable(norm=norm, cmap=TIME_COLOURS), ax=ax, shrink=0.7, pad=0.02
+    )
+    bar.set_ticks([float(ins.t[i]) for i in indices])
+    bar.ax.tick_params(labelsize=7)
+    bar.set_label("leg drawn at time since trigger [s]", fontsize=8)
+
+
+def _draw_speeds(ax, instruction: Instruction) -> None:
+    """Hip and knee speeds against time, with their speed limits dashed (one pair when equal)."""
+    ins = instruction
+    colours = {"hip": "tab:blue", "knee": "tab:orange"}
+    for name, colour in colours.items():
+        ax.plot(ins.t, np.gradient(getattr(ins, name), ins.t), color=colour, label=f"{name} speed")
+    limits = {name: float(ins.limits[name]["velocity"]) for name in colours}
+    if limits["hip"] == limits["knee"]:
+        shown = {"hip and knee": (limits["hip"], "0.4")}
+    else:
+        shown = {name: (limit, colours[name]) for name, limit in limits.items()}
+    for name, (limit, colour) in shown.items():
+        if limit < 20:  # a faster limit would squash the curves; it is not drawn
+            ax.axhline(limit, color=colour, ls="--", lw=0.8, label=f"{name} limit ±{limit:g} rad/s")
+            ax.axhline(-limit, color=colour, ls="--", lw=0.8)
+    ax.set_xlabel("time since trigger [s]")
+    ax.set_ylabel("speed [rad/s]")
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(0.0, 0.93), ncols=3)
+
+
 def plot_instructions(
     instructions: Sequence[Instruction], leg: Leg, path: str | Path, title: str = ""
 ) -> Path:
@@ -66,50 +122,23 @@ def plot_instructions(
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     cols = len(instructions)
-    fig = Figure(figsize=(5.0 * cols, 8.0), constrained_layout=True)
+    fig = Figure(figsize=(5.4 * cols, 8.6), constrained_layout=True)
     FigureCanvasAgg(fig)
     axes = fig.subplots(3, cols, squeeze=False, gridspec_kw={"height_ratios": [2.2, 1, 1]})
     for col, ins in enumerate(instructions):
         ax = axes[0, col]
-        x_max = float(max(ins.wheel_x.max(), ins.base_x.max()) + 0.3)
-        x_min = float(min(ins.wheel_x.min(), ins.base_x.min()) - 0.3)
-        _step_patches(ax, ins, x_max)
-        ax.plot(ins.wheel_x, ins.wheel_z, color="tab:blue", lw=1, label="wheel centre")
-        ax.plot(ins.base_x, ins.base_z, color="0.3", lw=1, ls="--", label="base")
-        colours = [
-            (0.1 + 0.8 * i / (SNAPSHOTS - 1), 0.2, 0.9 - 0.8 * i / (SNAPSHOTS - 1))
-            for i in range(SNAPSHOTS)
-        ]
-        for colour, index in zip(
-            colours, np.linspace(0, len(ins.t) - 1, SNAPSHOTS).astype(int), strict=True
-        ):
-            _draw_leg(ax, leg, ins, int(index), colour)
-        ax.set_xlim(x_min, x_max)
-        ax.set_ylim(-0.05, float(ins.base_z.max()) + 0.1)
-        ax.set_aspect("equal")
-        ax.set_xlabel("x [m]")
-        ax.set_ylabel("z [m]")
+        draw_sagittal(ax, ins, leg)
         ax.set_title(
             f"{ins.method}: h = {100 * ins.step.height:.1f} cm, v = {ins.speed} m/s\n"
             f"min clearance {100 * ins.min_clearance:.1f} cm, {ins.solver.name} "
             f"{1000 * ins.solver.solve_time_s:.1f} ms",
             fontsize=9,
         )
-        ax.legend(fontsize=7, loc="upper left")
         axes[1, col].plot(ins.t, ins.hip, label="hip offset")
         axes[1, col].plot(ins.t, ins.knee, label="knee offset")
-        axes[1, col].set_ylabel("offset [rad]")
+        axes[1, col].set_ylabel("offset from default pose [rad]", fontsize=8)
         axes[1, col].legend(fontsize=7)
-        for name, line_colour in (("hip", "tab:blue"), ("knee", "tab:orange")):
-            speed = np.gradient(getattr(ins, name), ins.t)
-            axes[2, col].plot(ins.t, speed, color=line_colour, label=f"{name} speed")
-            limit = float(ins.limits[name]["velocity"])
-            if limit < 20:
-                for sign in (1, -1):
-                    axes[2, col].axhline(sign * limit, color=line_colour, ls="--", lw=0.8)
-        axes[2, col].set_xlabel("time since trigger [s]")
-        axes[2, col].set_ylabel("speed [rad/s]")
-        axes[2, col].legend(fontsize=7)
+        _draw_speeds(axes[2, col], ins)
     if title:
         fig.suptitle(title)
     fig.savefig(path, dpi=110)

@@ -6,6 +6,7 @@ caller's matplotlib backend alone.
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
@@ -61,8 +62,33 @@ def plot_terrain(
     return _save(fig, path, 110)
 
 
+def _kind_range(kind: str) -> str:
+    """What a grid column's difficulty changes, from d = 0 to d = 1, in cm or degrees."""
+    from models.terrain_grid import obstacle_heights_at, rough_noise_at, slope_angle_at, stairs_at
+
+    if kind == "stairs":
+        (h0, t0), (h1, t1) = stairs_at(0.0), stairs_at(1.0)
+        return f"riser {100 * h0:.0f}-{100 * h1:.0f} cm, tread {100 * t0:.0f}-{100 * t1:.0f} cm"
+    if kind in ("slope", "rough-slope"):
+        text = f"{math.degrees(slope_angle_at(0.0)):.0f}-{math.degrees(slope_angle_at(1.0)):.0f}°"
+        if kind == "rough-slope":
+            text += f", bumps {100 * rough_noise_at(0.0):.0f}-{100 * rough_noise_at(1.0):.0f} cm"
+        return text
+    if kind == "discrete":
+        low, high = obstacle_heights_at(0.0)[1], obstacle_heights_at(1.0)[1]
+        return f"boxes up to {100 * low:.0f}-{100 * high:.0f} cm high"
+    return kind
+
+
 def plot_grid(grid: CurriculumGrid, path: str | Path, resolution: float = 0.05) -> Path:
-    """Plot the height map of the whole curriculum grid, columns labelled by terrain kind.
+    """Plot the height map of the whole curriculum grid, world x to the right as in every plot.
+
+    Difficulty levels run along world x (the robots drive +x, from the easy to the hard end of
+    a level), terrain kinds along world y. The grid's own names follow legged_gym, where a
+    "row" is a difficulty level and a "column" a terrain kind: in this picture a grid row is a
+    vertical band and a grid column a horizontal one, and the axes are labelled by what they
+    show (level, kind), the grid's names in brackets. Each level's tick gives its difficulty d
+    and the stairs' riser height at d in cm; the caption says what d changes on each kind.
 
     Args:
         grid: The curriculum grid.
@@ -72,6 +98,8 @@ def plot_grid(grid: CurriculumGrid, path: str | Path, resolution: float = 0.05) 
     Returns:
         The path written.
     """
+    from models.terrain_grid import stairs_at
+
     x0, x1, y0, y1 = grid.bounds
     xs, ys = _axis(x0, x1, resolution, 2000), _axis(y0, y1, resolution, 2000)
     z = grid.height(xs[None, :], ys[:, None])
@@ -84,14 +112,31 @@ def plot_grid(grid: CurriculumGrid, path: str | Path, resolution: float = 0.05) 
         [(c + 0.5) * s for c in range(grid.num_cols)],
         [f"{c}: {k}" for c, k in enumerate(grid.columns)],
     )
+    levels = range(grid.num_rows)
     ax.set_xticks(
-        [(r + 0.5) * s for r in range(grid.num_rows)],
-        [f"{r}\nd={grid.difficulty(r):.2f}" for r in range(grid.num_rows)],
+        [(r + 0.5) * s for r in levels],
+        [
+            f"{r}\nd={grid.difficulty(r):.2f}\n{100 * stairs_at(grid.difficulty(r))[0]:.1f} cm"
+            for r in levels
+        ],
+        fontsize=9,
     )
     for edge in np.arange(1, grid.num_rows) * s:
         ax.axvline(edge, color="w", linewidth=0.5)
     for edge in np.arange(1, grid.num_cols) * s:
         ax.axhline(edge, color="w", linewidth=0.5)
-    ax.set(xlabel="row (difficulty), robots drive +x", ylabel="column (terrain kind)")
-    ax.set_title(f"curriculum grid: {grid.num_rows} x {grid.num_cols} tiles of {s:g} m")
+    ax.set(
+        xlabel=f"difficulty level (the grid's rows), world x, {s:g} m each, robots drive +x:\n"
+        "level, its difficulty d in [0, 1], the stairs' riser height at d",
+        ylabel=f"terrain kind (the grid's columns), world y, {s:g} m each",
+    )
+    ax.set_title(
+        f"curriculum grid: {grid.num_rows} x {grid.num_cols} tiles of {s:g} m "
+        f"({grid.num_rows} difficulty levels x {grid.num_cols} terrain columns)"
+    )
+    kinds = "; ".join(f"{k} {_kind_range(k)}" for k in dict.fromkeys(grid.columns))
+    fig.text(
+        0.5, 0.005, f"from level 0 to {grid.num_rows - 1}: {kinds}", ha="center", va="bottom",
+        fontsize=8,
+    )  # fmt: skip
     return _save(fig, path, 100)

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -56,15 +57,52 @@ def kept_snapshots(run_dir: str | Path) -> list[int]:
 def load_checkpoint(path: Path) -> dict[str, Any]:
     """Load a checkpoint as tensors and numbers only (``weights_only=True``).
 
+    A file that does not load that way is refused with one line: which file, that it is not a
+    readable ctbc checkpoint, and why (:func:`_unreadable`), never torch's advice to load it
+    with ``weights_only=False``, which would run whatever code a file of unknown origin holds.
+
     Raises:
-        InvalidValueError: Missing or unreadable file.
+        InvalidValueError: Missing or unreadable file, or one that holds no checkpoint.
     """
     if not Path(path).is_file():
         raise InvalidValueError("checkpoint", str(path), "an existing checkpoint file")
     try:
-        return dict(torch.load(path, map_location="cpu", weights_only=True))
-    except Exception as exc:  # a truncated or foreign file
-        raise InvalidValueError("checkpoint", str(path), "a ctbc checkpoint", str(exc)) from None
+        state = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:  # a truncated, foreign or unsafe file
+        raise InvalidValueError(
+            "checkpoint", str(path), "a readable ctbc checkpoint", _unreadable(exc, Path(path))
+        ) from None
+    if not isinstance(state, dict) or "iter" not in state:
+        found = f"a dict with keys {sorted(state)[:4]}" if isinstance(state, dict) else type(state)
+        raise InvalidValueError(
+            "checkpoint",
+            str(path),
+            "a readable ctbc checkpoint",
+            f"it loads, but holds {getattr(found, '__name__', found)}, not a training state "
+            "with an iteration ('iter')",
+        )
+    return dict(state)
+
+
+def _unreadable(exc: Exception, path: Path) -> str:
+    """Why ``torch.load(path, weights_only=True)`` failed, in one line of our words."""
+    text = str(exc)
+    if isinstance(exc, EOFError) or not text.strip():
+        return "the file is empty" if path.stat().st_size == 0 else "the file ends early"
+    found = re.search(r"GLOBAL (\S+)", text, flags=re.IGNORECASE)
+    if found:
+        return (
+            f"it holds Python objects ({found.group(1)}) beside tensors and numbers, which a "
+            "ctbc checkpoint never does; it was not loaded"
+        )
+    if "WeightsUnpickler error:" in text:
+        detail = text.split("WeightsUnpickler error:", 1)[1].strip().splitlines()[0].strip()
+        return f"not a PyTorch checkpoint (unpickling stopped: {detail.rstrip('.')})"
+    if "zip archive" in text:
+        first = text.strip().splitlines()[0].split(". ")[0].rstrip(".")
+        return f"truncated or damaged ({first})"
+    first = text.strip().splitlines()[0].split(". ")[0].rstrip(".")
+    return f"not a PyTorch checkpoint ({type(exc).__name__}: {first})"
 
 
 @dataclass(frozen=True)

@@ -7,7 +7,7 @@ import json
 from pathlib import Path
 from typing import Any
 
-from ctbc_hybrid.commands.common import add_robot_arguments
+from ctbc_hybrid.commands.common import DefaultsHelpFormatter, add_robot_arguments
 from ctbc_hybrid.value_lists import parse_heights, parse_values
 from models.errors import InvalidValueError
 
@@ -20,7 +20,11 @@ def register(commands: argparse._SubParsersAction) -> None:
     parser = commands.add_parser(
         "eval",
         help="success rate by step height under a fixed protocol (paper: 100 envs, DR on)",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+        description="Evaluate a trained policy. --protocol paper (the default): success by step "
+        "height on the paper's staircase (5 steps, tread 0.30 m, 0.5 m/s, domain randomisation "
+        "on, 20 s to pass the top edge by 0.3 m), printed with each rate's 95 %% Wilson "
+        "interval; --protocol tracking: held speed per command on flat ground.",
+        formatter_class=DefaultsHelpFormatter,
     )
     parser.add_argument(
         "--policy", required=True, help="run directory (ctbc train) or shipped name (tron1)"
@@ -79,8 +83,16 @@ def register(commands: argparse._SubParsersAction) -> None:
         help="feedforward gain k_ff of the fused action (default: the value the run's schedule "
         "had reached at the loaded checkpoint; 0 removes the instruction)",
     )
-    parser.add_argument("--envs", type=int, default=100)
-    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument(
+        "--envs", type=int, default=100, help="simulations per height (or per speed command)"
+    )
+    parser.add_argument(
+        "--seed",
+        type=int,
+        default=0,
+        help="seed of the evaluation's envs (terrain, randomisation draws, commands); "
+        "the reports pool seeds 0 and 1",
+    )
     parser.add_argument("--json", type=Path, help="write the result here")
     parser.set_defaults(handler=run)
 
@@ -155,9 +167,23 @@ def run(args: argparse.Namespace) -> int:
         return 0
     result = evaluate(policy, heights, protocol, args.seed)
     paper = PAPER_CTBC_ROW if heights == PAPER_HEIGHTS and args.terrain == "stairs" else None
-    print(markdown_table(result, paper))
+    print(with_intervals(markdown_table(result, paper), result))
     _write_json(args.json, result)
     return 0
+
+
+def with_intervals(table: str, result: dict[str, Any]) -> str:
+    """A success table (``learning.evaluation.markdown_table``) with the 95 % interval row.
+
+    The row ``| 95 % interval (Wilson) | 84-100 % | ... |`` follows the policy's row, from
+    each row's ``ci95`` (the table as it is when a row has none).
+    """
+    if not all("ci95" in r for r in result["rows"]):
+        return table
+    cells = [f"{100 * r['ci95'][0]:.0f}-{100 * r['ci95'][1]:.0f} %" for r in result["rows"]]
+    lines = table.split("\n")
+    lines.insert(3, "| 95 % interval (Wilson) | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
 
 
 def _robot(args: argparse.Namespace, trained_on: Any) -> Any:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import math
 from pathlib import Path
 from typing import Any
 
@@ -113,19 +114,23 @@ def _add_setting_arguments(parser: argparse.ArgumentParser) -> None:
         "--k-ff",
         dest="k_ff",
         choices=["linear", "constant", "cosine", "exponential"],
-        help="k_ff schedule: linear is the paper's annealing over --anneal-iterations, constant "
-        "keeps the instruction (residual mode) (train.k_ff_schedule; default linear)",
+        help="schedule of k_ff, the gain on the lift instruction in the joint targets (the "
+        "policy's action plus k_ff times the instruction, paper Sec. III-D): linear is the "
+        "paper's annealing to 0 over --anneal-iterations, constant keeps it (residual mode) "
+        "(train.k_ff_schedule; default linear)",
     )
     parser.add_argument(
         "--anneal-iterations",
         type=int,
-        help="iterations over which k_ff anneals to 0, the paper's N_ann "
-        "(train.anneal_iterations; default 2000)",
+        help="PPO iterations over which k_ff falls linearly to 0 (the paper's annealing "
+        "horizon N_ann) (train.anneal_iterations; default 2000)",
     )
     parser.add_argument(
         "--stage2",
         action="store_true",
-        help="the paper's Stage II: add the same-foot-x reward (env.stage2=true)",
+        help="the paper's Stage II (refinement, from a Stage I run's weights): adds the "
+        "'same foot x position' reward, -2.0 |x_L - x_R| (Table II), which keeps the wheels "
+        "side by side (env.stage2=true)",
     )
     parser.add_argument(
         "--terrain",
@@ -161,7 +166,11 @@ def _add_setting_arguments(parser: argparse.ArgumentParser) -> None:
 def _add_run_arguments(parser: argparse.ArgumentParser) -> None:
     """Where the run goes and where it starts: ``--out``, ``--resume``, ``--init-from``, ..."""
     parser.add_argument(
-        "--out", type=Path, required=True, help="run directory (a recipe's: one per run)"
+        "--out",
+        type=Path,
+        required=True,
+        help="run directory, new or empty (with --resume: the run to continue; a recipe's: "
+        "one folder for the whole recipe run)",
     )
     parser.add_argument("--resume", action="store_true", help="continue the run in --out")
     parser.add_argument(
@@ -183,7 +192,11 @@ def _add_run_arguments(parser: argparse.ArgumentParser) -> None:
         help="with --init-from: start every env at the source run's terrain level (the "
         "curriculum goes on; same --envs)",
     )
-    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    parser.add_argument(
+        "--no-progress",
+        action="store_true",
+        help="no progress bar (a bar shows iterations done of the budget, rate and time left)",
+    )
 
 
 def flag_settings(args: argparse.Namespace) -> list[str]:
@@ -322,10 +335,12 @@ def run(args: argparse.Namespace) -> int:
 
     if args.envs is not None and args.envs < 1:
         raise InvalidValueError("--envs", args.envs, ">= 1")
-    for name in ("iterations", "minutes"):
-        value = getattr(args, name)
-        if value is not None and value <= 0:
-            raise InvalidValueError(f"--{name}", value, "> 0")
+    if args.iterations is not None and args.iterations <= 0:
+        raise InvalidValueError("--iterations", args.iterations, "> 0")
+    if args.minutes is not None and not 0 < args.minutes < math.inf:
+        raise InvalidValueError(
+            "--minutes", args.minutes, "a finite number > 0", "e.g. --minutes 30, or --iterations N"
+        )
     recipe_stage = None
     if args.recipe is not None and args.stage is None:
         return run_recipe_command(args)

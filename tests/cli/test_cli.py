@@ -7,6 +7,7 @@ import importlib
 import json
 import pkgutil
 import re
+from pathlib import Path
 
 import mujoco
 import numpy as np
@@ -131,6 +132,11 @@ def test_export_refuses_to_overwrite_without_force(tmp_path, capsys) -> None:
         (["train", "--ppo", "num_mini_batches=2.5", "--iterations", "1", "--out", "r"], "INTEGER"),
         (["train", "--ppo", "seed=3", "--iterations", "1", "--out", "r"], "--ppo='seed'"),
         (["train", "--ppo", "gamma=1.5", "--iterations", "1", "--out", "r"], "gamma=1.5"),
+        # Every comparison with NaN is false: a NaN budget would train without end.
+        (["train", "--minutes", "nan", "--out", "r"], "--minutes=nan"),
+        (["train", "--minutes", "inf", "--out", "r"], "a finite number > 0"),
+        (["train", "--minutes=-1", "--out", "r"], "--minutes=-1.0"),
+        (["train", "--minutes", "0", "--recipe", "tron1", "--out", "r"], "--minutes=0.0"),
     ],
 )
 def test_bad_input_is_one_line_and_exit_2(tmp_path, argv, needle, one_line_exit_2) -> None:
@@ -152,6 +158,59 @@ def test_a_real_process_prints_one_line_and_exits_2(
     one_line_exit_2(argv, needle, tmp_path, real_process=True)
 
 
+def _corrupt(kind: str, path) -> None:
+    """Write a checkpoint file broken in one of the ways a copied or foreign file is."""
+    import os
+
+    import torch
+
+    real = (POLICY / "checkpoint.pt").read_bytes()
+    if kind == "truncated":
+        path.write_bytes(real[: len(real) // 2])
+    elif kind == "random":
+        path.write_bytes(os.urandom(4096))
+    elif kind == "empty":
+        path.write_bytes(b"")
+    elif kind == "code":  # a pickle that would call os.system when loaded without weights_only
+        torch.save({"iter": 1, "payload": os.system}, path)
+    else:
+        torch.save([1, 2, 3], path)
+
+
+POLICY = Path(__file__).resolve().parents[2] / "learning" / "policies" / "tron1"
+CORRUPTIONS = {
+    "truncated": "truncated or damaged",
+    "random": "not a PyTorch checkpoint",
+    "empty": "the file is empty",
+    "code": "holds Python objects (posix.system)",
+    "list": "holds list, not a training state",
+}
+
+
+@pytest.mark.parametrize("kind", CORRUPTIONS)
+def test_a_corrupt_checkpoint_is_one_line_naming_the_file_and_why(tmp_path, kind) -> None:
+    from learning.run_folder import load_checkpoint
+    from models.errors import InvalidValueError
+
+    path = tmp_path / "checkpoint.pt"
+    _corrupt(kind, path)
+    with pytest.raises(InvalidValueError) as err:
+        load_checkpoint(path)
+    text = str(err.value)
+    assert len(text.splitlines()) == 1 and str(path) in text
+    assert "a readable ctbc checkpoint" in text and CORRUPTIONS[kind] in text
+    assert "weights_only" not in text  # never torch's advice to load it unsafely
+
+
+def test_eval_of_a_run_with_a_corrupt_checkpoint_is_one_line(tmp_path, one_line_exit_2) -> None:
+    import shutil
+
+    run = tmp_path / "run"
+    shutil.copytree(POLICY, run)
+    _corrupt("random", run / "checkpoint.pt")
+    one_line_exit_2(["eval", "--policy", str(run)], "not a PyTorch checkpoint", tmp_path)
+
+
 def test_profile_writes_a_loadable_instruction_and_plot(tmp_path, capsys, record_figures) -> None:
     path, png = tmp_path / "lift.json", tmp_path / "lift.png"
     argv = ["profile", "--robot", "r0", "--step-height", "0.075", "--out", str(path)]
@@ -164,10 +223,11 @@ def test_profile_writes_a_loadable_instruction_and_plot(tmp_path, capsys, record
     assert ins.method == "optimized" and ins.robot == "r0" and ins.joints["knee"] == "knee_L_Joint"
     assert png.read_bytes()[:4] == b"\x89PNG"
     # The figure: the cosine beside this profile, each a column of leg view, offsets, speeds.
-    axes = np.array(figures["lift.png"].axes).reshape(3, 2)  # rows: view, offsets, speeds
+    # rows: view, offsets, speeds; then each view's colour bar of the snapshots' times
+    axes = np.array(figures["lift.png"].axes[:6]).reshape(3, 2)
     assert [ax.get_title().split(":")[0] for ax in axes[0]] == ["cosine", "optimized"]
     view = axes[0, 1]
-    wheel = next(line for line in view.get_lines() if line.get_label() == "wheel centre")
+    wheel = next(line for line in view.get_lines() if line.get_label().startswith("wheel centre"))
     np.testing.assert_allclose(wheel.get_xdata(), ins.wheel_x)
     np.testing.assert_allclose(wheel.get_ydata(), ins.wheel_z)
     legs = [line for line in view.get_lines() if len(line.get_xdata()) == 3]  # hip-knee-wheel
@@ -182,6 +242,17 @@ def test_profile_writes_a_loadable_instruction_and_plot(tmp_path, capsys, record
     )
     assert pytest.approx(-limit) in dashed and pytest.approx(limit) in dashed
     assert speeds.get_xlabel() == "time since trigger [s]"
+    # Every line the reader must decode is named: the limits, the base path, the offsets'
+    # reference and the snapshots' times (the colour bar's ticks are the instants drawn).
+    labels = [line.get_label() for line in speeds.get_lines()]
+    assert any(f"±{limit:g} rad/s" in label for label in labels), labels
+    assert "base frame origin" in [line.get_label() for line in view.get_lines()]
+    assert axes[1, 1].get_ylabel() == "offset from default pose [rad]"
+    bar = figures["lift.png"].axes[6 + 1]  # the optimized column's colour bar
+    assert bar.get_ylabel() == "leg drawn at time since trigger [s]"
+    ticks = bar.get_yticks()
+    assert len(ticks) == len(legs) and ticks[0] == pytest.approx(0.0)
+    assert ticks[-1] == pytest.approx(ins.duration)
 
 
 def test_profile_table_sweeps_heights_and_radii(tmp_path, capsys, record_figures) -> None:
@@ -237,6 +308,12 @@ def test_terrain_plots(tmp_path, capsys, record_figures) -> None:
     assert kinds == [f"{c}: {k}" for c, k in enumerate(paper.columns)]
     assert len(ax.get_xticklabels()) == paper.num_rows
     assert ax.get_title().startswith(f"curriculum grid: {paper.num_rows} x {paper.num_cols} tiles")
+    # Levels along x (the grid's rows), kinds along y (its columns); each level's tick gives
+    # d and the stairs' riser at d in cm: 8 cm at d = 0 to 20 cm at d = 1 (paper, Sec. III-A).
+    assert ax.get_xlabel().startswith("difficulty level (the grid's rows), world x")
+    assert ax.get_ylabel().startswith("terrain kind (the grid's columns), world y")
+    levels = [label.get_text().split("\n") for label in ax.get_xticklabels()]
+    assert levels[0] == ["0", "d=0.00", "8.0 cm"] and levels[-1] == ["9", "d=1.00", "20.0 cm"]
 
 
 def test_jig_scores_a_profile_and_compares_methods(tmp_path, capsys) -> None:
@@ -344,3 +421,22 @@ def test_one_number_list_syntax_for_every_command() -> None:
         with pytest.raises(InvalidValueError, match=r"step heights|one step height"):
             check_heights("heights", bad)
     check_heights("heights", (0.08, 0.99))
+
+
+def test_eval_prints_each_rate_with_its_95_percent_interval() -> None:
+    from ctbc_hybrid.commands.evaluate import with_intervals
+    from learning.evaluation import PAPER_CTBC_ROW, markdown_table, wilson_interval
+
+    rows = []
+    for height, successes in ((0.08, 20), (0.15, 16)):
+        low, high = wilson_interval(successes, 20)
+        rows.append(
+            {"height_m": height, "successes": successes, "envs": 20, "rate": successes / 20,
+             "ci95": [round(low, 3), round(high, 3)]}
+        )  # fmt: skip
+    result = {"rows": rows, "variant": "ctbc", "iteration": 7}
+    lines = with_intervals(markdown_table(result, PAPER_CTBC_ROW[:2]), result).splitlines()
+    assert lines[2].startswith("| this policy (ctbc, it 7) | 20/20 (100 %) | 16/20 (80 %) |")
+    low, high = wilson_interval(16, 20)
+    assert lines[3] == f"| 95 % interval (Wilson) | 84-100 % | {100 * low:.0f}-{100 * high:.0f} % |"
+    assert lines[4].startswith("| paper, CTBC (%) |")
