@@ -644,9 +644,11 @@ def pack(run: Path, dest: Path, recipe: Recipe) -> list[Path]:
 
     Kept: the run's records (``recipe.json``, ``provenance.json``, a progress cache), every
     stage's ``stage.json``, ``selection.json``, config, instructions and TensorBoard curves; the
-    kept snapshot of each finished stage another stage starts from (or the last one); the
-    latest checkpoint of a stage in progress, with the snapshots its selection will score.
-    Left out: console logs, the other snapshots and checkpoints. Returns the files written.
+    kept snapshot of each finished stage another stage starts from, of the last one, and of the
+    last stage a comparison's arms share (``[compare]``'s ``from_stage``'s parent, what
+    ``ctbc compare --use`` trains the other arms from); the latest checkpoint of a stage in
+    progress, with the snapshots its selection will score. Left out: console logs, the other
+    snapshots and checkpoints. Returns the files written.
 
     Raises:
         InvalidValueError: ``run`` is not a recipe run, or ``dest`` exists and is not empty.
@@ -662,6 +664,11 @@ def pack(run: Path, dest: Path, recipe: Recipe) -> list[Path]:
     wanted: list[Path] = [Path(RECORD), Path(PROVENANCE), Path("progress.json")]
     finished = [s.name for s in recipe.stages if (stage_dir(run, s.name) / "stage.json").is_file()]
     parents = {s.parent for s in recipe.stages if s.parent and s.name not in finished}
+    # The last stage a comparison's arms share: ``ctbc compare --use`` trains the other arms
+    # from its kept snapshot.
+    shared = recipe.shared_stages()
+    if shared:
+        parents.add(shared[-1].name)
     for stage in recipe.stages:
         folder = stage_dir(run, stage.name).relative_to(run)
         if not (run / folder).is_dir():

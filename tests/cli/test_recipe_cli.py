@@ -198,7 +198,9 @@ def test_a_packed_run_in_progress_resumes_and_selects_from_what_was_packed(
     assert not any(f.endswith("console.log") for f in files)
     assert f"stages/{LAST}/run/checkpoint.pt" in files
     assert f"stages/{PARENT}/kept/checkpoint.pt" in files  # the last stage's parent
-    assert "stages/flat-drive/kept/checkpoint.pt" not in files  # no stage left starts from it
+    # No stage left starts from stairs-curriculum; the comparison's arms start from flat-drive.
+    assert "stages/stairs-curriculum/kept/checkpoint.pt" not in files
+    assert "stages/flat-drive/kept/checkpoint.pt" in files
     assert f"stages/{PARENT}/run/checkpoint.pt" not in files
     candidates = json.loads((mini_run.path / "stages" / LAST / "stage.json").read_text())
     snapshots = {f for f in files if "/snapshots/" in f}
