@@ -160,6 +160,54 @@ def _limits(model: pin.Model, jid: int) -> tuple[tuple[float, float], float, flo
     return rng, float(model.velocityLimit[iv]), float(model.effortLimit[iv])
 
 
+def _chain_ids(
+    model: pin.Model, hip_joint: str, knee_joint: str, wheel_joint: str
+) -> dict[str, int]:
+    """The leg's joint ids; a 1-DoF hip and knee, the knee below the hip, the wheel below it."""
+    ids = {n: int(model.getJointId(n)) for n in (hip_joint, knee_joint, wheel_joint)}
+    for role, name in (("hip", hip_joint), ("knee", knee_joint)):
+        if model.joints[ids[name]].nq != 1 or model.joints[ids[name]].nv != 1:
+            raise InvalidValueError(
+                role,
+                name,
+                "a 1-DoF revolute joint",
+                f"{name} is {model.joints[ids[name]].shortname()}",
+            )
+    if not _is_ancestor(model, ids[hip_joint], ids[knee_joint]):
+        raise InvalidValueError("knee", knee_joint, f"a joint below the hip {hip_joint!r}")
+    if not _is_ancestor(model, ids[knee_joint], ids[wheel_joint]):
+        raise InvalidValueError("wheel", wheel_joint, f"a joint below the knee {knee_joint!r}")
+    return ids
+
+
+def _check_planar(
+    reduced: pin.Model, q_ref: np.ndarray, hip_joint: str, others: tuple[str, str]
+) -> None:
+    """The knee and wheel axes parallel to the hip's, and the hip's along the root's y (pitch)."""
+    data = reduced.createData()
+    axes = {
+        n: _axis_in_world(reduced, data, q_ref, int(reduced.getJointId(n)))
+        for n in (hip_joint, *others)
+    }
+    for name in others:
+        cos = abs(float(axes[hip_joint] @ axes[name]))
+        if cos < math.cos(PLANAR_AXIS_TOLERANCE):
+            raise InvalidValueError(
+                f"{name} axis",
+                np.round(axes[name], 3).tolist(),
+                f"parallel to the hip axis {np.round(axes[hip_joint], 3).tolist()} within "
+                f"{math.degrees(PLANAR_AXIS_TOLERANCE):.0f} deg (a planar leg)",
+                "hold the other joints at values that make the leg planar",
+            )
+    if abs(float(axes[hip_joint][1])) < math.cos(PLANAR_AXIS_TOLERANCE):
+        raise InvalidValueError(
+            f"{hip_joint} axis",
+            np.round(axes[hip_joint], 3).tolist(),
+            "along the root frame's y axis (pitch; x is the driving direction)",
+            "hold yaw/roll joints at values that align the leg with the x-z plane",
+        )
+
+
 def leg_from_model(
     model: pin.Model,
     hip_joint: str,
@@ -194,19 +242,7 @@ def leg_from_model(
     for name in (hip_joint, knee_joint, wheel_joint, *held):
         if name not in valid:
             raise UnknownNameError("joint", name, valid)
-    ids = {n: int(model.getJointId(n)) for n in (hip_joint, knee_joint, wheel_joint)}
-    for role, name in (("hip", hip_joint), ("knee", knee_joint)):
-        if model.joints[ids[name]].nq != 1 or model.joints[ids[name]].nv != 1:
-            raise InvalidValueError(
-                role,
-                name,
-                "a 1-DoF revolute joint",
-                f"{name} is {model.joints[ids[name]].shortname()}",
-            )
-    if not _is_ancestor(model, ids[hip_joint], ids[knee_joint]):
-        raise InvalidValueError("knee", knee_joint, f"a joint below the hip {hip_joint!r}")
-    if not _is_ancestor(model, ids[knee_joint], ids[wheel_joint]):
-        raise InvalidValueError("wheel", wheel_joint, f"a joint below the knee {knee_joint!r}")
+    ids = _chain_ids(model, hip_joint, knee_joint, wheel_joint)
 
     q_full = pin.neutral(model)
     for name, value in held.items():
@@ -221,25 +257,7 @@ def leg_from_model(
     for name in (hip_joint, knee_joint):
         joint_r = reduced.joints[int(reduced.getJointId(name))]
         q_ref[joint_r.idx_q] = q_full[model.joints[ids[name]].idx_q]
-    data = reduced.createData()
-    axes = {n: _axis_in_world(reduced, data, q_ref, int(reduced.getJointId(n))) for n in ids}
-    for name in (knee_joint, wheel_joint):
-        cos = abs(float(axes[hip_joint] @ axes[name]))
-        if cos < math.cos(PLANAR_AXIS_TOLERANCE):
-            raise InvalidValueError(
-                f"{name} axis",
-                np.round(axes[name], 3).tolist(),
-                f"parallel to the hip axis {np.round(axes[hip_joint], 3).tolist()} within "
-                f"{math.degrees(PLANAR_AXIS_TOLERANCE):.0f} deg (a planar leg)",
-                "hold the other joints at values that make the leg planar",
-            )
-    if abs(float(axes[hip_joint][1])) < math.cos(PLANAR_AXIS_TOLERANCE):
-        raise InvalidValueError(
-            f"{hip_joint} axis",
-            np.round(axes[hip_joint], 3).tolist(),
-            "along the root frame's y axis (pitch; x is the driving direction)",
-            "hold yaw/roll joints at values that align the leg with the x-z plane",
-        )
+    _check_planar(reduced, q_ref, hip_joint, (knee_joint, wheel_joint))
     hip_rng, hip_vel, hip_tau = _limits(reduced, int(reduced.getJointId(hip_joint)))
     knee_rng, knee_vel, knee_tau = _limits(reduced, int(reduced.getJointId(knee_joint)))
     leg = Leg(
