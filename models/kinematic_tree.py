@@ -85,35 +85,45 @@ def _mirror(v: Vec3, side: Side) -> Vec3:
     return v if side == "L" else (v[0], -v[1], v[2])
 
 
+def _leg_joint(spec: RobotFields, kind: names.JointKind, side: Side) -> Joint:
+    """One leg joint's name, axis, range (none for the wheel), limits and armature."""
+    if kind == "wheel":
+        return Joint(
+            names.joint_name(kind, side),
+            names.JOINT_AXES[kind][side],
+            None,
+            spec.wheel_velocity_limit,
+            spec.wheel_torque_limit,
+            spec.wheel_armature,
+        )
+    return Joint(
+        names.joint_name(kind, side),
+        names.JOINT_AXES[kind][side],
+        names.side_range(kind, side, getattr(spec, f"{kind}_range")),
+        getattr(spec, f"{kind}_velocity_limit"),
+        getattr(spec, f"{kind}_torque_limit"),
+        spec.leg_armature,
+    )
+
+
+def _leg_inertial(spec: RobotFields, kind: str, side: Side) -> Inertial:
+    """A leg link's mass, centre of mass (mirrored for the right leg) and inertia."""
+    return Inertial(
+        getattr(spec, f"{kind}_mass"),
+        _mirror(getattr(spec, f"{kind}_com"), side),
+        getattr(spec, f"{kind}_inertia"),
+    )
+
+
 def leg_bodies(spec: RobotFields, side: Side) -> tuple[Body, ...]:
     """The abad, hip, knee and wheel bodies of one leg, mirrored for ``side == "R"``."""
     r = spec.leg_link_radius
 
     def joint(kind: names.JointKind) -> Joint:
-        if kind == "wheel":
-            return Joint(
-                names.joint_name(kind, side),
-                names.JOINT_AXES[kind][side],
-                None,
-                spec.wheel_velocity_limit,
-                spec.wheel_torque_limit,
-                spec.wheel_armature,
-            )
-        return Joint(
-            names.joint_name(kind, side),
-            names.JOINT_AXES[kind][side],
-            names.side_range(kind, side, getattr(spec, f"{kind}_range")),
-            getattr(spec, f"{kind}_velocity_limit"),
-            getattr(spec, f"{kind}_torque_limit"),
-            spec.leg_armature,
-        )
+        return _leg_joint(spec, kind, side)
 
     def inertial(kind: str) -> Inertial:
-        return Inertial(
-            getattr(spec, f"{kind}_mass"),
-            _mirror(getattr(spec, f"{kind}_com"), side),
-            getattr(spec, f"{kind}_inertia"),
-        )
+        return _leg_inertial(spec, kind, side)
 
     shank = np.asarray(spec.knee_to_wheel)
     shank_len = float(np.linalg.norm(shank))
