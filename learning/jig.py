@@ -32,6 +32,7 @@ riser too and is dragged, which the scored leg cannot feel (no self-collision).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import xml.etree.ElementTree as ET
 from collections.abc import Callable, Sequence
@@ -272,42 +273,23 @@ def run_jig(
     Raises:
         InvalidValueError: An argument out of range (and see :func:`build_jig_model`).
     """
-    _check("trigger_threshold", trigger_threshold, trigger_threshold > 0, "> 0 N")
-    _check("trigger_frames", trigger_frames, trigger_frames >= 1, "an integer >= 1")
-    for name, value in (("settle_time", settle_time), ("grace_time", grace_time)):
-        _check(name, value, value >= 0, ">= 0 s")
-    _check("time_limit", time_limit, time_limit > 0, "> 0 s")
+    _check_jig_arguments(trigger_threshold, trigger_frames, settle_time, grace_time, time_limit)
     model, edge_x = build_jig_model(spec, instruction, approach_time)
     data = mujoco.MjData(model)
-    side, r, v = cast(Side, instruction.leg), spec.wheel_radius, instruction.speed
+    ix = _JigIndices.of(model, spec, instruction)
+    r, v = spec.wheel_radius, instruction.speed
     h, tread = instruction.step.height, instruction.step.tread
-    legs, wheels = list(names.LEG_JOINT_NAMES), list(names.WHEEL_JOINT_NAMES)
-    leg_q = np.array([model.joint(n).qposadr[0] for n in legs])
-    leg_v = np.array([model.joint(n).dofadr[0] for n in legs])
-    wheel_v = np.array([model.joint(n).dofadr[0] for n in wheels])
-    leg_act = np.array([model.actuator(n).id for n in legs])
-    wheel_act = np.array([model.actuator(n).id for n in wheels])
-    limit = model.actuator_ctrlrange[:, 1]
-    base_q, base_v = model.joint(BASE_JOINT).qposadr[0], model.joint(BASE_JOINT).dofadr[0]
-    hip, knee = legs.index(instruction.joints["hip"]), legs.index(instruction.joints["knee"])
-    sensor = model.sensor(names.wheel_contact_sensor(side)).adr[0]
-    wheel = model.body(names.link_name("wheel", side)).id
-    wheel_geom = model.geom(names.link_name("wheel", side) + "_geom").id
-    ground = model.geom(TERRAIN_PREFIX + "ground").id
-    default = np.array([default_joint_angles(spec)[n] for n in legs])
-    target = default.copy()
-    data.qvel[base_v], data.qvel[wheel_v] = v, v / r  # already rolling: no start-up skid
+    wheel = ix.wheel
+    target = ix.default.copy()
+    data.qvel[ix.base_v], data.qvel[ix.wheel_v] = v, v / r  # already rolling: no start-up skid
     mujoco.mj_forward(model, data)
 
     frames_on, t_trigger, end, step = 0, None, time_limit, 0
-    before, riser, horizontal, speeds, torques = 0.0, 0.0, 0.0, np.zeros(2), np.zeros(2)
-    path: list[tuple[float, float]] = []
-    touchdown: float | None = None
-    touchdown_x: float | None = None
-    z_before = float(data.xpos[wheel, 2])
+    seen = _JigMeasures(z_before=float(data.xpos[wheel, 2]))
     x_stop = edge_x + tread - contact_offset(r, h) - STOP_MARGIN
+    hip_knee = [ix.hip, ix.knee]
     while data.time < end - 0.5 * model.opt.timestep and data.xpos[wheel, 0] < x_stop:
-        force_xy = float(np.hypot(*data.sensordata[sensor : sensor + 2]))
+        force_xy = float(np.hypot(*data.sensordata[ix.sensor : ix.sensor + 2]))
         if step % DECIMATION == 0:
             frames_on = frames_on + 1 if force_xy > trigger_threshold else 0
             if t_trigger is None and frames_on >= trigger_frames:
@@ -315,37 +297,151 @@ def run_jig(
                 end = min(time_limit, t_trigger + instruction.duration + settle_time)
             if t_trigger is not None:
                 offsets = instruction.targets_at(data.time - t_trigger)
-                target[[hip, knee]] = default[[hip, knee]] + np.array(offsets)
-        tau = spec.leg_kp * (target - data.qpos[leg_q]) - spec.leg_kd * data.qvel[leg_v]
-        data.ctrl[leg_act] = np.clip(tau, -limit[leg_act], limit[leg_act])
-        tau_wheel = spec.wheel_kd * (v / r - data.qvel[wheel_v])
-        data.ctrl[wheel_act] = np.clip(tau_wheel, -limit[wheel_act], limit[wheel_act])
+                target[hip_knee] = ix.default[hip_knee] + np.array(offsets)
+        _apply_pd(spec, ix, data, target, v / r)
         if t_trigger is None:
-            before = max(before, force_xy)
+            seen.before = max(seen.before, force_xy)
         else:
-            speeds = np.maximum(speeds, np.abs(data.qvel[leg_v[[hip, knee]]]))
-            torques = np.maximum(torques, np.abs(data.ctrl[leg_act[[hip, knee]]]))
-            if data.time >= t_trigger + grace_time - 1e-9:
-                riser = max(riser, _riser_force_xy(model, data, wheel_geom, ground, edge_x))
-                horizontal = max(horizontal, force_xy)
-                path.append((data.xpos[wheel, 0], data.xpos[wheel, 2]))
-            if touchdown is None and _touches_tread(data, wheel_geom, ground, edge_x):
-                speed_z = (float(data.xpos[wheel, 2]) - z_before) / model.opt.timestep
-                touchdown = max(0.0, -speed_z)
-                touchdown_x = float(data.xpos[wheel, 0]) - edge_x
-        z_before = float(data.xpos[wheel, 2])
-        mujoco.mj_step(model, data)
-        data.qpos[base_q], data.qvel[base_v] = v * data.time, v  # exact kinematic drive
-        mujoco.mj_forward(model, data)  # sensors of the new state: no one-step lag
+            graced = data.time >= t_trigger + grace_time - 1e-9
+            seen.after_trigger(model, data, ix, force_xy, edge_x, graced)
+        seen.z_before = float(data.xpos[wheel, 2])
+        _step_driven(model, data, ix, v)
         step += 1
         if trace is not None:
             trace.append((float(data.time), float(data.xpos[wheel, 0]) - edge_x,
                           float(data.xpos[wheel, 2])))  # fmt: skip
+    return _jig_result(
+        data, ix, seen, spec, instruction, edge_x, x_stop, (t_trigger, end, time_limit),
+        height_tolerance, riser_force_limit,
+    )  # fmt: skip
 
-    wheel_x, wheel_z = float(data.xpos[wheel, 0]), float(data.xpos[wheel, 2])
+
+def _check_jig_arguments(
+    trigger_threshold: float,
+    trigger_frames: int,
+    settle_time: float,
+    grace_time: float,
+    time_limit: float,
+) -> None:
+    _check("trigger_threshold", trigger_threshold, trigger_threshold > 0, "> 0 N")
+    _check("trigger_frames", trigger_frames, trigger_frames >= 1, "an integer >= 1")
+    for name, value in (("settle_time", settle_time), ("grace_time", grace_time)):
+        _check(name, value, value >= 0, ">= 0 s")
+    _check("time_limit", time_limit, time_limit > 0, "> 0 s")
+
+
+def _step_driven(model: Any, data: Any, ix: _JigIndices, speed: float) -> None:
+    """One physics step with the base driven exactly at ``speed``, sensors of the new state."""
+    mujoco.mj_step(model, data)
+    data.qpos[ix.base_q], data.qvel[ix.base_v] = speed * data.time, speed
+    mujoco.mj_forward(model, data)  # no one-step lag
+
+
+@dataclass(frozen=True)
+class _JigIndices:
+    """Where the jig's joints, actuators, sensor and geoms are in its MuJoCo model."""
+
+    leg_q: np.ndarray
+    leg_v: np.ndarray
+    wheel_v: np.ndarray
+    leg_act: np.ndarray
+    wheel_act: np.ndarray
+    limit: np.ndarray
+    base_q: int
+    base_v: int
+    hip: int
+    knee: int
+    sensor: int
+    wheel: int
+    wheel_geom: int
+    ground: int
+    default: np.ndarray
+
+    @staticmethod
+    def of(model: Any, spec: RobotSpec, instruction: Instruction) -> _JigIndices:
+        side = cast(Side, instruction.leg)
+        legs, wheels = list(names.LEG_JOINT_NAMES), list(names.WHEEL_JOINT_NAMES)
+        return _JigIndices(
+            leg_q=np.array([model.joint(n).qposadr[0] for n in legs]),
+            leg_v=np.array([model.joint(n).dofadr[0] for n in legs]),
+            wheel_v=np.array([model.joint(n).dofadr[0] for n in wheels]),
+            leg_act=np.array([model.actuator(n).id for n in legs]),
+            wheel_act=np.array([model.actuator(n).id for n in wheels]),
+            limit=model.actuator_ctrlrange[:, 1],
+            base_q=model.joint(BASE_JOINT).qposadr[0],
+            base_v=model.joint(BASE_JOINT).dofadr[0],
+            hip=legs.index(instruction.joints["hip"]),
+            knee=legs.index(instruction.joints["knee"]),
+            sensor=model.sensor(names.wheel_contact_sensor(side)).adr[0],
+            wheel=model.body(names.link_name("wheel", side)).id,
+            wheel_geom=model.geom(names.link_name("wheel", side) + "_geom").id,
+            ground=model.geom(TERRAIN_PREFIX + "ground").id,
+            default=np.array([default_joint_angles(spec)[n] for n in legs]),
+        )
+
+
+def _apply_pd(
+    spec: RobotSpec, ix: _JigIndices, data: Any, target: np.ndarray, wheel_speed: float
+) -> None:
+    """The robot's PD law on the legs' targets and the wheels' speed, clipped to the limits."""
+    tau = spec.leg_kp * (target - data.qpos[ix.leg_q]) - spec.leg_kd * data.qvel[ix.leg_v]
+    data.ctrl[ix.leg_act] = np.clip(tau, -ix.limit[ix.leg_act], ix.limit[ix.leg_act])
+    tau_wheel = spec.wheel_kd * (wheel_speed - data.qvel[ix.wheel_v])
+    data.ctrl[ix.wheel_act] = np.clip(tau_wheel, -ix.limit[ix.wheel_act], ix.limit[ix.wheel_act])
+
+
+@dataclass
+class _JigMeasures:
+    """What a jig run has seen so far: forces, peak joint speeds and torques, the wheel's path."""
+
+    z_before: float
+    before: float = 0.0
+    riser: float = 0.0
+    horizontal: float = 0.0
+    speeds: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(2))
+    torques: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(2))
+    path: list[tuple[float, float]] = dataclasses.field(default_factory=list)
+    touchdown: float | None = None
+    touchdown_x: float | None = None
+
+    def after_trigger(
+        self, model: Any, data: Any, ix: _JigIndices, force_xy: float, edge_x: float, graced: bool
+    ) -> None:
+        """One physics step after the trigger (``graced``: past the grace time)."""
+        hk = [ix.hip, ix.knee]
+        self.speeds = np.maximum(self.speeds, np.abs(data.qvel[ix.leg_v[hk]]))
+        self.torques = np.maximum(self.torques, np.abs(data.ctrl[ix.leg_act[hk]]))
+        if graced:
+            self.riser = max(
+                self.riser, _riser_force_xy(model, data, ix.wheel_geom, ix.ground, edge_x)
+            )
+            self.horizontal = max(self.horizontal, force_xy)
+            self.path.append((data.xpos[ix.wheel, 0], data.xpos[ix.wheel, 2]))
+        if self.touchdown is None and _touches_tread(data, ix.wheel_geom, ix.ground, edge_x):
+            speed_z = (float(data.xpos[ix.wheel, 2]) - self.z_before) / model.opt.timestep
+            self.touchdown = max(0.0, -speed_z)
+            self.touchdown_x = float(data.xpos[ix.wheel, 0]) - edge_x
+
+
+def _jig_result(
+    data: Any,
+    ix: _JigIndices,
+    seen: _JigMeasures,
+    spec: RobotSpec,
+    instruction: Instruction,
+    edge_x: float,
+    x_stop: float,
+    trigger: tuple[float | None, float, float],
+    height_tolerance: float,
+    riser_force_limit: float,
+) -> JigResult:
+    """The run's measurements, scored; ``trigger`` is (trigger time, end, time limit)."""
+    t_trigger, end, time_limit = trigger
+    r, h, tread = spec.wheel_radius, instruction.step.height, instruction.step.tread
+    wheel_x, wheel_z = float(data.xpos[ix.wheel, 0]), float(data.xpos[ix.wheel, 2])
     clearance = None
-    if path:
-        xs, zs = np.array(path).T
+    if seen.path:
+        xs, zs = np.array(seen.path).T
         clearance = float(wheel_step_clearance(xs, zs, r, h, edge_x, tread).min())
     stable = bool(np.all(np.isfinite(data.qpos)))
     on_tread = abs(wheel_z - (h + r)) <= height_tolerance and wheel_x > edge_x
@@ -354,26 +450,26 @@ def run_jig(
     else:
         reason = "settled" if t_trigger is not None and end < time_limit else "time limit"
     return JigResult(
-        cleared=t_trigger is not None and stable and on_tread and riser <= riser_force_limit,
+        cleared=t_trigger is not None and stable and on_tread and seen.riser <= riser_force_limit,
         triggered=t_trigger is not None,
         trigger_time=t_trigger,
         end_reason=reason,
         final_wheel_height=wheel_z - r,
         final_wheel_x_past_edge=wheel_x - edge_x,
-        max_riser_force=riser,
-        max_horizontal_force=horizontal,
-        max_force_before_trigger=before,
-        max_joint_speed={"hip": float(speeds[0]), "knee": float(speeds[1])},
-        max_torque={"hip": float(torques[0]), "knee": float(torques[1])},
+        max_riser_force=seen.riser,
+        max_horizontal_force=seen.horizontal,
+        max_force_before_trigger=seen.before,
+        max_joint_speed={"hip": float(seen.speeds[0]), "knee": float(seen.speeds[1])},
+        max_torque={"hip": float(seen.torques[0]), "knee": float(seen.torques[1])},
         min_clearance=clearance,
         edge_x=edge_x,
         step_height=h,
         tread=tread,
-        speed=v,
+        speed=instruction.speed,
         sim_time=float(data.time),
         on_tread=bool(on_tread and stable),
-        touchdown_speed=touchdown,
-        touchdown_past_edge=touchdown_x,
+        touchdown_speed=seen.touchdown,
+        touchdown_past_edge=seen.touchdown_x,
     )
 
 
