@@ -1382,16 +1382,17 @@ def _target_summary(instruction: Instruction, problem: BlindLiftProblem) -> dict
     """The played PD targets (:func:`target_measures`) beside their bounds, per joint."""
     measures = target_measures(instruction)
     limits = {
-        "lead": [problem.hip_lead_limit, problem.knee_lead_limit],
-        "step": [problem.target_step_limit] * 2,
-        "rate": [problem.target_rate_limit] * 2,
-        "offset": [problem.hip_target_limit, problem.knee_target_limit],
+        "lead": ([problem.hip_lead_limit, problem.knee_lead_limit], LEAD_OFF),
+        "step": ([problem.target_step_limit] * 2, LEAD_OFF),
+        "rate": ([problem.target_rate_limit] * 2, RATE_OFF),
+        "offset": ([problem.hip_target_limit, problem.knee_target_limit], LEAD_OFF),
     }
     out: dict[str, Any] = {}
     for key, values in measures.items():
         out[key] = {"hip": round(float(values[0]), 3), "knee": round(float(values[1]), 3)}
-        if key in limits:
-            out[key + "_limit"] = {"hip": limits[key][0], "knee": limits[key][1]}
+        (hip, knee), off = limits[key]
+        if min(hip, knee) < off:  # a bound that is on
+            out[key + "_limit"] = {"hip": hip, "knee": knee}
     return out
 
 
@@ -1433,7 +1434,7 @@ def _target_line(target: dict[str, Any]) -> str:
     def pair(key: str, unit: str) -> str:
         value, limit = target[key], target.get(key + "_limit")
         text = f"{value['hip']:.2f}/{value['knee']:.2f}"
-        if limit is not None and min(limit.values()) < LEAD_OFF:
+        if limit is not None:
             text += f" (<= {limit['hip']:g}/{limit['knee']:g})"
         return f"{text} {unit}"
 
