@@ -112,15 +112,50 @@ def budget_points(stages: list[dict[str, Any]], every: float) -> list[tuple[floa
 
 
 def _evaluate_cached(
-    cache: dict[str, Any], key: str, policy_dir: Path, iteration: int | None, seed: int, envs: int
+    cache: dict[str, Any],
+    key: str,
+    policy_dir: Path,
+    iteration: int | None,
+    seed: int,
+    envs: int,
+    heights: tuple[float, ...],
 ) -> list[int]:
-    from learning.evaluation import PAPER_HEIGHTS, Protocol, evaluate, load_policy
+    from learning.evaluation import Protocol, evaluate, load_policy
 
     if key not in cache:
         policy = load_policy(policy_dir, iteration)
-        result = evaluate(policy, PAPER_HEIGHTS, Protocol(envs=envs), seed=seed)
+        result = evaluate(policy, heights, Protocol(envs=envs), seed=seed)
         cache[key] = [row["successes"] for row in result["rows"]]
     return list(cache[key])
+
+
+def run_robot(run: Path) -> str:
+    """The robot a recipe run trains (its recipe's ``robot``)."""
+    import tomllib
+
+    from learning.recipe_run import RECORD
+
+    record = read_json_object(Path(run) / RECORD) or {}
+    return str(tomllib.loads(record.get("recipe_text", ""))["recipe"].get("robot", "tron1"))
+
+
+def default_heights(run: Path) -> tuple[float, ...]:
+    """The step heights a run's progress is evaluated at by default [m].
+
+    The paper protocol's 8-22 cm for Tron1 (the paper's robot, Table IV); for another robot the
+    heights its recipe's last selection scores (r0: 5, 7.5 and 10 cm).
+    """
+    import tomllib
+
+    from learning.evaluation import PAPER_HEIGHTS
+    from learning.recipe_run import RECORD
+
+    if run_robot(run) == "tron1":
+        return tuple(PAPER_HEIGHTS)
+    record = read_json_object(Path(run) / RECORD) or {}
+    stages = tomllib.loads(record.get("recipe_text", "")).get("stage", [])
+    selected = [s["select"]["heights"] for s in stages if "heights" in s.get("select", {})]
+    return tuple(float(h) for h in selected[-1]) if selected else tuple(PAPER_HEIGHTS)
 
 
 @dataclass
@@ -132,26 +167,35 @@ class _Rows:
     seeds: tuple[int, ...]
     envs: int
     log: Any
+    heights: tuple[float, ...]
 
     def row(
         self, label: str, policy_dir: Path, iteration: int | None, key: str, steps: int | None
     ) -> dict[str, Any]:
         from learning.evaluation import PAPER_HEIGHTS, pooled_rows
 
+        # The paper's heights keep the keys they always had; other heights are in the key.
+        at = (
+            ""
+            if self.heights == tuple(PAPER_HEIGHTS)
+            else "/h" + ",".join(f"{h:g}" for h in self.heights)
+        )
         per_seed = {}
         for seed in self.seeds:
-            k = f"{key}/seed{seed}/envs{self.envs}"
+            k = f"{key}/seed{seed}/envs{self.envs}{at}"
             if k not in self.cache:
                 self.log(f"progress: evaluating {label}, seed {seed}")
-            per_seed[seed] = _evaluate_cached(self.cache, k, policy_dir, iteration, seed, self.envs)
+            per_seed[seed] = _evaluate_cached(
+                self.cache, k, policy_dir, iteration, seed, self.envs, self.heights
+            )
             write_json_atomic(self.cache_path, self.cache)
-        pooled = pooled_rows(PAPER_HEIGHTS, list(per_seed.values()), self.envs)
+        pooled = pooled_rows(self.heights, list(per_seed.values()), self.envs)
         return {
             "label": label,
             "env_steps": steps,
             "successes": [r["successes"] for r in pooled],
             "total": sum(r["successes"] for r in pooled),
-            "of": self.envs * len(self.seeds) * len(PAPER_HEIGHTS),
+            "of": self.envs * len(self.seeds) * len(self.heights),
             "ci95": [r["ci95"] for r in pooled],
             "per_seed": {str(s): v for s, v in per_seed.items()},
         }
@@ -212,10 +256,14 @@ def progress(
     every: float = 25e6,
     seeds: tuple[int, ...] = (0, 1),
     envs: int = 100,
-    baseline: str | None = "tron1",
+    baseline: str | None = "auto",
     log: Any = print,
+    heights: tuple[float, ...] | None = None,
 ) -> dict[str, Any]:
     """The progress report of a recipe run (see the module docstring); cached evaluations.
+
+    ``heights`` None: :func:`default_heights`; ``baseline`` "auto": the shipped policy of the
+    run's robot (``tron1``, ``r0``), None for none. The paper's row is given at its heights only.
 
     Raises:
         InvalidValueError: Not a recipe run, ``every`` <= 0, ``envs`` < 1, no seeds.
@@ -229,8 +277,14 @@ def progress(
         raise InvalidValueError("--envs/--seeds", (envs, seeds), "envs >= 1 and a seed or more")
     run = Path(run)
     stages = stage_runs(run)
+    heights = tuple(heights) if heights else default_heights(run)
+    if baseline == "auto":
+        from learning.policies import policy_dir
+
+        robot = run_robot(run)
+        baseline = robot if policy_dir(robot) is not None else None
     cache_path = run / CACHE
-    rows = _Rows(cache_path, read_json_object(cache_path) or {}, seeds, envs, log)
+    rows = _Rows(cache_path, read_json_object(cache_path) or {}, seeds, envs, log, heights)
     table, skipped = _budget_rows(run, stages, every, rows)
     final = final_policy(run)
     provenance = read_json_object(run / "provenance.json") or {}
@@ -243,17 +297,18 @@ def progress(
     if baseline:
         base = rows.row(f"shipped {baseline}", Path(baseline), None, f"baseline/{baseline}", None)
     n = envs * len(seeds)
+    paper = heights == tuple(PAPER_HEIGHTS) and run_robot(run) == "tron1"
     return {
         "run": str(run),
         "every": every,
         "seeds": list(seeds),
         "envs": envs,
-        "heights_m": list(PAPER_HEIGHTS),
+        "heights_m": list(heights),
         "rows": table,
         "baseline": base,
-        "paper_row": list(PAPER_CTBC_ROW),
+        "paper_row": list(PAPER_CTBC_ROW) if paper else None,
         "skipped": skipped,
-        "paper_pooled": round(sum(PAPER_CTBC_ROW) / 100 * n),
+        "paper_pooled": round(sum(PAPER_CTBC_ROW) / 100 * n) if paper else None,
         "stages": [_stage_summary(s) for s in stages],
         "date": time.strftime("%Y-%m-%d %H:%M %Z"),
     }
@@ -275,8 +330,9 @@ def markdown(report: dict[str, Any]) -> str:
         steps = "" if r["env_steps"] is None else f"{r['env_steps'] / 1e6:.1f}M"
         cells = " | ".join(str(k) for k in r["successes"])
         lines.append(f"| {r['label']} | {steps} | {cells} | {r['total']} |")
-    paper = " | ".join(f"{p} %" for p in report["paper_row"])
-    lines.append(f"| paper, CTBC | | {paper} | ~{report['paper_pooled']} |")
+    if report.get("paper_row"):
+        paper = " | ".join(f"{p} %" for p in report["paper_row"])
+        lines.append(f"| paper, CTBC | | {paper} | ~{report['paper_pooled']} |")
     if report.get("skipped"):
         lines.append(
             f"\nNot evaluated (their checkpoints were packed away): {', '.join(report['skipped'])}."

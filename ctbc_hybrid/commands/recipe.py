@@ -55,7 +55,15 @@ def register(commands: argparse._SubParsersAction) -> None:
     prog.add_argument("--seeds", default="0,1", help="evaluation seeds, pooled")
     prog.add_argument("--envs", type=int, default=100, help="envs per height and seed")
     prog.add_argument(
-        "--baseline", default="tron1", help="a policy evaluated on the same draws ('' for none)"
+        "--baseline",
+        default="auto",
+        help="a policy evaluated on the same draws ('auto': the shipped policy of the run's "
+        "robot; '' for none)",
+    )
+    prog.add_argument(
+        "--heights",
+        help="step heights [m], comma-separated (default: the paper's 8-22 cm for tron1, the "
+        "recipe's last selection heights for another robot)",
     )
     prog.set_defaults(handler=run_progress)
     pack = actions.add_parser(
@@ -172,9 +180,10 @@ def _shipped_env_steps(name: str) -> int:
 def run_progress(args: argparse.Namespace) -> int:
     """Evaluate (cached) and print the progress table; write RUN/progress.md and .png."""
     from ctbc_hybrid.recipe_report import markdown, plot, progress
-    from ctbc_hybrid.value_lists import parse_seeds
+    from ctbc_hybrid.value_lists import parse_heights, parse_seeds
 
     seeds = parse_seeds("--seeds", args.seeds)
+    heights = parse_heights("--heights", args.heights) if args.heights else None
     report = progress(
         args.run,
         every=args.every * 1e6,
@@ -182,11 +191,13 @@ def run_progress(args: argparse.Namespace) -> int:
         envs=args.envs,
         baseline=args.baseline or None,
         log=lambda m: print(m, flush=True),
+        heights=heights,
     )
     text = markdown(report)
+    at = ",".join(f"{h:g}" for h in report["heights_m"])
     (args.run / "progress.md").write_text(
         f"# Progress of {args.run}\n\n`ctbc recipe progress {args.run} --every {args.every:g} "
-        f"--seeds {args.seeds} --envs {args.envs}`, {report['date']}\n\n{text}"
+        f"--seeds {args.seeds} --envs {args.envs} --heights {at}`, {report['date']}\n\n{text}"
     )
     plot(args.run, args.run / "progress.png")
     (args.run / "progress_report.json").write_text(json.dumps(report, indent=1) + "\n")

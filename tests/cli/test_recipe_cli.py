@@ -260,3 +260,16 @@ def test_a_stage_screen_trains_the_stage_settings_from_another_start(
     assert (
         screen["init_from"] == str(source) and load_checkpoint(out / CHECKPOINT)["iter"] == 1
     )  # the last of 2, from 0
+
+
+def test_progress_defaults_to_the_robots_own_heights_and_shipped_policy(tmp_path) -> None:
+    from ctbc_hybrid.recipe_report import default_heights, run_robot
+    from learning.evaluation import PAPER_HEIGHTS
+    from learning.recipe import load_recipe
+    from learning.recipe_run import RECORD
+
+    for name, heights in (("tron1", tuple(PAPER_HEIGHTS)), ("r0", (0.05, 0.075, 0.10))):
+        run = tmp_path / name
+        run.mkdir()
+        (run / RECORD).write_text(json.dumps({"recipe_text": load_recipe(name).text}))
+        assert run_robot(run) == name and default_heights(run) == heights
