@@ -549,8 +549,36 @@ class _Parsed:
     notes: list[str]
 
 
-def _parse(urdf: str | Path, given: Mapping[JointKind, tuple[str, str]] | None) -> _Parsed:
+#: Name of the root link :func:`_rotated_base` adds.
+ROTATED_BASE_LINK = "ctbc_base"
+
+
+def _rotated_base(text: str, source: str, rpy: tuple[float, float, float]) -> str:
+    """The URDF with a new root link, in which the old root's frame has orientation ``rpy``.
+
+    For a URDF whose base frame is not REP 103's (x forward, y left, z up): e.g. forward +y and
+    left -x is ``rpy = (0, 0, -pi/2)``. Nothing else changes (a fixed joint, merged by Pinocchio).
+    """
+    root, joints = _parse_xml(text, source)
+    old = _root_link(root, joints)
+    link = ET.Element("link", name=ROTATED_BASE_LINK)
+    joint = ET.Element("joint", name=f"{ROTATED_BASE_LINK}_to_{old}", type="fixed")
+    ET.SubElement(joint, "origin", xyz="0 0 0", rpy=" ".join(f"{v:.17g}" for v in rpy))
+    ET.SubElement(joint, "parent", link=ROTATED_BASE_LINK)
+    ET.SubElement(joint, "child", link=old)
+    root.insert(0, joint)
+    root.insert(0, link)
+    return ET.tostring(root, encoding="unicode")
+
+
+def _parse(
+    urdf: str | Path,
+    given: Mapping[JointKind, tuple[str, str]] | None,
+    base_rpy: tuple[float, float, float] | None = None,
+) -> _Parsed:
     text, source = _read(urdf)
+    if base_rpy is not None:
+        text = _rotated_base(text, source, base_rpy)
     root, xml_joints = _parse_xml(text, source)
     _check_inertials(root)
     legs = find_leg_joints(xml_joints, given)
@@ -875,6 +903,7 @@ def import_urdf(
     tyre: str = "solid",
     overrides: Mapping[str, Any] | None = None,
     samples: int = 100,
+    base_rpy: tuple[float, float, float] | None = None,
 ) -> UrdfImport:
     """Import ``urdf`` (a path, or the XML text) as the spec ``name``; see the module docstring.
 
@@ -888,6 +917,10 @@ def import_urdf(
         tyre: ``"solid"`` or ``"pneumatic"`` (:func:`assumed_fields`).
         overrides: Spec fields to set last (``--set``), e.g. ``{"leg_kp": 5.0}``.
         samples: Random configurations of the agreement check.
+        base_rpy: Orientation (roll, pitch, yaw [rad]) of the URDF's root link frame in the
+            spec's base frame (x forward, y left, z up), for a URDF with another convention;
+            the spec's base frame is then a new root link :data:`ROTATED_BASE_LINK` and the
+            check compares with the URDF so rotated (the same robot, turned as a whole).
 
     Raises:
         InvalidValueError: Bad input (see ``ctbc model import --help``), an approximation beyond
@@ -899,7 +932,7 @@ def import_urdf(
     for key in overrides or {}:
         if key not in field_names():
             raise UnknownNameError("RobotSpec field", key, field_names())
-    p = _parse(urdf, joints)
+    p = _parse(urdf, joints, base_rpy)
     sides = p.sides
     shapes, meshes = _shapes(p.root, p.reduced, p.data)
     per_side, signs = _leg_bodies(p)
@@ -991,6 +1024,7 @@ def import_urdf(
     report = {
         "robot": name,
         "source": p.source,
+        "base_rpy": list(base_rpy) if base_rpy is not None else None,
         "joints": {s: dataclasses.asdict(leg) for s, leg in sides.items()},
         "signs": {k: int(v) for k, v in signs.items()},
         # The spec's (and deploy contract's) joint names: angle = sign x the URDF joint's.

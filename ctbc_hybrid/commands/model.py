@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 from pathlib import Path
 
 import mujoco
@@ -196,6 +197,14 @@ def _register_import(sub: argparse._SubParsersAction) -> None:
         "--tyre", choices=("solid", "pneumatic"), default="solid", help="tyre contact model"
     )
     parser.add_argument(
+        "--base-rpy",
+        default=None,
+        metavar="R,P,Y",
+        help="orientation [rad] of the URDF's root link frame in the spec's base frame (x "
+        "forward, y left, z up), for a URDF with another convention: e.g. 0,0,-1.5707963 for "
+        "one whose forward is +y and left -x (default: the URDF's root link frame is REP 103's)",
+    )
+    parser.add_argument(
         "--set",
         dest="overrides",
         action="append",
@@ -225,9 +234,25 @@ def _joint_pairs(args: argparse.Namespace) -> dict[str, tuple[str, str]]:
     return pairs
 
 
+def _base_rpy(text: str | None) -> tuple[float, float, float] | None:
+    if text is None:
+        return None
+    try:
+        values = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        values = ()
+    if len(values) != 3 or not all(math.isfinite(v) for v in values):
+        raise InvalidValueError("--base-rpy", text, "R,P,Y: three angles [rad]", "e.g. 0,0,1.5708")
+    return values
+
+
 def _import_lines(report: dict) -> list[str]:
     """The import report, as the lines ``ctbc model import`` prints."""
     lines = [f"imported {report['source']} as {report['robot']}"]
+    if report["base_rpy"] is not None:
+        lines.append(
+            f"  base frame: the URDF's root link turned by rpy {report['base_rpy']} (x forward)"
+        )
     lines.append("  joints (the spec's and the deploy contract's names = sign x the URDF's):")
     for side in ("L", "R"):
         listed = ", ".join(
@@ -322,6 +347,7 @@ def run_import(args: argparse.Namespace) -> int:
         tyre=args.tyre,
         overrides=overrides,
         samples=args.samples,
+        base_rpy=_base_rpy(args.base_rpy),
     )
     spec = result.spec
     path = args.out / f"{spec.name}.json"

@@ -312,3 +312,19 @@ def test_bad_urdfs_exit_2_with_one_line_and_write_nothing(
     lines = captured.err.strip().splitlines()
     assert len(lines) == 1 and needle in lines[0], captured.err
     assert not out.exists()
+
+
+def test_a_urdf_whose_base_frame_faces_y_imports_with_base_rpy(hobby) -> None:
+    """The fixture below a root link in which it is turned by +90 degrees about z."""
+    text = _edit(
+        FIXTURE.read_text(),
+        '<robot name="hobby_biped">',
+        '<robot name="hobby_biped"><link name="y_forward"/><joint name="turn" type="fixed">'
+        '<origin xyz="0 0 0" rpy="0 0 1.5707963267948966"/><parent link="y_forward"/>'
+        '<child link="base_link"/></joint>',
+    )
+    with pytest.raises(InvalidValueError, match="one wheel at \\+y and one at -y"):
+        import_urdf(text, "hobby", samples=2)
+    turned = import_urdf(text, "hobby", samples=SAMPLES, base_rpy=(0.0, 0.0, -math.pi / 2))
+    assert all(_same(getattr(turned.spec, n), getattr(hobby.spec, n)) for n in hobby.spec.to_dict())
+    assert turned.report["agreement"]["max_wheel_centre_error_m"] <= FK_TOLERANCE
