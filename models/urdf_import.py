@@ -10,8 +10,9 @@ What the spec can describe, and therefore what the import maps the URDF onto:
   continuous wheel joint (about y) from the base link; the base frame is REP 103's (x forward,
   z up), and the leg with the wheel at +y is the left one;
 - the right leg the mirror image of the left (``y -> -y``); joint origins must mirror to
-  :data:`MIRROR_TOLERANCE`, masses may differ by :data:`MAX_MASS_ASYMMETRY` (the spec takes the
-  mean of the two sides, and the mass-weighted mean centre of mass);
+  :data:`MIRROR_TOLERANCE` (or a stated tolerance), masses may differ by
+  :data:`MAX_MASS_ASYMMETRY` (the spec takes the mean of the two sides, and the mass-weighted
+  mean centre of mass);
 - link frames parallel to the base frame at the zero configuration: the URDF's rotated joint
   origins are composed away (each offset, centre of mass and inertia is expressed in base axes),
   and a joint whose axis points the other way than LimX's convention (:mod:`models.names`) gets
@@ -699,26 +700,45 @@ def _chosen_radius(stated: float | None, cylinder: float | None, joint: str) -> 
 
 
 def _offsets(
-    sides: dict[Side, LegJoints], centres: dict[Side, dict[str, np.ndarray]]
-) -> dict[str, np.ndarray]:
-    """The spec's link offsets from the left leg; the right leg must be its mirror image."""
+    sides: dict[Side, LegJoints],
+    centres: dict[Side, dict[str, np.ndarray]],
+    tolerance: float = MIRROR_TOLERANCE,
+) -> tuple[dict[str, np.ndarray], float]:
+    """The spec's link offsets: the mean of the left leg and the mirrored right one.
+
+    The right leg must mirror the left to ``tolerance`` [m]; returns the offsets and the
+    largest gap found.
+    """
+    largest = 0.0
     for kind in names.JOINT_KINDS:
         gap = float(np.abs(_MIRROR @ centres["R"][kind] - centres["L"][kind]).max())
-        if gap > MIRROR_TOLERANCE:
+        largest = max(largest, gap)
+        if gap > tolerance:
             raise InvalidValueError(
                 f"joint {sides['R'].by_kind()[kind]} origin",
                 [round(float(v), 9) for v in centres["R"][kind]],
                 f"the mirror image (y -> -y) of {sides['L'].by_kind()[kind]}'s to "
-                f"{MIRROR_TOLERANCE} m (it is {gap:.3g} m off)",
-                "RobotSpec describes mirror-symmetric legs",
+                f"{tolerance:g} m (it is {gap:.3g} m off)",
+                "RobotSpec describes mirror-symmetric legs; --mirror-tolerance M takes the mean "
+                "of both legs where they differ by at most M",
             )
-    c = centres["L"]
-    return {
+    c = {k: (centres["L"][k] + _MIRROR @ centres["R"][k]) / 2 for k in names.JOINT_KINDS}
+    offsets = {
         "base_to_abad": c["abad"],
         "abad_to_hip": c["hip"] - c["abad"],
         "hip_to_knee": c["knee"] - c["hip"],
         "knee_to_wheel": c["wheel"] - c["knee"],
     }
+    return offsets, largest
+
+
+def fk_bound(mirror_gap: float) -> float:
+    """Bound of the URDF check on wheel centres and joint anchors [m].
+
+    :data:`FK_TOLERANCE` plus 4 x the largest left/right mirror gap the spec averaged away:
+    each of a leg's 4 offsets is off by at most that gap, whatever the joint angles.
+    """
+    return FK_TOLERANCE + 4.0 * mirror_gap
 
 
 def _checked_inertia(tensor: np.ndarray, diag: np.ndarray, what: str) -> float:
@@ -738,8 +758,12 @@ def _leg_inertials(
     sides: dict[Side, LegJoints],
     per_side: dict[Side, dict[str, Any]],
     wheel_offsets: dict[Side, np.ndarray],
+    wheel_half_width: float = 0.0,
 ) -> tuple[dict[str, Any], dict[str, float], dict[str, float], float]:
     """Leg masses, CoMs and inertias: left and mirrored right averaged (mass-weighted CoM).
+
+    The wheel's CoM must be on its axis (:data:`WHEEL_CENTRE_TOLERANCE`) and within the tyre
+    along it (``wheel_half_width``): the spec puts it at the wheel centre.
 
     Returns the fields, the inertia error per body (named by its joint), the mass asymmetry per
     kind, and the wheel CoM's distance from the wheel centre that the spec drops.
@@ -774,12 +798,17 @@ def _leg_inertials(
             radial = (tensor[0, 0] + tensor[2, 2]) / 2
             diag = np.diag([radial, tensor[1, 1], radial])
             wheel_com = float(np.linalg.norm(com))
-            if wheel_com > WHEEL_CENTRE_TOLERANCE:
+            along = abs(float(com[1]))
+            off_axis = float(np.hypot(com[0], com[2]))
+            if off_axis > WHEEL_CENTRE_TOLERANCE or along > max(
+                WHEEL_CENTRE_TOLERANCE, wheel_half_width
+            ):
                 raise InvalidValueError(
                     f"link of joint {joint_l} centre of mass",
                     [round(float(v), 6) for v in com],
-                    f"within {WHEEL_CENTRE_TOLERANCE} m of the wheel centre (RobotSpec puts it "
-                    "there)",
+                    f"within {WHEEL_CENTRE_TOLERANCE} m of the wheel axis and within the tyre "
+                    f"along it ({max(WHEEL_CENTRE_TOLERANCE, wheel_half_width):g} m; RobotSpec "
+                    "puts it at the wheel centre)",
                     "an unbalanced wheel cannot be described",
                 )
             fields["wheel_mass"] = (m_l + m_r) / 2
@@ -904,6 +933,7 @@ def import_urdf(
     overrides: Mapping[str, Any] | None = None,
     samples: int = 100,
     base_rpy: tuple[float, float, float] | None = None,
+    mirror_tolerance: float = MIRROR_TOLERANCE,
 ) -> UrdfImport:
     """Import ``urdf`` (a path, or the XML text) as the spec ``name``; see the module docstring.
 
@@ -921,6 +951,9 @@ def import_urdf(
             spec's base frame (x forward, y left, z up), for a URDF with another convention;
             the spec's base frame is then a new root link :data:`ROTATED_BASE_LINK` and the
             check compares with the URDF so rotated (the same robot, turned as a whole).
+        mirror_tolerance: How far the right leg's joint origins may be from the mirror image of
+            the left's [m]; the spec takes the mean of both, and the check's bound on wheel
+            centres grows by 4 x the largest gap (:func:`fk_bound`).
 
     Raises:
         InvalidValueError: Bad input (see ``ctbc model import --help``), an approximation beyond
@@ -955,9 +988,10 @@ def import_urdf(
         for side in names.SIDES
     }
 
-    fields: dict[str, Any] = {"name": name, **_offsets(sides, centres)}
+    offsets, mirror_gap = _offsets(sides, centres, mirror_tolerance)
+    fields: dict[str, Any] = {"name": name, **offsets}
     leg_fields, inertia_errors, asymmetry, wheel_com = _leg_inertials(
-        sides, per_side, wheel_offsets
+        sides, per_side, wheel_offsets, (cyl_width or 0.0) / 2
     )
     fields.update(leg_fields)
     base_link = _root_link(p.root, p.joints)
@@ -1040,6 +1074,7 @@ def import_urdf(
         "total_mass_kg": {"urdf": float(pin.computeTotalMass(p.model)), "spec": spec.total_mass},
         "inertia_error": inertia_errors,
         "mass_asymmetry": asymmetry,
+        "mirror_gap_m": mirror_gap,
         "limits_narrowed": narrowed,
         "collision": {
             "base": base_method,
@@ -1058,7 +1093,8 @@ def import_urdf(
         },
         "agreement": agreement,
         "bounds": {
-            "fk_m": FK_TOLERANCE,
+            "fk_m": fk_bound(mirror_gap),
+            "mirror_m": mirror_tolerance,
             "mass_relative": MASS_TOLERANCE,
             "com_m": COM_TOLERANCE,
             "inertia_error": MAX_INERTIA_ERROR,
@@ -1067,7 +1103,7 @@ def import_urdf(
             "wheel_radius_m": WHEEL_RADIUS_TOLERANCE,
         },
     }
-    _refuse_disagreement(agreement)
+    _refuse_disagreement(agreement, fk_bound(mirror_gap))
     return dataclasses.replace(result, report=report)
 
 
@@ -1090,11 +1126,11 @@ def _root_link(root: ET.Element, joints: Mapping[str, _XmlJoint]) -> str:
     return roots[0] if roots else ""
 
 
-def _refuse_disagreement(agreement: Mapping[str, Any]) -> None:
+def _refuse_disagreement(agreement: Mapping[str, Any], bound: float = FK_TOLERANCE) -> None:
     """Refuse a spec that does not agree with its URDF (or whose two models disagree)."""
     checks = (
-        ("max_wheel_centre_error_m", FK_TOLERANCE, "m"),
-        ("max_joint_anchor_error_m", FK_TOLERANCE, "m"),
+        ("max_wheel_centre_error_m", bound, "m"),
+        ("max_joint_anchor_error_m", bound, "m"),
         ("total_mass_relative_error", MASS_TOLERANCE, ""),
         ("default_pose_com_error_m", COM_TOLERANCE, "m"),
         ("spec_pinocchio_mujoco_fk_error_m", FK_TOLERANCE, "m"),

@@ -197,6 +197,15 @@ def _register_import(sub: argparse._SubParsersAction) -> None:
         "--tyre", choices=("solid", "pneumatic"), default="solid", help="tyre contact model"
     )
     parser.add_argument(
+        "--mirror-tolerance",
+        type=float,
+        default=ui.MIRROR_TOLERANCE,
+        metavar="M",
+        help="how far [m] the right leg's joint origins may be from the mirror image of the "
+        "left's (CAD exports often differ by millimetres); the spec takes the mean of both legs "
+        "and the URDF check's bound grows by 4 x the gap",
+    )
+    parser.add_argument(
         "--base-rpy",
         default=None,
         metavar="R,P,Y",
@@ -278,6 +287,11 @@ def _import_lines(report: dict) -> list[str]:
     )
     asym = ", ".join(f"{k} {v:.3g}" for k, v in report["mass_asymmetry"].items())
     lines.append(f"  left/right mass asymmetry (averaged): {asym}")
+    if report["mirror_gap_m"] > 0:
+        lines.append(
+            f"  left/right joint origins differ from mirror images by up to "
+            f"{report['mirror_gap_m']:.3g} m (averaged)"
+        )
     for item in report["limits_narrowed"]:
         lines.append(f"  limits narrowed to both legs' common range: {item}")
     col = report["collision"]
@@ -289,10 +303,13 @@ def _import_lines(report: dict) -> list[str]:
         f"stated {col['wheel_radius_m']['stated']})"
     )
     for group, v in col["volumes"].items():
-        lines.append(
-            f"  collision volume {group}: URDF {v['urdf_m3']:.4g} m^3 -> spec "
-            f"{v['spec_m3']:.4g} m^3 ({v['change']:+.1%})"
-        )
+        if math.isfinite(v["urdf_m3"]):
+            urdf = (
+                f"URDF {v['urdf_m3']:.4g} m^3 -> spec {v['spec_m3']:.4g} m^3 ({v['change']:+.1%})"
+            )
+        else:
+            urdf = f"URDF meshes only (not measured) -> spec {v['spec_m3']:.4g} m^3"
+        lines.append(f"  collision volume {group}: {urdf}")
     for key, value in report["approximated"].items():
         lines.append(f"  {key}: {value:.3g}")
     assumed = ", ".join(
@@ -309,7 +326,8 @@ def _import_lines(report: dict) -> list[str]:
         lines.append(f"    {mesh}")
     a = report["agreement"]
     lines.append(
-        f"  check vs URDF ({a['samples']} random configurations): wheel centres "
+        f"  check vs URDF ({a['samples']} random configurations, bound "
+        f"{report['bounds']['fk_m']:.3g} m): wheel centres "
         f"{a['max_wheel_centre_error_m']:.2e} m, joint anchors "
         f"{a['max_joint_anchor_error_m']:.2e} m, "
         f"total mass {a['total_mass_relative_error']:.2e} (relative), CoM at the default pose "
@@ -348,6 +366,7 @@ def run_import(args: argparse.Namespace) -> int:
         overrides=overrides,
         samples=args.samples,
         base_rpy=_base_rpy(args.base_rpy),
+        mirror_tolerance=args.mirror_tolerance,
     )
     spec = result.spec
     path = args.out / f"{spec.name}.json"

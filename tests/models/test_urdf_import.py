@@ -328,3 +328,16 @@ def test_a_urdf_whose_base_frame_faces_y_imports_with_base_rpy(hobby) -> None:
     turned = import_urdf(text, "hobby", samples=SAMPLES, base_rpy=(0.0, 0.0, -math.pi / 2))
     assert all(_same(getattr(turned.spec, n), getattr(hobby.spec, n)) for n in hobby.spec.to_dict())
     assert turned.report["agreement"]["max_wheel_centre_error_m"] <= FK_TOLERANCE
+
+
+def test_legs_a_millimetre_from_mirror_images_import_averaged_within_a_stated_tolerance() -> None:
+    from models.urdf_import import fk_bound
+
+    text = _broken("asymmetric")  # the right knee 1 mm off the left's mirror image
+    result = import_urdf(text, "hobby", samples=SAMPLES, mirror_tolerance=0.002)
+    gap = result.report["mirror_gap_m"]
+    assert math.isclose(gap, 0.001, rel_tol=1e-6)
+    error = result.report["agreement"]["max_wheel_centre_error_m"]
+    assert 1e-5 < error <= fk_bound(gap)
+    # The mean of both legs: the thigh is 0.5 mm longer in x than the left one's.
+    assert math.isclose(result.spec.hip_to_knee[0], -0.0305, abs_tol=1e-9)
