@@ -66,8 +66,11 @@ WHEEL_RADIUS_TOLERANCE = 1e-3
 WHEEL_CENTRE_TOLERANCE = 1e-3
 #: A wheel cylinder axis may be this far (sine of the angle) from the wheel joint axis [-].
 WHEEL_CYLINDER_AXIS_TOLERANCE = 1e-3
-#: Largest relative mass difference between a left link and its right mirror [-].
-MAX_MASS_ASYMMETRY = 0.02
+#: Largest relative mass difference between a left link and its right mirror [-]. The spec's
+#: mean keeps the total mass and the fore-aft and vertical centre of mass exactly; what it moves
+#: (the lateral centre of mass) the URDF check bounds (:data:`COM_TOLERANCE`). CAD exports of
+#: one robot differ by a few per cent (4 % in a public hobby biped's thighs).
+MAX_MASS_ASYMMETRY = 0.10
 #: Largest inertia error of a body: ``||I - I_spec||_2 / lambda_max(I)`` in base axes [-].
 MAX_INERTIA_ERROR = 0.5
 #: Largest relative change of a collision group's volume (base, leg links, wheel) [-].
