@@ -298,6 +298,10 @@ def _free_header(report: dict[str, Any]) -> str:
         f"(its working tree), on {report['machine']}; wall {report['wall_s']:g} s, CPU "
         f"{report['cpu_s']:g} s.\n\n"
         "Per height and instruction: envs whose trigger fired, envs that fell after it, envs "
-        "whose lifted wheel rested on the first tread within 1.2 s of it, and the base pitch "
-        "excursion from the first trigger on (mean / max) [rad] (`learning/free_jig.py`).\n"
+        "whose lifted wheel rested on the first tread within 1.2 s of it, the base pitch "
+        "excursion from the first trigger on (mean / max) [rad], its roll excursion (mean) "
+        "[rad], the median time from the trigger to a fall [s] and the median time the "
+        "lifted wheel stayed off every surface [s] (`learning/free_jig.py`). Below each "
+        "table: what each instruction asks of the leg (planned peak rise of the wheel, largest "
+        "PD-target offset, the offset at the trigger, the largest lead over the plan).\n"
     )
