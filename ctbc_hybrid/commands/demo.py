@@ -16,20 +16,16 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import sys
 import time
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from controllers.instruction import Instruction
-from controllers.instruction_builders import cosine_instruction
-from controllers.lift_optimizer import LiftPlanner, LiftProblem
-from ctbc_hybrid.commands.common import add_force_argument, check_writable
-from ctbc_hybrid.lift_methods import summary
-from models.checks import compare_models
+from ctbc_hybrid.commands.common import DefaultsHelpFormatter, add_force_argument, check_writable
 from models.errors import InvalidValueError
-from models.leg import Leg, leg_from_spec
-from models.loaders import load_mujoco, load_pinocchio
-from models.presets import get_robot
+
+if TYPE_CHECKING:
+    from learning.evaluation import LoadedPolicy
 
 DEMO_STEP = 0.15
 #: Step heights of the demo's reduced evaluation sweep [m] (a subset of the paper's table).
@@ -40,14 +36,35 @@ DEMO_EVAL_ENVS = 20
 DEMO_VIDEO_S = 10.0
 #: Shipped policy the demo evaluates when no --policy is given.
 DEMO_POLICY = "tron1"
+#: The stages in order, as the printed lines name them (``demo.json``'s ``stages_s`` keys).
+STAGES = {
+    "model": "model check",
+    "instruction": "instruction",
+    "jig": "jig",
+    "pictures": "pictures",
+    "policy_load": "policy",
+    "evaluation": "evaluation",
+    "summary_png": "summary picture",
+    "video": "video",
+}
+#: The stages that need a policy.
+POLICY_STAGES = ("policy_load", "evaluation", "summary_png", "video")
 
 
 def register(commands: argparse._SubParsersAction) -> None:
     """Add ``demo``."""
     parser = commands.add_parser(
         "demo",
-        help="run the main job on Tron1: models, optimized instruction, jig, pictures",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+        help="run the main job on Tron1: models, optimized instruction, jig, pictures, and the "
+        "shipped policy's success and climb",
+        description="The main job on the embedded default robot (Tron1), end to end, each stage "
+        "printed with its time as it finishes: Pinocchio checked against MuJoCo; the optimized "
+        "lift instruction for a 15 cm step beside the paper's cosine; both on the MuJoCo jig; "
+        "pictures of the instructions and the curriculum grid; then, with a trained policy, "
+        "its success on a reduced paper-protocol sweep (8, 12, 15 cm) beside the paper's row "
+        "and a video of one 15 cm climb. Writes OUT/demo.json (every result and stage time) "
+        "and the pictures.",
+        formatter_class=DefaultsHelpFormatter,
     )
     parser.add_argument("--out", type=Path, default=Path("ctbc-demo"), help="output folder")
     parser.add_argument(
@@ -67,34 +84,104 @@ def register(commands: argparse._SubParsersAction) -> None:
 
 
 def run_demo(args: argparse.Namespace) -> int:
-    """Run every stage, print a summary table, write ``OUT/demo.json``, PNGs and the MP4."""
-    from ctbc_hybrid.profile_plot import plot_instructions
-    from ctbc_hybrid.terrain_plot import plot_grid
-    from models.terrain_grid import CurriculumGrid
+    """Run every stage, print a summary table, write ``OUT/demo.json``, PNGs and the MP4.
+
+    The output files are checked and a first line printed before anything heavy (torch,
+    MuJoCo, CasADi) is imported: an existing demo folder is refused at once.
+    """
+    from learning.policies import policy_dir
 
     if args.eval_envs < 1:
         raise InvalidValueError("--eval-envs", args.eval_envs, ">= 1")
-    run_dir = _policy_dir(args.policy)
+    with_policy = args.policy is not None or policy_dir(DEMO_POLICY) is not None
     out: Path = args.out
     files = {
         "report": out / "demo.json",
         "profile": out / "demo_profile.png",
         "grid": out / "demo_curriculum.png",
     }
-    if run_dir is not None:
+    if with_policy:
         files["summary"] = out / "demo_summary.png"
         if not args.no_video:
             files["video"] = out / "demo_climb.mp4"
     check_writable(list(files.values()), args.force)
-    start = time.perf_counter()
-    stages: dict[str, float] = {}
-    clock = _Clock(stages)
+    names = [k for k in STAGES if with_policy or k not in POLICY_STAGES]
+    if with_policy and args.no_video:
+        names.remove("video")
+    clock = _Clock(names)
+    print(
+        f"ctbc demo: Tron1 end to end into {out}/, {len(names)} stages, each printed as it "
+        f"finishes: {', '.join(STAGES[k] for k in names)}",
+        flush=True,
+    )
     report: dict[str, Any] = {}
+    run_dir = _policy_dir(args.policy) if with_policy else None
+    _model_stages(report, files, clock)
+    if run_dir is None:
+        report["policy"] = f"no shipped policy {DEMO_POLICY!r}: evaluation and video skipped"
+    else:
+        _policy_stages(report, run_dir, args, files, clock)
+    report["stages_s"] = clock.stages
+    report["wall_clock_s"] = round(time.perf_counter() - clock.start, 2)
+    files["report"].write_text(json.dumps(report, indent=2, default=str) + "\n")
+    print()
+    _print_summary(report, files)
+    return 0
+
+
+class _Clock:
+    """Wall-clock per stage into ``stages`` [s]; prints each stage's line as it finishes."""
+
+    def __init__(self, names: list[str]) -> None:
+        self.names = names
+        self.stages: dict[str, float] = {}
+        self.start = self.last = time.perf_counter()
+
+    def lap(self, name: str, detail: str) -> None:
+        """Record stage ``name`` as finished now and print its line."""
+        now = time.perf_counter()
+        self.stages[name] = round(now - self.last, 2)
+        self.last = now
+        number = self.names.index(name) + 1
+        print(
+            f"[{number}/{len(self.names)}] {STAGES[name]} ({self.stages[name]:.1f} s): {detail}",
+            flush=True,
+        )
+        sys.stdout.flush()
+
+
+def _policy_dir(name: str | None) -> Path | None:
+    """The run directory to evaluate: ``--policy`` (must resolve), else the shipped default."""
+    from learning.evaluation import resolve_policy
+    from learning.policies import policy_dir
+
+    if name is not None:
+        return resolve_policy(name)
+    return policy_dir(DEMO_POLICY)
+
+
+def _model_stages(report: dict[str, Any], files: dict[str, Path], clock: _Clock) -> None:
+    """Model check, instructions, jig and the two pictures."""
+    from controllers.instruction_builders import cosine_instruction
+    from controllers.lift_optimizer import LiftPlanner, LiftProblem
+    from ctbc_hybrid.lift_methods import summary
+    from ctbc_hybrid.profile_plot import plot_instructions
+    from ctbc_hybrid.terrain_plot import plot_grid
+    from learning.jig import run_jig
+    from models.checks import compare_models
+    from models.leg import leg_from_spec
+    from models.loaders import load_mujoco, load_pinocchio
+    from models.presets import get_robot
+    from models.terrain_grid import CurriculumGrid
+
     spec = get_robot("tron1")
     check = compare_models(load_pinocchio(spec), load_mujoco(spec), samples=100)
     report["model"] = {"robot": spec.name, "total_mass_kg": spec.total_mass, **check}
-    clock.lap("model")
-
+    clock.lap(
+        "model",
+        f"Tron1 {spec.total_mass:.3f} kg; Pinocchio vs MuJoCo max FK error "
+        f"{check['max_fk_error_m']:.1e} m over {check['samples']} configurations",
+    )
     leg = leg_from_spec(spec, "L")
     planner = LiftPlanner.for_robot(spec, "L")
     problem = LiftProblem(step_height=DEMO_STEP, speed=0.5)
@@ -108,52 +195,27 @@ def run_demo(args: argparse.Namespace) -> int:
         "cold_solve_ms": round(1000 * cold.solve_time_s, 1),
         "warm_solve_ms (h + 5 mm)": round(1000 * warm.solve_time_s, 1),
     }
-    clock.lap("instruction")
-    try:
-        from learning.jig import run_jig
-    except ImportError:  # the jig lands with the instructions issue
-        report["jig"] = "not available in this version"
-    else:
-        report["jig"] = {
-            name: run_jig(spec, ins).to_dict()
-            for name, ins in (("optimized", optimized), ("cosine", cosine))
-        }
-    clock.lap("jig")
+    clock.lap(
+        "instruction",
+        f"optimized lift for a {100 * DEMO_STEP:.0f} cm step solved: {cold.success} (cold "
+        f"{1000 * cold.solve_time_s:.0f} ms, warm {1000 * warm.solve_time_s:.0f} ms), clearance "
+        f"{100 * optimized.min_clearance:.1f} cm; the paper's cosine: clearance "
+        f"{100 * cosine.min_clearance:.1f} cm",
+    )
+    report["jig"] = {
+        name: run_jig(spec, ins).to_dict()
+        for name, ins in (("optimized", optimized), ("cosine", cosine))
+    }
+    clock.lap(
+        "jig",
+        ", ".join(
+            f"{name} {'lands on the tread' if r['cleared'] else 'blocked'}"
+            for name, r in report["jig"].items()
+        ),
+    )
     plot_instructions([cosine, optimized], leg, files["profile"], title="Tron1, 15 cm step")
     plot_grid(CurriculumGrid(), files["grid"])
-    clock.lap("pictures")
-    if run_dir is None:
-        report["policy"] = f"no shipped policy {DEMO_POLICY!r}: evaluation and video skipped"
-    else:
-        _policy_stages(report, run_dir, args, files, optimized, leg, clock)
-    report["stages_s"] = stages
-    report["wall_clock_s"] = round(time.perf_counter() - start, 2)
-    files["report"].write_text(json.dumps(report, indent=2, default=str) + "\n")
-    _print_summary(report, files)
-    return 0
-
-
-class _Clock:
-    """Wall-clock per stage into ``stages`` [s]."""
-
-    def __init__(self, stages: dict[str, float]) -> None:
-        self.stages = stages
-        self.last = time.perf_counter()
-
-    def lap(self, name: str) -> None:
-        now = time.perf_counter()
-        self.stages[name] = round(now - self.last, 2)
-        self.last = now
-
-
-def _policy_dir(name: str | None) -> Path | None:
-    """The run directory to evaluate: ``--policy`` (must resolve), else the shipped default."""
-    from learning.evaluation import resolve_policy
-    from learning.policies import policy_dir
-
-    if name is not None:
-        return resolve_policy(name)
-    return policy_dir(DEMO_POLICY)
+    clock.lap("pictures", f"{files['profile']}, {files['grid']}")
 
 
 def _policy_stages(
@@ -161,22 +223,26 @@ def _policy_stages(
     run_dir: Path,
     args: argparse.Namespace,
     files: dict[str, Path],
-    optimized: Instruction,
-    leg: Leg,
     clock: _Clock,
 ) -> None:
     """Load, evaluate on the reduced sweep, draw the summary, render the climb."""
     from learning.evaluation import PAPER_CTBC_ROW, PAPER_HEIGHTS, Protocol, evaluate, load_policy
 
     policy = load_policy(run_dir)
+    played = policy.instructions["L"]
     report["policy"] = {
         "run_dir": str(run_dir),
         "robot": policy.spec.name,
         "variant": policy.train_config.variant,
         "iteration": policy.iteration,
         "k_ff": policy.k_ff,
+        "instruction": played.method,
     }
-    clock.lap("policy_load")
+    clock.lap(
+        "policy_load",
+        f"{run_dir}: {policy.train_config.variant}, iteration {policy.iteration}, plays the "
+        f"{played.method} instruction with k_ff {policy.k_ff:.3g}",
+    )
     protocol = dataclasses.replace(Protocol(), envs=args.eval_envs)
     result = evaluate(policy, DEMO_HEIGHTS, protocol)
     result["reduced_sweep"] = (
@@ -186,9 +252,15 @@ def _policy_stages(
     paper = {h: v for h, v in zip(PAPER_HEIGHTS, PAPER_CTBC_ROW, strict=True)}
     result["paper_ctbc_percent"] = {f"{h:g}": paper.get(h) for h in DEMO_HEIGHTS}
     report["evaluation"] = result
-    clock.lap("evaluation")
-    _plot_summary(files["summary"], optimized, leg, result, paper)
-    clock.lap("summary_png")
+    clock.lap(
+        "evaluation",
+        ", ".join(
+            f"{100 * r['height_m']:g} cm {r['successes']}/{r['envs']}" for r in result["rows"]
+        )
+        + " climbed (paper protocol, DR on)",
+    )
+    _plot_summary(files["summary"], policy, result, paper)
+    clock.lap("summary_png", str(files["summary"]))
     if "video" not in files:
         report["video"] = {"skipped": "--no-video"}
         return
@@ -200,46 +272,42 @@ def _policy_stages(
         report["video"] = {"skipped": f"rendering failed: {type(exc).__name__}: {exc}"}
     else:
         report["video"] = video.to_dict() if video.path else {"skipped": video.reason}
-    clock.lap("video")
+    shown = report["video"]
+    clock.lap(
+        "video",
+        f"skipped: {shown['skipped']}"
+        if "skipped" in shown
+        else f"{files['video']}, {shown['frames']} frames, climb {shown['outcome']}",
+    )
 
 
 def _plot_summary(
-    path: Path,
-    instruction: Instruction,
-    leg: Leg,
-    result: dict[str, Any],
-    paper: dict[float, int],
+    path: Path, policy: LoadedPolicy, result: dict[str, Any], paper: dict[float, int]
 ) -> None:
-    """Left: the optimized lift over the step; right: success vs height beside the paper."""
+    """Left: the instruction the policy plays, over its step; right: success beside the paper."""
     import numpy as np
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    from ctbc_hybrid.profile_plot import SNAPSHOTS, _draw_leg, _step_patches
+    from ctbc_hybrid.profile_plot import draw_sagittal
+    from models.leg import leg_from_spec
 
-    fig = Figure(figsize=(11.0, 4.6), constrained_layout=True)
+    fig = Figure(figsize=(11.0, 4.8), constrained_layout=True)
     FigureCanvasAgg(fig)
     left, right = fig.subplots(1, 2, gridspec_kw={"width_ratios": [1.2, 1]})
-    ins = instruction
-    x_max = float(max(ins.wheel_x.max(), ins.base_x.max()) + 0.3)
-    x_min = float(min(ins.wheel_x.min(), ins.base_x.min()) - 0.3)
-    _step_patches(left, ins, x_max)
-    left.plot(ins.wheel_x, ins.wheel_z, color="tab:blue", lw=1, label="wheel centre")
-    left.plot(ins.base_x, ins.base_z, color="0.3", lw=1, ls="--", label="base")
-    for i, index in enumerate(np.linspace(0, len(ins.t) - 1, SNAPSHOTS).astype(int)):
-        f = i / (SNAPSHOTS - 1)
-        _draw_leg(left, leg, ins, int(index), (0.1 + 0.8 * f, 0.2, 0.9 - 0.8 * f))
-    left.set_xlim(x_min, x_max)
-    left.set_ylim(-0.05, float(ins.base_z.max()) + 0.1)
-    left.set_aspect("equal")
-    left.set_xlabel("x [m]")
-    left.set_ylabel("z [m]")
-    left.legend(fontsize=7, loc="upper left")
-    left.set_title(
-        f"optimized lift, {100 * ins.step.height:.0f} cm step, {ins.speed} m/s: clearance "
-        f"{100 * ins.min_clearance:.1f} cm, solved in {1000 * ins.solver.solve_time_s:.0f} ms",
-        fontsize=9,
+    ins = policy.instructions["L"]
+    draw_sagittal(left, ins, leg_from_spec(policy.spec, "L"))
+    title = (
+        f"the instruction this policy plays (its instructions/L.json): {ins.method}, "
+        f"k_ff {policy.k_ff:.3g}\nplanned for a {100 * ins.step.height:.0f} cm step at "
+        f"{ins.speed} m/s; planned wheel clearance {100 * ins.min_clearance:.1f} cm"
     )
+    if ins.min_clearance < 0:
+        title += (
+            "\n(negative: alone it runs the wheel into the riser; the policy's action adds "
+            "the rest)"
+        )
+    left.set_title(title, fontsize=9)
     rows = result["rows"]
     heights = np.array([100 * r["height_m"] for r in rows])
     rate = np.array([100 * r["rate"] for r in rows])
@@ -291,15 +359,11 @@ def _print_summary(report: dict[str, Any], files: dict[str, Path]) -> None:
         f"| paper cosine (10 cm design) | clearance {100 * cos['min_clearance_m']:.1f} cm "
         f"(negative: the wheel hits the step); peak knee {cos['peak_knee_speed_rad_s']} rad/s |"
     )
-    jig = report["jig"]
-    if isinstance(jig, dict):
-        for name, result in jig.items():
-            print(
-                f"| jig, {name} | cleared: {result.get('cleared')}, max riser force "
-                f"{result.get('max_riser_force', float('nan')):.0f} N |"
-            )
-    else:
-        print(f"| jig | {jig} |")
+    for name, result in report["jig"].items():
+        print(
+            f"| jig, {name} | cleared: {result.get('cleared')}, max riser force "
+            f"{result.get('max_riser_force', float('nan')):.0f} N |"
+        )
     policy = report["policy"]
     if isinstance(policy, str):
         print(f"| policy | {policy} |")
@@ -310,7 +374,8 @@ def _print_summary(report: dict[str, Any], files: dict[str, Path]) -> None:
         )
         print(
             f"| policy {policy['run_dir']} | {policy['variant']}, iteration "
-            f"{policy['iteration']}, k_ff {policy['k_ff']:.3g}; success {rates} |"
+            f"{policy['iteration']}, plays the {policy['instruction']} instruction with k_ff "
+            f"{policy['k_ff']:.3g}; success {rates} |"
         )
         video = report["video"]
         if "skipped" in video:
@@ -323,6 +388,7 @@ def _print_summary(report: dict[str, Any], files: dict[str, Path]) -> None:
     stages = ", ".join(f"{name} {seconds} s" for name, seconds in report["stages_s"].items())
     print(f"| time | {report['wall_clock_s']} s ({stages}) |")
     if not isinstance(policy, str):
+        from ctbc_hybrid.commands.evaluate import with_intervals
         from learning.evaluation import markdown_table
 
         result = report["evaluation"]
@@ -332,6 +398,7 @@ def _print_summary(report: dict[str, Any], files: dict[str, Path]) -> None:
             f"Success by step height, paper protocol (DR on, 0.5 m/s, 5 steps, tread 0.30 m), "
             f"reduced sweep: {result['reduced_sweep']}:"
         )
-        print(markdown_table(result, paper if None not in paper else None), end="")
+        table = markdown_table(result, paper if None not in paper else None)
+        print(with_intervals(table, result), end="")
     written = [p for name, p in files.items() if name != "video" or "path" in report["video"]]
     print("files: " + ", ".join(str(p) for p in written))

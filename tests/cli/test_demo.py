@@ -6,6 +6,7 @@ import dataclasses
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 from PIL import Image
 
@@ -37,11 +38,12 @@ def frame_count(path: Path) -> tuple[int, tuple[int, ...]]:
 
 
 def test_demo_evaluates_the_policy_and_writes_summary_and_video(
-    tmp_path, capsys, monkeypatch, mini_policy, success_rows
+    tmp_path, capsys, monkeypatch, mini_policy, success_rows, record_figures
 ) -> None:
     monkeypatch.setattr(demo, "DEMO_VIDEO_S", 0.1)  # 6 frames: the test checks the plumbing
     argv = ["demo", "--out", str(tmp_path), "--policy", str(mini_policy), "--eval-envs", "2"]
-    assert main(argv) == 0
+    with record_figures() as figures:
+        assert main(argv) == 0
     out = capsys.readouterr().out
     assert "reduced sweep: 2 envs per height" in out and "| paper, CTBC (%) |" in out
     report = json.loads((tmp_path / "demo.json").read_text())
@@ -51,6 +53,27 @@ def test_demo_evaluates_the_policy_and_writes_summary_and_video(
     assert report["policy"]["iteration"] > 0
     for stage in ("model", "instruction", "jig", "pictures", "evaluation", "summary_png"):
         assert report["stages_s"][stage] >= 0
+    # Each stage printed as it finished, in order, with its time, before the summary table.
+    names = list(demo.STAGES)
+    lines = out.splitlines()
+    assert lines[0].startswith(f"ctbc demo: Tron1 end to end into {tmp_path}/, 8 stages")
+    for number, key in enumerate(names, start=1):
+        seconds = report["stages_s"][key]
+        assert lines[number].startswith(f"[{number}/8] {demo.STAGES[key]} ({seconds:.1f} s): ")
+    assert lines.index("| stage | result |") > len(names)
+    assert "| 95 % interval (Wilson) |" in out
+    # The summary draws the instruction the policy plays, and says which.
+    from controllers.instruction import Instruction
+
+    played = Instruction.load(mini_policy / "instructions" / "L.json")
+    assert report["policy"]["instruction"] == played.method
+    assert f"plays the {played.method} instruction" in lines[5]
+    left = figures["demo_summary.png"].axes[0]
+    title = "the instruction this policy plays (its instructions/L.json)"
+    assert left.get_title().startswith(f"{title}: {played.method}")
+    wheel = next(line for line in left.get_lines() if line.get_label().startswith("wheel centre"))
+    np.testing.assert_allclose(wheel.get_xdata(), played.wheel_x)
+    np.testing.assert_allclose(wheel.get_ydata(), played.wheel_z)
     with Image.open(tmp_path / "demo_summary.png") as image:
         image.verify()
         assert image.format == "PNG" and image.size[0] > image.size[1] > 200
@@ -60,6 +83,52 @@ def test_demo_evaluates_the_policy_and_writes_summary_and_video(
         pytest.skip(f"video: {video['skipped']}")
     assert video["frames"] == 6 and video["size"] == [640, 480]
     assert frame_count(tmp_path / "demo_climb.mp4") == (6, (480, 640, 3))
+
+
+#: Run in a new interpreter: the demo until the first import of a heavy module, which prints
+#: HEAVY and ends the process (exit 3), or to its end.
+UNTIL_HEAVY = """
+import sys
+from importlib.abc import MetaPathFinder
+
+
+class Heavy(MetaPathFinder):
+    def find_spec(self, name, path, target=None):
+        if name.partition(".")[0] in ("torch", "mujoco", "casadi", "pinocchio"):
+            print("HEAVY", name, flush=True)
+            raise SystemExit(3)
+
+
+sys.meta_path.insert(0, Heavy())
+from ctbc_hybrid.cli import main
+
+sys.exit(main(sys.argv[1:]))
+"""
+
+
+def until_heavy(out: Path, *argv: str):
+    import subprocess
+    import sys
+
+    command = [sys.executable, "-c", UNTIL_HEAVY, "demo", "--out", str(out), *argv]
+    return subprocess.run(command, capture_output=True, text=True, timeout=120)
+
+
+def test_demo_prints_a_stage_line_before_its_first_heavy_step(tmp_path) -> None:
+    done = until_heavy(tmp_path, "--no-video")
+    assert done.returncode == 3, done.stderr
+    first, heavy = done.stdout.splitlines()
+    stages = "model check, instruction, jig, pictures, policy, evaluation, summary picture"
+    assert first.startswith("ctbc demo: Tron1 end to end") and first.endswith(stages)
+    assert heavy.startswith("HEAVY ")
+
+
+def test_demo_refuses_an_existing_folder_before_loading_anything_heavy(tmp_path) -> None:
+    (tmp_path / "demo.json").write_text("{}")
+    done = until_heavy(tmp_path)
+    assert done.returncode == 2 and done.stdout == ""
+    (line,) = done.stderr.splitlines()
+    assert "demo.json" in line and "pass --force to overwrite" in line
 
 
 def test_demo_without_a_shipped_policy_says_so_and_skips(tmp_path, capsys, monkeypatch) -> None:
