@@ -152,10 +152,11 @@ class _Clock:
 
 def _policy_dir(name: str | None) -> Path | None:
     """The run directory to evaluate: ``--policy`` (must resolve), else the shipped default."""
-    from learning.evaluation import resolve_policy
     from learning.policies import policy_dir
 
     if name is not None:
+        from learning.evaluation import resolve_policy  # torch: only for a policy named
+
         return resolve_policy(name)
     return policy_dir(DEMO_POLICY)
 
