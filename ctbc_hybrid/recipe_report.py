@@ -14,8 +14,8 @@ come from the run's own records.
 from __future__ import annotations
 
 import json
-import time
 from dataclasses import dataclass
+from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
@@ -310,7 +310,7 @@ def progress(
         "skipped": skipped,
         "paper_pooled": round(sum(PAPER_CTBC_ROW) / 100 * n) if paper else None,
         "stages": [_stage_summary(s) for s in stages],
-        "date": time.strftime("%Y-%m-%d %H:%M %Z"),
+        "date": datetime.now(UTC).isoformat(timespec="seconds"),
     }
 
 
@@ -333,10 +333,15 @@ def markdown(report: dict[str, Any]) -> str:
     if report.get("paper_row"):
         paper = " | ".join(f"{p} %" for p in report["paper_row"])
         lines.append(f"| paper, CTBC | | {paper} | ~{report['paper_pooled']} |")
-    if report.get("skipped"):
+    skipped = report.get("skipped") or []
+    if len(skipped) > 3:  # the budgets only: the snapshot each stood for is in the JSON
+        first, last = skipped[0].split()[0], skipped[-1].split()[0]
         lines.append(
-            f"\nNot evaluated (their checkpoints were packed away): {', '.join(report['skipped'])}."
+            f"\nNot evaluated: {len(skipped)} budget points from {first} to {last} (their "
+            "snapshots were packed away before they were evaluated)."
         )
+    elif skipped:
+        lines.append(f"\nNot evaluated (their checkpoints were packed away): {', '.join(skipped)}.")
     lines += ["", "| stage | iterations | env steps | wall-clock | samples/s | done |",
               "|---|---|---|---|---|---|"]  # fmt: skip
     for s in report["stages"]:

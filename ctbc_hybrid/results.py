@@ -74,6 +74,7 @@ SECTIONS = {
     "transfer": "4. Other robots: zero-shot, and their own policies",
     "jig": "5. Instruction comparison on the jig",
     "compare": "6. Training comparisons (ctbc compare)",
+    "recipes": "7. Recipe runs by cumulative budget (ctbc recipe progress)",
 }
 
 Log = Callable[[str], None]
@@ -103,6 +104,7 @@ class ResultsSettings:
         policy: ``--policy`` (run directory or shipped name); ``None``: the shipped
             :data:`DEFAULT_POLICY` when it ships, else the policy sections are not available.
         compare_dirs: ``ctbc compare`` folders to include.
+        recipe_runs: Recipe run folders whose ``ctbc recipe progress`` report to include.
         envs: Protocol envs per height (and tracking envs per speed).
         heights: Step heights of section 1 [m].
         sensitivity_heights: Step heights of section 2 [m] (empty: the section is skipped).
@@ -125,6 +127,7 @@ class ResultsSettings:
 
     policy: str | None = None
     compare_dirs: tuple[Path, ...] = ()
+    recipe_runs: tuple[Path, ...] = ()
     envs: int = 100
     heights: tuple[float, ...] = ()
     sensitivity_heights: tuple[float, ...] = SENSITIVITY_HEIGHTS
@@ -154,6 +157,7 @@ class Plan:
         policy_arg: The ``--policy`` value the commands name.
         policy_missing: Why there is no policy (when ``policy`` is ``None``).
         compare: Per compare folder: ``(dir, slug)``; figures are ``<slug>-compare_<kind>.png``.
+        recipes: Per recipe run: ``(dir, slug)``; its figure is ``<slug>-progress.png``.
         own: Per transfer robot with its own policy: ``(policy argument, loaded policy)``.
         figures_dir: Folder of the figures.
         outputs: Every file this plan writes.
@@ -168,6 +172,7 @@ class Plan:
     policy_arg: str = ""
     policy_missing: str = ""
     compare: list[tuple[Path, str]] = field(default_factory=list)
+    recipes: list[tuple[Path, str]] = field(default_factory=list)
     own: dict[str, tuple[str, Any]] = field(default_factory=dict)
     figures_dir: Path = Path()
     outputs: dict[str, Path] = field(default_factory=dict)
@@ -247,6 +252,7 @@ def plan(settings: ResultsSettings) -> Plan:
             )
         result.own[robot] = (arg, loaded)
     result.compare = _compare_folders(settings.compare_dirs)
+    result.recipes = _recipe_runs(settings.recipe_runs)
     out = settings.out
     result.figures_dir = out.parent / out.stem.lower()
     outputs = {"markdown": out, "json": result.json_path}
@@ -261,8 +267,31 @@ def plan(settings: ResultsSettings) -> Plan:
                 directory / f"compare_{kind}.png"
             ).is_file():
                 outputs[f"{slug}-{kind}"] = result.figures_dir / f"{slug}-compare_{kind}.png"
+    for directory, slug in result.recipes:
+        if (directory / "progress.png").is_file():
+            outputs[f"{slug}-progress"] = result.figures_dir / f"{slug}-progress.png"
     result.outputs = outputs
     return result
+
+
+def _recipe_runs(dirs: Sequence[Path]) -> list[tuple[Path, str]]:
+    """Each ``--recipe-run`` folder with the slug its figure is named by.
+
+    Raises:
+        InvalidValueError: A folder without the report ``ctbc recipe progress`` writes.
+    """
+    seen: set[str] = set()
+    runs = []
+    for directory in map(Path, dirs):
+        if not (directory / "progress_report.json").is_file():
+            raise InvalidValueError(
+                "--recipe-run",
+                str(directory),
+                "a recipe run folder with progress_report.json",
+                f"make it with `ctbc recipe progress {directory}`",
+            )
+        runs.append((directory, _compare_slug(directory, seen)))
+    return runs
 
 
 def _compare_folders(dirs: Sequence[Path]) -> list[tuple[Path, str]]:
@@ -761,6 +790,53 @@ def compare_section(p: Plan, log: Log = log_to_stderr) -> Section:
     return section
 
 
+def recipes_section(p: Plan, log: Log = log_to_stderr) -> Section:
+    """Section 7: each ``--recipe-run``'s table by cumulative budget and its curve.
+
+    As ``ctbc recipe progress`` last wrote them (``progress_report.json``, ``progress.png``).
+    """
+    from ctbc_hybrid.recipe_report import markdown
+
+    section = Section("recipes", SECTIONS["recipes"])
+    if not p.recipes:
+        section.unavailable = (
+            "no --recipe-run DIR given (a recipe run after `ctbc recipe progress DIR`)"
+        )
+        return section
+    s = p.settings
+    for directory, slug in p.recipes:
+        log(f"results: {section.title}: {directory}")
+        with _Timer() as timer:
+            report = read_json_object(directory / "progress_report.json") or {}
+            figure = p.outputs.get(f"{slug}-progress")
+            if figure is not None:
+                copy_file_atomic(directory / "progress.png", figure)
+        command = report.get("command") or f"ctbc recipe progress {directory}"
+        body = [
+            f"From `{directory}/progress_report.json` as `ctbc recipe progress` wrote it on "
+            f"{report.get('date', '?')} (its evaluations are cached in the run's progress.json).",
+            "",
+            _demote(markdown(report)).rstrip() + "\n",
+        ]
+        if figure is not None:
+            body.append(
+                f"Terrain level over the run's stages (copied from `{directory}/progress.png`): "
+                f"![progress {directory.name}]({_rel(figure, s.out.parent)})\n"
+            )
+        section.parts.append(
+            Part(
+                label=str(directory),
+                command=command,
+                date=report.get("date", timer.date),
+                wall_clock_s=timer.seconds,
+                markdown="\n".join(body),
+                result=report,
+                extra={"source": str(directory / "progress_report.json")},
+            )
+        )
+    return section
+
+
 # --- machine, figures, document ---------------------------------------------------------------
 
 
@@ -928,6 +1004,7 @@ def generate(p: Plan, log: Log = log_to_stderr) -> dict[str, Any]:
         transfer_section,
         jig_section,
         compare_section,
+        recipes_section,
     )
     for make in makers:
         t0 = time.perf_counter()

@@ -195,9 +195,12 @@ def run_progress(args: argparse.Namespace) -> int:
     )
     text = markdown(report)
     at = ",".join(f"{h:g}" for h in report["heights_m"])
+    report["command"] = (
+        f"ctbc recipe progress {args.run} --every {args.every:g} --seeds {args.seeds} "
+        f"--envs {args.envs} --heights {at}"
+    )
     (args.run / "progress.md").write_text(
-        f"# Progress of {args.run}\n\n`ctbc recipe progress {args.run} --every {args.every:g} "
-        f"--seeds {args.seeds} --envs {args.envs} --heights {at}`, {report['date']}\n\n{text}"
+        f"# Progress of {args.run}\n\n`{report['command']}`, {report['date']}\n\n{text}"
     )
     plot(args.run, args.run / "progress.png")
     (args.run / "progress_report.json").write_text(json.dumps(report, indent=1) + "\n")

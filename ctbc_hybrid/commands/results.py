@@ -49,6 +49,16 @@ def register(commands: argparse._SubParsersAction) -> None:
         metavar="DIR",
         help="ctbc compare output folders to include (compare_instructions/ablations.md, .png)",
     )
+    parser.add_argument(
+        "--recipe-run",
+        dest="recipe_runs",
+        type=Path,
+        nargs="+",
+        action="extend",
+        default=[],
+        metavar="RUN",
+        help="recipe run folders whose `ctbc recipe progress` table and curve to include",
+    )
     _add_section_arguments(parser)
     parser.add_argument(
         "--out",
@@ -147,6 +157,7 @@ def run(args: argparse.Namespace) -> int:
     settings = results.ResultsSettings(
         policy=args.policy,
         compare_dirs=tuple(args.compare_dirs),
+        recipe_runs=tuple(args.recipe_runs),
         envs=args.envs,
         heights=() if args.heights is None else parse_heights("--heights", args.heights),
         sensitivity_heights=()

@@ -44,15 +44,21 @@ def _run(capsys, *argv: str) -> tuple[int, str, str]:
 
 @pytest.fixture(scope="module")
 def generated(
-    tmp_path_factory, mini_policy, mini_study, record_figures
+    tmp_path_factory, mini_policy, mini_study, mini_run, record_figures
 ) -> tuple[Path, list[str], dict]:
-    """A finished tiny ``ctbc results`` (the miniature study as its compare folder): the out
-    folder, its argv and the figures it drew."""
+    """A finished tiny ``ctbc results`` (the miniature study as its compare folder, the
+    miniature recipe run's progress as its recipe run): the out folder, its argv and the
+    figures it drew."""
     base = tmp_path_factory.mktemp("results")
+    run = base / "recipe-run"
+    shutil.copytree(mini_run.path, run)
+    progress = ["recipe", "progress", str(run), "--every", "1e9", "--seeds", "1", "--envs", "1"]
+    assert main([*progress, "--heights", "0.08", "--baseline", ""]) == 0  # the kept row only
     with record_figures() as figures:
         cmp = base / "cmp"
         shutil.copytree(mini_study[0], cmp)
         argv = ["results", "--policy", str(mini_policy), *TINY, "--compare", str(cmp)]
+        argv += ["--recipe-run", str(run)]
         argv += ["--out", str(base / "docs" / "RESULTS.md")]
         code = main(argv)
     assert code == 0
@@ -137,7 +143,7 @@ def test_figures_are_written_next_to_it_and_compare_is_included(generated, mini_
     study = mini_study[1]
     markdown = (docs / "RESULTS.md").read_text()
     links = re.findall(r"!\[[^]]*\]\(([^)]+)\)", markdown)
-    assert len(links) == 4
+    assert len(links) == 5
     for link in links:
         assert link.startswith("results/") and (docs / link).read_bytes()[:4] == b"\x89PNG"
     cmp = docs.parent / "cmp"
@@ -230,7 +236,7 @@ def test_reuse_takes_over_only_the_evaluations_of_the_same_command_and_inputs(
     assert fresh["reused_from"] == "" and fresh["date"] >= parts["transfer"][0]["date"]
     markdown = out.read_text()
     assert markdown.count("Numbers taken over from `") == 4
-    assert "4 of the 8 tables below show numbers taken over from" in markdown
+    assert "4 of the 9 tables below show numbers taken over from" in markdown
     assert again["reused_from"] == results.display_path(earlier)
 
 
@@ -371,3 +377,17 @@ def test_protocol_line_names_the_restitution_gate_the_evaluation_ran_under() -> 
     line = _protocol_line({"protocol": protocol, "randomization": dr}, "x.json")
     assert "a wheel in the air: the whole speed" in line
     assert "restitution" not in _protocol_line({"protocol": protocol}, "x.json")
+
+
+def test_a_recipe_runs_progress_is_included_as_its_command_wrote_it(generated) -> None:
+    docs, _, _ = generated
+    run = docs.parent / "recipe-run"
+    report = json.loads((run / "progress_report.json").read_text())
+    body = _sections((docs / "RESULTS.md").read_text())[results.SECTIONS["recipes"]]
+    assert f"`{report['command']}`" in body and report["date"] in body
+    kept = report["rows"][-1]
+    assert kept["label"].startswith("kept: ") and f"| {kept['label']} |" in body
+    assert "| 8 cm | total |" in body and "paper, CTBC" not in body  # not the paper's heights
+    figure = docs / "results" / "recipe-run-progress.png"
+    assert figure.read_bytes() == (run / "progress.png").read_bytes()
+    assert main(["results", "--recipe-run", str(docs), "--out", str(docs / "x.md")]) == 2
