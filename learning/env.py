@@ -741,7 +741,8 @@ def build_instructions(
     for one leg is mirrored onto the other by the legs' lift signs.
 
     Raises:
-        InvalidValueError: ``instruction`` is none of those.
+        InvalidValueError: ``instruction`` is none of those, or the optimized plan fails its
+            own check (a plan that fails is never trained on).
     """
     from controllers.instruction_builders import cosine_instruction
     from controllers.lift_optimizer import LiftPlanner, LiftProblem
@@ -767,6 +768,15 @@ def build_instructions(
             result = planner.solve(problem)
             if not result.success:
                 result = planner.solve(problem, warm=False)
+            if not result.success:  # never train on a plan that fails its own check
+                raise InvalidValueError(
+                    "instruction.design_step",
+                    design_step_height,
+                    f"a step the optimizer can plan for {spec.name}'s {side} leg at "
+                    f"{speed:g} m/s (IPOPT: {result.status}, constraints checked)",
+                    "lower instruction.design_step (e.g. about 1.2 wheel radii) or use "
+                    "instruction.source=cosine",
+                )
             instructions[side] = result.instruction
         elif isinstance(instruction, Instruction):
             instructions[side] = _for_side(instruction, spec, side)

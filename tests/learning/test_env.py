@@ -664,3 +664,14 @@ def test_an_instruction_of_another_length_than_the_lift_is_refused() -> None:
     # make_env plans its instructions for the lift it plays them in.
     built = make_env(SPEC, matched, "cosine")
     assert all(i.duration == pytest.approx(0.5) for i in built.instructions.values())
+
+
+def test_an_optimized_instruction_that_fails_its_check_is_refused_not_trained_on() -> None:
+    from learning.env import build_instructions
+    from learning.env_config import EnvConfig
+    from models.errors import InvalidValueError
+    from models.presets import tron1
+
+    # 0.6 m is beyond Tron1's leg: IPOPT finds no plan, and nothing may train on its guess.
+    with pytest.raises(InvalidValueError, match=r"instruction\.design_step=0\.6.*IPOPT"):
+        build_instructions(tron1(), EnvConfig(num_envs=1), "optimized", 0.60)
