@@ -434,8 +434,8 @@ def _check_budget(iterations: int | None, minutes: float | None) -> None:
     if iterations is None and minutes is None:
         raise InvalidValueError("iterations/minutes", None, "one of them")
     for name, value in (("iterations", iterations), ("minutes", minutes)):
-        if value is not None and not value > 0:
-            raise InvalidValueError(name, value, "> 0")
+        if value is not None and not (value > 0 and math.isfinite(value)):
+            raise InvalidValueError(name, value, "> 0 and finite")
 
 
 def _with_threads(

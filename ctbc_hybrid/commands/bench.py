@@ -42,8 +42,8 @@ def register(commands: argparse._SubParsersAction) -> None:
     )
     add_robot_arguments(profile)
     profile.add_argument("--step-height", type=float, default=0.15, help="[m]")
-    profile.add_argument("--knots", type=int, default=30)
-    profile.add_argument("--repeats", type=int, default=10)
+    profile.add_argument("--knots", type=int, default=30, help="time intervals of the profile")
+    profile.add_argument("--repeats", type=int, default=10, help="solves timed; medians reported")
     profile.add_argument("--json", type=Path, help="also write the result here")
     profile.set_defaults(handler=run_profile_bench)
     env = sub.add_parser(
@@ -71,7 +71,7 @@ def register(commands: argparse._SubParsersAction) -> None:
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
     add_robot_arguments(train)
-    train.add_argument("--envs", type=int, default=512)
+    train.add_argument("--envs", type=int, default=512, help="simulations in the batch")
     train.add_argument("--iterations", type=int, default=10, help="PPO iterations per repeat")
     train.add_argument(
         "--repeats", type=int, default=3, help="train + baseline pairs; medians are reported"

@@ -51,7 +51,7 @@ def register(commands: argparse._SubParsersAction) -> None:
         help="`compare`: methods by height; `free`: instructions on the free robot",
     )
     add_robot_arguments(parser)
-    parser.add_argument("--leg", choices=["L", "R"], default="L")
+    parser.add_argument("--leg", choices=["L", "R"], default="L", help="which leg lifts")
     parser.add_argument(
         "--instruction",
         type=Path,

@@ -34,7 +34,7 @@ def register(commands: argparse._SubParsersAction) -> None:
     )
     parser.add_argument("--width", type=int, default=640, help="video width [px]")
     parser.add_argument("--video-height", type=int, default=480, help="video height [px]")
-    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--seed", type=int, default=0, help="seed of the episode's randomisation")
     add_force_argument(parser)
     parser.set_defaults(handler=run)
 

@@ -211,7 +211,12 @@ def register(commands: argparse._SubParsersAction) -> None:
         default=f"{PAPER_PERIOD:g}",
         help="optimized lift duration [s], or `free` (minimum time)",
     )
-    parser.add_argument("--cost", choices=["effort", "jerk"], default="effort")
+    parser.add_argument(
+        "--cost",
+        choices=["effort", "jerk"],
+        default="effort",
+        help="the optimized lift's cost: joint accelerations squared, or their rate (jerk)",
+    )
     parser.add_argument("--knots", type=int, default=30, help="time intervals of the profile")
     parser.add_argument(
         "--acceleration-limit",

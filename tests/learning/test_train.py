@@ -336,6 +336,9 @@ def test_a_wall_clock_limit_ends_the_call_after_the_iteration_that_used_it(tmp_p
         train(spec, env_config, config, instructions, tmp_path / "b", iterations=0)
     with pytest.raises(InvalidValueError, match="exactly one"):
         train(spec, env_config, config, instructions, tmp_path / "c", iterations=1, minutes=1.0)
+    for endless in (float("inf"), float("nan")):  # a direct caller too, not only the CLI
+        with pytest.raises(InvalidValueError, match="finite"):
+            train(spec, env_config, config, instructions, tmp_path / "d", minutes=endless)
     assert not (tmp_path / "b").exists() and not (tmp_path / "c").exists()
 
 
