@@ -532,7 +532,7 @@ def train(
     with (
         (run_dir / "console.log").open("a") as log,
         contextlib.redirect_stdout(log),
-        _progress_bar(progress, iterations, train_config.variant, env) as on_iteration,
+        _progress_bar(progress, iterations, train_config.variant, env, minutes) as on_iteration,
     ):
         runner = TrainingRunner(
             env,
@@ -626,20 +626,36 @@ def _load_source(runner: TrainingRunner, source: dict[str, Any], init_from: Path
 
 @contextlib.contextmanager
 def _progress_bar(
-    show: bool, iterations: int | None, variant: str, env: ClimbEnv
+    show: bool, iterations: int | None, variant: str, env: ClimbEnv, minutes: float | None = None
 ) -> Iterator[Callable[[int], None] | None]:
-    """A tqdm bar over the iterations (mean terrain level and k_ff beside it), or None."""
+    """A tqdm bar over the iterations (mean terrain level and k_ff beside it), or None.
+
+    With a wall-clock budget (``minutes``, no ``iterations``) the bar counts seconds of that
+    budget, so it too shows a total and the time left; the iterations done go beside it.
+    """
     if not show:
         yield None
         return
     from tqdm import tqdm
 
-    with tqdm(total=iterations, unit="it", desc=f"train {variant}") as bar:
+    by_time = iterations is None and minutes is not None
+    total = round(60.0 * minutes) if by_time and minutes is not None else iterations
+    unit = "s" if by_time else "it"
+    started, done = time.perf_counter(), 0
+    with tqdm(total=total, unit=unit, desc=f"train {variant}") as bar:
 
         def advance(iteration: int) -> None:
+            nonlocal done
             del iteration
-            bar.update(1)
-            bar.set_postfix(level=f"{env.level.mean():.2f}", k_ff=f"{env.k_ff:.2f}")
+            done += 1
+            postfix = {"level": f"{env.level.mean():.2f}", "k_ff": f"{env.k_ff:.2f}"}
+            if by_time:
+                bar.n = min(int(time.perf_counter() - started), total or 0)
+                bar.refresh()
+                postfix = {"it": str(done), **postfix}
+            else:
+                bar.update(1)
+            bar.set_postfix(postfix)
 
         yield advance
 

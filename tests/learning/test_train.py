@@ -384,3 +384,22 @@ def test_a_run_records_the_rewards_its_env_plays_not_none(tmp_path) -> None:
     assert recorded["rewards"] is not None
     rewards = env_config_from_dict(recorded).rewards
     assert rewards == RewardConfig.for_robot(spec) != RewardConfig.for_robot(get_robot("tron1"))
+
+
+def test_a_minutes_budget_shows_its_total_and_time_left(capsys) -> None:
+    from types import SimpleNamespace
+
+    from learning.train import _progress_bar
+
+    env = SimpleNamespace(level=np.zeros(2), k_ff=1.0)
+    with _progress_bar(True, None, "ctbc", env, minutes=0.5) as advance:  # type: ignore[arg-type]
+        assert advance is not None
+        advance(0)
+        advance(1)
+    err = capsys.readouterr().err
+    # 30 s of budget, counted in seconds, with the iterations done beside it.
+    assert "/30 [" in err and "it=2" in err
+    with _progress_bar(True, 5, "ctbc", env) as advance:  # type: ignore[arg-type]
+        assert advance is not None
+        advance(0)
+    assert "1/5 [" in capsys.readouterr().err
