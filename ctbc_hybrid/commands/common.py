@@ -30,14 +30,17 @@ def add_robot_arguments(
         help=f"{what}: one of {', '.join(PRESETS)}, or a spec file written by "
         "`ctbc model export` or `ctbc model import`",
     )
-    parser.add_argument(
-        "--set",
-        dest="overrides",
-        action="append",
-        default=[],
-        metavar="FIELD=VALUE",
-        help="override a RobotSpec field, e.g. --set wheel_radius=0.10 "
+    add_set_argument(
+        parser,
+        "override a RobotSpec field, e.g. --set wheel_radius=0.10 "
         "(vectors as x,y,z; list fields with `ctbc model fields`)",
+    )
+
+
+def add_set_argument(parser: argparse.ArgumentParser, help: str) -> None:
+    """Repeatable ``--set FIELD=VALUE`` RobotSpec overrides (``args.overrides``)."""
+    parser.add_argument(
+        "--set", dest="overrides", action="append", default=[], metavar="FIELD=VALUE", help=help
     )
 
 

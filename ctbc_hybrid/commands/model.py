@@ -13,6 +13,7 @@ import pinocchio as pin
 from ctbc_hybrid.commands.common import (
     add_force_argument,
     add_robot_arguments,
+    add_set_argument,
     check_writable,
     robot_from_args,
 )
@@ -213,13 +214,9 @@ def _register_import(sub: argparse._SubParsersAction) -> None:
         "forward, y left, z up), for a URDF with another convention: e.g. 0,0,-1.5707963 for "
         "one whose forward is +y and left -x (default: the URDF's root link frame is REP 103's)",
     )
-    parser.add_argument(
-        "--set",
-        dest="overrides",
-        action="append",
-        default=[],
-        metavar="FIELD=VALUE",
-        help="set a RobotSpec field last, e.g. the ones no URDF carries: --set leg_kp=6 "
+    add_set_argument(
+        parser,
+        "set a RobotSpec field last, e.g. the ones no URDF carries: --set leg_kp=6 "
         "--set default_knee=0.3",
     )
     parser.add_argument(
