@@ -1150,19 +1150,7 @@ class BlindLiftPlanner:
         ``check=False`` (a continuation stage) skips the independent check: the result then
         carries ``UNCHECKED`` and is not a success.
         """
-        out = nlp.unpack(w=x, p=p)
-        q, qd = np.array(out["q"]), np.array(out["qd"])
-        acc = np.array(out["a"])
-        t = np.array(out["t"]).ravel()
-        t[0] = 0.0
-        centre = np.array(out["centre_in_base"])
-        motion_end = float(t[-1])
-        if motion_end < problem.lift_duration - 1e-9:
-            # Held at rest to the end of the trigger's lift: the env plays an instruction
-            # exactly as long as a lift.
-            t = np.r_[t, problem.lift_duration]
-            q, centre = np.column_stack([q, q[:, -1]]), np.column_stack([centre, centre[:, -1]])
-            qd, acc = np.column_stack([qd, np.zeros(2)]), np.column_stack([acc, np.zeros(2)])
+        t, q, qd, acc, centre, motion_end = _knots_to_lift_end(nlp, problem, x, p)
         leg = self.leg
         lead = self._pd_lead(q, qd, acc)
         speed = float(np.mean(problem.speeds))
@@ -1214,6 +1202,30 @@ class BlindLiftPlanner:
         params["check"] = result.summary()
         instruction = dataclasses.replace(instruction, min_clearance=result.min_corner_gap)
         return instruction, result
+
+
+def _knots_to_lift_end(
+    nlp: _BlindNlp, problem: BlindLiftProblem, x: np.ndarray, p: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, float]:
+    """The solution's knots, held at rest to the end of the trigger's lift.
+
+    Returns ``(t, q, qd, a, centre_in_base, motion_end)``. ``t`` starts at exactly 0; when the
+    motion ends before ``problem.lift_duration`` one knot at rest (last posture, zero velocity
+    and acceleration) is appended at the lift's end, so the env plays an instruction exactly as
+    long as a lift. ``motion_end`` is the motion's own end [s].
+    """
+    out = nlp.unpack(w=x, p=p)
+    q, qd = np.array(out["q"]), np.array(out["qd"])
+    acc = np.array(out["a"])
+    t = np.array(out["t"]).ravel()
+    t[0] = 0.0
+    centre = np.array(out["centre_in_base"])
+    motion_end = float(t[-1])
+    if motion_end < problem.lift_duration - 1e-9:
+        t = np.r_[t, problem.lift_duration]
+        q, centre = np.column_stack([q, q[:, -1]]), np.column_stack([centre, centre[:, -1]])
+        qd, acc = np.column_stack([qd, np.zeros(2)]), np.column_stack([acc, np.zeros(2)])
+    return t, q, qd, acc, centre, motion_end
 
 
 class BlindRangeError(InvalidValueError):

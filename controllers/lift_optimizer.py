@@ -356,6 +356,50 @@ def _objective(
     return objective + PHI_SMOOTHING * ca.sumsqr(phi[:, 1:] - phi[:, :-1])
 
 
+def _decision_slices(n: int, free_time: bool) -> dict[str, slice]:
+    """Where each decision block lies in the vector ``w`` of an ``n``-interval problem.
+
+    The blocks are ``q``, ``qd``, ``a``, ``phi`` and ``T`` (empty when the duration is fixed).
+    """
+    sizes = {"q": 2 * (n + 1), "qd": 2 * (n + 1), "a": 2 * n, "phi": 2 * n, "T": int(free_time)}
+    slices, offset = {}, 0
+    for key, size in sizes.items():
+        slices[key] = slice(offset, offset + size)
+        offset += size
+    return slices
+
+
+def _wheel_centres(fk: ca.Function, q: ca.SX, dt: Any, par: dict[str, Any]) -> list[ca.SX]:
+    """The wheel centre ``(x, z)`` in the world at each knot.
+
+    The root's forward drive at speed ``v`` plus the leg's forward kinematics, over a root at
+    height ``z_base``.
+    """
+    centre = []
+    for k in range(q.shape[1]):
+        pk = fk(q[0, k], q[1, k])
+        centre.append(ca.vertcat(par["v"] * k * dt + pk[0], par["z_base"] + pk[2]))
+    return centre
+
+
+def _step_boxes(fk: ca.Function, par: dict[str, Any]) -> tuple[Any, list[list[tuple[Any, Any]]]]:
+    """The step's edge ``x`` and the corners of the two obstacle boxes the wheel keeps clear of.
+
+    The edge is where a wheel of radius ``r`` at the reference posture first touches a riser of
+    height ``h``; the boxes are the first step, and the one above it (``2 h``) from the end of
+    the tread on.
+    """
+    r, h = par["r"], par["h"]
+    c0_root = fk(par["q_h0"], par["q_k0"])
+    edge = c0_root[0] + ca.sqrt(r * r - (r - ca.fmin(h, r)) ** 2)
+    end1 = edge + par["tread"]
+    boxes: list[list[tuple[Any, Any]]] = [
+        [(edge, h), (edge, -1.0), (end1, h), (end1, -1.0)],
+        [(end1, 2 * h), (end1, -1.0), (end1 + FAR, 2 * h), (end1 + FAR, -1.0)],
+    ]
+    return edge, boxes
+
+
 def build_lift_problem(leg: Leg, knots: int, cost: Cost, free_time: bool) -> _Nlp:
     """Build the NLP for a leg, a knot count, a cost and fixed or free duration.
 
@@ -376,25 +420,11 @@ def build_lift_problem(leg: Leg, knots: int, cost: Cost, free_time: bool) -> _Nl
     t_var = ca.SX.sym("T") if free_time else par["T"]
     parts = [ca.vec(q), ca.vec(qd), ca.vec(a), ca.vec(phi)] + ([t_var] if free_time else [])
     w = ca.vertcat(*parts)
-    sizes = {"q": 2 * (n + 1), "qd": 2 * (n + 1), "a": 2 * n, "phi": 2 * n, "T": int(free_time)}
-    slices, offset = {}, 0
-    for key, size in sizes.items():
-        slices[key] = slice(offset, offset + size)
-        offset += size
+    slices = _decision_slices(n, free_time)
     dt = t_var / n
     r, h = par["r"], par["h"]
-
-    centre = []
-    for k in range(n + 1):
-        pk = fk(q[0, k], q[1, k])
-        centre.append(ca.vertcat(par["v"] * k * dt + pk[0], par["z_base"] + pk[2]))
-    c0_root = fk(par["q_h0"], par["q_k0"])
-    edge = c0_root[0] + ca.sqrt(r * r - (r - ca.fmin(h, r)) ** 2)
-    end1 = edge + par["tread"]
-    boxes: list[list[tuple[Any, Any]]] = [
-        [(edge, h), (edge, -1.0), (end1, h), (end1, -1.0)],
-        [(end1, 2 * h), (end1, -1.0), (end1 + FAR, 2 * h), (end1 + FAR, -1.0)],
-    ]
+    centre = _wheel_centres(fk, q, dt, par)
+    edge, boxes = _step_boxes(fk, par)
 
     cons = _Constraints()
     _add_motion_constraints(cons, q, qd, a, dt, par)

@@ -27,6 +27,7 @@ from controllers.blind_lift import (
     SOLVED,
     BlindLiftPlanner,
     BlindLiftProblem,
+    BlindLiftResult,
     blind_summary,
     highest_reachable_top,
 )
@@ -268,29 +269,7 @@ def blind_table(
         top, result = highest_reachable_top(
             planner, problem, radius, tolerance, first=previous, tries=tries
         )
-        row: dict[str, Any] = {"wheel_radius_m": radius, "highest_top_m": top}
-        if result is not None:
-            s = blind_summary(result, planner.leg)
-            row.update(
-                duration_s=s["motion_end_s"],
-                peak_hip_speed_rad_s=s["peak_speed_rad_s"]["hip"],
-                peak_knee_speed_rad_s=s["peak_speed_rad_s"]["knee"],
-                touchdown_speed_max_m_s=s["touchdown_speed_max_m_s"],
-                support_moment_change_max_nm=s["support_moment_change_max_nm"],
-            )
-        failed = [t for t in tries if not t["passed"]]
-        above = min(failed, key=lambda t: t["top"]) if failed else None
-        # A solve that did not converge has no check worth naming: its IPOPT status instead.
-        row["limited_by"] = (
-            "the ceiling"
-            if above is None
-            else above["status"]
-            if above["status"] not in SOLVED
-            else ", ".join(above["failed"]) or above["status"]
-        )
-        row["tries"] = [
-            {"top": round(t["top"], 4), "passed": t["passed"], "failed": t["failed"]} for t in tries
-        ]
+        row = _blind_row(planner, radius, top, result, tries)
         row["wall_s"] = round(time.perf_counter() - began, 1)
         rows.append(row)
         previous = top if top is not None else previous
@@ -310,6 +289,45 @@ def blind_table(
         "date": datetime.now(UTC).isoformat(timespec="seconds"),
         "command": command,
     }
+
+
+def _blind_row(
+    planner: BlindLiftPlanner,
+    radius: float,
+    top: float | None,
+    result: BlindLiftResult | None,
+    tries: list[dict[str, Any]],
+) -> dict[str, Any]:
+    """One wheel radius's row of :func:`blind_table` (its wall time added by the caller).
+
+    The highest top and, where a profile reached it, that profile's duration, peak joint speeds,
+    touchdown speed and support moment change; what stopped the search (the lowest failed top's
+    failed checks, its IPOPT status when the solve did not converge, or the ceiling); the tries.
+    """
+    row: dict[str, Any] = {"wheel_radius_m": radius, "highest_top_m": top}
+    if result is not None:
+        s = blind_summary(result, planner.leg)
+        row.update(
+            duration_s=s["motion_end_s"],
+            peak_hip_speed_rad_s=s["peak_speed_rad_s"]["hip"],
+            peak_knee_speed_rad_s=s["peak_speed_rad_s"]["knee"],
+            touchdown_speed_max_m_s=s["touchdown_speed_max_m_s"],
+            support_moment_change_max_nm=s["support_moment_change_max_nm"],
+        )
+    failed = [t for t in tries if not t["passed"]]
+    above = min(failed, key=lambda t: t["top"]) if failed else None
+    # A solve that did not converge has no check worth naming: its IPOPT status instead.
+    row["limited_by"] = (
+        "the ceiling"
+        if above is None
+        else above["status"]
+        if above["status"] not in SOLVED
+        else ", ".join(above["failed"]) or above["status"]
+    )
+    row["tries"] = [
+        {"top": round(t["top"], 4), "passed": t["passed"], "failed": t["failed"]} for t in tries
+    ]
+    return row
 
 
 def blind_markdown(table: dict[str, Any]) -> str:

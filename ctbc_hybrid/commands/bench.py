@@ -21,13 +21,18 @@ import platform
 import statistics
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from controllers.cosine import PAPER_PERIOD
 from controllers.lift_optimizer import LiftPlanner, LiftProblem
 from ctbc_hybrid.commands.common import add_robot_arguments, robot_from_args
 from models.errors import InvalidValueError
 from models.leg import leg_from_spec
+
+if TYPE_CHECKING:
+    from learning.env_config import EnvConfig
+    from learning.train import TrainConfig
+    from models.robot_spec import RobotSpec
 
 
 def register(commands: argparse._SubParsersAction) -> None:
@@ -319,57 +324,11 @@ def _emit(report: dict[str, Any], path: Path | None) -> None:
 
 def run_train_bench(args: argparse.Namespace) -> int:
     """Time PPO iterations end to end, and the same rollouts without the update, interleaved."""
-    import tempfile
-
-    import torch
-
-    from learning.env import make_env
-    from learning.env_config import EnvConfig, override_config
-    from learning.recipe import split_assignments
-    from learning.train import TrainConfig, train
-
-    for name in ("envs", "iterations", "repeats"):
-        if getattr(args, name) < 1:
-            raise InvalidValueError(f"--{name}", getattr(args, name), ">= 1")
-    spec = robot_from_args(args)
-    groups = split_assignments(args.cfg)
-    for root in ("robot", "instruction"):
-        if groups[root]:
-            raise InvalidValueError(
-                "--cfg",
-                f"{root}.{groups[root][0]}",
-                "train.* or env.* settings",
-                "use --robot/--set",
-            )
-    config = override_config(EnvConfig(), groups["env"], "--cfg env")
-    config = dataclasses.replace(config, num_envs=args.envs)
-    train_config = override_config(TrainConfig(), groups["train"], "--cfg train")
-    train_config = dataclasses.replace(
-        train_config,
-        save_interval=max(args.iterations, 1),
-        snapshot_interval=0,
-        update_threads=args.update_threads,
-    )
-    env = make_env(spec, config)
+    spec, config, train_config = _train_bench_configs(args)
+    timed = _time_train_repeats(spec, config, train_config, args.iterations, args.repeats)
+    steady, wall, collect = timed["steady"], timed["wall"], timed["collect"]
+    update, estimator = timed["update"], timed["estimator"]
     samples_per_iteration = args.envs * train_config.num_steps_per_env
-    steady, wall, collect, update, estimator = [], [], [], [], []
-    for repeat in range(args.repeats):
-        with tempfile.TemporaryDirectory() as tmp:
-            summary = train(
-                spec,
-                config,
-                train_config,
-                env.instructions,
-                Path(tmp) / "run",
-                iterations=args.iterations,
-                progress=False,
-            )
-        steady.append(samples_per_iteration / summary["iteration_s_median"])
-        update.append(summary["update_s_median"])
-        estimator.append(summary["estimator_update_s_median"] or 0.0)
-        wall.append(summary["samples_per_s"])
-        torch.manual_seed(repeat)
-        collect.append(_collection_rate(env, args.iterations * train_config.num_steps_per_env))
     median = statistics.median
     report = {
         "bench": "train",
@@ -404,6 +363,88 @@ def run_train_bench(args: argparse.Namespace) -> int:
     }
     _emit(report, args.json)
     return 0
+
+
+def _train_bench_configs(args: argparse.Namespace) -> tuple[RobotSpec, EnvConfig, TrainConfig]:
+    """The robot, env and training settings of ``bench train``, its counts checked.
+
+    ``--cfg`` takes ``env.*`` and ``train.*`` settings only (the robot comes from
+    ``--robot``/``--set``); the env gets ``--envs`` envs, the training saves once at the end and
+    keeps no snapshots.
+    """
+    from learning.env_config import EnvConfig, override_config
+    from learning.recipe import split_assignments
+    from learning.train import TrainConfig
+
+    for name in ("envs", "iterations", "repeats"):
+        if getattr(args, name) < 1:
+            raise InvalidValueError(f"--{name}", getattr(args, name), ">= 1")
+    spec = robot_from_args(args)
+    groups = split_assignments(args.cfg)
+    for root in ("robot", "instruction"):
+        if groups[root]:
+            raise InvalidValueError(
+                "--cfg",
+                f"{root}.{groups[root][0]}",
+                "train.* or env.* settings",
+                "use --robot/--set",
+            )
+    config = override_config(EnvConfig(), groups["env"], "--cfg env")
+    config = dataclasses.replace(config, num_envs=args.envs)
+    train_config = override_config(TrainConfig(), groups["train"], "--cfg train")
+    train_config = dataclasses.replace(
+        train_config,
+        save_interval=max(args.iterations, 1),
+        snapshot_interval=0,
+        update_threads=args.update_threads,
+    )
+    return spec, config, train_config
+
+
+def _time_train_repeats(
+    spec: RobotSpec,
+    config: EnvConfig,
+    train_config: TrainConfig,
+    iterations: int,
+    repeats: int,
+) -> dict[str, list[float]]:
+    """``repeats`` interleaved pairs: a training of ``iterations``, then its rollouts alone.
+
+    Returns, one value per repeat: ``steady`` (samples/s of the median iteration), ``wall``
+    (samples/s of the whole train call), ``update`` and ``estimator`` (the median iteration's
+    update and its estimator part [s]) and ``collect`` (samples/s of the same env steps without
+    an update).
+    """
+    import tempfile
+
+    import torch
+
+    from learning.env import make_env
+    from learning.train import train
+
+    env = make_env(spec, config)
+    samples_per_iteration = config.num_envs * train_config.num_steps_per_env
+    timed: dict[str, list[float]] = {
+        "steady": [], "wall": [], "collect": [], "update": [], "estimator": []
+    }  # fmt: skip
+    for repeat in range(repeats):
+        with tempfile.TemporaryDirectory() as tmp:
+            summary = train(
+                spec,
+                config,
+                train_config,
+                env.instructions,
+                Path(tmp) / "run",
+                iterations=iterations,
+                progress=False,
+            )
+        timed["steady"].append(samples_per_iteration / summary["iteration_s_median"])
+        timed["update"].append(summary["update_s_median"])
+        timed["estimator"].append(summary["estimator_update_s_median"] or 0.0)
+        timed["wall"].append(summary["samples_per_s"])
+        torch.manual_seed(repeat)
+        timed["collect"].append(_collection_rate(env, iterations * train_config.num_steps_per_env))
+    return timed
 
 
 def _collection_rate(env: Any, steps: int) -> float:

@@ -64,7 +64,21 @@ def register(commands: argparse._SubParsersAction) -> None:
     )
     add_robot_arguments(parser)
     parser.add_argument("--leg", choices=["L", "R"], default="L", help="which leg lifts")
-    urdf = parser.add_argument_group("external leg (instead of --robot)")
+    _add_external_leg_arguments(parser.add_argument_group("external leg (instead of --robot)"))
+    _add_step_arguments(parser)
+    blind = parser.add_argument_group("blind profile (--method blind)")
+    _add_blind_envelope_arguments(blind)
+    _add_blind_limit_arguments(blind)
+    _add_blind_grid_arguments(blind)
+    _add_shape_arguments(parser)
+    parser.add_argument("--out", type=Path, required=True, help="FILE.json (or DIR for table)")
+    parser.add_argument("--plot", type=Path, help="PNG: this profile beside the cosine")
+    add_force_argument(parser)
+    parser.set_defaults(handler=run_profile)
+
+
+def _add_external_leg_arguments(urdf: argparse._ArgumentGroup) -> None:
+    """A leg from any URDF instead of a preset: the file, its joints, wheel and PD gains."""
     urdf.add_argument("--urdf", type=Path, help="URDF file of your robot")
     urdf.add_argument("--hip", help="hip-pitch joint name")
     urdf.add_argument("--knee", help="knee-pitch joint name")
@@ -79,6 +93,10 @@ def register(commands: argparse._SubParsersAction) -> None:
         metavar="JOINT=VALUE",
         help="hold another joint at a value [rad] (default 0)",
     )
+
+
+def _add_step_arguments(parser: argparse.ArgumentParser) -> None:
+    """The step (one height, or a table's heights and radii), the approach and the method."""
     parser.add_argument("--step-height", type=float, help="riser height [m]")
     parser.add_argument(
         "--heights", help="table: step heights [m], LO:HI:STEP ranges and/or comma-separated"
@@ -100,7 +118,10 @@ def register(commands: argparse._SubParsersAction) -> None:
         default="optimized",
         help="`blind`: one profile for every height of --height-range (no --step-height)",
     )
-    blind = parser.add_argument_group("blind profile (--method blind)")
+
+
+def _add_blind_envelope_arguments(blind: argparse._ArgumentGroup) -> None:
+    """What a blind profile must cover: heights and speeds, the touchdown speed, the timings."""
     blind.add_argument(
         "--height-range",
         metavar="LO,HI",
@@ -135,6 +156,10 @@ def register(commands: argparse._SubParsersAction) -> None:
         "--pre-trigger-time) is given back to the wheel [s]: a gentler lift keeps the wheel "
         "at the riser longer (default: the robot's)",
     )
+
+
+def _add_blind_limit_arguments(blind: argparse._ArgumentGroup) -> None:
+    """A blind profile's PD-target limits (lead, step, rate, reach) and its apex weight."""
     blind.add_argument(
         "--hip-lead-limit",
         type=float,
@@ -181,6 +206,11 @@ def register(commands: argparse._SubParsersAction) -> None:
         help="cost weight of the wheel's highest rise [1/m]: higher gives the lowest peak that "
         "still clears the top of --height-range (default: the robot's)",
     )
+
+
+def _add_blind_grid_arguments(blind: argparse._ArgumentGroup) -> None:
+    """The blind program's scenario grid and knots, and the table's bisection tolerance."""
+    defaults = BlindLiftProblem()
     blind.add_argument(
         "--scenario-heights",
         type=int,
@@ -203,6 +233,10 @@ def register(commands: argparse._SubParsersAction) -> None:
         help="table: the bisection of the highest top stops at this bracket [m] (the search's "
         "ceiling is --height-range's top, 0.4 m if not given)",
     )
+
+
+def _add_shape_arguments(parser: argparse.ArgumentParser) -> None:
+    """The cosine's amplitude and the optimized lift's duration, cost, knots and bound."""
     parser.add_argument(
         "--amplitude", type=float, help="cosine hip amplitude A [rad] (default: 10 cm of lift)"
     )
@@ -224,10 +258,6 @@ def register(commands: argparse._SubParsersAction) -> None:
         default=DEFAULT_ACCELERATION_LIMIT,
         help="joint acceleration bound [rad/s^2]",
     )
-    parser.add_argument("--out", type=Path, required=True, help="FILE.json (or DIR for table)")
-    parser.add_argument("--plot", type=Path, help="PNG: this profile beside the cosine")
-    add_force_argument(parser)
-    parser.set_defaults(handler=run_profile)
 
 
 def planner_from_args(args: argparse.Namespace) -> LiftPlanner:

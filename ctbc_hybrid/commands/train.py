@@ -90,6 +90,14 @@ def _add_setting_arguments(parser: argparse.ArgumentParser) -> None:
         help="a setting of the configuration tree, e.g. --cfg env.terrain.width=20 --cfg "
         "train.desired_kl=0.003 (with --recipe: applied to every stage, after the recipe's)",
     )
+    _add_arm_shortcuts(parser)
+    _add_schedule_shortcuts(parser)
+    add_override_arguments(parser)
+    _add_learner_shortcuts(parser)
+
+
+def _add_arm_shortcuts(parser: argparse.ArgumentParser) -> None:
+    """What is trained: the ablation variant, the instruction, the seed, the env count."""
     parser.add_argument(
         "--variant",
         choices=["ctbc", "no-ff", "no-trigger", "none"],
@@ -110,6 +118,10 @@ def _add_setting_arguments(parser: argparse.ArgumentParser) -> None:
         "--seed", type=int, help="seed of the env and the training (default 0; a resumed run's own)"
     )
     parser.add_argument("--envs", type=int, help="parallel simulations (env.num_envs; default 256)")
+
+
+def _add_schedule_shortcuts(parser: argparse.ArgumentParser) -> None:
+    """How training goes: the k_ff schedule and its annealing, Stage II, the terrain mix."""
     parser.add_argument(
         "--k-ff",
         dest="k_ff",
@@ -137,7 +149,10 @@ def _add_setting_arguments(parser: argparse.ArgumentParser) -> None:
         help="terrain mix KIND=WEIGHT,... over stairs, slope, discrete, flat, or one KIND "
         "(env.terrain.weights; default stairs=0.6,slope=0.15,discrete=0.15,flat=0.1)",
     )
-    add_override_arguments(parser)
+
+
+def _add_learner_shortcuts(parser: argparse.ArgumentParser) -> None:
+    """The learner: PPO settings, the velocity estimator and its history, update threads."""
     parser.add_argument(
         "--ppo",
         action="append",
