@@ -104,6 +104,70 @@ def _random_angle(model: pin.Model, jid: int, rng: np.random.Generator) -> float
     return float(rng.uniform(lo, hi))
 
 
+#: A joint of the spec and its URDF joint: (spec joint id, URDF joint id, sign, the wheel
+#: centre in the URDF joint's frame for a wheel, else None).
+_Pair = tuple[int, int, float, np.ndarray | None]
+
+
+def _joint_pairs(imported: UrdfImport, spec_model: pin.Model, urdf_model: pin.Model) -> list[_Pair]:
+    """Each spec joint with the URDF joint it was imported from."""
+    pairs = []
+    for side, leg in imported.joints.items():
+        for kind, urdf_name in leg.by_kind().items():
+            offset = imported.wheel_offsets.get(urdf_name) if kind == "wheel" else None
+            point = None if offset is None else np.asarray(offset)
+            pairs.append(
+                (
+                    spec_model.getJointId(names.joint_name(kind, side)),
+                    urdf_model.getJointId(urdf_name),
+                    imported.signs[urdf_name],
+                    point,
+                )
+            )
+    return pairs
+
+
+def _sampled_errors(
+    spec_model: pin.Model,
+    urdf_model: pin.Model,
+    pairs: list[_Pair],
+    samples: int,
+    rng: np.random.Generator,
+) -> tuple[float, float]:
+    """The largest wheel-centre and joint-anchor differences over random configurations [m].
+
+    Base anywhere in a 2 m cube, any orientation; the spec's joints uniform in its limits, the
+    URDF's the same angles times their signs, every other URDF joint uniform in its own limits.
+    """
+    sd, ud = spec_model.createData(), urdf_model.createData()
+    mapped = {p[1] for p in pairs}
+    others = [j for j in range(2, urdf_model.njoints) if j not in mapped]
+    wheel_error = anchor_error = 0.0
+    for _ in range(samples):
+        qs, qu = pin.neutral(spec_model), pin.neutral(urdf_model)
+        quat = rng.normal(size=4)
+        base = np.concatenate([rng.uniform(-1.0, 1.0, 3), quat / np.linalg.norm(quat)])
+        qs[:7] = qu[:7] = base
+        for sj, uj, sign, _ in pairs:
+            angle = _random_angle(spec_model, sj, rng)
+            _set_angle(spec_model, qs, sj, angle)
+            _set_angle(urdf_model, qu, uj, sign * angle)
+        for uj in others:
+            if urdf_model.joints[uj].nq in (1, 2):
+                _set_angle(urdf_model, qu, uj, _random_angle(urdf_model, uj, rng))
+        pin.forwardKinematics(spec_model, sd, qs)
+        pin.forwardKinematics(urdf_model, ud, qu)
+        for sj, uj, _, wheel_point in pairs:
+            spec_point = sd.oMi[sj].translation
+            if wheel_point is None:
+                gap = float(np.abs(spec_point - ud.oMi[uj].translation).max())
+                anchor_error = max(anchor_error, gap)
+            else:
+                gap = float(np.abs(spec_point - ud.oMi[uj].act(wheel_point)).max())
+                wheel_error = max(wheel_error, gap)
+    return wheel_error, anchor_error
+
+
 def compare_with_urdf(
     imported: UrdfImport, urdf_model: pin.Model, samples: int = 100, seed: int = 0
 ) -> dict[str, Any]:
@@ -128,46 +192,10 @@ def compare_with_urdf(
 
     spec = imported.spec
     spec_model = load_pinocchio(spec)
-    sd, ud = spec_model.createData(), urdf_model.createData()
-    pairs = []  # (spec joint id, urdf joint id, sign, wheel offset or None)
-    for side, leg in imported.joints.items():
-        for kind, urdf_name in leg.by_kind().items():
-            offset = imported.wheel_offsets.get(urdf_name) if kind == "wheel" else None
-            point = None if offset is None else np.asarray(offset)
-            pairs.append(
-                (
-                    spec_model.getJointId(names.joint_name(kind, side)),
-                    urdf_model.getJointId(urdf_name),
-                    imported.signs[urdf_name],
-                    point,
-                )
-            )
-    mapped = {p[1] for p in pairs}
-    others = [j for j in range(2, urdf_model.njoints) if j not in mapped]
+    pairs = _joint_pairs(imported, spec_model, urdf_model)
     rng = np.random.default_rng(seed)
-    wheel_error = anchor_error = 0.0
-    for _ in range(samples):
-        qs, qu = pin.neutral(spec_model), pin.neutral(urdf_model)
-        quat = rng.normal(size=4)
-        base = np.concatenate([rng.uniform(-1.0, 1.0, 3), quat / np.linalg.norm(quat)])
-        qs[:7] = qu[:7] = base
-        for sj, uj, sign, _ in pairs:
-            angle = _random_angle(spec_model, sj, rng)
-            _set_angle(spec_model, qs, sj, angle)
-            _set_angle(urdf_model, qu, uj, sign * angle)
-        for uj in others:
-            if urdf_model.joints[uj].nq in (1, 2):
-                _set_angle(urdf_model, qu, uj, _random_angle(urdf_model, uj, rng))
-        pin.forwardKinematics(spec_model, sd, qs)
-        pin.forwardKinematics(urdf_model, ud, qu)
-        for sj, uj, _, wheel_point in pairs:
-            spec_point = sd.oMi[sj].translation
-            if wheel_point is None:
-                gap = float(np.abs(spec_point - ud.oMi[uj].translation).max())
-                anchor_error = max(anchor_error, gap)
-            else:
-                gap = float(np.abs(spec_point - ud.oMi[uj].act(wheel_point)).max())
-                wheel_error = max(wheel_error, gap)
+    wheel_error, anchor_error = _sampled_errors(spec_model, urdf_model, pairs, samples, rng)
+    sd, ud = spec_model.createData(), urdf_model.createData()
     qs, qu = pin.neutral(spec_model), pin.neutral(urdf_model)
     defaults = default_joint_angles(spec)
     for sj, uj, sign, _ in pairs:

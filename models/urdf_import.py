@@ -316,6 +316,53 @@ def _matches(name: str, kind: JointKind) -> bool:
     return any(p in lowered for p in NAME_PATTERNS[kind])
 
 
+def _leg_chain(joints: Mapping[str, _XmlJoint], wheel: str) -> LegJoints:
+    """The leg of the continuous joint ``wheel``: abad, hip, knee and wheel from the base.
+
+    Raises:
+        InvalidValueError: ``wheel`` is not continuous, or its leg is not an abad-hip-knee-wheel
+            serial chain of revolute joints from the base with nothing movable branching off.
+    """
+    if joints[wheel].type != "continuous":
+        raise InvalidValueError(
+            f"joint {wheel} type",
+            joints[wheel].type,
+            "continuous (a wheel turns without limits)",
+            "make the wheel joint continuous or name another with --wheel",
+        )
+    chain = _chain(joints, wheel)
+    if len(chain) == 3:
+        raise InvalidValueError(
+            f"leg of joint {wheel}",
+            chain,
+            "abad, hip, knee and wheel joints (RobotSpec describes legs with an abduction "
+            "joint; hip-knee-wheel legs are not supported yet)",
+            "add a fixed-range abad joint to the URDF",
+        )
+    if len(chain) != 4:
+        raise InvalidValueError(
+            f"leg of joint {wheel}",
+            chain,
+            "a serial chain of 4 movable joints from the base: abad, hip, knee, wheel",
+            "lock the extra joints (make them fixed) or name the leg's joints",
+        )
+    for name in chain[:3]:
+        if joints[name].type != "revolute":
+            raise InvalidValueError(
+                f"joint {name} type", joints[name].type, "revolute (with position limits)"
+            )
+    for name in _descendant_joints(joints, joints[chain[0]].child):
+        if name not in chain and _movable(joints[name]):
+            raise InvalidValueError(
+                f"joint {name}",
+                joints[name].type,
+                f"no movable joint branching off the leg of {wheel} (a leg is a serial "
+                "chain from the base)",
+                "make it fixed",
+            )
+    return LegJoints(*chain)
+
+
 def find_leg_joints(
     joints: Mapping[str, _XmlJoint], given: Mapping[JointKind, tuple[str, str]] | None = None
 ) -> list[LegJoints]:
@@ -349,46 +396,7 @@ def find_leg_joints(
             "two wheel joints (a name with 'wheel', or the only two continuous joints)",
             "name them with --wheel LEFT,RIGHT",
         )
-    legs = []
-    for wheel in wheels:
-        if joints[wheel].type != "continuous":
-            raise InvalidValueError(
-                f"joint {wheel} type",
-                joints[wheel].type,
-                "continuous (a wheel turns without limits)",
-                "make the wheel joint continuous or name another with --wheel",
-            )
-        chain = _chain(joints, wheel)
-        if len(chain) == 3:
-            raise InvalidValueError(
-                f"leg of joint {wheel}",
-                chain,
-                "abad, hip, knee and wheel joints (RobotSpec describes legs with an abduction "
-                "joint; hip-knee-wheel legs are not supported yet)",
-                "add a fixed-range abad joint to the URDF",
-            )
-        if len(chain) != 4:
-            raise InvalidValueError(
-                f"leg of joint {wheel}",
-                chain,
-                "a serial chain of 4 movable joints from the base: abad, hip, knee, wheel",
-                "lock the extra joints (make them fixed) or name the leg's joints",
-            )
-        for name in chain[:3]:
-            if joints[name].type != "revolute":
-                raise InvalidValueError(
-                    f"joint {name} type", joints[name].type, "revolute (with position limits)"
-                )
-        for name in _descendant_joints(joints, joints[chain[0]].child):
-            if name not in chain and _movable(joints[name]):
-                raise InvalidValueError(
-                    f"joint {name}",
-                    joints[name].type,
-                    f"no movable joint branching off the leg of {wheel} (a leg is a serial "
-                    "chain from the base)",
-                    "make it fixed",
-                )
-        legs.append(LegJoints(*chain))
+    legs = [_leg_chain(joints, wheel) for wheel in wheels]
     for kind, pair in given.items():
         found = [getattr(leg, kind) for leg in legs]
         for name in pair:
@@ -972,43 +980,131 @@ def import_urdf(
     sides = p.sides
     shapes, meshes = _shapes(p.root, p.reduced, p.data)
     per_side, signs = _leg_bodies(p)
+    w = _wheels(sides, per_side, shapes, wheel_radius)
+    offsets, mirror_gap = _offsets(sides, w.centres, mirror_tolerance)
+    fields: dict[str, Any] = {"name": name, **offsets}
+    leg_fields, inertia_errors, asymmetry, wheel_com = _leg_inertials(
+        sides, per_side, w.offsets, (w.cylinder_width or 0.0) / 2
+    )
+    fields.update(leg_fields)
+    base_link = _root_link(p.root, p.joints)
+    base_fields, inertia_errors[base_link], base_inertia = _base_inertial(p.reduced, base_link)
+    fields.update(base_fields)
+    limit_fields, narrowed = _limit_fields(sides, per_side)
+    fields.update(limit_fields)
+    collision, base_volume, leg_shapes = _collision_fields(
+        fields, shapes, per_side, base_inertia, w, leg_link_radius, sides["L"].wheel
+    )
+    spec = _spec(fields, tyre, overrides)
+    wheel_shapes = shapes.get(per_side["L"]["wheel"]["jid"], [])
+    collision["volumes"] = _volumes(spec, base_volume, leg_shapes, wheel_shapes)
+    result = UrdfImport(spec, sides, signs, _in_joint_frames(sides, per_side, w), {}, p.text)
+    agreement = compare_with_urdf(result, p.model, samples=samples)
+    approximated = {
+        "inertia_error": inertia_errors,
+        "mass_asymmetry": asymmetry,
+        "mirror_gap_m": mirror_gap,
+        "limits_narrowed": narrowed,
+        "collision": collision,
+        "approximated": {"wheel_com_dropped_m": wheel_com},
+    }
+    report = {"robot": name, **_report(p, result, w, base_rpy, approximated, meshes, overrides)}
+    report.update(agreement=agreement, bounds=_bounds(mirror_gap, mirror_tolerance))
+    _refuse_disagreement(agreement, fk_bound(mirror_gap))
+    return dataclasses.replace(result, report=report)
 
-    # Wheels: the centre is the collision cylinder's centre on the axis (or the joint origin).
+
+@dataclass(frozen=True)
+class _Wheels:
+    """Both wheels as the import reads them (:func:`_wheels`).
+
+    Attributes:
+        offsets: Side -> the wheel centre's offset from its joint origin, base axes [m].
+        centres: Side -> kind -> the joint origin (the wheel's: its centre), base frame [m].
+        cylinder_radius: The left wheel's collision cylinder's radius [m] (None: none).
+        cylinder_width: Its length [m] (None: none).
+        radius: The spec's wheel radius [m] (stated or the cylinder's).
+        stated: The stated radius [m] (None: none).
+    """
+
+    offsets: dict[Side, np.ndarray]
+    centres: dict[Side, dict[str, np.ndarray]]
+    cylinder_radius: float | None
+    cylinder_width: float | None
+    radius: float
+    stated: float | None
+
+
+def _wheels(
+    sides: Mapping[Side, LegJoints],
+    per_side: Mapping[Side, dict[str, Any]],
+    shapes: Mapping[int, list[_Shape]],
+    wheel_radius: float | None,
+) -> _Wheels:
+    """The wheels' centres (the collision cylinder's centre on the axis, or the joint origin)."""
     cylinders = {
         side: _wheel_cylinder(
             per_side[side]["wheel"], shapes.get(per_side[side]["wheel"]["jid"], []), leg.wheel
         )
         for side, leg in sides.items()
     }
-    wheel_offsets = {side: cyl[0] for side, cyl in cylinders.items()}
+    offsets = {side: cyl[0] for side, cyl in cylinders.items()}
     _, cyl_radius, cyl_width = cylinders["L"]
-    radius = _chosen_radius(wheel_radius, cyl_radius, sides["L"].wheel)
-    centres = {
+    centres: dict[Side, dict[str, np.ndarray]] = {
         side: {
             **{k: per_side[side][k]["pos"] for k in ("abad", "hip", "knee")},
-            "wheel": per_side[side]["wheel"]["pos"] + wheel_offsets[side],
+            "wheel": per_side[side]["wheel"]["pos"] + offsets[side],
         }
         for side in names.SIDES
     }
+    radius = _chosen_radius(wheel_radius, cyl_radius, sides["L"].wheel)
+    return _Wheels(offsets, centres, cyl_radius, cyl_width, radius, wheel_radius)
 
-    offsets, mirror_gap = _offsets(sides, centres, mirror_tolerance)
-    fields: dict[str, Any] = {"name": name, **offsets}
-    leg_fields, inertia_errors, asymmetry, wheel_com = _leg_inertials(
-        sides, per_side, wheel_offsets, (cyl_width or 0.0) / 2
-    )
-    fields.update(leg_fields)
-    base_link = _root_link(p.root, p.joints)
-    base_mass, base_lever, base_inertia = _body_inertia(p.reduced, 1)
+
+def _in_joint_frames(
+    sides: Mapping[Side, LegJoints], per_side: Mapping[Side, dict[str, Any]], wheels: _Wheels
+) -> dict[str, tuple[float, float, float]]:
+    """URDF wheel joint name -> the wheel centre in that joint's frame [m]."""
+    return {
+        sides[s].wheel: tuple(float(v) for v in per_side[s]["wheel"]["rot"].T @ wheels.offsets[s])  # type: ignore[misc]
+        for s in names.SIDES
+    }
+
+
+def _base_inertial(reduced: pin.Model, base_link: str) -> tuple[dict[str, Any], float, np.ndarray]:
+    """The base's mass, CoM and principal moments (fields), its inertia error and tensor.
+
+    Raises:
+        InvalidValueError: A non-positive base mass, or an inertia error beyond its bound.
+    """
+    base_mass, base_lever, base_inertia = _body_inertia(reduced, 1)
     if base_mass <= 0:
         raise InvalidValueError(f"link {base_link} mass", base_mass, "> 0 kg")
     base_diag = np.diag(np.diag(base_inertia))
-    inertia_errors[base_link] = _checked_inertia(base_inertia, base_diag, f"link {base_link}")
-    fields.update(base_mass=base_mass, base_com=base_lever, base_inertia=np.diag(base_diag))
-    limit_fields, narrowed = _limit_fields(sides, per_side)
-    fields.update(limit_fields)
+    error = _checked_inertia(base_inertia, base_diag, f"link {base_link}")
+    fields = {"base_mass": base_mass, "base_com": base_lever, "base_inertia": np.diag(base_diag)}
+    return fields, error, base_inertia
 
+
+def _collision_fields(
+    fields: dict[str, Any],
+    shapes: Mapping[int, list[_Shape]],
+    per_side: Mapping[Side, dict[str, Any]],
+    base_inertia: np.ndarray,
+    wheels: _Wheels,
+    leg_link_radius: float | None,
+    wheel_joint: str,
+) -> tuple[dict[str, Any], float, list[_Shape]]:
+    """Set the base box, leg capsule radius and wheel size in ``fields``; report them.
+
+    Returns the report's ``collision`` entry (without volumes), the base's collision volume and
+    the left leg links' shapes.
+
+    Raises:
+        InvalidValueError: No leg-link radius to fit or take, or no wheel width to take.
+    """
     base_fields, base_method, base_volume = _base_box(
-        shapes.get(1, []), base_mass, base_lever, base_inertia
+        shapes.get(1, []), fields["base_mass"], fields["base_com"], base_inertia
     )
     fields.update(base_fields)
     leg_shapes = [
@@ -1025,43 +1121,80 @@ def import_urdf(
             "pass --leg-link-radius R",
         )
     fields["leg_link_radius"] = link_r
-    if cyl_width is None:  # the width of a uniform disc of the wheel's moments
+    radius, width = wheels.radius, wheels.cylinder_width
+    if width is None:  # the width of a uniform disc of the wheel's moments
         w2 = 12.0 * fields["wheel_inertia_radial"] / fields["wheel_mass"] - 3.0 * radius**2
         if not 0 < w2 < (2 * radius) ** 2:
             raise InvalidValueError(
-                f"link of joint {sides['L'].wheel}",
+                f"link of joint {wheel_joint}",
                 None,
                 "a collision cylinder (for the wheel's width)",
                 "add the wheel's collision cylinder",
             )
-        cyl_width = math.sqrt(w2)
-    fields.update(wheel_radius=radius, wheel_width=float(cyl_width))
+        width = math.sqrt(w2)
+    fields.update(wheel_radius=radius, wheel_width=float(width))
+    collision = {
+        "base": base_method,
+        "leg_link_radius_m": {"fitted": fitted_radius, "used": link_r},
+        "wheel_radius_m": {
+            "cylinder": wheels.cylinder_radius,
+            "stated": wheels.stated,
+            "used": radius,
+        },
+    }
+    return collision, base_volume, leg_shapes
 
-    # The fields no URDF carries, the default pose, the overrides; then the spec.
+
+def _spec(fields: dict[str, Any], tyre: str, overrides: Mapping[str, Any] | None) -> RobotSpec:
+    """The spec of the URDF's ``fields``, the assumed ones, the default pose and ``overrides``."""
     leg_length = float(
         np.linalg.norm(fields["hip_to_knee"]) + np.linalg.norm(fields["knee_to_wheel"])
     )
-    total = base_mass + 2 * sum(fields[f"{k}_mass"] for k in names.JOINT_KINDS)
-    fields.update(assumed_fields(total, leg_length, radius, fields["wheel_inertia_axial"], tyre))
+    total = fields["base_mass"] + 2 * sum(fields[f"{k}_mass"] for k in names.JOINT_KINDS)
+    radius, axial = fields["wheel_radius"], fields["wheel_inertia_axial"]
+    fields.update(assumed_fields(total, leg_length, radius, axial, tyre))
     for kind in ("abad", "hip", "knee"):
         lo, hi = fields[f"{kind}_range"]
         fields[f"default_{kind}"] = min(max(0.0, lo), hi)
     clean = {k: _rounded(v) for k, v in fields.items()}
     clean.update(overrides or {})
-    spec = RobotSpec(**{n: clean[n] for n in field_names()})
-    wheel_shapes = shapes.get(per_side["L"]["wheel"]["jid"], [])
-    volumes = _volumes(spec, base_volume, leg_shapes, wheel_shapes)
+    return RobotSpec(**{n: clean[n] for n in field_names()})
 
-    offsets_in_joint = {
-        sides[s].wheel: tuple(float(v) for v in per_side[s]["wheel"]["rot"].T @ wheel_offsets[s])
-        for s in names.SIDES
-    }
-    result = UrdfImport(spec, sides, signs, offsets_in_joint, {}, p.text)  # type: ignore[arg-type]
-    agreement = compare_with_urdf(result, p.model, samples=samples)
-    report = {
-        "robot": name,
+
+def _report(
+    p: _Parsed,
+    result: UrdfImport,
+    wheels: _Wheels,
+    base_rpy: tuple[float, float, float] | None,
+    approximated: dict[str, Any],
+    meshes: list[str],
+    overrides: Mapping[str, Any] | None,
+) -> dict[str, Any]:
+    """The import's report up to its agreement: source, joints, masses, approximations, drops."""
+    spec = result.spec
+    return {
         "source": p.source,
         "base_rpy": list(base_rpy) if base_rpy is not None else None,
+        **_joint_report(result.joints, result.signs, wheels.offsets),
+        "notes": p.notes,
+        "total_mass_kg": {"urdf": float(pin.computeTotalMass(p.model)), "spec": spec.total_mass},
+        **approximated,
+        "assumed": {k: getattr(spec, k) for k in ASSUMED_FIELDS},
+        "overrides": dict(overrides or {}),
+        "dropped": {
+            "meshes": meshes,
+            "locked_joints": p.locked,
+            "transmissions": [t.get("name", "") for t in p.root.findall("transmission")],
+            "gazebo_tags": len(p.root.findall("gazebo")),
+        },
+    }
+
+
+def _joint_report(
+    sides: Mapping[Side, LegJoints], signs: Mapping[str, float], offsets: Mapping[Side, np.ndarray]
+) -> dict[str, Any]:
+    """The report's joints, signs, joint map and wheel-centre offsets."""
+    return {
         "joints": {s: dataclasses.asdict(leg) for s, leg in sides.items()},
         "signs": {k: int(v) for k, v in signs.items()},
         # The spec's (and deploy contract's) joint names: angle = sign x the URDF joint's.
@@ -1071,43 +1204,23 @@ def import_urdf(
             for kind, urdf_name in leg.by_kind().items()
         },
         "wheel_centre_offset_m": {
-            leg.wheel: float(np.linalg.norm(wheel_offsets[side])) for side, leg in sides.items()
-        },
-        "notes": p.notes,
-        "total_mass_kg": {"urdf": float(pin.computeTotalMass(p.model)), "spec": spec.total_mass},
-        "inertia_error": inertia_errors,
-        "mass_asymmetry": asymmetry,
-        "mirror_gap_m": mirror_gap,
-        "limits_narrowed": narrowed,
-        "collision": {
-            "base": base_method,
-            "leg_link_radius_m": {"fitted": fitted_radius, "used": link_r},
-            "wheel_radius_m": {"cylinder": cyl_radius, "stated": wheel_radius, "used": radius},
-            "volumes": volumes,
-        },
-        "approximated": {"wheel_com_dropped_m": wheel_com},
-        "assumed": {k: getattr(spec, k) for k in ASSUMED_FIELDS},
-        "overrides": dict(overrides or {}),
-        "dropped": {
-            "meshes": meshes,
-            "locked_joints": p.locked,
-            "transmissions": [t.get("name", "") for t in p.root.findall("transmission")],
-            "gazebo_tags": len(p.root.findall("gazebo")),
-        },
-        "agreement": agreement,
-        "bounds": {
-            "fk_m": fk_bound(mirror_gap),
-            "mirror_m": mirror_tolerance,
-            "mass_relative": MASS_TOLERANCE,
-            "com_m": COM_TOLERANCE,
-            "inertia_error": MAX_INERTIA_ERROR,
-            "volume_change": MAX_VOLUME_CHANGE,
-            "mass_asymmetry": MAX_MASS_ASYMMETRY,
-            "wheel_radius_m": WHEEL_RADIUS_TOLERANCE,
+            leg.wheel: float(np.linalg.norm(offsets[side])) for side, leg in sides.items()
         },
     }
-    _refuse_disagreement(agreement, fk_bound(mirror_gap))
-    return dataclasses.replace(result, report=report)
+
+
+def _bounds(mirror_gap: float, mirror_tolerance: float) -> dict[str, float]:
+    """The bounds the import holds the spec to (the report's ``bounds``)."""
+    return {
+        "fk_m": fk_bound(mirror_gap),
+        "mirror_m": mirror_tolerance,
+        "mass_relative": MASS_TOLERANCE,
+        "com_m": COM_TOLERANCE,
+        "inertia_error": MAX_INERTIA_ERROR,
+        "volume_change": MAX_VOLUME_CHANGE,
+        "mass_asymmetry": MAX_MASS_ASYMMETRY,
+        "wheel_radius_m": WHEEL_RADIUS_TOLERANCE,
+    }
 
 
 def _rounded(value: Any) -> Any:

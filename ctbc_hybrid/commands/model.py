@@ -144,14 +144,12 @@ def run_fields(args: argparse.Namespace) -> int:
     return 0
 
 
-def _register_import(sub: argparse._SubParsersAction) -> None:
+def _import_description() -> str:
+    """``ctbc model import --help``'s description, with the import's bounds."""
     from models import urdf_import as ui
 
-    parser = sub.add_parser(
-        "import",
-        help="import a wheeled biped's URDF as a spec file DIR/NAME.json (the format of "
-        "model export), checked against the URDF",
-        description="Read link offsets, masses, centres of mass, inertias, joint limits, the "
+    return (
+        "Read link offsets, masses, centres of mass, inertias, joint limits, the "
         "wheel radius and collision shapes from a URDF (Pinocchio for the kinematics and "
         "inertias), map them onto RobotSpec, print what was approximated or dropped, check the "
         "spec against the URDF (wheel centres to "
@@ -163,12 +161,39 @@ def _register_import(sub: argparse._SubParsersAction) -> None:
         f"more than {ui.WHEEL_RADIUS_TOLERANCE:g} m from the collision cylinder's, an "
         f"inertia error beyond {ui.MAX_INERTIA_ERROR:g}, a collision volume change beyond "
         f"{ui.MAX_VOLUME_CHANGE:.0%}, legs that are not mirror images. Use the spec with "
-        "--robot DIR/NAME.json.",
+        "--robot DIR/NAME.json."
+    )
+
+
+def _register_import(sub: argparse._SubParsersAction) -> None:
+    parser = sub.add_parser(
+        "import",
+        help="import a wheeled biped's URDF as a spec file DIR/NAME.json (the format of "
+        "model export), checked against the URDF",
+        description=_import_description(),
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
     parser.add_argument("--urdf", type=Path, required=True, help="the robot's URDF file")
     parser.add_argument("--name", required=True, help="robot name (file name and model name)")
     parser.add_argument("--out", type=Path, required=True, help="output folder")
+    _add_import_geometry_arguments(parser)
+    add_set_argument(
+        parser,
+        "set a RobotSpec field last, e.g. the ones no URDF carries: --set leg_kp=6 "
+        "--set default_knee=0.3",
+    )
+    parser.add_argument(
+        "--samples", type=int, default=100, help="random configurations of the URDF check"
+    )
+    parser.add_argument("--json", type=Path, default=None, help="also write the report here")
+    add_force_argument(parser)
+    parser.set_defaults(handler=run_import)
+
+
+def _add_import_geometry_arguments(parser: argparse.ArgumentParser) -> None:
+    """The joints, radii, tyre, mirror tolerance and base orientation of ``model import``."""
+    from models import urdf_import as ui
+
     for kind in ("abad", "hip", "knee", "wheel"):
         parser.add_argument(
             f"--{kind}",
@@ -214,17 +239,6 @@ def _register_import(sub: argparse._SubParsersAction) -> None:
         "forward, y left, z up), for a URDF with another convention: e.g. 0,0,-1.5707963 for "
         "one whose forward is +y and left -x (default: the URDF's root link frame is REP 103's)",
     )
-    add_set_argument(
-        parser,
-        "set a RobotSpec field last, e.g. the ones no URDF carries: --set leg_kp=6 "
-        "--set default_knee=0.3",
-    )
-    parser.add_argument(
-        "--samples", type=int, default=100, help="random configurations of the URDF check"
-    )
-    parser.add_argument("--json", type=Path, default=None, help="also write the report here")
-    add_force_argument(parser)
-    parser.set_defaults(handler=run_import)
 
 
 def _joint_pairs(args: argparse.Namespace) -> dict[str, tuple[str, str]]:
@@ -259,7 +273,29 @@ def _import_lines(report: dict) -> list[str]:
         lines.append(
             f"  base frame: the URDF's root link turned by rpy {report['base_rpy']} (x forward)"
         )
-    lines.append("  joints (the spec's and the deploy contract's names = sign x the URDF's):")
+    lines += _joint_lines(report)
+    lines += _inertial_lines(report)
+    lines += _collision_lines(report["collision"])
+    for key, value in report["approximated"].items():
+        lines.append(f"  {key}: {value:.3g}")
+    assumed = ", ".join(
+        f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}" for k, v in report["assumed"].items()
+    )
+    lines.append(f"  assumed (no URDF carries them; --set to change): {assumed}")
+    dropped = report["dropped"]
+    lines.append(
+        f"  dropped: {len(dropped['meshes'])} mesh(es), locked joints "
+        f"{dropped['locked_joints'] or 'none'}, transmissions {dropped['transmissions'] or 'none'}"
+        f", {dropped['gazebo_tags']} gazebo tag(s)"
+    )
+    for mesh in dropped["meshes"]:
+        lines.append(f"    {mesh}")
+    return lines + _check_lines(report)
+
+
+def _joint_lines(report: dict) -> list[str]:
+    """The joint map, the wheel centres moved along their axes and the import's notes."""
+    lines = ["  joints (the spec's and the deploy contract's names = sign x the URDF's):"]
     for side in ("L", "R"):
         listed = ", ".join(
             f"{spec_name} = {'+' if m['sign'] > 0 else '-'}{m['urdf']}"
@@ -275,8 +311,13 @@ def _import_lines(report: dict) -> list[str]:
             )
     for note in report["notes"]:
         lines.append(f"  note: {note}")
+    return lines
+
+
+def _inertial_lines(report: dict) -> list[str]:
+    """Masses, inertia errors, left/right asymmetries and narrowed limits."""
     mass = report["total_mass_kg"]
-    lines.append(f"  total mass: URDF {mass['urdf']:.6g} kg, spec {mass['spec']:.6g} kg")
+    lines = [f"  total mass: URDF {mass['urdf']:.6g} kg, spec {mass['spec']:.6g} kg"]
     errors = ", ".join(f"{k} {v:.3g}" for k, v in report["inertia_error"].items())
     lines.append(
         "  inertia error per body, named by its joint (||I - diag||_2 / largest moment, base "
@@ -291,8 +332,12 @@ def _import_lines(report: dict) -> list[str]:
         )
     for item in report["limits_narrowed"]:
         lines.append(f"  limits narrowed to both legs' common range: {item}")
-    col = report["collision"]
-    lines.append(f"  base box: {col['base']}")
+    return lines
+
+
+def _collision_lines(col: dict) -> list[str]:
+    """The base box, the leg and wheel radii and each collision group's volume change."""
+    lines = [f"  base box: {col['base']}"]
     lines.append(
         f"  leg link radius {col['leg_link_radius_m']['used']:.6g} m "
         f"(fitted {col['leg_link_radius_m']['fitted']}), wheel radius "
@@ -307,35 +352,23 @@ def _import_lines(report: dict) -> list[str]:
         else:
             urdf = f"URDF meshes only (not measured) -> spec {v['spec_m3']:.4g} m^3"
         lines.append(f"  collision volume {group}: {urdf}")
-    for key, value in report["approximated"].items():
-        lines.append(f"  {key}: {value:.3g}")
-    assumed = ", ".join(
-        f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}" for k, v in report["assumed"].items()
-    )
-    lines.append(f"  assumed (no URDF carries them; --set to change): {assumed}")
-    dropped = report["dropped"]
-    lines.append(
-        f"  dropped: {len(dropped['meshes'])} mesh(es), locked joints "
-        f"{dropped['locked_joints'] or 'none'}, transmissions {dropped['transmissions'] or 'none'}"
-        f", {dropped['gazebo_tags']} gazebo tag(s)"
-    )
-    for mesh in dropped["meshes"]:
-        lines.append(f"    {mesh}")
+    return lines
+
+
+def _check_lines(report: dict) -> list[str]:
+    """The agreement with the URDF and of the spec's Pinocchio and MuJoCo models."""
     a = report["agreement"]
-    lines.append(
+    return [
         f"  check vs URDF ({a['samples']} random configurations, bound "
         f"{report['bounds']['fk_m']:.3g} m): wheel centres "
         f"{a['max_wheel_centre_error_m']:.2e} m, joint anchors "
         f"{a['max_joint_anchor_error_m']:.2e} m, "
         f"total mass {a['total_mass_relative_error']:.2e} (relative), CoM at the default pose "
-        f"{a['default_pose_com_error_m']:.2e} m"
-    )
-    lines.append(
+        f"{a['default_pose_com_error_m']:.2e} m",
         f"  check spec Pinocchio vs MuJoCo: FK {a['spec_pinocchio_mujoco_fk_error_m']:.2e} m, CoM "
         f"{a['spec_pinocchio_mujoco_com_error_m']:.2e} m, joint limits equal "
-        f"{a['spec_joint_limits_equal']}"
-    )
-    return lines
+        f"{a['spec_joint_limits_equal']}",
+    ]
 
 
 def run_import(args: argparse.Namespace) -> int:
