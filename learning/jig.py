@@ -274,15 +274,11 @@ def run_jig(
         InvalidValueError: An argument out of range (and see :func:`build_jig_model`).
     """
     _check_jig_arguments(trigger_threshold, trigger_frames, settle_time, grace_time, time_limit)
-    model, edge_x = build_jig_model(spec, instruction, approach_time)
-    data = mujoco.MjData(model)
-    ix = _JigIndices.of(model, spec, instruction)
+    model, data, ix, edge_x = _started_jig(spec, instruction, approach_time)
     r, v = spec.wheel_radius, instruction.speed
     h, tread = instruction.step.height, instruction.step.tread
     wheel = ix.wheel
     target = ix.default.copy()
-    data.qvel[ix.base_v], data.qvel[ix.wheel_v] = v, v / r  # already rolling: no start-up skid
-    mujoco.mj_forward(model, data)
 
     frames_on, t_trigger, end, step = 0, None, time_limit, 0
     seen = _JigMeasures(z_before=float(data.xpos[wheel, 2]))
@@ -299,11 +295,7 @@ def run_jig(
                 offsets = instruction.targets_at(data.time - t_trigger)
                 target[hip_knee] = ix.default[hip_knee] + np.array(offsets)
         _apply_pd(spec, ix, data, target, v / r)
-        if t_trigger is None:
-            seen.before = max(seen.before, force_xy)
-        else:
-            graced = data.time >= t_trigger + grace_time - 1e-9
-            seen.after_trigger(model, data, ix, force_xy, edge_x, graced)
+        seen.step(model, data, ix, force_xy, edge_x, t_trigger, grace_time)
         seen.z_before = float(data.xpos[wheel, 2])
         _step_driven(model, data, ix, v)
         step += 1
@@ -314,6 +306,22 @@ def run_jig(
         data, ix, seen, spec, instruction, edge_x, x_stop, (t_trigger, end, time_limit),
         height_tolerance, riser_force_limit,
     )  # fmt: skip
+
+
+def _started_jig(
+    spec: RobotSpec, instruction: Instruction, approach_time: float
+) -> tuple[Any, Any, _JigIndices, float]:
+    """The jig's model, its data already rolling at the instruction's speed, indices, edge x.
+
+    Rolling from the start: no start-up skid. The edge is the first riser's x [m].
+    """
+    model, edge_x = build_jig_model(spec, instruction, approach_time)
+    data = mujoco.MjData(model)
+    ix = _JigIndices.of(model, spec, instruction)
+    v = instruction.speed
+    data.qvel[ix.base_v], data.qvel[ix.wheel_v] = v, v / spec.wheel_radius
+    mujoco.mj_forward(model, data)
+    return model, data, ix, edge_x
 
 
 def _check_jig_arguments(
@@ -403,6 +411,23 @@ class _JigMeasures:
     path: list[tuple[float, float]] = dataclasses.field(default_factory=list)
     touchdown: float | None = None
     touchdown_x: float | None = None
+
+    def step(
+        self,
+        model: Any,
+        data: Any,
+        ix: _JigIndices,
+        force_xy: float,
+        edge_x: float,
+        t_trigger: float | None,
+        grace_time: float,
+    ) -> None:
+        """One physics step: the force before the trigger, :meth:`after_trigger` after it."""
+        if t_trigger is None:
+            self.before = max(self.before, force_xy)
+        else:
+            graced = data.time >= t_trigger + grace_time - 1e-9
+            self.after_trigger(model, data, ix, force_xy, edge_x, graced)
 
     def after_trigger(
         self, model: Any, data: Any, ix: _JigIndices, force_xy: float, edge_x: float, graced: bool
