@@ -103,3 +103,28 @@ def study_argv() -> Callable[[Path, Path], list[str]]:
 def file_times() -> Callable[[Path], dict[str, int]]:
     """Every file under a folder with its modification time [ns]."""
     return _file_times
+
+
+#: The one ``ctbc bench train`` the bench tests share: 4 envs (the report's arithmetic, not the
+#: rate, is under test), 3 iterations (a save interval that does not divide the default
+#: snapshot interval), 2 repeats (medians of two), one learning epoch (a ``--cfg`` setting
+#: the report must echo).
+BENCH_TRAIN_ARGV = [
+    "bench", "train", "--envs", "4", "--iterations", "3", "--repeats", "2",
+    "--cfg", "train.num_learning_epochs=1",
+]  # fmt: skip
+
+
+@pytest.fixture(scope="session")
+def bench_train_report() -> dict:
+    """The JSON report of :data:`BENCH_TRAIN_ARGV`, run once per session (it exits 0)."""
+    import json
+
+    from ctbc_hybrid.cli import main
+
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        code = main(list(BENCH_TRAIN_ARGV))
+    text = out.getvalue()
+    assert code == 0, text
+    return json.loads(text[text.index("{") :])

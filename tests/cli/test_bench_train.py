@@ -2,16 +2,13 @@
 
 from __future__ import annotations
 
-import json
-
 from ctbc_hybrid.cli import main
 
 
-def test_bench_train_splits_the_iteration_into_collection_ppo_and_estimator(capsys) -> None:
-    argv = ["bench", "train", "--envs", "4", "--iterations", "3", "--repeats", "1"]
-    assert main([*argv, "--cfg", "train.num_learning_epochs=1"]) == 0
-    out = capsys.readouterr().out
-    report = json.loads(out[out.index("{") :])
+def test_bench_train_splits_the_iteration_into_collection_ppo_and_estimator(
+    bench_train_report,
+) -> None:
+    report = bench_train_report  # tests/cli/conftest.py: BENCH_TRAIN_ARGV, run once
     assert report["num_learning_epochs"] == 1 and report["cfg"] == ["train.num_learning_epochs=1"]
     # The estimator's minibatches are part of the update, the update part of the iteration.
     assert 0 < report["estimator_update_s"] < report["update_s"] < report["iteration_s"]

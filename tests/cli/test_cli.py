@@ -337,18 +337,15 @@ def test_bench_profile_prints_timings_with_a_baseline(capsys) -> None:
     assert code == 0 and report["cold_solve_ms"] > 0 and report["warm_over_cold"] > 0
 
 
-def test_bench_train_prints_samples_per_second_with_a_baseline(capsys) -> None:
-    # 3 iterations: a save interval that does not divide the default snapshot interval; 4 envs:
-    # the report's arithmetic, not the rate, is under test.
-    argv = ["bench", "train", "--envs", "4", "--iterations", "3", "--repeats", "2"]
-    code, out, _ = run(capsys, *argv)
-    report = json.loads(out[out.index("{") :])
-    assert (
-        code == 0 and report["train_samples_per_s"] > 0 and report["train_wall_samples_per_s"] > 0
-    )
+def test_bench_train_prints_samples_per_second_with_a_baseline(bench_train_report) -> None:
+    # The session's one bench train (tests/cli/conftest.py: BENCH_TRAIN_ARGV, 2 repeats), run
+    # through main() with its exit code checked there.
+    report = bench_train_report
+    assert report["train_samples_per_s"] > 0 and report["train_wall_samples_per_s"] > 0
     assert (
         len(report["train_samples_per_s_each"])
         == len(report["collection_only_samples_per_s_each"])
+        == report["repeats"]
         == 2
     )
     # The ratio is of the two medians (each of two values: their mean).
