@@ -17,6 +17,15 @@ from pathlib import Path
 import pytest
 from matplotlib.figure import Figure
 
+# Torch's OpenMP threads sleep while they wait instead of spinning (libgomp reads this when
+# torch loads, after this module; the miniature's own process inherits it). The suite shares
+# two cores with other work: a spinning thread takes the core its partner needs, and a PPO
+# update of the miniature's 2 update threads (train.update_threads) took 54-121 s instead of
+# 4-5 s, 27-31 s of CPU instead of 2. Nothing a test checks depends on it (the wait policy
+# changes no result), and no setting or record of a run changes; an OMP_WAIT_POLICY already
+# set is kept.
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+
 #: The miniature every recipe test shares: the whole tron1 recipe at 1 % of its iterations on
 #: 16 envs (a few seconds a stage).
 MINI_SCALE = "0.01"
