@@ -669,6 +669,11 @@ class ClimbEnv:
         self.batch.step(nstep=self.config.decimation, stage=mujoco.mjtStage.mjSTAGE_VEL)
 
 
+#: The step height the optimized instruction is planned for by default [m] (Tron1's; a smaller
+#: robot's is scaled to its wheel, :func:`learning.robot_settings.design_step_for_robot`).
+DESIGN_STEP = 0.15
+
+
 def config_for_robot(spec: RobotSpec, config: EnvConfig) -> EnvConfig:
     """``config`` with the robot's rewards (:meth:`RewardConfig.for_robot`) where it has none.
 
@@ -721,7 +726,7 @@ def make_env(
     spec: RobotSpec,
     config: EnvConfig | None = None,
     instruction: str | Instruction = "optimized",
-    design_step_height: float = 0.15,
+    design_step_height: float = DESIGN_STEP,
 ) -> ClimbEnv:
     """An env with instructions for both legs (:func:`build_instructions`)."""
     cfg = config or EnvConfig()
@@ -732,11 +737,12 @@ def build_instructions(
     spec: RobotSpec,
     config: EnvConfig,
     instruction: str | Instruction = "optimized",
-    design_step_height: float = 0.15,
+    design_step_height: float = DESIGN_STEP,
 ) -> dict[str, Instruction]:
     """The instructions of both legs an env of ``config`` plays.
 
-    ``"optimized"`` is planned for ``design_step_height`` at the commands' mean speed;
+    ``"optimized"`` is planned for ``design_step_height`` at the commands' mean speed, on
+    Tron1's 0.30 m tread scaled to the robot (``SizeRatios.tread``; a preset's unchanged);
     ``"cosine"`` is the paper's; both last one lift (:func:`lift_duration`). An ``Instruction``
     for one leg is mirrored onto the other by the legs' lift signs.
 
@@ -746,6 +752,7 @@ def build_instructions(
     """
     from controllers.instruction_builders import cosine_instruction
     from controllers.lift_optimizer import LiftPlanner, LiftProblem
+    from learning.robot_settings import size_ratios
     from models.leg import leg_from_spec
 
     speed = float(np.mean(config.commands.vx))
@@ -764,7 +771,8 @@ def build_instructions(
             )
         elif instruction == "optimized":
             planner = LiftPlanner.for_robot(spec, side)
-            problem = LiftProblem(design_step_height, speed=speed, duration=duration)
+            tread = size_ratios(spec).tread(LiftProblem.tread)  # Tron1's 0.30 m, scaled
+            problem = LiftProblem(design_step_height, tread, speed=speed, duration=duration)
             result = planner.solve(problem)
             if not result.success:
                 result = planner.solve(problem, warm=False)

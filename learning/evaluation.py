@@ -37,6 +37,7 @@ from learning.env_config import CommandConfig, EnvConfig, override_env_config
 from learning.estimator import ObservationHistory
 from learning.observations import ACTOR_LAYOUT, CRITIC_LAYOUT
 from learning.randomization import RandomizationConfig
+from learning.robot_settings import randomization_for_robot
 from learning.run_folder import (
     CHECKPOINT,
     CONFIG,
@@ -98,6 +99,22 @@ class Protocol:
         if self.terrain not in TERRAINS:
             raise UnknownNameError("protocol terrain", self.terrain, TERRAINS)
         self.randomization_config()  # a bad override fails here, naming itself
+
+    def for_robot(self, spec: RobotSpec) -> Protocol:
+        """This protocol on ``spec``'s scale: its tread and speed scaled as the training's.
+
+        Unchanged for a preset itself (:func:`learning.robot_settings.size_ratios`); for
+        another robot the tread x its standing-height ratio (at least the terrain's
+        ``MIN_TREAD``) and the speed x its speed ratio, so a protocol of Tron1's numbers
+        becomes the robot's. The domain randomisation is scaled where the env is built
+        (:func:`protocol_env_config`).
+        """
+        from learning.robot_settings import size_ratios
+
+        k = size_ratios(spec)
+        if k.identity:
+            return self
+        return dataclasses.replace(self, tread=k.tread(self.tread), speed=self.speed * k.speed)
 
     def randomization_config(self) -> RandomizationConfig:
         """Table III with ``randomization_overrides`` applied, or every row off.
@@ -290,8 +307,31 @@ def load_policy(run_dir: str | Path, iteration: int | None = None) -> LoadedPoli
     )
 
 
+#: A robot's protocol heights in wheel radii where it is not a preset (issue 26: 0.5, 1.0 and
+#: 1.5 x the wheel radius).
+PROTOCOL_RADII = (0.5, 1.0, 1.5)
+
+
+def robot_heights(spec: RobotSpec) -> tuple[float, ...]:
+    """The step heights the protocol scores ``spec`` at by default [m].
+
+    ``PAPER_HEIGHTS`` for a preset as it is (r0's too, as before), else ``PROTOCOL_RADII`` x
+    its wheel radius.
+    """
+    from learning.robot_settings import size_ratios
+
+    if size_ratios(spec).identity:
+        return PAPER_HEIGHTS
+    return tuple(k * spec.wheel_radius for k in PROTOCOL_RADII)
+
+
 def protocol_env_config(policy: LoadedPolicy, protocol: Protocol, seed: int = 0) -> EnvConfig:
-    """The run's own env set up for ``protocol``: its staircase, speed, time limit and DR."""
+    """The run's own env set up for ``protocol``: its staircase, speed, time limit and DR.
+
+    The DR's dimensioned rows are scaled to the run's robot (``randomization_for_robot``:
+    unchanged for a preset); the protocol's tread and speed are as given (``Protocol.for_robot``
+    scales them).
+    """
     return variant_env_config(
         dataclasses.replace(
             policy.env_config,
@@ -302,7 +342,7 @@ def protocol_env_config(policy: LoadedPolicy, protocol: Protocol, seed: int = 0)
             practice_lift_rate=0.0,
             terrain=TerrainConfig.only("stairs", step_count=protocol.step_count),
             commands=CommandConfig(vx=(protocol.speed, protocol.speed)),
-            randomization=protocol.randomization_config(),
+            randomization=randomization_for_robot(policy.spec, protocol.randomization_config()),
         ),
         policy.train_config.variant,
     )
@@ -333,13 +373,14 @@ def evaluate(
     """Run the protocol at every height; returns rows of successes, envs, rate and ci95.
 
     ``heights`` [m] default to ``PAPER_HEIGHTS`` (``HOLE_DEPTHS`` on the hole, where they are
-    pit depths; rows keep the key ``height_m``). The result's ``protocol`` records every
-    protocol field, its name and terrain included, and ``randomization`` the DR it resolved to
-    (ranges in force, the restitution gate).
+    pit depths; rows keep the key ``height_m``), for a robot that is not a preset to
+    :func:`robot_heights`; ``protocol`` to ``Protocol().for_robot(policy.spec)``. The result's
+    ``protocol`` records every protocol field, its name and terrain included, and
+    ``randomization`` the DR it resolved to (ranges in force, the restitution gate).
     """
-    protocol = protocol or Protocol()
+    protocol = protocol or Protocol().for_robot(policy.spec)
     if heights is None:
-        heights = HOLE_DEPTHS if protocol.terrain == "hole" else PAPER_HEIGHTS
+        heights = HOLE_DEPTHS if protocol.terrain == "hole" else robot_heights(policy.spec)
     torch.set_num_threads(1)
     config = protocol_env_config(policy, protocol, seed)
     env = ClimbEnv(policy.spec, config, policy.instructions)
@@ -422,7 +463,9 @@ def evaluate_tracking(
                 practice_lift_rate=0.0,
                 terrain=TerrainConfig.only("flat"),
                 commands=CommandConfig(vx=(speed, speed)),
-                randomization=RandomizationConfig() if randomization else RandomizationConfig.off(),
+                randomization=randomization_for_robot(policy.spec, RandomizationConfig())
+                if randomization
+                else RandomizationConfig.off(),
             ),
             policy.train_config.variant,
         )

@@ -52,7 +52,7 @@ from learning.train import variant_env_config
 from models import names
 from models.errors import InvalidValueError
 from models.kinematic_tree import Joint, default_joint_angles, robot_tree
-from models.robot_spec import RobotSpec
+from models.robot_spec import RobotSpec, robot_joint_names
 
 ACTOR_ONNX = "actor.onnx"
 ESTIMATOR_ONNX = "estimator.onnx"
@@ -410,24 +410,32 @@ _ESTIMATOR_RECORD: dict[str, Any] = {
 
 
 def _joint_records(spec: Any) -> list[dict[str, Any]]:
-    """Each joint's control mode, default position, gains, action scale and limits."""
+    """Each joint's control mode, default position, gains, action scale and limits.
+
+    A spec with a ``joint_map`` (an imported robot) adds each joint's own name on the robot,
+    ``robot_joint``, and ``robot_sign``: the robot's angle, velocity, torque and targets are
+    ``robot_sign`` x the contract's (the presets' contracts are as before).
+    """
     q0 = default_joint_angles(spec)
+    own = robot_joint_names(spec) if spec.joint_map else {}
     joints = []
     for joint in _robot_joints(spec):
         wheel = joint.name in names.WHEEL_JOINT_NAMES
-        joints.append(
-            {
-                "name": joint.name,
-                "control": "velocity" if wheel else "position",
-                "default_position_rad": float(q0[joint.name]) + 0.0,
-                "kp": 0.0 if wheel else spec.leg_kp,
-                "kd": spec.wheel_kd if wheel else spec.leg_kd,
-                "action_scale": spec.wheel_action_scale if wheel else spec.leg_action_scale,
-                "torque_limit_nm": joint.torque_limit,
-                "velocity_limit_rad_s": joint.velocity_limit,
-                "observed_position": not wheel,
-            }
-        )
+        record = {
+            "name": joint.name,
+            "control": "velocity" if wheel else "position",
+            "default_position_rad": float(q0[joint.name]) + 0.0,
+            "kp": 0.0 if wheel else spec.leg_kp,
+            "kd": spec.wheel_kd if wheel else spec.leg_kd,
+            "action_scale": spec.wheel_action_scale if wheel else spec.leg_action_scale,
+            "torque_limit_nm": joint.torque_limit,
+            "velocity_limit_rad_s": joint.velocity_limit,
+            "observed_position": not wheel,
+        }
+        if own:  # a robot with its own joint names (RobotSpec.joint_map, e.g. its URDF's)
+            robot_name, sign = own[joint.name]
+            record.update(robot_joint=robot_name, robot_sign=int(sign))
+        joints.append(record)
     return joints
 
 

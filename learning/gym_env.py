@@ -6,13 +6,15 @@ the batched env directly. ``import learning`` registers the id.
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 
-from learning.env import make_env
+from learning.env import DESIGN_STEP, make_env
 from learning.env_config import EnvConfig
+from learning.robot_settings import design_step_for_robot, env_config_for_robot
 from models.presets import get_robot
 
 
@@ -29,11 +31,16 @@ class Tron1ClimbEnv(gym.Env):
 
         Args:
             instruction: ``"optimized"`` or ``"cosine"``.
-            robot: Preset name.
-            **config: :class:`EnvConfig` fields (``num_envs`` is fixed to 1).
+            robot: Preset name or spec file (``FILE.json``), whose robot-dependent settings
+                are scaled to it (:func:`learning.robot_settings.env_config_for_robot`, the
+                optimized instruction's design step too; a preset's unchanged).
+            **config: :class:`EnvConfig` fields (``num_envs`` is fixed to 1), set last.
         """
         config.update(num_envs=1, auto_reset=False)
-        self._env = make_env(get_robot(robot), EnvConfig(**config), instruction)
+        spec = get_robot(robot)
+        env_config = dataclasses.replace(env_config_for_robot(spec, EnvConfig()), **config)
+        design_step = design_step_for_robot(spec, DESIGN_STEP)
+        self._env = make_env(spec, env_config, instruction, design_step)
         clip = self._env.config.action_clip
         size = self._env.actor_layout.size
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, (size,), np.float32)

@@ -36,7 +36,16 @@ list of assignments; the arm with none is the recipe itself (the reference row, 
 not enter the recipe's hash: declaring arms changes nothing the recipe trains.
 
 Values in a recipe file are TOML values (numbers, booleans, strings, arrays; ``"none"`` for an
-unset optional field); on the command line they are text, read by the field's type.
+unset optional field); on the command line they are text, read by the field's type. A number (or
+an element of an array, or a selection height) may be given in a quantity of the robot,
+``"NUMBER*QUANTITY"`` (:func:`learning.robot_settings.robot_quantities`: ``wheel_radius``,
+``standing_height``, ``speed``, ``tread``), e.g. ``env.terrain.hardest = ["1.9*wheel_radius",
+"1.0*tread"]``: it is that multiple of the stage's robot's quantity (:func:`bind_relative`).
+
+A recipe whose ``robot`` is ``"any"`` (:data:`ANY_ROBOT`, ``learning/recipes/generic.toml``)
+trains the robot it is loaded for (``load_recipe(name, robot=...)``, ``ctbc train --recipe
+generic --robot FILE.json``); loaded for none, it is checked and shown for
+:data:`EXAMPLE_ROBOT`. Every other recipe trains its own robot only.
 """
 
 from __future__ import annotations
@@ -49,8 +58,16 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from learning.env import DESIGN_STEP
 from learning.env_config import EnvConfig, override_config
 from learning.rewards import RewardConfig
+from learning.robot_settings import (
+    design_step_for_robot,
+    env_config_for_robot,
+    is_relative,
+    relative_value,
+    robot_quantities,
+)
 from learning.train import TrainConfig
 from models.errors import InvalidValueError, UnknownNameError
 from models.presets import robot_from_cli
@@ -69,6 +86,10 @@ SELECT_RULES = ("last", "best")
 COMPARE_KINDS = ("ablations", "instructions")
 #: Format of recipe files this library reads.
 RECIPE_FORMAT = 1
+#: A recipe's ``robot`` that means the robot it is loaded for.
+ANY_ROBOT = "any"
+#: The robot an any-robot recipe loaded for no robot is checked and shown for.
+EXAMPLE_ROBOT = "tron1"
 
 
 @dataclass(frozen=True)
@@ -82,7 +103,7 @@ class InstructionConfig:
     """
 
     source: str = "optimized"
-    design_step: float = 0.15
+    design_step: float = DESIGN_STEP
 
 
 @dataclass(frozen=True)
@@ -191,6 +212,7 @@ class Recipe:
     text: str
     arms: tuple[Arm, ...] = ()
     arms_from: str | None = None
+    any_robot: bool = False  # the file's robot is ANY_ROBOT; ``robot`` the one it is loaded for
 
     @property
     def sha256(self) -> str:
@@ -293,7 +315,8 @@ class Recipe:
         Raises:
             InvalidValueError: An assignment to an unknown root or field, or a bad value.
         """
-        return resolve_settings(self.robot, (*self.cfg, *self.lineage_cfg(stage), *extra), seed)
+        robot = EXAMPLE_ROBOT if self.robot == ANY_ROBOT else self.robot
+        return resolve_settings(robot, (*self.cfg, *self.lineage_cfg(stage), *extra), seed)
 
 
 def resolve_settings(
@@ -302,9 +325,12 @@ def resolve_settings(
     """Robot, env, training and instruction configs from the defaults and ``assignments``.
 
     The one place a training configuration is built (``ctbc train`` with or without
-    ``--recipe``): each config's own defaults, the reward parameters fitted to the robot
+    ``--recipe``): each config's own defaults, the robot-dependent ones scaled to the robot
+    (:func:`learning.robot_settings.env_config_for_robot`, the design step by
+    ``design_step_for_robot``; a preset's unchanged), the reward parameters fitted to the robot
     (``RewardConfig.for_robot``), ``seed`` for the env and the training, then the
-    ``ROOT.PATH=VALUE`` assignments in order (a later one wins).
+    ``ROOT.PATH=VALUE`` assignments in order (a later one wins), their ``NUMBER*QUANTITY``
+    values in the robot's quantities (:func:`bind_relative`).
 
     Raises:
         InvalidValueError: An assignment to an unknown root or field, or a bad value.
@@ -312,11 +338,41 @@ def resolve_settings(
     assignments = tuple(assignments)
     groups = split_assignments(assignments)
     spec = robot_from_cli(robot, groups["robot"])
-    env = EnvConfig(seed=seed, rewards=RewardConfig.for_robot(spec))
+    for root in ("env", "train", "instruction"):
+        groups[root] = bind_relative(groups[root], spec, f"--cfg {root}")
+    env = env_config_for_robot(spec, EnvConfig(seed=seed, rewards=RewardConfig.for_robot(spec)))
     env = override_config(env, groups["env"], "--cfg env")
     train = override_config(TrainConfig(seed=seed), groups["train"], "--cfg train")
-    instruction = override_config(InstructionConfig(), groups["instruction"], "--cfg instruction")
+    design_step = design_step_for_robot(spec, InstructionConfig.design_step)
+    instruction = override_config(
+        InstructionConfig(design_step=design_step), groups["instruction"], "--cfg instruction"
+    )
     return StageSetup(spec, env, train, instruction, assignments)
+
+
+def bind_relative(items: list[str], spec: RobotSpec, flag: str) -> list[str]:
+    """``PATH=VALUE`` items with each ``NUMBER*QUANTITY`` (of a list too) as the number it is.
+
+    The quantities are ``spec``'s (:func:`learning.robot_settings.robot_quantities`); items
+    without one are returned as they are.
+
+    Raises:
+        InvalidValueError: A ``*`` value of an unknown quantity or form (names the item).
+    """
+    if not any("*" in item.partition("=")[2] for item in items):
+        return items
+    quantities = robot_quantities(spec)
+    bound = []
+    for item in items:
+        path, sep, text = item.partition("=")
+        if "*" in text:
+            parts = [
+                repr(relative_value(part, quantities, f"{flag} {item}")) if "*" in part else part
+                for part in text.split(",")
+            ]
+            item = f"{path}{sep}{','.join(parts)}"
+        bound.append(item)
+    return bound
 
 
 def split_assignments(assignments: tuple[str, ...] | list[str]) -> dict[str, list[str]]:
@@ -345,12 +401,19 @@ def recipe_names(root: Path | None = None) -> list[str]:
     return sorted(p.stem for p in root.glob("*.toml"))
 
 
-def load_recipe(name_or_path: str | Path, root: Path | None = None) -> Recipe:
-    """A shipped recipe by name, or a recipe file by path.
+def load_recipe(
+    name_or_path: str | Path, root: Path | None = None, robot: str | None = None
+) -> Recipe:
+    """A shipped recipe by name, or a recipe file by path, for ``robot`` (None: its own).
+
+    An any-robot recipe (:data:`ANY_ROBOT`) is loaded for ``robot`` (a preset or a spec file;
+    for none, its ``robot`` stays ``"any"`` and it resolves for :data:`EXAMPLE_ROBOT`); any other
+    recipe takes its own robot only.
 
     Raises:
         UnknownNameError: Neither a shipped recipe nor an existing ``.toml`` file.
-        InvalidValueError: A recipe file that breaks its format (each error names the key).
+        InvalidValueError: A recipe file that breaks its format (each error names the key), or a
+            ``robot`` that is not the recipe's own.
     """
     root = root or RECIPE_ROOT
     path = Path(name_or_path)
@@ -363,7 +426,7 @@ def load_recipe(name_or_path: str | Path, root: Path | None = None) -> Recipe:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise InvalidValueError("recipe", str(path), "a TOML file", str(exc)) from None
-    return parse_recipe(data, path, text)
+    return parse_recipe(data, path, text, robot)
 
 
 def _flatten(table: dict[str, Any], where: str, prefix: str = "") -> list[str]:
@@ -385,10 +448,12 @@ def _text(value: Any, where: str) -> str:
     if isinstance(value, (int, float, str)):
         return str(value)
     if isinstance(value, list) and all(
-        isinstance(v, (int, float)) and not isinstance(v, bool) for v in value
+        (isinstance(v, (int, float)) and not isinstance(v, bool)) or is_relative(v) for v in value
     ):
         return ",".join(str(v) for v in value)
-    raise InvalidValueError(where, value, "a number, boolean, string or array of numbers")
+    raise InvalidValueError(
+        where, value, "a number, boolean, string or array of numbers (or NUMBER*QUANTITY texts)"
+    )
 
 
 def _get(table: dict[str, Any], key: str, kind: type | tuple[type, ...], where: str) -> Any:
@@ -412,7 +477,8 @@ def _selection(table: dict[str, Any], where: str) -> Selection:
         return Selection()
     every = _get(table, "every", int, where)
     seeds = tuple(int(s) for s in _get(table, "seeds", list, where))
-    heights = tuple(float(h) for h in _get(table, "heights", list, where))
+    # NUMBER*QUANTITY heights stay text until the stage's robot is known (_checked).
+    heights = tuple(h if is_relative(h) else float(h) for h in _get(table, "heights", list, where))
     envs = int(table.get("envs", 100))
     if every < 1:
         raise InvalidValueError(f"{where}.every", every, ">= 1 iteration")
@@ -429,13 +495,16 @@ def _selection(table: dict[str, Any], where: str) -> Selection:
     return Selection(rule, every, seeds, envs, heights)
 
 
-def parse_recipe(data: dict[str, Any], path: Path, text: str) -> Recipe:
+def parse_recipe(data: dict[str, Any], path: Path, text: str, robot: str | None = None) -> Recipe:
     """A :class:`Recipe` from a parsed TOML document; checks every stage (see the module).
+
+    ``robot``: the robot an any-robot recipe is for (as :func:`load_recipe`).
 
     Raises:
         InvalidValueError: A missing or mistyped key, an unknown stage key, duplicate stage
             names, a parent that is missing or not an earlier stage, ``init_levels`` without a
-            parent, iterations < 1, a bad selection, or an assignment that does not resolve.
+            parent, iterations < 1, a bad selection, an assignment that does not resolve, or a
+            ``robot`` that is not the recipe's own.
     """
     head = data.get("recipe")
     if not isinstance(head, dict):
@@ -444,7 +513,16 @@ def parse_recipe(data: dict[str, Any], path: Path, text: str) -> Recipe:
     if fmt != RECIPE_FORMAT:
         raise InvalidValueError("recipe.format", fmt, f"{RECIPE_FORMAT}")
     name = _get(head, "name", str, "recipe")
-    robot = _get(head, "robot", str, "recipe")
+    own_robot = _get(head, "robot", str, "recipe")
+    any_robot = own_robot == ANY_ROBOT
+    if robot is not None and not any_robot and robot != own_robot:
+        raise InvalidValueError(
+            "--robot",
+            robot,
+            f"the recipe's robot {own_robot!r}",
+            "change it with --cfg robot.FIELD=VALUE or train it with --recipe generic",
+        )
+    robot = robot if any_robot and robot is not None else own_robot
     about = str(head.get("about", ""))
     cfg = tuple(_flatten(data.get("cfg", {}), "cfg"))
     stages: list[Stage] = []
@@ -487,18 +565,41 @@ def parse_recipe(data: dict[str, Any], path: Path, text: str) -> Recipe:
         )
         stages.append(stage)
     arms, arms_from = _arms(data.get("compare"), stages)
-    recipe = Recipe(name, about, robot, cfg, tuple(stages), path, text, arms, arms_from)
-    for arm in arms:  # every arm resolves where it applies
+    return _checked(
+        Recipe(name, about, robot, cfg, tuple(stages), path, text, arms, arms_from, any_robot)
+    )
+
+
+def _checked(recipe: Recipe) -> Recipe:
+    """``recipe`` once every arm and stage resolves, its selection heights in metres.
+
+    Raises:
+        InvalidValueError: An assignment that does not resolve, a selection interval that is no
+            multiple of the snapshot interval, or a bad ``NUMBER*QUANTITY`` height.
+    """
+    stages = recipe.stages
+    for arm in recipe.arms:  # every arm resolves where it applies
         recipe.resolve(stages[-1], 0, recipe.arm_cfg(stages[-1], arm))
-    for stage in recipe.stages:  # every stage resolves
+    bound = []
+    for stage in stages:  # every stage resolves
         setup = recipe.resolve(stage)
-        if stage.select.rule == "best" and stage.select.every % setup.train.snapshot_interval:
+        select = stage.select
+        if select.rule == "best" and select.every % setup.train.snapshot_interval:
             raise InvalidValueError(
                 f"stage {stage.name!r}.select.every",
-                stage.select.every,
+                select.every,
                 f"a multiple of train.snapshot_interval ({setup.train.snapshot_interval})",
             )
-    return recipe
+        if any(isinstance(h, str) for h in select.heights):
+            quantities = robot_quantities(setup.spec)
+            where = f"stage {stage.name!r}.select.heights"
+            heights = tuple(
+                relative_value(h, quantities, where) if isinstance(h, str) else h
+                for h in select.heights
+            )
+            stage = dataclasses.replace(stage, select=dataclasses.replace(select, heights=heights))
+        bound.append(stage)
+    return dataclasses.replace(recipe, stages=tuple(bound))
 
 
 def _init_from(table: dict[str, Any], parent: str | None, where: str) -> str | None:

@@ -36,7 +36,7 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any
 
-from learning.recipe import Arm, Recipe, Selection, Stage, StageSetup, scaled
+from learning.recipe import ANY_ROBOT, Arm, Recipe, Selection, Stage, StageSetup, scaled
 from models.errors import InvalidValueError
 
 RECORD = "recipe.json"
@@ -135,7 +135,7 @@ def final_policy(run: Path) -> Path | None:
 def _run_record(
     recipe: Recipe, seed: int, budget_scale: float, extra: tuple[str, ...], arm: Arm | None
 ) -> dict[str, Any]:
-    return {
+    record = {
         "format": RUN_FORMAT,
         "recipe": recipe.name,
         "recipe_path": str(recipe.path),
@@ -149,6 +149,14 @@ def _run_record(
         "machine": machine(),
         "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
     }
+    if recipe.any_robot:  # the text does not say which robot: the record does
+        record.update(robot=recipe.robot, robot_spec=_robot_spec(recipe))
+    return record
+
+
+def _robot_spec(recipe: Recipe) -> dict[str, Any]:
+    """The spec (as a dict) an any-robot recipe trains, as its first stage resolves it."""
+    return recipe.resolve(recipe.stages[0]).spec.to_dict()
 
 
 def learning_settings(extra: tuple[str, ...] | list[str]) -> list[str]:
@@ -186,6 +194,13 @@ def _check_resumable(
             str(run),
             f"a run of this text of recipe {recipe.name!r} ({recipe.sha256[:12]})",
             f"it was {made}; the recipe file changed since: start a new --out",
+        )
+    if recipe.any_robot and record.get("robot_spec") != _robot_spec(recipe):
+        raise InvalidValueError(
+            "--robot",
+            recipe.robot,
+            f"the robot the run was started for ({record.get('robot')}), as it was then",
+            "resume with that --robot (its spec file unchanged), or start a new --out",
         )
     if record.get("package_version") != package_version():
         raise InvalidValueError(
@@ -243,11 +258,13 @@ def run_recipe(
     ``extra``.
 
     Raises:
-        InvalidValueError: ``out`` holds something and ``resume`` is false; ``resume`` on a run
+        InvalidValueError: An any-robot recipe loaded for no robot (``load_recipe(name,
+            robot=...)``); ``out`` holds something and ``resume`` is false; ``resume`` on a run
             that is not of this recipe text, version, seed, scale or settings; a budget scale
             <= 0; an unknown ``until`` stage.
     """
     out = Path(out)
+    _refuse_unbound(recipe)
     stages = recipe.stages_until(until)
     chosen_arm = None if arm is None else recipe.arm(arm)
     if budget_scale is not None and not budget_scale > 0:
@@ -293,6 +310,17 @@ def run_recipe(
         provenance = _provenance(record, done, recipe)
         _write_json(out / PROVENANCE, provenance)
     return _provenance(record, done, recipe)
+
+
+def _refuse_unbound(recipe: Recipe) -> None:
+    """Refuse an any-robot recipe loaded for no robot (it would train the example robot)."""
+    if recipe.robot == ANY_ROBOT:
+        raise InvalidValueError(
+            "--robot",
+            None,
+            f"the robot to train (recipe {recipe.name} is for any robot)",
+            "pass --robot tron1, r0 or FILE.json (ctbc model import writes one)",
+        )
 
 
 def _reuse_stage(
@@ -515,7 +543,7 @@ def _select(run_dir: Path, select: Selection, last: int, cache: Path, log: Log) 
             if key in scores:
                 continue
             policy = load_policy(run_dir, None if iteration == last else iteration)
-            result = evaluate(policy, select.heights, protocol, seed=seed)
+            result = evaluate(policy, select.heights, protocol.for_robot(policy.spec), seed=seed)
             scores[key] = {
                 "iteration": iteration,
                 "seed": seed,

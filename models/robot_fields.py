@@ -135,3 +135,10 @@ class RobotFields:
     """Default hip-pitch angle of the left leg [rad]."""
     default_knee: float
     """Default knee-pitch angle of the left leg [rad]."""
+
+    # --- the robot's own joint names (optional) -------------------------------------------
+    joint_map: str = ""
+    """The robot's own names of the 8 joints, ``SPEC=[+|-]ROBOT,...`` (e.g.
+    ``hip_L_Joint=-left_hip_pitch``): the robot's angle is sign x the spec's, for the deploy
+    contract's motor drivers (``ctbc model import`` writes the URDF's). Empty: the robot's names
+    are the spec's (LimX's), every sign +1; an empty map is left out of the spec file."""

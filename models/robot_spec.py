@@ -26,6 +26,10 @@ from models.robot_fields import Range, RobotFields, Vec3
 
 TYRES = ("pneumatic", "solid")
 
+#: Fields with a default, left out of :meth:`RobotSpec.to_dict` at it (spec files and run records
+#: of the presets stay as they were) and optional in :meth:`RobotSpec.from_dict`.
+OPTIONAL_FIELDS = ("joint_map",)
+
 #: Clearance [m] by which the wheel's lowest point must be below every other collision shape of
 #: the robot at its default pose; less than this and the body would touch flat ground first.
 GROUND_CLEARANCE_MARGIN = 0.01
@@ -49,8 +53,12 @@ class RobotSpec(RobotFields):
         return dataclasses.replace(self, **changes)
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON-ready dict of every field (tuples become lists)."""
-        return {f.name: _jsonable(getattr(self, f.name)) for f in dataclasses.fields(self)}
+        """JSON-ready dict of every field (tuples become lists); an empty ``joint_map`` left out."""
+        return {
+            f.name: _jsonable(getattr(self, f.name))
+            for f in dataclasses.fields(self)
+            if not (f.name in OPTIONAL_FIELDS and getattr(self, f.name) == f.default)
+        }
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> RobotSpec:
@@ -59,12 +67,12 @@ class RobotSpec(RobotFields):
         for key in data:
             if key not in names:
                 raise UnknownNameError("RobotSpec field", str(key), names)
-        missing = [n for n in names if n not in data]
+        missing = [n for n in names if n not in data and n not in OPTIONAL_FIELDS]
         if missing:
             raise InvalidValueError(
                 missing[0], None, "a value", "the spec file is incomplete; export it again"
             )
-        return cls(**{n: _coerce(n, data[n]) for n in names})
+        return cls(**{n: _coerce(n, data[n]) for n in names if n in data})
 
     @property
     def total_mass(self) -> float:
@@ -225,7 +233,45 @@ def validate(spec: RobotSpec) -> None:
             f"> leg_link_radius = {spec.leg_link_radius} m",
             "the shank capsule would stick out of the wheel; reduce leg_link_radius",
         )
+    robot_joint_names(spec)
     _check_reaches_ground(spec)
+
+
+def robot_joint_names(spec: RobotSpec) -> dict[str, tuple[str, float]]:
+    """Spec joint name -> (the robot's own name, sign) of ``spec.joint_map``, all 8 joints.
+
+    An empty map names every joint as the spec does, with sign +1.
+
+    Raises:
+        InvalidValueError: A map that is not ``SPEC=[+|-]ROBOT`` for each of the 8 joints once,
+            with distinct robot names.
+    """
+    from models import names
+
+    if not spec.joint_map:
+        return {name: (name, 1.0) for name in names.JOINT_NAMES}
+    mapped: dict[str, tuple[str, float]] = {}
+    for item in spec.joint_map.split(","):
+        key, sep, value = (part.strip() for part in item.partition("="))
+        sign = -1.0 if value.startswith("-") else 1.0
+        robot = value.lstrip("+-").strip()
+        if not sep or key not in names.JOINT_NAMES or key in mapped or not robot:
+            raise InvalidValueError(
+                "joint_map",
+                spec.joint_map,
+                f"SPEC=[+|-]ROBOT for each of {', '.join(names.JOINT_NAMES)} once",
+                f"fix {item.strip()!r}",
+            )
+        mapped[key] = (robot, sign)
+    robots = [robot for robot, _ in mapped.values()]
+    if len(mapped) != len(names.JOINT_NAMES) or len(set(robots)) != len(robots):
+        raise InvalidValueError(
+            "joint_map",
+            spec.joint_map,
+            f"all {len(names.JOINT_NAMES)} joints, each with its own robot name",
+            "name every joint once",
+        )
+    return {name: mapped[name] for name in names.JOINT_NAMES}
 
 
 def _check_reaches_ground(spec: RobotSpec) -> None:

@@ -995,7 +995,7 @@ def import_urdf(
     collision, base_volume, leg_shapes = _collision_fields(
         fields, shapes, per_side, base_inertia, w, leg_link_radius, sides["L"].wheel
     )
-    spec = _spec(fields, tyre, overrides)
+    spec = _spec({**fields, "joint_map": _joint_map(sides, signs)}, tyre, overrides)
     wheel_shapes = shapes.get(per_side["L"]["wheel"]["jid"], [])
     collision["volumes"] = _volumes(spec, base_volume, leg_shapes, wheel_shapes)
     result = UrdfImport(spec, sides, signs, _in_joint_frames(sides, per_side, w), {}, p.text)
@@ -1188,6 +1188,20 @@ def _report(
             "gazebo_tags": len(p.root.findall("gazebo")),
         },
     }
+
+
+def _joint_map(sides: Mapping[Side, LegJoints], signs: Mapping[str, float]) -> str:
+    """``RobotSpec.joint_map`` of the URDF's joints (empty where they are the spec's, all +1)."""
+    pairs = [
+        (names.joint_name(kind, side), urdf_name, signs[urdf_name])
+        for side, leg in sides.items()
+        for kind, urdf_name in leg.by_kind().items()
+    ]
+    if all(spec == urdf and sign > 0 for spec, urdf, sign in pairs):
+        return ""
+    order = {name: i for i, name in enumerate(names.JOINT_NAMES)}
+    pairs.sort(key=lambda pair: order[pair[0]])
+    return ",".join(f"{spec}={'+' if sign > 0 else '-'}{urdf}" for spec, urdf, sign in pairs)
 
 
 def _joint_report(

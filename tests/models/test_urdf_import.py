@@ -341,3 +341,18 @@ def test_legs_a_millimetre_from_mirror_images_import_averaged_within_a_stated_to
     assert 1e-5 < error <= fk_bound(gap)
     # The mean of both legs: the thigh is 0.5 mm longer in x than the left one's.
     assert math.isclose(result.spec.hip_to_knee[0], -0.0305, abs_tol=1e-9)
+
+
+def test_the_spec_keeps_the_urdfs_joint_names_and_signs(hobby) -> None:
+    from models.robot_spec import robot_joint_names
+
+    own = robot_joint_names(hobby.spec)
+    assert {k: (m["urdf"], m["sign"]) for k, m in hobby.report["joint_map"].items()} == own
+    assert own["hip_L_Joint"] == ("left_hip_pitch", -1.0)
+    assert RobotSpec.from_dict(hobby.spec.to_dict()) == hobby.spec
+    # A preset names its joints as the spec does: no map, and its spec file is as before.
+    assert "joint_map" not in tron1().to_dict() and tron1().joint_map == ""
+    assert robot_joint_names(tron1())["knee_R_Joint"] == ("knee_R_Joint", 1.0)
+    for bad in ("hip_L_Joint=-a", hobby.spec.joint_map.replace("right_knee", "left_knee")):
+        with pytest.raises(InvalidValueError, match="joint_map"):
+            hobby.spec.replace(joint_map=bad)

@@ -1,0 +1,246 @@
+"""The robot-dependent settings of training and evaluation, derived from the robot's size.
+
+The env's defaults (:class:`learning.env_config.EnvConfig`), the instruction's design step and the
+evaluation protocol's staircase and speed are numbers tuned for the LimX Tron1: a 0.127 m wheel,
+a base 0.907 m above the ground, 22.3 kg. For another robot they are scaled by the ratio of its
+size to its **anchor's**: the preset of the robot's name for ``tron1`` and ``r0`` (so a preset
+keeps every number it was tuned and trained with: its ratios are exactly 1 and its configs are
+returned unchanged), Tron1 for any other robot (a spec file, ``--robot FILE.json``). A preset
+with fields changed (``--set``) is scaled from its own unchanged preset.
+
+What scales with what (:class:`SizeRatios`):
+
+- heights of obstacles a wheel meets (the curriculum's risers, the instruction's design step):
+  with the wheel radius, the paper's measure of a climb ("a universal framework for various wheel
+  sizes", paper, Sec. I);
+- lengths of the body (the base-height termination, the base CoM shift of the domain
+  randomisation, the staircase treads): with the standing height (base above flat ground at the
+  default pose, :func:`models.kinematic_tree.standing_height`); a tread never below the terrain's
+  :data:`learning.terrain_batch.MIN_TREAD`;
+- speeds (the commanded forward speeds, the pushes, the protocol's speed): with the robot's
+  protocol speed :meth:`RobotSize.speed`, Tron1's 0.5 m/s (paper protocol) scaled by the square
+  root of the standing height (equal Froude numbers, as for pendulums of another length) and no
+  more than :data:`TOP_SPEED_SHARE` of the wheels' top rim speed (velocity limit x radius);
+- forces and masses (the contact trigger's threshold, the base-contact termination, the payload
+  range): with the total mass.
+
+Recipes may state values in these quantities (:func:`robot_quantities`, ``"1.5*wheel_radius"``;
+:func:`learning.recipe.bind_relative_values`), so one recipe trains any robot.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import re
+from dataclasses import dataclass
+from typing import Any
+
+from learning.env_config import EnvConfig
+from learning.randomization import RandomizationConfig
+from learning.terrain_batch import MIN_TREAD
+from models.errors import InvalidValueError
+from models.robot_spec import RobotSpec
+
+#: The robot whose numbers the defaults are (the anchor of every robot that is not a preset).
+REFERENCE_ROBOT = "tron1"
+#: The paper protocol's commanded speed for Tron1 [m/s] (``learning.evaluation.Protocol.speed``).
+PROTOCOL_SPEED = 0.5
+#: The paper protocol's tread for Tron1 [m] (``learning.evaluation.Protocol.tread``).
+PROTOCOL_TREAD = 0.30
+#: A robot's protocol speed is at most this share of its wheels' top rim speed [-]: the largest
+#: commands (twice the protocol speed in the recipes) then leave half the wheel speed for
+#: balancing. Tron1's 0.5 m/s is 0.10 of its 5.08 m/s, r0's 0.5 m/s 0.23 of its 2.2 m/s.
+TOP_SPEED_SHARE = 0.25
+
+
+@dataclass(frozen=True)
+class RobotSize:
+    """The measures of a robot the settings scale with.
+
+    Attributes:
+        wheel_radius: [m].
+        standing_height: Base origin above flat ground at the default pose [m].
+        total_mass: [kg].
+        top_speed: The wheels' top rim speed, ``wheel_velocity_limit x wheel_radius`` [m/s].
+    """
+
+    wheel_radius: float
+    standing_height: float
+    total_mass: float
+    top_speed: float
+
+    @classmethod
+    def of(cls, spec: RobotSpec) -> RobotSize:
+        """The measures of ``spec``."""
+        from models.kinematic_tree import standing_height
+
+        return cls(
+            spec.wheel_radius,
+            standing_height(spec),
+            spec.total_mass,
+            spec.wheel_velocity_limit * spec.wheel_radius,
+        )
+
+    def speed(self, reference: RobotSize) -> float:
+        """The protocol speed of this robot [m/s] (see the module docstring)."""
+        froude = PROTOCOL_SPEED * math.sqrt(self.standing_height / reference.standing_height)
+        return min(froude, TOP_SPEED_SHARE * self.top_speed)
+
+    def tread(self, reference: RobotSize) -> float:
+        """The protocol tread of this robot [m]: Tron1's 0.30 m x the standing-height ratio."""
+        return max(MIN_TREAD, PROTOCOL_TREAD * self.standing_height / reference.standing_height)
+
+
+def reference_size() -> RobotSize:
+    """The measures of :data:`REFERENCE_ROBOT`."""
+    from models.presets import get_robot
+
+    return RobotSize.of(get_robot(REFERENCE_ROBOT))
+
+
+def robot_quantities(spec: RobotSpec) -> dict[str, float]:
+    """The quantities a recipe may state values in, for ``spec``.
+
+    ``wheel_radius`` and ``standing_height`` [m], ``speed`` (the protocol speed [m/s]) and
+    ``tread`` (the protocol tread [m]); for Tron1 0.127, 0.907, 0.5 and 0.30.
+    """
+    size, reference = RobotSize.of(spec), reference_size()
+    return {
+        "wheel_radius": size.wheel_radius,
+        "standing_height": size.standing_height,
+        "speed": size.speed(reference),
+        "tread": size.tread(reference),
+    }
+
+
+#: ``NUMBER*QUANTITY``, a value in one of :func:`robot_quantities` (``"1.5*wheel_radius"``).
+_RELATIVE = re.compile(r"^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*\*\s*([a-z_]+)\s*$")
+
+
+def is_relative(value: Any) -> bool:
+    """Whether ``value`` is a text ``NUMBER*QUANTITY``."""
+    return isinstance(value, str) and _RELATIVE.match(value) is not None
+
+
+def relative_value(text: str, quantities: dict[str, float], where: str) -> float:
+    """The number ``NUMBER*QUANTITY`` stands for (``"1.5*wheel_radius"`` -> 0.1905 for Tron1).
+
+    Raises:
+        InvalidValueError: Not of that form, or an unknown quantity.
+    """
+    match = _RELATIVE.match(text)
+    if match is None or match.group(2) not in quantities:
+        raise InvalidValueError(
+            where,
+            text,
+            f"a number, or NUMBER*QUANTITY with QUANTITY one of {', '.join(quantities)}",
+            "e.g. 1.5*wheel_radius",
+        )
+    return float(match.group(1)) * quantities[match.group(2)]
+
+
+def anchor(spec: RobotSpec) -> RobotSpec:
+    """The robot whose tuned numbers ``spec`` scales from: its preset, or Tron1."""
+    from models.presets import PRESETS, get_robot
+
+    return get_robot(spec.name if spec.name in PRESETS else REFERENCE_ROBOT)
+
+
+@dataclass(frozen=True)
+class SizeRatios:
+    """A robot's measures over its anchor's (:func:`anchor`); all 1 for a preset itself.
+
+    Attributes:
+        radius: Wheel radius ratio.
+        height: Standing height ratio.
+        mass: Total mass ratio.
+        speed: Protocol speed ratio (:meth:`RobotSize.speed`).
+    """
+
+    radius: float
+    height: float
+    mass: float
+    speed: float
+
+    @property
+    def identity(self) -> bool:
+        """The robot is its anchor's size: every setting stays as tuned."""
+        return self.radius == self.height == self.mass == self.speed == 1.0
+
+    def tread(self, tread: float) -> float:
+        """A tread of the anchor's scaled to this robot, no shorter than the terrain allows [m]."""
+        return tread if self.identity else max(MIN_TREAD, tread * self.height)
+
+
+def size_ratios(spec: RobotSpec) -> SizeRatios:
+    """``spec``'s measures over its anchor's."""
+    base = anchor(spec)
+    if base == spec:
+        return SizeRatios(1.0, 1.0, 1.0, 1.0)
+    size, ref, reference = RobotSize.of(spec), RobotSize.of(base), reference_size()
+    return SizeRatios(
+        size.wheel_radius / ref.wheel_radius,
+        size.standing_height / ref.standing_height,
+        size.total_mass / ref.total_mass,
+        size.speed(reference) / ref.speed(reference),
+    )
+
+
+def env_config_for_robot(spec: RobotSpec, config: EnvConfig | None = None) -> EnvConfig:
+    """``config`` (default: ``EnvConfig()``) with its robot-dependent values scaled to ``spec``.
+
+    Unchanged for a preset itself. Otherwise (module docstring): the base-height termination
+    and the base CoM shift x the height ratio; the commanded forward speeds and the push
+    velocity x the speed ratio; the curriculum's risers x the wheel-radius ratio and its treads
+    x the height ratio (at least ``MIN_TREAD``); the trigger threshold, the base-contact
+    termination and the payload range x the mass ratio. The rewards are
+    ``RewardConfig.for_robot``'s (``config.rewards``, left as given).
+    """
+    config = config or EnvConfig()
+    k = size_ratios(spec)
+    if k.identity:
+        return config
+    terrain = config.terrain
+    terrain = dataclasses.replace(
+        terrain,
+        easiest=(terrain.easiest[0] * k.radius, k.tread(terrain.easiest[1])),
+        hardest=(terrain.hardest[0] * k.radius, k.tread(terrain.hardest[1])),
+    )
+    vx = config.commands.vx
+    return dataclasses.replace(
+        config,
+        min_base_height=config.min_base_height * k.height,
+        contact_termination=config.contact_termination * k.mass,
+        commands=dataclasses.replace(config.commands, vx=(vx[0] * k.speed, vx[1] * k.speed)),
+        trigger=dataclasses.replace(config.trigger, threshold=config.trigger.threshold * k.mass),
+        terrain=terrain,
+        randomization=randomization_for_robot(spec, config.randomization),
+    )
+
+
+def randomization_for_robot(spec: RobotSpec, config: RandomizationConfig) -> RandomizationConfig:
+    """Table III's dimensioned rows scaled to ``spec`` (unchanged for a preset itself).
+
+    The payload range x the mass ratio, the base CoM shift x the height ratio, the push
+    velocity x the speed ratio; the factors, friction, restitution, angles and delays are
+    dimensionless or robot-independent and stay.
+    """
+    k = size_ratios(spec)
+    if k.identity:
+        return config
+    (x0, x1), (y0, y1), (z0, z1) = config.com_shift_range
+    h = k.height
+    return dataclasses.replace(
+        config,
+        payload_mass_range=(config.payload_mass_range[0] * k.mass,
+                            config.payload_mass_range[1] * k.mass),
+        com_shift_range=((x0 * h, x1 * h), (y0 * h, y1 * h), (z0 * h, z1 * h)),
+        push_velocity=config.push_velocity * k.speed,
+    )  # fmt: skip
+
+
+def design_step_for_robot(spec: RobotSpec, design_step: float) -> float:
+    """A design step height of the anchor's scaled to ``spec``'s wheel radius [m]."""
+    k = size_ratios(spec)
+    return design_step if k.identity else design_step * k.radius
