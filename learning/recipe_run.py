@@ -670,13 +670,13 @@ def ship_run(
 def pack(run: Path, dest: Path, recipe: Recipe) -> list[Path]:
     """Copy what ``--resume`` and ``ctbc recipe progress`` need of a recipe run to ``dest``.
 
-    Kept: the run's records (``recipe.json``, ``provenance.json``, a progress cache), every
-    stage's ``stage.json``, ``selection.json``, config, instructions and TensorBoard curves; the
-    kept snapshot of each finished stage another stage starts from, of the last one, and of the
-    last stage a comparison's arms share (``[compare]``'s ``from_stage``'s parent, what
-    ``ctbc compare --use`` trains the other arms from); the latest checkpoint of a stage in
-    progress, with the snapshots its selection will score. Left out: console logs, the other
-    snapshots and checkpoints. Returns the files written.
+    Kept: the run's records (``recipe.json``, ``provenance.json``, the progress cache and
+    report), every stage's ``stage.json``, ``selection.json``, config, instructions and
+    TensorBoard curves; the kept snapshot of each finished stage another stage starts from, of
+    the last one, and of the last stage a comparison's arms share (``[compare]``'s
+    ``from_stage``'s parent, what ``ctbc compare --use`` trains the other arms from); the latest
+    checkpoint of a stage in progress, with the snapshots its selection will score. Left out:
+    console logs, the other snapshots and checkpoints. Returns the files written.
 
     Raises:
         InvalidValueError: ``run`` is not a recipe run, or ``dest`` exists and is not empty.
@@ -689,7 +689,9 @@ def pack(run: Path, dest: Path, recipe: Recipe) -> list[Path]:
     if dest.exists() and any(dest.iterdir()):
         raise InvalidValueError("--out", str(dest), "a new or empty folder")
     record = _read_json(run / RECORD) or {}
-    wanted: list[Path] = [Path(RECORD), Path(PROVENANCE), Path("progress.json")]
+    # The progress cache and the report made from it (ctbc results --recipe-run reads it).
+    progress = ("progress.json", "progress_report.json", "progress.md", "progress.png")
+    wanted: list[Path] = [Path(RECORD), Path(PROVENANCE), *map(Path, progress)]
     finished = [s.name for s in recipe.stages if (stage_dir(run, s.name) / "stage.json").is_file()]
     parents = {s.parent for s in recipe.stages if s.parent and s.name not in finished}
     # The last stage a comparison's arms share: ``ctbc compare --use`` trains the other arms

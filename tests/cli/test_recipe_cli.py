@@ -192,10 +192,12 @@ def test_a_packed_run_in_progress_resumes_and_selects_from_what_was_packed(
     shutil.rmtree(run / "stages" / LAST / "kept")
     (run / "stages" / LAST / "stage.json").unlink()
     (run / "stages" / LAST / "selection.json").unlink()
+    (run / "progress_report.json").write_text("{}")  # what ctbc recipe progress writes
     packed = tmp_path / "packed"
     assert main(["recipe", "pack", str(run), "--out", str(packed)]) == 0
     files = {p.relative_to(packed).as_posix() for p in packed.rglob("*") if p.is_file()}
     assert not any(f.endswith("console.log") for f in files)
+    assert "progress_report.json" in files  # ctbc results --recipe-run reads it
     assert f"stages/{LAST}/run/checkpoint.pt" in files
     assert f"stages/{PARENT}/kept/checkpoint.pt" in files  # the last stage's parent
     # No stage left starts from stairs-curriculum; the comparison's arms start from flat-drive.
