@@ -29,6 +29,15 @@ SNAPSHOTS = 6
 TIME_COLOURS = LinearSegmentedColormap.from_list("time", [(0.1, 0.2, 0.9), (0.9, 0.2, 0.1)])
 
 
+def wheel_rise(instruction: Instruction) -> float:
+    """How far the planned wheel centre rises above where it starts [m].
+
+    A cosine is not planned for a step: its rise is set by its amplitude whatever step it is
+    drawn on; an optimized lift's rise follows its step.
+    """
+    return float(instruction.wheel_z.max() - instruction.wheel_z[0])
+
+
 def _step_patches(ax, instruction: Instruction, x_max: float) -> None:
     step = instruction.step
     tread = step.tread if math.isfinite(step.tread) else x_max - step.edge_x
@@ -51,6 +60,8 @@ def _draw_leg(ax, leg: Leg, instruction: Instruction, index: int, colour) -> Non
         for name in (leg.hip_joint, leg.knee_joint, leg.wheel_joint)
     ]
     xs, zs = zip(*points, strict=True)
+    # The base frame origin to the hip (the abad link and offsets, thin), then thigh and shank.
+    ax.plot([base[0], xs[0]], [base[1], zs[0]], "-", color=colour, lw=0.6, alpha=0.6)
     ax.plot(xs, zs, "-o", color=colour, lw=1.5, ms=3)
     ax.add_patch(Circle(points[-1], instruction.wheel_radius, fill=False, color=colour, lw=1.2))
 
@@ -59,7 +70,9 @@ def draw_sagittal(ax, instruction: Instruction, leg: Leg) -> None:
     """The sagittal view of one instruction on ``ax``, with its time colour bar.
 
     The step boxes, the planned wheel-centre path, the base frame origin's path (dashed) and
-    the leg at :data:`SNAPSHOTS` instants, coloured by time since the trigger.
+    the leg at :data:`SNAPSHOTS` instants (a thin line from the base frame origin to the hip,
+    then thigh and shank), coloured by time since the trigger. The legend sits below the axes,
+    where it hides no path.
     """
     ins = instruction
     x_max = float(max(ins.wheel_x.max(), ins.base_x.max()) + 0.3)
@@ -76,7 +89,7 @@ def draw_sagittal(ax, instruction: Instruction, leg: Leg) -> None:
     ax.set_aspect("equal")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("z [m]")
-    ax.legend(fontsize=7, loc="upper right")
+    ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.13), ncols=2)
     bar = ax.figure.colorbar(
         ScalarMappable(norm=norm, cmap=TIME_COLOURS), ax=ax, shrink=0.7, pad=0.02
     )
@@ -129,7 +142,8 @@ def plot_instructions(
         ax = axes[0, col]
         draw_sagittal(ax, ins, leg)
         ax.set_title(
-            f"{ins.method}: h = {100 * ins.step.height:.1f} cm, v = {ins.speed} m/s\n"
+            f"{ins.method}: step h = {100 * ins.step.height:.1f} cm, v = {ins.speed} m/s, "
+            f"wheel rises {100 * wheel_rise(ins):.1f} cm\n"
             f"min clearance {100 * ins.min_clearance:.1f} cm, {ins.solver.name} "
             f"{1000 * ins.solver.solve_time_s:.1f} ms",
             fontsize=9,

@@ -1,14 +1,16 @@
-"""``ctbc demo``: the main job on the embedded default (Tron1), end to end, in well under 3 minutes.
+"""``ctbc demo``: the main job on the embedded default (Tron1), end to end.
 
-Stages: builds Tron1 from its spec and checks Pinocchio against MuJoCo; generates the optimized
-lift instruction for a 15 cm step (cold and warm solve times) beside the paper's cosine; runs both
-on the MuJoCo jig when available; draws the profile and the curriculum grid. With a trained policy
-(the shipped ``tron1``, or ``--policy NAME|RUN_DIR``) it then evaluates it on the paper protocol
-over a reduced sweep (:data:`DEMO_HEIGHTS`, ``--eval-envs`` per height instead of the protocol's
-100), prints the success table beside the paper's row, writes ``demo_summary.png`` (the optimized
-profile; success vs height with Wilson 95 % intervals and the paper's row) and, where an OpenGL
-backend works, ``demo_climb.mp4`` of one 15 cm climb. Without a policy those stages are skipped
-with one printed line. ``demo.json`` records every result and the wall-clock of every stage.
+Each stage's line is printed as it finishes, with its time (kept in ``demo.json`` too). Stages:
+builds Tron1 from its spec and checks Pinocchio against MuJoCo; generates the optimized lift
+instruction for a 15 cm step (cold and warm solve times) beside the paper's cosine; runs both on
+the MuJoCo jig; draws the instructions and the curriculum grid. With a trained policy (the shipped
+``tron1``, or ``--policy NAME|RUN_DIR``) it then evaluates it on the paper protocol over a reduced
+sweep (:data:`DEMO_HEIGHTS`, ``--eval-envs`` per height instead of the protocol's 100), prints the
+success table beside the paper's row, writes ``demo_summary.png`` (the instruction the policy
+plays, from its ``instructions/L.json``; success vs height with Wilson 95 % intervals and the
+paper's row) and, where an OpenGL backend works, ``demo_climb.mp4`` of one 15 cm climb. Without a
+policy those stages are skipped with one printed line. ``demo.json`` records every result and the
+wall-clock of every stage.
 """
 
 from __future__ import annotations
@@ -290,7 +292,7 @@ def _plot_summary(
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    from ctbc_hybrid.profile_plot import draw_sagittal
+    from ctbc_hybrid.profile_plot import draw_sagittal, wheel_rise
     from models.leg import leg_from_spec
 
     fig = Figure(figsize=(11.0, 4.8), constrained_layout=True)
@@ -298,10 +300,13 @@ def _plot_summary(
     left, right = fig.subplots(1, 2, gridspec_kw={"width_ratios": [1.2, 1]})
     ins = policy.instructions["L"]
     draw_sagittal(left, ins, leg_from_spec(policy.spec, "L"))
+    # A cosine is not planned for a step: say what it is drawn on and how far it lifts.
+    drawn = "drawn on its file's" if ins.method == "cosine" else "planned for a"
     title = (
         f"the instruction this policy plays (its instructions/L.json): {ins.method}, "
-        f"k_ff {policy.k_ff:.3g}\nplanned for a {100 * ins.step.height:.0f} cm step at "
-        f"{ins.speed} m/s; planned wheel clearance {100 * ins.min_clearance:.1f} cm"
+        f"k_ff {policy.k_ff:.3g}\n{drawn} {100 * ins.step.height:.0f} cm step at "
+        f"{ins.speed} m/s: the wheel centre rises {100 * wheel_rise(ins):.1f} cm, "
+        f"clearance {100 * ins.min_clearance:.1f} cm"
     )
     if ins.min_clearance < 0:
         title += (

@@ -120,6 +120,39 @@ def test_the_table_has_every_command_of_ctbc_help(parser) -> None:
             assert len(line) <= 250, line
 
 
+def command_paths(parser: argparse.ArgumentParser) -> set[tuple[str, ...]]:
+    """Every command a user can name: sub-commands, and a command's modes (``profile table``,
+    ``jig compare``: an optional positional's choices)."""
+    paths: set[tuple[str, ...]] = set()
+
+    def walk(here: argparse.ArgumentParser, path: tuple[str, ...]) -> None:
+        subs = subparsers(here)
+        if not subs and path:
+            paths.add(path)
+            for action in here._actions:
+                if not action.option_strings and action.choices and action.nargs == "?":
+                    paths.update((*path, str(choice)) for choice in action.choices)
+        for name, sub in subs.items():
+            walk(sub, (*path, name))
+
+    walk(parser, ())
+    return paths
+
+
+def test_the_table_has_a_row_for_every_sub_command_and_mode(parser) -> None:
+    paths = command_paths(parser)
+    prefixes = {path[:n] for path in paths for n in range(1, len(path) + 1)}
+    listed = set()
+    for words in table_commands():
+        path: tuple[str, ...] = ()
+        while words and (*path, words[0]) in prefixes:
+            path = (*path, words.pop(0))
+        listed.add(path)
+    missing = paths - listed
+    assert not missing, sorted(missing)
+    assert ("jig", "free") in listed and ("profile", "table") in listed
+
+
 def test_every_command_and_sub_command_has_a_description_and_help_per_flag(parser) -> None:
     def walk(here: argparse.ArgumentParser, path: list[str]) -> None:
         for name, sub in subparsers(here).items():
@@ -143,3 +176,89 @@ def test_each_command_alone_builds_the_same_help_as_in_the_full_parser(parser) -
         alone = subparsers(build_parser(only=name))
         assert list(alone) == [name]
         assert alone[name].format_help() == subparsers(parser)[name].format_help()
+
+
+#: Placeholders of the README's commands, each with a value the parser accepts.
+PLACEHOLDERS = {
+    "RUN": "runs/x",
+    "DIR": "out",
+    "NAME": "tron1",
+    "FILE": "robot.urdf",
+    "N": "100",
+    "DIR/NAME.json": "out/tron1.json",
+    "DIR/tron1-stairs.xml": "out/tron1-stairs.xml",
+}
+
+
+def as_command(code: str) -> list[str]:
+    """A README command as argv: optional ``[...]`` parts kept, ``a|b`` as ``a``, placeholders
+    given values, an option with ``...`` for its value left out."""
+    words = shlex.split(code.replace("\\|", "|").replace("[", " ").replace("]", " "))[1:]
+    argv: list[str] = []
+    for word in words:
+        if word == "...":
+            argv.pop()
+            continue
+        word = word.split("|")[0]
+        argv.append(PLACEHOLDERS.get(word, word))
+    return argv
+
+
+def readme_commands() -> list[str]:
+    """Every ``ctbc`` command the README gives: the table's first cells and the bash blocks."""
+    found = []
+    for line in section("Commands").splitlines():
+        if line.startswith("| `ctbc"):
+            found += re.findall(r"`(ctbc [^`]+)`", line.split(" | ")[0])
+    for block in bash_blocks(README):
+        found += [line.split("#")[0].strip() for line in block if line.startswith("ctbc ")]
+    found += re.findall(r"`(ctbc train [^`]+)`", section("Training"))
+    return found
+
+
+def test_every_command_the_readme_gives_parses(parser, capsys) -> None:
+    # Options, their values' types and choices, sub-commands: what a user types is accepted.
+    commands = readme_commands()
+    assert len(commands) >= 35
+    for code in commands:
+        try:
+            parser.parse_args(as_command(code))
+        except SystemExit as done:
+            if done.code != 0 or "--help" not in code:  # --help prints and exits 0
+                pytest.fail(f"{code!r}: {capsys.readouterr().err.strip()}")
+
+
+def test_the_demo_section_says_what_the_demo_does() -> None:
+    from ctbc_hybrid.commands import demo
+
+    text = section("The main command")
+    # The stages in the demo's order, as its lines name them.
+    said = [name for group in re.findall(r"\*\*(.+?)\*\*", text) for name in group.split(", ")]
+    assert said == list(demo.STAGES.values())
+    heights = ", ".join(f"{100 * h:g}" for h in demo.DEMO_HEIGHTS[:-1])
+    assert f"({heights} and {100 * demo.DEMO_HEIGHTS[-1]:g} cm, {demo.DEMO_EVAL_ENVS} envs" in text
+    assert f"{100 * demo.DEMO_STEP:g} cm step" in text and f"`{demo.DEMO_POLICY}`" in text
+    source = Path(demo.__file__).read_text()
+    for name in re.findall(r"`(?:ctbc-demo/)?(demo\w*\.\w+)`", text):
+        assert f'"{name}"' in source, name  # every file the README names is one the demo writes
+    assert len(re.findall(r"`(?:ctbc-demo/)?(demo\w*\.\w+)`", text)) == 5
+
+
+def test_what_ships_and_the_recipes_are_what_the_readme_says() -> None:
+    from learning.policies import policy_dir
+
+    training = section("Training")
+    recipes = sorted(p.name for p in (ROOT / "learning" / "recipes").glob("*.toml"))
+    assert sorted(re.findall(r"`(\w+\.toml)`", training)) == recipes
+    policies = ROOT / "learning" / "policies"
+    shipped = sorted(p.name for p in policies.iterdir() if (p / "checkpoint.pt").is_file())
+    said = re.findall(r"`([\w-]+)`", training.split("What ships:")[1].split(";")[0])
+    assert sorted(said) == shipped and all(policy_dir(name) for name in said)
+
+
+def test_the_layout_names_folders_that_exist() -> None:
+    (block,) = re.findall(r"## Layout\n\n```\n(.*?)```", README, re.S)
+    folders = re.findall(r"^(\S+)/\s", block, re.M)
+    assert len(folders) >= 7
+    for folder in folders:
+        assert (ROOT / folder).is_dir(), folder
