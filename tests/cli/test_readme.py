@@ -249,7 +249,7 @@ def test_what_ships_and_the_recipes_are_what_the_readme_says() -> None:
 
     training = section("Training")
     recipes = sorted(p.name for p in (ROOT / "learning" / "recipes").glob("*.toml"))
-    assert sorted(re.findall(r"`(\w+\.toml)`", training)) == recipes
+    assert sorted(re.findall(r"`([\w-]+\.toml)`", training)) == recipes
     policies = ROOT / "learning" / "policies"
     shipped = sorted(p.name for p in policies.iterdir() if (p / "checkpoint.pt").is_file())
     said = re.findall(r"`([\w-]+)`", training.split("What ships:")[1].split(";")[0])
