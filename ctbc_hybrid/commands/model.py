@@ -140,8 +140,17 @@ def run_fields(args: argparse.Namespace) -> int:
     values = spec.to_dict()
     width = max(len(n) for n in values)
     for name, value in values.items():
-        print(f"{name:<{width}}  {json.dumps(value):<28}  {docs.get(name, '')}")
+        print(f"{name:<{width}}  {_short(value):<28}  {docs.get(name, '')}")
     return 0
+
+
+def _short(value: object) -> str:
+    """A field's value as JSON with floats to 6 significant digits (0.1178955, not ...0003)."""
+    if isinstance(value, float):
+        return f"{value:.6g}"
+    if isinstance(value, list | tuple):
+        return "[" + ", ".join(_short(v) for v in value) + "]"
+    return json.dumps(value)
 
 
 def _import_description() -> str:

@@ -344,10 +344,7 @@ def ppo_overrides(items: list[str]) -> dict[str, Any]:
 
 def run(args: argparse.Namespace) -> int:
     """Run a recipe, or build one run's configuration (or reload it when resuming) and train."""
-    from learning.recipe import resolve_settings
-    from learning.run_folder import load_run_folder
-    from learning.train import train
-
+    # The budget checks come before the heavy imports (torch, MuJoCo): a bad value answers at once.
     if args.envs is not None and args.envs < 1:
         raise InvalidValueError("--envs", args.envs, ">= 1")
     if args.iterations is not None and args.iterations <= 0:
@@ -356,6 +353,10 @@ def run(args: argparse.Namespace) -> int:
         raise InvalidValueError(
             "--minutes", args.minutes, "a finite number > 0", "e.g. --minutes 30, or --iterations N"
         )
+    from learning.recipe import resolve_settings
+    from learning.run_folder import load_run_folder
+    from learning.train import train
+
     recipe_stage = None
     if args.recipe is not None and args.stage is None:
         return run_recipe_command(args)
@@ -424,7 +425,7 @@ def recipe_stage_settings(args: argparse.Namespace) -> tuple[str, tuple[str, ...
             raise InvalidValueError(
                 flag, getattr(args, name), "not with --stage", "--stage trains one plain run"
             )
-    recipe = load_recipe(args.recipe)
+    recipe = load_recipe(args.recipe, robot=args.robot)
     _check_recipe_robot(args, recipe.robot)
     stage = recipe.stage(args.stage)
     return recipe.robot, (*recipe.cfg, *recipe.lineage_cfg(stage)), stage.iterations
@@ -458,7 +459,7 @@ def run_recipe_command(args: argparse.Namespace) -> int:
         raise InvalidValueError(
             "--init-levels", True, "not with --recipe", "a recipe stage declares init_levels"
         )
-    recipe = load_recipe(args.recipe)
+    recipe = load_recipe(args.recipe, robot=args.robot)
     _check_recipe_robot(args, recipe.robot)
     provenance = run_recipe(
         recipe,
