@@ -128,3 +128,35 @@ def bench_train_report() -> dict:
     text = out.getvalue()
     assert code == 0, text
     return json.loads(text[text.index("{") :])
+
+
+#: Run in a new interpreter: ``ctbc ARGV`` until the first import of a heavy module, which prints
+#: HEAVY and ends the process (exit 3), or to its end.
+UNTIL_HEAVY = """
+import sys
+from importlib.abc import MetaPathFinder
+
+
+class Heavy(MetaPathFinder):
+    def find_spec(self, name, path, target=None):
+        if name.partition(".")[0] in ("torch", "mujoco", "casadi", "pinocchio"):
+            print("HEAVY", name, flush=True)
+            raise SystemExit(3)
+
+
+sys.meta_path.insert(0, Heavy())
+from ctbc_hybrid.cli import main
+
+sys.exit(main(sys.argv[1:]))
+"""
+
+
+@pytest.fixture(scope="session")
+def until_heavy() -> Callable[..., subprocess.CompletedProcess[str]]:
+    """``ctbc ARGV`` in a new interpreter, stopped (exit 3, ``HEAVY name``) at a heavy import."""
+
+    def run(*argv: str) -> subprocess.CompletedProcess[str]:
+        command = [sys.executable, "-c", UNTIL_HEAVY, *argv]
+        return subprocess.run(command, capture_output=True, text=True, timeout=120)
+
+    return run

@@ -85,37 +85,8 @@ def test_demo_evaluates_the_policy_and_writes_summary_and_video(
     assert frame_count(tmp_path / "demo_climb.mp4") == (6, (480, 640, 3))
 
 
-#: Run in a new interpreter: the demo until the first import of a heavy module, which prints
-#: HEAVY and ends the process (exit 3), or to its end.
-UNTIL_HEAVY = """
-import sys
-from importlib.abc import MetaPathFinder
-
-
-class Heavy(MetaPathFinder):
-    def find_spec(self, name, path, target=None):
-        if name.partition(".")[0] in ("torch", "mujoco", "casadi", "pinocchio"):
-            print("HEAVY", name, flush=True)
-            raise SystemExit(3)
-
-
-sys.meta_path.insert(0, Heavy())
-from ctbc_hybrid.cli import main
-
-sys.exit(main(sys.argv[1:]))
-"""
-
-
-def until_heavy(out: Path, *argv: str):
-    import subprocess
-    import sys
-
-    command = [sys.executable, "-c", UNTIL_HEAVY, "demo", "--out", str(out), *argv]
-    return subprocess.run(command, capture_output=True, text=True, timeout=120)
-
-
-def test_demo_prints_a_stage_line_before_its_first_heavy_step(tmp_path) -> None:
-    done = until_heavy(tmp_path, "--no-video")
+def test_demo_prints_a_stage_line_before_its_first_heavy_step(tmp_path, until_heavy) -> None:
+    done = until_heavy("demo", "--out", str(tmp_path), "--no-video")
     assert done.returncode == 3, done.stderr
     first, heavy = done.stdout.splitlines()
     stages = "model check, instruction, jig, pictures, policy, evaluation, summary picture"
@@ -123,9 +94,11 @@ def test_demo_prints_a_stage_line_before_its_first_heavy_step(tmp_path) -> None:
     assert heavy.startswith("HEAVY ")
 
 
-def test_demo_refuses_an_existing_folder_before_loading_anything_heavy(tmp_path) -> None:
+def test_demo_refuses_an_existing_folder_before_loading_anything_heavy(
+    tmp_path, until_heavy
+) -> None:
     (tmp_path / "demo.json").write_text("{}")
-    done = until_heavy(tmp_path)
+    done = until_heavy("demo", "--out", str(tmp_path))
     assert done.returncode == 2 and done.stdout == ""
     (line,) = done.stderr.splitlines()
     assert "demo.json" in line and "pass --force to overwrite" in line
