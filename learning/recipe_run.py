@@ -672,7 +672,8 @@ def pack(run: Path, dest: Path, recipe: Recipe) -> list[Path]:
 
     Kept: the run's records (``recipe.json``, ``provenance.json``, the progress cache and
     report), every stage's ``stage.json``, ``selection.json``, config, instructions and
-    TensorBoard curves; the kept snapshot of each finished stage another stage starts from, of
+    TensorBoard curves; the kept snapshot of each finished stage another stage starts from
+    (whether that stage is done or not: a recipe that branches there reuses it), of
     the last one, and of the last stage a comparison's arms share (``[compare]``'s
     ``from_stage``'s parent, what ``ctbc compare --use`` trains the other arms from); the latest
     checkpoint of a stage in progress, with the snapshots its selection will score. Left out:
@@ -693,7 +694,9 @@ def pack(run: Path, dest: Path, recipe: Recipe) -> list[Path]:
     progress = ("progress.json", "progress_report.json", "progress.md", "progress.png")
     wanted: list[Path] = [Path(RECORD), Path(PROVENANCE), *map(Path, progress)]
     finished = [s.name for s in recipe.stages if (stage_dir(run, s.name) / "stage.json").is_file()]
-    parents = {s.parent for s in recipe.stages if s.parent and s.name not in finished}
+    # Every stage another starts from, finished or not: ``--reuse`` from another recipe that
+    # branches there (tron1-annealed from tron1's stairs-polish) needs its kept snapshot.
+    parents = {s.parent for s in recipe.stages if s.parent}
     # The last stage a comparison's arms share: ``ctbc compare --use`` trains the other arms
     # from its kept snapshot.
     shared = recipe.shared_stages()

@@ -200,8 +200,10 @@ def test_a_packed_run_in_progress_resumes_and_selects_from_what_was_packed(
     assert "progress_report.json" in files  # ctbc results --recipe-run reads it
     assert f"stages/{LAST}/run/checkpoint.pt" in files
     assert f"stages/{PARENT}/kept/checkpoint.pt" in files  # the last stage's parent
-    # No stage left starts from stairs-curriculum; the comparison's arms start from flat-drive.
-    assert "stages/stairs-curriculum/kept/checkpoint.pt" not in files
+    # Every stage another starts from keeps its snapshot, done or not (a recipe branching
+    # there reuses it); the comparison's arms start from flat-drive.
+    for stage in load_recipe("tron1").stages:
+        assert (f"stages/{stage.parent}/kept/checkpoint.pt" in files) == bool(stage.parent)
     assert "stages/flat-drive/kept/checkpoint.pt" in files
     assert f"stages/{PARENT}/run/checkpoint.pt" not in files
     candidates = json.loads((mini_run.path / "stages" / LAST / "stage.json").read_text())
