@@ -50,7 +50,8 @@ def register(commands: argparse._SubParsersAction) -> None:
     parser.add_argument(
         "--heights",
         help="step heights [m] in (0, 1), comma-separated and/or LO:HI:STEP ranges (default: "
-        "8-22 cm; --terrain hole: pit depths, default 0.10)",
+        "8-22 cm, the paper's; a robot that is not a preset: 0.5, 1.0 and 1.5 x its wheel "
+        "radius; --terrain hole: pit depths, default 0.10)",
     )
     snapshot = parser.add_mutually_exclusive_group()
     snapshot.add_argument(
@@ -109,10 +110,10 @@ def run(args: argparse.Namespace) -> int:
         evaluate,
         load_policy,
         markdown_table,
+        robot_heights,
     )
 
-    default_heights = HOLE_DEPTHS if args.terrain == "hole" else PAPER_HEIGHTS
-    heights = default_heights if args.heights is None else parse_heights("--heights", args.heights)
+    given = None if args.heights is None else parse_heights("--heights", args.heights)
     if args.protocol == "tracking" and args.terrain != "stairs":
         raise InvalidValueError(
             "--terrain",
@@ -139,6 +140,10 @@ def run(args: argparse.Namespace) -> int:
         policy = dataclasses.replace(policy, k_ff=float(args.k_ff))
     if args.robot or args.overrides:
         policy = dataclasses.replace(policy, spec=_robot(args, policy.spec))
+    # The robot's own heights and protocol (a preset's are the paper's): a file robot is scored
+    # at multiples of its wheel radius, on treads and at a speed scaled to its size.
+    default_heights = HOLE_DEPTHS if args.terrain == "hole" else robot_heights(policy.spec)
+    heights = default_heights if given is None else given
     if args.protocol == "tracking":
         from learning.evaluation import TRACKING_SPEEDS, evaluate_tracking, tracking_table
 
@@ -152,7 +157,10 @@ def run(args: argparse.Namespace) -> int:
         _write_json(args.json, tracking)
         return 0
     protocol = dataclasses.replace(
-        Protocol(), envs=args.envs, terrain=args.terrain, **_randomization(args.dr)
+        Protocol().for_robot(policy.spec),
+        envs=args.envs,
+        terrain=args.terrain,
+        **_randomization(args.dr),
     )
     if args.snapshots:
         return _run_snapshots(args, policy, heights, protocol)

@@ -183,4 +183,16 @@ def test_the_generic_recipe_trains_the_hobby_robot_in_miniature(hobby_file, tmp_
     joints = {j["name"]: (j["robot_joint"], j["robot_sign"]) for j in contract["joints"]}
     assert joints["hip_L_Joint"] == ("left_hip_pitch", -1)
     assert joints["abad_R_Joint"] == ("right_hip_roll", -1)
+    # ctbc eval scores it at 0.5/1.0/1.5 wheel radii on its own tread and speed, not Tron1's.
+    from ctbc_hybrid.cli import main
+    from learning.evaluation import Protocol
+
+    scored = tmp_path / "eval.json"
+    assert main(["eval", "--policy", str(out), "--envs", "1", "--json", str(scored)]) == 0
+    result = json.loads(scored.read_text())
+    assert [r["height_m"] for r in result["rows"]] == pytest.approx([0.015, 0.03, 0.045])
+    own = Protocol().for_robot(spec)
+    assert own.speed < Protocol().speed
+    assert result["protocol"]["speed"] == pytest.approx(own.speed)
+    assert result["protocol"]["tread"] == pytest.approx(own.tread)
     assert sorted(joints) == sorted(names.JOINT_NAMES) and contract["robot"] == "hobby"
