@@ -51,6 +51,11 @@ def compare_models(
     rng = np.random.default_rng(seed)
     fk_error = com_error = 0.0
     base = mj_model.body(names.BASE_LINK).id
+    hinges = [
+        mj_model.joint(j).name
+        for j in range(mj_model.njnt)
+        if mj_model.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE
+    ]
     for _ in range(samples):
         qpos = random_qpos(mj_model, rng)
         d.qpos[:] = qpos
@@ -58,7 +63,7 @@ def compare_models(
         mujoco.mj_comPos(mj_model, d)
         q = pinocchio_configuration(pin_model, mj_model, qpos)
         pin.forwardKinematics(pin_model, pd, q)
-        for name in names.JOINT_NAMES:
+        for name in hinges:
             anchor = d.xanchor[mj_model.joint(name).id]
             fk_error = max(
                 fk_error,
@@ -71,7 +76,7 @@ def compare_models(
         com = pin.centerOfMass(pin_model, pd, q)
         com_error = max(com_error, float(np.abs(d.subtree_com[base] - com).max()))
     limits_equal = True
-    for name in names.LEG_JOINT_NAMES:
+    for name in (h for h in hinges if mj_model.jnt_limited[mj_model.joint(h).id]):
         jid = pin_model.getJointId(name)
         iq = pin_model.joints[jid].idx_q
         pin_range = (pin_model.lowerPositionLimit[iq], pin_model.upperPositionLimit[iq])

@@ -5,9 +5,10 @@ tree and nothing else, so the two models cannot drift apart. Frames: every body 
 joint's origin, parallel to the base frame at the zero configuration (no rotated joint origins),
 so a body is placed by a translation ``pos`` in its parent's frame.
 
-Collision shapes per leg: a capsule over the abad link, a capsule over the thigh, a capsule over
-the shank that stops inside the wheel circle (at ``wheel_radius - leg_link_radius`` from the wheel
-centre, so it never touches a step edge the wheel rolls over) and the wheel cylinder.
+Collision shapes per leg: a capsule over the abad link (where the leg has one), a capsule over
+the thigh, a capsule over the shank that stops inside the wheel circle (at ``wheel_radius -
+leg_link_radius`` from the wheel centre, so it never touches a step edge the wheel rolls over)
+and the wheel cylinder.
 """
 
 from __future__ import annotations
@@ -116,7 +117,11 @@ def _leg_inertial(spec: RobotFields, kind: str, side: Side) -> Inertial:
 
 
 def leg_bodies(spec: RobotFields, side: Side) -> tuple[Body, ...]:
-    """The abad, hip, knee and wheel bodies of one leg, mirrored for ``side == "R"``."""
+    """The bodies of one leg, base to wheel, mirrored for ``side == "R"``.
+
+    The abad, hip, knee and wheel bodies; without abad (``leg_topology="hip-knee-wheel"``) the
+    hip body hangs from the base at ``base_to_abad``.
+    """
     r = spec.leg_link_radius
 
     def joint(kind: names.JointKind) -> Joint:
@@ -129,19 +134,25 @@ def leg_bodies(spec: RobotFields, side: Side) -> tuple[Body, ...]:
     shank_len = float(np.linalg.norm(shank))
     keep = max(0.0, 1.0 - (spec.wheel_radius - r) / shank_len)
     abad, hip, knee, wheel = (names.link_name(k, side) for k in names.JOINT_KINDS)
+    has_abad = spec.layout.has_abad
+    upper: tuple[Body, ...] = ()
+    if has_abad:
+        upper = (
+            Body(
+                abad,
+                names.BASE_LINK,
+                _mirror(spec.base_to_abad, side),
+                joint("abad"),
+                inertial("abad"),
+                (Geom(f"{abad}_geom", "capsule", end=_mirror(spec.abad_to_hip, side), radius=r),),
+            ),
+        )
     return (
-        Body(
-            abad,
-            names.BASE_LINK,
-            _mirror(spec.base_to_abad, side),
-            joint("abad"),
-            inertial("abad"),
-            (Geom(f"{abad}_geom", "capsule", end=_mirror(spec.abad_to_hip, side), radius=r),),
-        ),
+        *upper,
         Body(
             hip,
-            abad,
-            _mirror(spec.abad_to_hip, side),
+            abad if has_abad else names.BASE_LINK,
+            _mirror(spec.abad_to_hip if has_abad else spec.base_to_abad, side),
             joint("hip"),
             inertial("hip"),
             (Geom(f"{hip}_geom", "capsule", end=_mirror(spec.hip_to_knee, side), radius=r),),
@@ -203,7 +214,7 @@ def default_joint_angles(spec: RobotFields) -> dict[str, float]:
     """Joint name -> default angle [rad] for both legs (wheels 0), mirrored per side."""
     q = {}
     for side in names.SIDES:
-        for kind in names.LEG_JOINT_KINDS:
+        for kind in spec.layout.leg_kinds:
             left = getattr(spec, f"default_{kind}")
             q[names.joint_name(kind, side)] = names.side_value(kind, side, left)
         q[names.joint_name("wheel", side)] = 0.0

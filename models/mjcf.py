@@ -1,11 +1,11 @@
 """MJCF of a ``RobotSpec`` (for MuJoCo), serialised from :func:`models.kinematic_tree.robot_tree`.
 
 What the env needs is in the model: a free-floating base with an IMU site (gyro, orientation
-quaternion, accelerometer, local linear velocity), joint position and velocity sensors for the 8
-joints in LimX order, one net contact-force sensor per wheel (the force the world exerts on the
-wheel, world frame), torque motors with
-the spec's effort limits as control ranges (the PD law lives in the env), and a ``home`` keyframe
-standing on flat ground at the default pose.
+quaternion, accelerometer, local linear velocity), joint position and velocity sensors for the
+robot's joints in its layout's order (``spec.layout``; LimX's 8 for the presets), one net
+contact-force sensor per wheel (the force the world exerts on the wheel, world frame), torque
+motors with the spec's effort limits as control ranges (the PD law lives in the env), and a
+``home`` keyframe standing on flat ground at the default pose.
 
 Contact settings: robot geoms use ``contype=2, conaffinity=1`` (no self-collision, they collide
 with terrain geoms that keep MuJoCo's defaults); wheel cylinders have priority 1 so the tyre's
@@ -126,8 +126,9 @@ def _robot_body(worldbody: ET.Element, spec: RobotSpec, base_height: float) -> N
 
 def _actuators_and_sensors(root: ET.Element, spec: RobotSpec, actuators: str, history: int) -> None:
     tree = {b.joint.name: b.joint for b in robot_tree(spec) if b.joint is not None}
+    layout = spec.layout
     actuator = ET.SubElement(root, "actuator")
-    for name in names.JOINT_NAMES:
+    for name in layout.joint_names:
         limit = _fmt((-tree[name].torque_limit, tree[name].torque_limit))
         if actuators == "motor":
             ET.SubElement(actuator, "motor", name=name, joint=name, ctrlrange=limit)
@@ -135,7 +136,7 @@ def _actuators_and_sensors(root: ET.Element, spec: RobotSpec, actuators: str, hi
         attrs = {"name": name, "joint": name, "forcerange": limit}
         if history:
             attrs["nsample"] = str(history)
-        if "wheel" in name:
+        if name in layout.wheel_joint_names:
             attrs.update(kv=f"{spec.wheel_kd:.12g}")
             ET.SubElement(actuator, "velocity", attrs)
         else:
@@ -148,15 +149,15 @@ def _actuators_and_sensors(root: ET.Element, spec: RobotSpec, actuators: str, hi
     )
     ET.SubElement(sensor, "accelerometer", name=names.ACCELEROMETER_SENSOR, site=names.IMU_SITE)
     ET.SubElement(sensor, "velocimeter", name=names.BASE_LINVEL_SENSOR, site=names.IMU_SITE)
-    for name in names.JOINT_NAMES:
+    for name in layout.joint_names:
         ET.SubElement(sensor, "jointpos", name=names.sensor_name("jointpos", name), joint=name)
-    for name in names.JOINT_NAMES:
+    for name in layout.joint_names:
         ET.SubElement(sensor, "jointvel", name=names.sensor_name("jointvel", name), joint=name)
 
     def contact(name: str, body: str, **attrs: str) -> None:
         ET.SubElement(sensor, "contact", {"name": name, "body2": body, **attrs})
 
-    for body in names.PENALISED_BODIES:
+    for body in layout.penalised_bodies:
         contact(names.body_contact_sensor(body), body, data="force", reduce="netforce")
     wheels = [(side, names.link_name("wheel", side)) for side in names.SIDES]
     for side, wheel in wheels:

@@ -11,6 +11,7 @@ about ``+y`` so a positive wheel speed drives forward on both sides.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Literal
 
 Side = Literal["L", "R"]
@@ -36,12 +37,111 @@ def link_name(kind: JointKind, side: Side) -> str:
     return f"{kind}_{side}_Link"
 
 
-#: The 8 actuated joints in LimX's SDK / deploy order (FACTS.md).
-JOINT_NAMES: tuple[str, ...] = tuple(joint_name(k, s) for s in SIDES for k in JOINT_KINDS)
-#: The 6 position-controlled leg joints, in the same order.
-LEG_JOINT_NAMES: tuple[str, ...] = tuple(joint_name(k, s) for s in SIDES for k in LEG_JOINT_KINDS)
+#: Leg topologies a spec describes (``RobotFields.leg_topology``): the joints of one leg, base to
+#: wheel. LimX's robots have an abduction joint; many hobby bipeds do not.
+LEG_TOPOLOGIES: dict[str, tuple[JointKind, ...]] = {
+    "abad-hip-knee-wheel": ("abad", "hip", "knee", "wheel"),
+    "hip-knee-wheel": ("hip", "knee", "wheel"),
+}
+#: The topology of LimX's Tron1 and of every preset.
+LIMX_TOPOLOGY = "abad-hip-knee-wheel"
+
+
+@dataclass(frozen=True)
+class JointLayout:
+    """A robot's actuated joints, in deploy / action order: one leg's kinds for L, then for R.
+
+    Built from the leg topology (:func:`joint_layout`, ``RobotSpec.layout``); every consumer
+    (models, env, observations, rewards, deploy files) takes its sizes and indices from it.
+
+    Attributes:
+        topology: A key of :data:`LEG_TOPOLOGIES`.
+        kinds: One leg's joint kinds, base to wheel (the wheel last).
+        joint_names: Every actuated joint, L leg then R leg, each base to wheel.
+        leg_joint_names: The position-controlled (non-wheel) joints, in the same order.
+        wheel_joint_names: The velocity-controlled wheel joints (L, R).
+        leg_index: Columns of ``joint_names`` that are leg joints.
+        wheel_index: Columns that are wheels.
+        penalised_bodies: Bodies whose contacts the env penalises (the base, then every leg link
+            but the wheels, L then R); :func:`body_contact_sensor` names their sensors.
+        termination_bodies: Penalised bodies whose contact ends an episode: the base and the
+            abad links where the legs have them (LimX's rule).
+    """
+
+    topology: str
+    kinds: tuple[JointKind, ...]
+    joint_names: tuple[str, ...]
+    leg_joint_names: tuple[str, ...]
+    wheel_joint_names: tuple[str, ...]
+    leg_index: tuple[int, ...]
+    wheel_index: tuple[int, ...]
+    penalised_bodies: tuple[str, ...]
+    termination_bodies: tuple[str, ...]
+
+    @property
+    def num_joints(self) -> int:
+        """Actuated joints (= actions)."""
+        return len(self.joint_names)
+
+    @property
+    def leg_kinds(self) -> tuple[JointKind, ...]:
+        """One leg's position-controlled kinds, base first (``kinds`` without the wheel)."""
+        return self.kinds[:-1]
+
+    @property
+    def has_abad(self) -> bool:
+        """Whether the legs have an abduction joint."""
+        return "abad" in self.kinds
+
+    def index(self, kind: JointKind, side: Side) -> int:
+        """Column of one joint in ``joint_names`` (e.g. ``index("knee", "R")``)."""
+        return self.joint_names.index(joint_name(kind, side))
+
+
+def joint_layout(topology: str = LIMX_TOPOLOGY) -> JointLayout:
+    """The joint layout of a leg topology (a key of :data:`LEG_TOPOLOGIES`).
+
+    Raises:
+        UnknownNameError: An unknown topology.
+    """
+    if topology not in LEG_TOPOLOGIES:
+        from models.errors import UnknownNameError
+
+        raise UnknownNameError("leg_topology", topology, LEG_TOPOLOGIES)
+    return _LAYOUTS[topology]
+
+
+def _layout(topology: str) -> JointLayout:
+    kinds = LEG_TOPOLOGIES[topology]
+    joints = tuple(joint_name(k, s) for s in SIDES for k in kinds)
+    legs = tuple(joint_name(k, s) for s in SIDES for k in kinds if k != "wheel")
+    wheels = tuple(joint_name("wheel", s) for s in SIDES)
+    penalised = (BASE_LINK, *(link_name(k, s) for s in SIDES for k in kinds if k != "wheel"))
+    ends = (BASE_LINK, *(link_name("abad", s) for s in SIDES if "abad" in kinds))
+    return JointLayout(
+        topology,
+        kinds,
+        joints,
+        legs,
+        wheels,
+        tuple(joints.index(j) for j in legs),
+        tuple(joints.index(j) for j in wheels),
+        penalised,
+        ends,
+    )
+
+
+_LAYOUTS = {topology: _layout(topology) for topology in LEG_TOPOLOGIES}
+#: LimX's layout (abad, hip, knee, wheel per leg): the presets'.
+LIMX_LAYOUT = _LAYOUTS[LIMX_TOPOLOGY]
+
+#: The 8 actuated joints in LimX's SDK / deploy order (FACTS.md) (:data:`LIMX_LAYOUT`; a spec's
+#: own are ``spec.layout.joint_names``).
+JOINT_NAMES: tuple[str, ...] = LIMX_LAYOUT.joint_names
+#: LimX's 6 position-controlled leg joints, in the same order.
+LEG_JOINT_NAMES: tuple[str, ...] = LIMX_LAYOUT.leg_joint_names
 #: The 2 velocity-controlled wheel joints.
-WHEEL_JOINT_NAMES: tuple[str, ...] = tuple(joint_name("wheel", s) for s in SIDES)
+WHEEL_JOINT_NAMES: tuple[str, ...] = LIMX_LAYOUT.wheel_joint_names
 
 #: Joint axis in its parent link frame, per kind and side (LimX convention, see module docstring).
 JOINT_AXES: dict[JointKind, dict[Side, tuple[float, float, float]]] = {
@@ -81,16 +181,10 @@ ACCELEROMETER_SENSOR = sensor_name("accelerometer")
 BASE_LINVEL_SENSOR = sensor_name("base_linvel")
 
 
-#: Bodies whose contacts the env penalises (paper's "Collision" term) and terminates on
-#: (LimX: base or abad contact), in this order.
-PENALISED_BODIES: tuple[str, ...] = (
-    BASE_LINK,
-    *(link_name(kind, side) for side in SIDES for kind in LEG_JOINT_KINDS),
-)
-
-
-#: Penalised bodies whose contact ends an episode (LimX: the base and the abad links).
-TERMINATION_BODIES: tuple[str, ...] = (BASE_LINK, *(link_name("abad", side) for side in SIDES))
+#: LimX's penalised bodies (paper's "Collision" term) and those that end an episode (the base
+#: and the abad links), in this order (:class:`JointLayout`).
+PENALISED_BODIES: tuple[str, ...] = LIMX_LAYOUT.penalised_bodies
+TERMINATION_BODIES: tuple[str, ...] = LIMX_LAYOUT.termination_bodies
 
 
 def body_contact_sensor(body: str) -> str:

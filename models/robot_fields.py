@@ -14,13 +14,15 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from models.names import LIMX_TOPOLOGY, JointLayout, joint_layout
+
 Vec3 = tuple[float, float, float]
 Range = tuple[float, float]
 
 
 @dataclass(frozen=True)
 class RobotFields:
-    """Every field of a wheeled biped with abad, hip-pitch, knee-pitch and wheel joints per leg."""
+    """Every field of a wheeled biped with (abad), hip-pitch, knee-pitch, wheel joints per leg."""
 
     name: str
     """Robot name, used for file names and model names."""
@@ -39,7 +41,8 @@ class RobotFields:
 
     # --- leg geometry (left leg; right = mirror) --------------------------------------------
     base_to_abad: Vec3
-    """Origin of the abad joint in the base frame [m]."""
+    """Origin of the abad joint in the base frame (of the hip-pitch joint for a leg without
+    abad) [m]."""
     abad_to_hip: Vec3
     """Origin of the hip-pitch joint in the abad link frame [m]."""
     hip_to_knee: Vec3
@@ -138,7 +141,19 @@ class RobotFields:
 
     # --- the robot's own joint names (optional) -------------------------------------------
     joint_map: str = ""
-    """The robot's own names of the 8 joints, ``SPEC=[+|-]ROBOT,...`` (e.g.
+    """The robot's own names of its joints (``layout``), ``SPEC=[+|-]ROBOT,...`` (e.g.
     ``hip_L_Joint=-left_hip_pitch``): the robot's angle is sign x the spec's, for the deploy
     contract's motor drivers (``ctbc model import`` writes the URDF's). Empty: the robot's names
     are the spec's (LimX's), every sign +1; an empty map is left out of the spec file."""
+
+    # --- leg topology (optional) --------------------------------------------------------------
+    leg_topology: str = LIMX_TOPOLOGY
+    """The joints of a leg, base to wheel: ``"abad-hip-knee-wheel"`` (LimX's, the default; left
+    out of the spec file) or ``"hip-knee-wheel"`` (no abduction joint: the hip-pitch joint sits
+    at ``base_to_abad`` on the base, and the ``abad_*`` fields are zero and left out of the spec
+    file) [-]."""
+
+    @property
+    def layout(self) -> JointLayout:
+        """The robot's actuated joints, names and indices (:class:`models.names.JointLayout`)."""
+        return joint_layout(self.leg_topology)

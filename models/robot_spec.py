@@ -1,8 +1,10 @@
 """``RobotSpec``: one description of a wheeled biped, the single source of every model.
 
 A spec describes the left leg; the right leg is its mirror image (``y -> -y``) with LimX's mirrored
-joint axes (:mod:`models.names`). URDF (Pinocchio) and MJCF (MuJoCo) are both generated from it
-(:mod:`models.kinematic_tree`), so the two simulators see exactly the same robot.
+joint axes (:mod:`models.names`). A leg has an abduction joint or not (``leg_topology``); the
+spec's joint names and indices are ``spec.layout`` (:class:`models.names.JointLayout`). URDF
+(Pinocchio) and MJCF (MuJoCo) are both generated from it (:mod:`models.kinematic_tree`), so the
+two simulators see exactly the same robot.
 
 Every field states its unit (:class:`models.robot_fields.RobotFields` declares them). Vectors are
 ``(x, y, z)`` in the parent link's frame, x forward, z up, at the zero joint configuration.
@@ -28,7 +30,20 @@ TYRES = ("pneumatic", "solid")
 
 #: Fields with a default, left out of :meth:`RobotSpec.to_dict` at it (spec files and run records
 #: of the presets stay as they were) and optional in :meth:`RobotSpec.from_dict`.
-OPTIONAL_FIELDS = ("joint_map",)
+OPTIONAL_FIELDS = ("joint_map", "leg_topology")
+
+#: The fields of the abad joint and link, and their value on a leg without one
+#: (``leg_topology="hip-knee-wheel"``): left out of its spec file and filled in on loading.
+NO_ABAD_FIELDS: dict[str, Any] = {
+    "abad_to_hip": (0.0, 0.0, 0.0),
+    "abad_mass": 0.0,
+    "abad_com": (0.0, 0.0, 0.0),
+    "abad_inertia": (0.0, 0.0, 0.0),
+    "abad_range": (0.0, 0.0),
+    "abad_velocity_limit": 0.0,
+    "abad_torque_limit": 0.0,
+    "default_abad": 0.0,
+}
 
 #: Clearance [m] by which the wheel's lowest point must be below every other collision shape of
 #: the robot at its default pose; less than this and the body would touch flat ground first.
@@ -53,11 +68,17 @@ class RobotSpec(RobotFields):
         return dataclasses.replace(self, **changes)
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON-ready dict of every field (tuples become lists); an empty ``joint_map`` left out."""
+        """JSON-ready dict of every field (tuples become lists).
+
+        Left out: an optional field at its default (an empty ``joint_map``, LimX's leg
+        topology), and the ``abad_*`` fields of a leg without abad (:data:`NO_ABAD_FIELDS`).
+        """
+        no_abad = not self.layout.has_abad
         return {
             f.name: _jsonable(getattr(self, f.name))
             for f in dataclasses.fields(self)
             if not (f.name in OPTIONAL_FIELDS and getattr(self, f.name) == f.default)
+            and not (no_abad and f.name in NO_ABAD_FIELDS)
         }
 
     @classmethod
@@ -67,12 +88,25 @@ class RobotSpec(RobotFields):
         for key in data:
             if key not in names:
                 raise UnknownNameError("RobotSpec field", str(key), names)
+        if data.get("leg_topology") == "hip-knee-wheel":
+            data = {**NO_ABAD_FIELDS, **data}
         missing = [n for n in names if n not in data and n not in OPTIONAL_FIELDS]
         if missing:
             raise InvalidValueError(
                 missing[0], None, "a value", "the spec file is incomplete; export it again"
             )
         return cls(**{n: _coerce(n, data[n]) for n in names if n in data})
+
+    def without_abad(self) -> RobotSpec:
+        """This robot with hip-knee-wheel legs: the hip-pitch joint where the abad put it.
+
+        The hip joint sits at ``base_to_abad + abad_to_hip`` on the base; the abad joints and
+        links (their mass too) are dropped. A spec already without abad is returned as it is.
+        """
+        if not self.layout.has_abad:
+            return self
+        hip = tuple(a + b for a, b in zip(self.base_to_abad, self.abad_to_hip, strict=True))
+        return self.replace(base_to_abad=hip, leg_topology="hip-knee-wheel", **NO_ABAD_FIELDS)
 
     @property
     def total_mass(self) -> float:
@@ -187,9 +221,13 @@ def validate(spec: RobotSpec) -> None:
         raise InvalidValueError(
             "name", spec.name, "a non-empty identifier (letters, digits, _ or -)"
         )
-    for name in ("base_mass", "abad_mass", "hip_mass", "knee_mass", "wheel_mass"):
+    layout = spec.layout  # an unknown leg_topology raises here
+    if not layout.has_abad:
+        _check_no_abad(spec)
+    links = ("base", *layout.leg_kinds)
+    for name in (*(f"{k}_mass" for k in links), "wheel_mass"):
         _positive(spec, name, "kg")
-    for name in ("base_inertia", "abad_inertia", "hip_inertia", "knee_inertia"):
+    for name in (f"{k}_inertia" for k in links):
         _positive(spec, name, "kg m^2")
         _inertia_valid(spec, name, getattr(spec, name))
     for name in ("wheel_inertia_axial", "wheel_inertia_radial"):
@@ -206,7 +244,7 @@ def validate(spec: RobotSpec) -> None:
     _positive(spec, "tyre_timeconst", "s")
     _positive(spec, "tyre_dampratio", "")
     _positive(spec, "tyre_friction", "")
-    for kind in ("abad", "hip", "knee"):
+    for kind in layout.leg_kinds:
         rng: Range = getattr(spec, f"{kind}_range")
         default = getattr(spec, f"default_{kind}")
         if not rng[0] < rng[1]:
@@ -237,41 +275,52 @@ def validate(spec: RobotSpec) -> None:
     _check_reaches_ground(spec)
 
 
+def _check_no_abad(spec: RobotSpec) -> None:
+    """A leg without abad has its ``abad_*`` fields at :data:`NO_ABAD_FIELDS`'s values."""
+    for name, value in NO_ABAD_FIELDS.items():
+        if getattr(spec, name) != value:
+            raise InvalidValueError(
+                name,
+                getattr(spec, name),
+                f"{value} for a leg without an abad joint (leg_topology = {spec.leg_topology})",
+                f"drop {name}, or set leg_topology=abad-hip-knee-wheel",
+            )
+
+
 def robot_joint_names(spec: RobotSpec) -> dict[str, tuple[str, float]]:
-    """Spec joint name -> (the robot's own name, sign) of ``spec.joint_map``, all 8 joints.
+    """Spec joint name -> (the robot's own name, sign) of ``spec.joint_map``, every joint.
 
     An empty map names every joint as the spec does, with sign +1.
 
     Raises:
-        InvalidValueError: A map that is not ``SPEC=[+|-]ROBOT`` for each of the 8 joints once,
-            with distinct robot names.
+        InvalidValueError: A map that is not ``SPEC=[+|-]ROBOT`` for each of the robot's joints
+            (``spec.layout.joint_names``) once, with distinct robot names.
     """
-    from models import names
-
+    joint_names = spec.layout.joint_names
     if not spec.joint_map:
-        return {name: (name, 1.0) for name in names.JOINT_NAMES}
+        return {name: (name, 1.0) for name in joint_names}
     mapped: dict[str, tuple[str, float]] = {}
     for item in spec.joint_map.split(","):
         key, sep, value = (part.strip() for part in item.partition("="))
         sign = -1.0 if value.startswith("-") else 1.0
         robot = value.lstrip("+-").strip()
-        if not sep or key not in names.JOINT_NAMES or key in mapped or not robot:
+        if not sep or key not in joint_names or key in mapped or not robot:
             raise InvalidValueError(
                 "joint_map",
                 spec.joint_map,
-                f"SPEC=[+|-]ROBOT for each of {', '.join(names.JOINT_NAMES)} once",
+                f"SPEC=[+|-]ROBOT for each of {', '.join(joint_names)} once",
                 f"fix {item.strip()!r}",
             )
         mapped[key] = (robot, sign)
     robots = [robot for robot, _ in mapped.values()]
-    if len(mapped) != len(names.JOINT_NAMES) or len(set(robots)) != len(robots):
+    if len(mapped) != len(joint_names) or len(set(robots)) != len(robots):
         raise InvalidValueError(
             "joint_map",
             spec.joint_map,
-            f"all {len(names.JOINT_NAMES)} joints, each with its own robot name",
+            f"all {len(joint_names)} joints, each with its own robot name",
             "name every joint once",
         )
-    return {name: mapped[name] for name in names.JOINT_NAMES}
+    return {name: mapped[name] for name in joint_names}
 
 
 def _check_reaches_ground(spec: RobotSpec) -> None:

@@ -7,8 +7,10 @@ transmissions are read from the XML, since Pinocchio's geometry parser would nee
 What the spec can describe, and therefore what the import maps the URDF onto:
 
 - per leg, a serial chain abad (about x), hip pitch (about y), knee pitch (about y) and a
-  continuous wheel joint (about y) from the base link; the base frame is REP 103's (x forward,
-  z up), and the leg with the wheel at +y is the left one;
+  continuous wheel joint (about y) from the base link, or without the abad joint (a
+  hip-knee-wheel leg: ``leg_topology="hip-knee-wheel"``, 6 joints in all, no phantom abad);
+  the base frame is REP 103's (x forward, z up), and the leg with the wheel at +y is the left
+  one;
 - the right leg the mirror image of the left (``y -> -y``); joint origins must mirror to
   :data:`MIRROR_TOLERANCE` (or a stated tolerance), masses may differ by
   :data:`MAX_MASS_ASYMMETRY` (the spec takes the mean of the two sides, and the mass-weighted
@@ -52,8 +54,8 @@ import pinocchio as pin
 
 from models import names
 from models.errors import InvalidValueError, UnknownNameError
-from models.names import JointKind, Side
-from models.robot_spec import TYRES, RobotSpec, field_names
+from models.names import JointKind, Side, joint_layout
+from models.robot_spec import NO_ABAD_FIELDS, TYRES, RobotSpec, field_names
 
 #: Right-leg joint origins must mirror the left's to this [m].
 MIRROR_TOLERANCE = 1e-6
@@ -114,16 +116,22 @@ _MIRROR = np.diag([1.0, -1.0, 1.0])
 
 @dataclass(frozen=True)
 class LegJoints:
-    """The URDF joint names of one leg, base to wheel."""
+    """The URDF joint names of one leg, base to wheel (``abad`` None: a hip-knee-wheel leg)."""
 
-    abad: str
+    abad: str | None
     hip: str
     knee: str
     wheel: str
 
     def by_kind(self) -> dict[JointKind, str]:
-        """Kind -> joint name."""
-        return {"abad": self.abad, "hip": self.hip, "knee": self.knee, "wheel": self.wheel}
+        """Kind -> joint name, base to wheel (no abad entry for a leg without one)."""
+        kinds: dict[JointKind, str] = {} if self.abad is None else {"abad": self.abad}
+        return {**kinds, "hip": self.hip, "knee": self.knee, "wheel": self.wheel}
+
+    @property
+    def topology(self) -> str:
+        """The spec's ``leg_topology`` of this leg."""
+        return next(t for t, k in names.LEG_TOPOLOGIES.items() if k == tuple(self.by_kind()))
 
 
 @dataclass(frozen=True)
@@ -317,11 +325,12 @@ def _matches(name: str, kind: JointKind) -> bool:
 
 
 def _leg_chain(joints: Mapping[str, _XmlJoint], wheel: str) -> LegJoints:
-    """The leg of the continuous joint ``wheel``: abad, hip, knee and wheel from the base.
+    """The leg of the continuous joint ``wheel``: (abad,) hip, knee and wheel from the base.
 
     Raises:
         InvalidValueError: ``wheel`` is not continuous, or its leg is not an abad-hip-knee-wheel
-            serial chain of revolute joints from the base with nothing movable branching off.
+            or hip-knee-wheel serial chain of revolute joints from the base with nothing
+            movable branching off.
     """
     if joints[wheel].type != "continuous":
         raise InvalidValueError(
@@ -331,22 +340,15 @@ def _leg_chain(joints: Mapping[str, _XmlJoint], wheel: str) -> LegJoints:
             "make the wheel joint continuous or name another with --wheel",
         )
     chain = _chain(joints, wheel)
-    if len(chain) == 3:
+    if len(chain) not in (3, 4):
         raise InvalidValueError(
             f"leg of joint {wheel}",
             chain,
-            "abad, hip, knee and wheel joints (RobotSpec describes legs with an abduction "
-            "joint; hip-knee-wheel legs are not supported yet)",
-            "add a fixed-range abad joint to the URDF",
-        )
-    if len(chain) != 4:
-        raise InvalidValueError(
-            f"leg of joint {wheel}",
-            chain,
-            "a serial chain of 4 movable joints from the base: abad, hip, knee, wheel",
+            "a serial chain of 4 movable joints from the base (abad, hip, knee, wheel) or of 3 "
+            "(hip, knee, wheel)",
             "lock the extra joints (make them fixed) or name the leg's joints",
         )
-    for name in chain[:3]:
+    for name in chain[:-1]:
         if joints[name].type != "revolute":
             raise InvalidValueError(
                 f"joint {name} type", joints[name].type, "revolute (with position limits)"
@@ -360,7 +362,7 @@ def _leg_chain(joints: Mapping[str, _XmlJoint], wheel: str) -> LegJoints:
                 "chain from the base)",
                 "make it fixed",
             )
-    return LegJoints(*chain)
+    return LegJoints(*chain) if len(chain) == 4 else LegJoints(None, *chain)
 
 
 def find_leg_joints(
@@ -374,8 +376,8 @@ def find_leg_joints(
     Raises:
         UnknownNameError: A given joint that is not in the URDF.
         InvalidValueError: No (or not two) wheel joints, a wheel joint that is not continuous,
-            a leg that is not an abad-hip-knee-wheel serial chain from the base, or given joints
-            that are not on it.
+            a leg that is not an abad-hip-knee-wheel or hip-knee-wheel serial chain from the
+            base, legs of different joints, or given joints that are not on them.
     """
     given = dict(given or {})
     for kind, pair in given.items():
@@ -397,6 +399,15 @@ def find_leg_joints(
             "name them with --wheel LEFT,RIGHT",
         )
     legs = [_leg_chain(joints, wheel) for wheel in wheels]
+    if legs[0].topology != legs[1].topology:
+        raise InvalidValueError(
+            f"leg of joint {legs[1].wheel}",
+            list(legs[1].by_kind().values()),
+            f"the same joints as the leg of {legs[0].wheel} ("
+            + ", ".join(legs[0].by_kind().values())
+            + "): one leg has an abduction joint, the other not",
+            "RobotSpec describes mirror-symmetric legs; make the extra joint fixed",
+        )
     for kind, pair in given.items():
         found = [getattr(leg, kind) for leg in legs]
         for name in pair:
@@ -721,7 +732,8 @@ def _offsets(
     largest gap found.
     """
     largest = 0.0
-    for kind in names.JOINT_KINDS:
+    kinds = tuple(sides["L"].by_kind())
+    for kind in kinds:
         gap = float(np.abs(_MIRROR @ centres["R"][kind] - centres["L"][kind]).max())
         largest = max(largest, gap)
         if gap > tolerance:
@@ -733,10 +745,10 @@ def _offsets(
                 "RobotSpec describes mirror-symmetric legs; --mirror-tolerance M takes the mean "
                 "of both legs where they differ by at most M",
             )
-    c = {k: (centres["L"][k] + _MIRROR @ centres["R"][k]) / 2 for k in names.JOINT_KINDS}
+    c = {k: (centres["L"][k] + _MIRROR @ centres["R"][k]) / 2 for k in kinds}
     offsets = {
-        "base_to_abad": c["abad"],
-        "abad_to_hip": c["hip"] - c["abad"],
+        "base_to_abad": c[kinds[0]],  # the hip's origin for a leg without abad
+        "abad_to_hip": c["hip"] - c["abad"] if "abad" in c else np.zeros(3),
         "hip_to_knee": c["knee"] - c["hip"],
         "knee_to_wheel": c["wheel"] - c["knee"],
     }
@@ -747,7 +759,7 @@ def fk_bound(mirror_gap: float) -> float:
     """Bound of the URDF check on wheel centres and joint anchors [m].
 
     :data:`FK_TOLERANCE` plus 4 x the largest left/right mirror gap the spec averaged away:
-    each of a leg's 4 offsets is off by at most that gap, whatever the joint angles.
+    each of a leg's (at most) 4 offsets is off by at most that gap, whatever the joint angles.
     """
     return FK_TOLERANCE + 4.0 * mirror_gap
 
@@ -783,7 +795,7 @@ def _leg_inertials(
     errors: dict[str, float] = {}
     asymmetry: dict[str, float] = {}
     wheel_com = 0.0
-    for kind in names.JOINT_KINDS:
+    for kind in sides["L"].by_kind():
         left, right = per_side["L"][kind], per_side["R"][kind]
         m_l, m_r = left["mass"], right["mass"]
         joint_l, joint_r = sides["L"].by_kind()[kind], sides["R"].by_kind()[kind]
@@ -840,7 +852,7 @@ def _limit_fields(
     """Ranges (the left's and the mirrored right's intersection), speed and torque limits."""
     fields: dict[str, Any] = {}
     narrowed: list[str] = []
-    for kind in ("abad", "hip", "knee"):
+    for kind in tuple(sides["L"].by_kind())[:-1]:
         lim_l, lim_r = per_side["L"][kind]["limits"], per_side["R"][kind]["limits"]
         lo_r, hi_r = lim_r["range"]
         mirrored = (lo_r, hi_r) if names.MIRROR_SIGN[kind] > 0 else (-hi_r, -lo_r)
@@ -906,7 +918,9 @@ def _volumes(
 
     shank = spec.shank_length
     keep = max(0.0, 1.0 - (spec.wheel_radius - r) / shank)
-    spec_leg = capsule(float(np.linalg.norm(spec.abad_to_hip))) + capsule(spec.thigh_length)
+    spec_leg = capsule(spec.thigh_length)
+    if spec.layout.has_abad:
+        spec_leg += capsule(float(np.linalg.norm(spec.abad_to_hip)))
     spec_leg += capsule(shank * keep) if keep > 0 else 0.0
     volumes = {
         "base": {"urdf_m3": base_urdf, "spec_m3": float(np.prod(spec.base_size))},
@@ -1052,7 +1066,7 @@ def _wheels(
     _, cyl_radius, cyl_width = cylinders["L"]
     centres: dict[Side, dict[str, np.ndarray]] = {
         side: {
-            **{k: per_side[side][k]["pos"] for k in ("abad", "hip", "knee")},
+            **{k: per_side[side][k]["pos"] for k in tuple(sides[side].by_kind())[:-1]},
             "wheel": per_side[side]["wheel"]["pos"] + offsets[side],
         }
         for side in names.SIDES
@@ -1108,7 +1122,7 @@ def _collision_fields(
     )
     fields.update(base_fields)
     leg_shapes = [
-        s for k in ("abad", "hip", "knee") for s in shapes.get(per_side["L"][k]["jid"], [])
+        s for k in per_side["L"] if k != "wheel" for s in shapes.get(per_side["L"][k]["jid"], [])
     ]
     fitted_radius = _leg_link_radius(leg_shapes)
     link_r = leg_link_radius if leg_link_radius is not None else fitted_radius
@@ -1150,15 +1164,20 @@ def _spec(fields: dict[str, Any], tyre: str, overrides: Mapping[str, Any] | None
     leg_length = float(
         np.linalg.norm(fields["hip_to_knee"]) + np.linalg.norm(fields["knee_to_wheel"])
     )
-    total = fields["base_mass"] + 2 * sum(fields[f"{k}_mass"] for k in names.JOINT_KINDS)
+    if "abad_mass" not in fields:  # a hip-knee-wheel leg
+        fields.update(NO_ABAD_FIELDS, leg_topology="hip-knee-wheel")
+    kinds = joint_layout(fields.get("leg_topology", names.LIMX_TOPOLOGY)).leg_kinds
+    total = fields["base_mass"] + 2 * (
+        sum(fields[f"{k}_mass"] for k in kinds) + fields["wheel_mass"]
+    )
     radius, axial = fields["wheel_radius"], fields["wheel_inertia_axial"]
     fields.update(assumed_fields(total, leg_length, radius, axial, tyre))
-    for kind in ("abad", "hip", "knee"):
+    for kind in kinds:
         lo, hi = fields[f"{kind}_range"]
         fields[f"default_{kind}"] = min(max(0.0, lo), hi)
     clean = {k: _rounded(v) for k, v in fields.items()}
     clean.update(overrides or {})
-    return RobotSpec(**{n: clean[n] for n in field_names()})
+    return RobotSpec(**{n: clean[n] for n in field_names() if n in clean})
 
 
 def _report(
@@ -1179,7 +1198,11 @@ def _report(
         "notes": p.notes,
         "total_mass_kg": {"urdf": float(pin.computeTotalMass(p.model)), "spec": spec.total_mass},
         **approximated,
-        "assumed": {k: getattr(spec, k) for k in ASSUMED_FIELDS},
+        "assumed": {
+            k: getattr(spec, k)
+            for k in ASSUMED_FIELDS
+            if spec.layout.has_abad or k not in NO_ABAD_FIELDS
+        },
         "overrides": dict(overrides or {}),
         "dropped": {
             "meshes": meshes,
@@ -1209,7 +1232,7 @@ def _joint_report(
 ) -> dict[str, Any]:
     """The report's joints, signs, joint map and wheel-centre offsets."""
     return {
-        "joints": {s: dataclasses.asdict(leg) for s, leg in sides.items()},
+        "joints": {s: dict(leg.by_kind()) for s, leg in sides.items()},
         "signs": {k: int(v) for k, v in signs.items()},
         # The spec's (and deploy contract's) joint names: angle = sign x the URDF joint's.
         "joint_map": {
