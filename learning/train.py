@@ -38,6 +38,7 @@ from learning.env_config import EnvConfig
 from learning.estimator import ESTIMATOR_SET, HISTORY_GROUP, TARGET_SET, VELOCITY_GROUP
 from learning.run_folder import CHECKPOINT, load_checkpoint, snapshot_path, write_run_folder
 from learning.run_folder import CONFIG as CONFIG  # re-exported: the run folder's names
+from learning.symmetry import MODES, symmetry_cfg
 from learning.vec_env import RslVecEnv
 from models.errors import InvalidValueError
 from models.robot_spec import RobotSpec
@@ -83,6 +84,10 @@ class TrainConfig:
         estimator_learning_rate: The estimator's own Adam learning rate.
         update_threads: Torch threads of the PPO and estimator update; rollouts run on one
             (the physics has its own threads, ``EnvConfig.nthread``).
+        symmetry: Left-right mirror (:mod:`learning.symmetry`, rsl-rl-lib's ``Symmetry``):
+            ``off``, ``augment`` (every PPO minibatch gets its mirrored samples) or
+            ``mirror-loss`` (a penalty on the policy's disagreement with its mirror).
+        mirror_loss_coef: Weight of the mirror loss (``mirror-loss`` only).
     """
 
     variant: str = "ctbc"
@@ -108,8 +113,14 @@ class TrainConfig:
     estimator_hidden: tuple[int, ...] = (128, 64)
     estimator_learning_rate: float = 1e-3
     update_threads: int = 2
+    symmetry: str = "off"
+    mirror_loss_coef: float = 1.0
 
     def __post_init__(self) -> None:
+        if self.symmetry not in MODES:
+            raise InvalidValueError("symmetry", self.symmetry, f"one of {', '.join(MODES)}")
+        if not self.mirror_loss_coef >= 0:
+            raise InvalidValueError("mirror_loss_coef", self.mirror_loss_coef, ">= 0")
         if self.variant not in VARIANTS:
             raise InvalidValueError("variant", self.variant, f"one of {', '.join(VARIANTS)}")
         if self.save_interval < 1:
@@ -216,6 +227,7 @@ class TrainConfig:
                 "clip_param": 0.2,
                 "value_loss_coef": 1.0,
                 "max_grad_norm": 1.0,
+                "symmetry_cfg": symmetry_cfg(self.symmetry, self.mirror_loss_coef),
             },
             "logger": "tensorboard",
             "check_for_nan": True,
