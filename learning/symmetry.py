@@ -4,8 +4,9 @@ A wheeled biped is its own mirror image in the sagittal (x-z) plane: the mirror 
 with the legs swapped, is as reachable as the state, and the mirror of a good action in it is
 as good. rsl-rl-lib's ``Symmetry`` extension (Mittal et al., ICRA 2024) uses that to double
 each PPO minibatch with mirrored samples (``augment``) or to penalise a policy that disagrees
-with its own mirror (``mirror-loss``). The paper's conclusion names a lead-leg bias as future
-work (ctbc.tex, Sec. V); the mirror is the usual cure.
+with its own mirror (``mirror-loss``). The paper's conclusions (ctbc.tex, Sec. V) report "a
+persistent kinematic bias" in which leg leads and leave symmetry-breaking rewards to future
+work; a mirrored batch is the usual way to make a policy treat both legs alike.
 
 The mirror of a vector is a permutation with signs, ``x'[..., i] = sign[i] * x[..., index[i]]``,
 derived from the observation layout's term names and the robot's joint names, never typed by
