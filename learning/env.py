@@ -35,20 +35,14 @@ import numpy as np
 from controllers.contact_trigger import ContactTrigger, PeriodicSchedule
 from controllers.instruction import Instruction
 from learning.env_config import EnvConfig
-from learning.env_state import (
-    HIP_KNEE_INDEX,
-    LEG_INDEX,
-    WHEEL_INDEX,
-    EnvState,
-    quat_rotate_inverse,
-)
+from learning.env_state import EnvState, layout_indices, quat_rotate_inverse
 from learning.kernels import read_state
 from learning.observations import (
-    ACTOR_LAYOUT,
-    CRITIC_LAYOUT,
     SCAN_X,
     SCAN_Y,
+    actor_layout,
     assemble,
+    critic_layout,
     raw_terms,
     scan_points,
 )
@@ -76,11 +70,14 @@ class ClimbEnv:
         spec: The robot.
         config: The env configuration.
         num_envs: Batch size.
-        num_actions: 8 (6 leg position targets, 2 wheel velocity targets).
-        actor_layout: Observation layout of the actor.
+        layout: The robot's joints (``spec.layout``): names, leg and wheel columns.
+        num_actions: One per joint: LimX's 8 (6 leg position targets, 2 wheel velocity
+            targets); 6 for a hip-knee-wheel robot (4 and 2).
+        actor_layout: Observation layout of the actor (its joint terms sized by the layout).
         critic_layout: Observation layout of the critic (actor terms + privileged).
     """
 
+    #: LimX's count (the presets'); an env's own is its layout's (set in ``__init__``).
     num_actions = 8
 
     def __init__(
@@ -98,12 +95,17 @@ class ClimbEnv:
                 ``config.use_instruction``.
         """
         self.spec = spec
+        self.layout = spec.layout
+        self.num_actions = self.layout.num_joints
+        self._leg_index, self._wheel_index, self._hip_knee_index = layout_indices(self.layout)
         self.config = cfg = config_for_robot(spec, config or EnvConfig())
+        _check_rewards(cfg, self.layout)
         # The x offsets of the terrain columns the airborne restitution gate reads (0 among them).
         half = int(np.ceil((spec.wheel_radius + AIRBORNE_SCAN_REACH) / AIRBORNE_SCAN_STEP))
         self._airborne_offsets = AIRBORNE_SCAN_STEP * np.arange(-half, half + 1)
         self.num_envs = n = cfg.num_envs
-        self.actor_layout, self.critic_layout = ACTOR_LAYOUT, CRITIC_LAYOUT
+        self.actor_layout = actor_layout(self.layout)
+        self.critic_layout = critic_layout(self.layout)
         self.instructions = _checked_instructions(cfg, instructions)
         terrain = cfg.terrain
         self.terrain = BatchTerrain(terrain, n)
@@ -129,7 +131,13 @@ class ClimbEnv:
         self._bind()
         self.rng = np.random.default_rng(cfg.seed)
         self.randomizer = DomainRandomizer(
-            cfg.randomization, self.model, self.batch, self.rng, cfg.sim_dt
+            cfg.randomization,
+            self.model,
+            self.batch,
+            self.rng,
+            cfg.sim_dt,
+            num_joints=self.num_actions,
+            wheel_columns=self.layout.wheel_index,
         )
 
         self.trigger: ContactTrigger | PeriodicSchedule = (
@@ -146,11 +154,11 @@ class ClimbEnv:
         self.episode_step = np.zeros(n, dtype=np.int64)
         self.tilt_steps = np.zeros(n, dtype=np.int64)
         self.nonfinite_resets = 0
-        self.state = EnvState.zeros(n, cfg.dt)
+        self.state = EnvState.zeros(n, cfg.dt, self.layout)
         self.state.default_q[:] = self._default_q
         self.state.wheel_radius[:] = spec.wheel_radius
         self._avg_force = np.zeros((n, 2, 3))
-        self._a_ff = np.zeros((n, 8))
+        self._a_ff = np.zeros((n, self.num_actions))
         self._scan_heights = np.zeros((n, SCAN_X.size * SCAN_Y.size))
         self._rows = np.arange(n)
         self.reset()
@@ -162,9 +170,10 @@ class ClimbEnv:
         self.ctrl, self.sensordata = b.bind("ctrl"), b.bind("sensordata")
         self.xpos = b.bind("xpos")
         self.actuator_force = b.bind("actuator_force")
-        self._jq = np.array([m.joint(j).qposadr[0] for j in names.JOINT_NAMES])
-        self._jv = np.array([m.joint(j).dofadr[0] for j in names.JOINT_NAMES])
-        self._act = np.array([m.actuator(j).id for j in names.JOINT_NAMES])
+        layout = self.layout
+        self._jq = np.array([m.joint(j).qposadr[0] for j in layout.joint_names])
+        self._jv = np.array([m.joint(j).dofadr[0] for j in layout.joint_names])
+        self._act = np.array([m.actuator(j).id for j in layout.joint_names])
         self._wheel_body = np.array([m.body(names.link_name("wheel", s)).id for s in names.SIDES])
         self._wheel_sensor = np.array(
             [m.sensor(names.wheel_contact_sensor(s)).adr[0] for s in names.SIDES]
@@ -173,26 +182,26 @@ class ClimbEnv:
             [m.sensor(names.wheel_normal_sensor(s)).adr[0] for s in names.SIDES]
         )
         self._body_sensor = np.array(
-            [m.sensor(names.body_contact_sensor(b)).adr[0] for b in names.PENALISED_BODIES]
+            [m.sensor(names.body_contact_sensor(b)).adr[0] for b in layout.penalised_bodies]
         )
         #: Columns of ``state.penalised_contact`` whose contact ends an episode.
         self._termination_contacts = np.array(
-            [names.PENALISED_BODIES.index(b) for b in names.TERMINATION_BODIES]
+            [layout.penalised_bodies.index(b) for b in layout.termination_bodies]
         )
         self.terrain.bind(m, b)
         self.gainprm = b.expand("actuator_gainprm")
         self.biasprm = b.expand("actuator_biasprm")
         self.delay = b.expand("actuator_delay")
         q0 = default_joint_angles(self.spec)
-        self._default_q = np.array([q0[j] for j in names.JOINT_NAMES])
+        self._default_q = np.array([q0[j] for j in layout.joint_names])
         spec = self.spec
         self._scale = np.array(
             [
-                spec.wheel_action_scale if "wheel" in j else spec.leg_action_scale
-                for j in names.JOINT_NAMES
+                spec.wheel_action_scale if j in layout.wheel_joint_names else spec.leg_action_scale
+                for j in layout.joint_names
             ]
         )
-        self._is_wheel = np.isin(np.arange(8), WHEEL_INDEX)
+        self._is_wheel = np.isin(np.arange(layout.num_joints), self._wheel_index)
         self._standing = standing_height(spec)
 
     # --- terrain and resets --------------------------------------------------------------
@@ -288,8 +297,8 @@ class ClimbEnv:
         self.k_ff = float(value)
 
     def feedforward(self) -> np.ndarray:
-        """a_ff (N, 8) in action units from the trigger's current lifts."""
-        a_ff = np.zeros((self.num_envs, 8))
+        """a_ff (N, J) in action units from the trigger's current lifts."""
+        a_ff = np.zeros((self.num_envs, self.num_actions))
         if not self.config.use_instruction:
             return a_ff
         release = self.config.instruction_release
@@ -302,7 +311,7 @@ class ClimbEnv:
             time, weight = self.trigger.lift_time, self.trigger.lifting.astype(float)
         for side_index, side in enumerate(names.SIDES):
             hip, knee = self.instructions[side].targets_at(time[:, side_index])
-            hi, ki = HIP_KNEE_INDEX[side_index]
+            hi, ki = self._hip_knee_index[side_index]
             a_ff[:, hi] = weight[:, side_index] * hip / self._scale[hi]
             a_ff[:, ki] = weight[:, side_index] * knee / self._scale[ki]
         return a_ff
@@ -327,10 +336,11 @@ class ClimbEnv:
         observations).
 
         Args:
-            actions: Policy actions (N, 8).
+            actions: Policy actions (N, J), J = ``num_actions`` (LimX's 8).
 
         Returns:
-            observations ``{"policy": (N, 31), "critic": (N, 117)}``, reward (N,), done (N,)
+            observations ``{"policy": (N, 31), "critic": (N, 117)}`` (LimX's sizes; the
+            layouts' ``size``), reward (N,), done (N,)
             bool, and info with ``time_outs`` (N,) bool, ``reward_terms`` {name: (N,)},
             ``nonfinite_resets`` (total so far), ``stairs_episodes`` (stairs episodes that
             ended this step, those of them that passed the top; auto-reset only).
@@ -343,7 +353,7 @@ class ClimbEnv:
         """Fuse the action, keep its history, randomise this step, write the PD targets.
 
         Returns:
-            The joint targets (N, 8): leg angles [rad], wheel speeds [rad/s].
+            The joint targets (N, J): leg angles [rad], wheel speeds [rad/s].
         """
         cfg, s = self.config, self.state
         a_pi = np.clip(np.asarray(actions, dtype=float), -cfg.action_clip, cfg.action_clip)
@@ -394,7 +404,7 @@ class ClimbEnv:
     ) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray, dict[str, Any]]:
         """The step's state and trigger, terminations, rewards, resets and observations."""
         s = self.state
-        s.leg_targets[:] = target[:, LEG_INDEX]
+        s.leg_targets[:] = target[:, self._leg_index]
         self.episode_step += 1
         finite = np.all(np.isfinite(self.qpos), axis=1) & np.all(np.isfinite(self.qvel), axis=1)
         self._read_state(avg_force)
@@ -625,10 +635,11 @@ class ClimbEnv:
         s.lift_time[r] = self.trigger.lift_time[r]
         s.lift_active[r] = self.trigger.any_contact_triggered[r]
         s.k_ff = self.k_ff
-        targets = np.broadcast_to(self._default_q[HIP_KNEE_INDEX], (self.num_envs, 2, 2)).copy()
+        hk = self._hip_knee_index
+        targets = np.broadcast_to(self._default_q[hk], (self.num_envs, 2, 2)).copy()
         if self.config.use_instruction:
             # The feedforward this step's action used (reset envs have none).
-            targets += self._a_ff[:, HIP_KNEE_INDEX] * self._scale[HIP_KNEE_INDEX]
+            targets += self._a_ff[:, hk] * self._scale[hk]
         s.instruction_targets[r] = targets[r]
         if ids is None:
             self._avg_force = avg_force
@@ -683,6 +694,24 @@ def config_for_robot(spec: RobotSpec, config: EnvConfig) -> EnvConfig:
     if config.rewards is not None:
         return config
     return dataclasses.replace(config, rewards=RewardConfig.for_robot(spec))
+
+
+def _check_rewards(config: EnvConfig, layout: names.JointLayout) -> None:
+    """The rewards' joint limits are one per leg joint of the robot's layout.
+
+    Raises:
+        InvalidValueError: ``rewards.leg_lower`` has another count (e.g. a LimX robot's config
+            on a hip-knee-wheel robot).
+    """
+    assert config.rewards is not None
+    legs = len(layout.leg_joint_names)
+    if len(config.rewards.leg_lower) != legs:
+        raise InvalidValueError(
+            "rewards.leg_lower",
+            config.rewards.leg_lower,
+            f"{legs} values, one per leg joint of the robot ({', '.join(layout.leg_joint_names)})",
+            "leave EnvConfig.rewards unset (the robot's) or use RewardConfig.for_robot(spec)",
+        )
 
 
 def lift_duration(config: EnvConfig) -> float:

@@ -3,8 +3,11 @@
 The batched env fills one of these after every policy step (physics x decimation) from live
 MuJoCo views; rewards (:mod:`learning.rewards`), observations and terminations read it and
 nothing else, so they are pure functions of arrays and testable on hand-built states. Every
-array has the batch as its first axis, ``N = num_envs``; the 8 joints are in LimX order
-(:data:`models.names.JOINT_NAMES`: abad, hip, knee, wheel of L then R).
+array has the batch as its first axis, ``N = num_envs``; the ``J`` joints are in the robot's
+layout order (``spec.layout``, :class:`models.names.JointLayout`: LimX's 8 for the presets,
+abad, hip, knee, wheel of L then R; 6 for a hip-knee-wheel robot), its ``J - 2`` leg joints
+likewise, and the state carries the layout's index arrays (``leg_index``, ``wheel_index``,
+``hip_knee_index``) so the rewards and observations read its joints by them.
 """
 
 from __future__ import annotations
@@ -13,15 +16,25 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from models.names import JOINT_NAMES, LEG_JOINT_NAMES, SIDES, WHEEL_JOINT_NAMES, joint_name
+from models.names import LIMX_LAYOUT, SIDES, JointLayout
 
-#: Indices of the 6 leg joints and the 2 wheels in the 8-joint order.
-LEG_INDEX = np.array([JOINT_NAMES.index(j) for j in LEG_JOINT_NAMES])
-WHEEL_INDEX = np.array([JOINT_NAMES.index(j) for j in WHEEL_JOINT_NAMES])
-#: Indices of hip and knee pitch of (L, R) in the 8-joint order, shape (2, 2): [side, (hip, knee)].
-HIP_KNEE_INDEX = np.array(
-    [[JOINT_NAMES.index(joint_name(kind, side)) for kind in ("hip", "knee")] for side in SIDES]
-)
+
+def layout_indices(layout: JointLayout) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A layout's leg-joint columns (J - 2,), wheel columns (2,) and hip/knee columns (2, 2).
+
+    ``hip_knee[side, (hip, knee)]``, sides (L, R); int64 arrays of the ``J``-joint order.
+    """
+    hip_knee = [[layout.index(kind, side) for kind in ("hip", "knee")] for side in SIDES]
+    return (
+        np.array(layout.leg_index, dtype=np.int64),
+        np.array(layout.wheel_index, dtype=np.int64),
+        np.array(hip_knee, dtype=np.int64),
+    )
+
+
+#: LimX's indices (the presets'): the 6 leg joints and the 2 wheels in the 8-joint order, and
+#: hip and knee pitch of (L, R), shape (2, 2): [side, (hip, knee)].
+LEG_INDEX, WHEEL_INDEX, HIP_KNEE_INDEX = layout_indices(LIMX_LAYOUT)
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -58,15 +71,15 @@ class EnvState:
         base_ang_vel: Base angular velocity in the base frame (N, 3) [rad/s].
         projected_gravity: Unit gravity direction in the base frame (N, 3).
         base_height: Base height above the terrain under it (N,) [m].
-        q: Joint positions (N, 8) [rad].
-        qd: Joint velocities (N, 8) [rad/s].
-        qdd: Joint accelerations over the last policy step, finite difference (N, 8) [rad/s^2].
-        tau: Applied joint torques averaged over the last policy step (N, 8) [N m].
-        default_q: Default joint positions (N, 8) [rad] (per env: randomised offsets).
-        actions: Fused action this step, a = k_fb a_pi + k_ff a_ff (N, 8) [action units].
-        last_actions: Fused action of the previous step (N, 8).
-        last_last_actions: Fused action two steps back (N, 8).
-        leg_targets: Leg PD position targets (N, 6) [rad].
+        q: Joint positions (N, J) [rad].
+        qd: Joint velocities (N, J) [rad/s].
+        qdd: Joint accelerations over the last policy step, finite difference (N, J) [rad/s^2].
+        tau: Applied joint torques averaged over the last policy step (N, J) [N m].
+        default_q: Default joint positions (N, J) [rad] (per env: randomised offsets).
+        actions: Fused action this step, a = k_fb a_pi + k_ff a_ff (N, J) [action units].
+        last_actions: Fused action of the previous step (N, J).
+        last_last_actions: Fused action two steps back (N, J).
+        leg_targets: Leg PD position targets (N, J - 2) [rad].
         instruction_targets: Hip/knee targets the instruction asks for, as absolute angles
             (N, 2, 2) [side, (hip, knee)] [rad] (the default pose where no lift is active).
         commands: Commanded (vx, vy, yaw rate) (N, 3) [m/s, m/s, rad/s].
@@ -80,13 +93,16 @@ class EnvState:
         lifting: The contact trigger (or the periodic schedule) is lifting this leg (N, 2) bool.
         lift_time: Time since that leg's lift started, -1 when not lifting (N, 2) [s].
         lift_active: Some lift is active in the env: gates the paper's lifting rewards (N,) bool.
-        penalised_contact: Net contact force norm on each penalised body (base, abad, hip,
-            knee of both legs) (N, 7) [N].
+        penalised_contact: Net contact force norm on each penalised body (the layout's
+            ``penalised_bodies``: base, abad, hip, knee of both legs for LimX's) (N, B) [N].
         wheel_radius: Per-env wheel radius (N,) [m].
         k_ff: Current feedforward gain (scalar; annealed by iteration).
         potential: Per-env potentials for the paper's potential-based ("pb") tracking terms,
             ``phi_x, phi_y, phi_w`` this step and last, (N, 3) each.
         potential_prev: The previous step's potentials (N, 3).
+        leg_index: Columns of the leg joints in the ``J`` joints (J - 2,) (the layout's).
+        wheel_index: Columns of the wheels (2,).
+        hip_knee_index: Columns of hip and knee pitch per side (2, 2): [side, (hip, knee)].
     """
 
     dt: float
@@ -122,6 +138,9 @@ class EnvState:
     k_ff: float = 1.0
     potential: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     potential_prev: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    leg_index: np.ndarray = field(default_factory=lambda: LEG_INDEX.copy())
+    wheel_index: np.ndarray = field(default_factory=lambda: WHEEL_INDEX.copy())
+    hip_knee_index: np.ndarray = field(default_factory=lambda: HIP_KNEE_INDEX.copy())
 
     @property
     def num_envs(self) -> int:
@@ -129,9 +148,14 @@ class EnvState:
         return int(self.q.shape[0])
 
     @classmethod
-    def zeros(cls, num_envs: int, dt: float = 0.02) -> EnvState:
-        """A state of zeros with the right shapes (upright, at rest), for tests and resets."""
+    def zeros(cls, num_envs: int, dt: float = 0.02, layout: JointLayout = LIMX_LAYOUT) -> EnvState:
+        """A state of zeros with the right shapes (upright, at rest), for tests and resets.
+
+        ``layout``: the robot's joints (LimX's 8 by default; ``spec.layout``).
+        """
         n = num_envs
+        nj, nl = layout.num_joints, len(layout.leg_index)
+        leg_index, wheel_index, hip_knee_index = layout_indices(layout)
         quat = np.zeros((n, 4))
         quat[:, 0] = 1.0
         gravity = np.zeros((n, 3))
@@ -144,15 +168,15 @@ class EnvState:
             base_ang_vel=np.zeros((n, 3)),
             projected_gravity=gravity,
             base_height=np.zeros(n),
-            q=np.zeros((n, 8)),
-            qd=np.zeros((n, 8)),
-            qdd=np.zeros((n, 8)),
-            tau=np.zeros((n, 8)),
-            default_q=np.zeros((n, 8)),
-            actions=np.zeros((n, 8)),
-            last_actions=np.zeros((n, 8)),
-            last_last_actions=np.zeros((n, 8)),
-            leg_targets=np.zeros((n, 6)),
+            q=np.zeros((n, nj)),
+            qd=np.zeros((n, nj)),
+            qdd=np.zeros((n, nj)),
+            tau=np.zeros((n, nj)),
+            default_q=np.zeros((n, nj)),
+            actions=np.zeros((n, nj)),
+            last_actions=np.zeros((n, nj)),
+            last_last_actions=np.zeros((n, nj)),
+            leg_targets=np.zeros((n, nl)),
             instruction_targets=np.zeros((n, 2, 2)),
             commands=np.zeros((n, 3)),
             wheel_pos=np.zeros((n, 2, 3)),
@@ -165,8 +189,11 @@ class EnvState:
             lifting=np.zeros((n, 2), dtype=bool),
             lift_time=-np.ones((n, 2)),
             lift_active=np.zeros(n, dtype=bool),
-            penalised_contact=np.zeros((n, 7)),
+            penalised_contact=np.zeros((n, len(layout.penalised_bodies))),
             wheel_radius=np.full(n, 0.127),
             potential=np.zeros((n, 3)),
             potential_prev=np.zeros((n, 3)),
+            leg_index=leg_index,
+            wheel_index=wheel_index,
+            hip_knee_index=hip_knee_index,
         )

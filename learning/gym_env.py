@@ -44,7 +44,7 @@ class Tron1ClimbEnv(gym.Env):
         clip = self._env.config.action_clip
         size = self._env.actor_layout.size
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, (size,), np.float32)
-        self.action_space = gym.spaces.Box(-clip, clip, (8,), np.float32)
+        self.action_space = gym.spaces.Box(-clip, clip, (self._env.num_actions,), np.float32)
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None

@@ -278,11 +278,12 @@ def read_state(
     """The kinematic part of ``ClimbEnv._read_state`` for envs ``rows``, written in place.
 
     Reads the live MuJoCo views (``qpos`` (N, nq), ``qvel`` (N, nv), ``xpos`` (N, nbody, 3),
-    ``sensordata`` (N, nsensordata)) at the env's addresses (``jq``/``jv`` the 8 joints' qpos and
-    dof addresses, ``wheel_body`` the wheel bodies, ``wheel_sensor``/``body_sensor`` the first
-    index of each 3-vector contact force sensor) and fills the ``EnvState`` arrays named after
-    its fields. ``after_step``: wheel velocity from the last policy step's wheel positions and the
-    air-time bookkeeping (a step); otherwise zero velocity and air time (a reset).
+    ``sensordata`` (N, nsensordata)) at the env's addresses (``jq``/``jv`` the joints' qpos and
+    dof addresses, LimX's 8 or the robot's layout's; ``wheel_body`` the wheel bodies;
+    ``wheel_sensor``/``body_sensor`` the first index of each 3-vector contact force sensor) and
+    fills the ``EnvState`` arrays named after its fields. ``after_step``: wheel velocity from the
+    last policy step's wheel positions and the air-time bookkeeping (a step); otherwise zero
+    velocity and air time (a reset).
     """
     for i in range(rows.shape[0]):
         e = rows[i]
@@ -295,7 +296,7 @@ def read_state(
         base_lin_vel[e, 0], base_lin_vel[e, 1], base_lin_vel[e, 2] = v
         g = rotate_inverse(qw, ux, uy, uz, 0.0, 0.0, -1.0)
         projected_gravity[e, 0], projected_gravity[e, 1], projected_gravity[e, 2] = g
-        for j in range(8):
+        for j in range(jq.shape[0]):
             q[e, j] = qpos[e, jq[j]]
             qd[e, j] = qvel[e, jv[j]]
         for w in range(2):

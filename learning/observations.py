@@ -12,6 +12,10 @@ as LimX's config, FACTS.md). Critic-only: base linear velocity (3, x2.0), averag
 forces over the policy step (6, x1.0 per the table; we divide forces by 100 N first so the
 values are O(1), i.e. the scale is 0.01 per newton), and a 77-point height scan (x5.0) of
 ``clip(base_z - 0.5 - terrain_z, -1, 1)`` on an 11 x 7 grid around the base.
+
+The joint terms' sizes are the robot's (:func:`actor_layout`, :func:`critic_layout` of its
+``spec.layout``): the counts above are LimX's 8 joints (:data:`ACTOR_LAYOUT`, 31 inputs); a
+hip-knee-wheel robot's 6 joints give 4 leg positions, 6 velocities and 6 actions (25 inputs).
 """
 
 from __future__ import annotations
@@ -20,7 +24,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from learning.env_state import LEG_INDEX, EnvState
+from learning.env_state import EnvState
+from models.names import LIMX_LAYOUT, JointLayout
 
 
 @dataclass(frozen=True)
@@ -58,14 +63,21 @@ class ObsLayout:
         return [t.name for t in self.terms]
 
 
-ACTOR_TERMS = (
-    ObsTerm("base_ang_vel", 3, 1.0, 0.20),
-    ObsTerm("projected_gravity", 3, 1.0, 0.05),
-    ObsTerm("leg_joint_pos", 6, 1.0, 0.01),
-    ObsTerm("joint_vel", 8, 0.05, 0.50),
-    ObsTerm("last_actions", 8, 1.0, 0.0),
-    ObsTerm("commands", 3, (2.0, 2.0, 0.25), 0.0),
-)
+def actor_terms(layout: JointLayout = LIMX_LAYOUT) -> tuple[ObsTerm, ...]:
+    """The actor's terms (Table I) for a robot's joints: sizes from ``layout``."""
+    legs, joints = len(layout.leg_index), layout.num_joints
+    return (
+        ObsTerm("base_ang_vel", 3, 1.0, 0.20),
+        ObsTerm("projected_gravity", 3, 1.0, 0.05),
+        ObsTerm("leg_joint_pos", legs, 1.0, 0.01),
+        ObsTerm("joint_vel", joints, 0.05, 0.50),
+        ObsTerm("last_actions", joints, 1.0, 0.0),
+        ObsTerm("commands", 3, (2.0, 2.0, 0.25), 0.0),
+    )
+
+
+#: LimX's actor terms (the presets').
+ACTOR_TERMS = actor_terms(LIMX_LAYOUT)
 CONTACT_FORCE_SCALE = 0.01
 """Per newton: the table's x1.0 applied to forces in units of 100 N."""
 SCAN_X = np.linspace(-0.5, 1.0, 11)
@@ -77,8 +89,21 @@ PRIVILEGED_TERMS = (
     ObsTerm("avg_contact_forces", 6, CONTACT_FORCE_SCALE),
     ObsTerm("height_scan", SCAN_X.size * SCAN_Y.size, 5.0),
 )
-ACTOR_LAYOUT = ObsLayout(ACTOR_TERMS)
-CRITIC_LAYOUT = ObsLayout(ACTOR_TERMS + PRIVILEGED_TERMS)
+
+
+def actor_layout(layout: JointLayout = LIMX_LAYOUT) -> ObsLayout:
+    """The actor's observation layout for a robot's joints (``spec.layout``)."""
+    return ObsLayout(actor_terms(layout))
+
+
+def critic_layout(layout: JointLayout = LIMX_LAYOUT) -> ObsLayout:
+    """The critic's: the actor's terms, then the privileged ones."""
+    return ObsLayout(actor_terms(layout) + PRIVILEGED_TERMS)
+
+
+#: LimX's layouts (31 actor inputs, 117 critic inputs): the presets' and the shipped policies'.
+ACTOR_LAYOUT = actor_layout(LIMX_LAYOUT)
+CRITIC_LAYOUT = critic_layout(LIMX_LAYOUT)
 
 
 _GRID_X, _GRID_Y = (g.ravel()[None, :] for g in np.meshgrid(SCAN_X, SCAN_Y, indexing="ij"))
@@ -123,7 +148,7 @@ def raw_terms(
     return {
         "base_ang_vel": state.base_ang_vel,
         "projected_gravity": state.projected_gravity,
-        "leg_joint_pos": state.q[:, LEG_INDEX] - state.default_q[:, LEG_INDEX],
+        "leg_joint_pos": state.q[:, state.leg_index] - state.default_q[:, state.leg_index],
         "joint_vel": state.qd,
         "last_actions": state.actions,
         "commands": state.commands,

@@ -9,9 +9,10 @@ Three kinds of randomisation (every range: paper, Table III):
   :func:`restitution_to_solref`; by default only while a wheel meets the ground faster than
   PhysX's bounce threshold, :meth:`DomainRandomizer.gate_restitution`); the wheel geoms have
   contact priority, so theirs decide;
-- per-env arrays the env applies itself, (num_envs, 8) in LimX joint order (abad, hip, knee,
-  wheel) x (L, R): ``kp_factor``, ``kd_factor``, ``torque_factor``, ``default_offset`` (0 for the
-  wheels), plus ``delay_steps`` (num_envs,) and ``imu_rotation`` (num_envs, 3, 3);
+- per-env arrays the env applies itself, (num_envs, J) in the robot's joint order (LimX's 8:
+  abad, hip, knee, wheel x (L, R); ``spec.layout``): ``kp_factor``, ``kd_factor``,
+  ``torque_factor``, ``default_offset`` (0 for the wheels), plus ``delay_steps`` (num_envs,)
+  and ``imu_rotation`` (num_envs, 3, 3);
 - pushes: :meth:`DomainRandomizer.push` adds an xy velocity to the base's free joint.
 
 With them, physics substep k (0-based) of a policy step applies (``delayed`` gives the target)::
@@ -68,7 +69,7 @@ AIRBORNE_GATES = ("surface", "speed")
 #: mean nothing.
 _LIMITS = {row: (0.0, np.inf) for row in ("kp_factor", "kd_factor", "friction", "inertia")}
 _LIMITS |= {"motor_torque": (0.0, np.inf), "step_delay": (0.0, np.inf), "restitution": (0.0, 1.0)}
-#: Wheel columns of the (num_envs, 8) LimX-order arrays.
+#: Wheel columns of the (num_envs, 8) LimX-order arrays (the default layout's).
 WHEEL_COLUMNS = (3, 7)
 
 
@@ -231,10 +232,10 @@ class DomainRandomizer:
     Attributes:
         config: The ranges.
         num_envs: Batch size N.
-        kp_factor: (N, 8) stiffness factors [-].
-        kd_factor: (N, 8) damping / wheel velocity-gain factors [-].
-        torque_factor: (N, 8) motor torque factors [-].
-        default_offset: (N, 8) default joint angle offsets [rad], 0 for the wheels.
+        kp_factor: (N, J) stiffness factors [-] (J joints, the robot's order).
+        kd_factor: (N, J) damping / wheel velocity-gain factors [-].
+        torque_factor: (N, J) motor torque factors [-].
+        default_offset: (N, J) default joint angle offsets [rad], 0 for the wheels.
         delay_steps: (N,) action delay [physics steps].
         imu_rotation: (N, 3, 3) IMU mounting rotation: observed ``v' = imu_rotation @ v``.
         payload: (N,) payload on the base [kg]; ``com_shift`` (N, 3) [m], ``friction`` (N,),
@@ -250,6 +251,8 @@ class DomainRandomizer:
         sim_dt: float,
         base_body: str = "base_Link",
         wheel_geoms: tuple[str, ...] = ("wheel_L_Link_geom", "wheel_R_Link_geom"),
+        num_joints: int = 8,
+        wheel_columns: tuple[int, ...] = WHEEL_COLUMNS,
     ) -> None:
         """Keep the nominal model and set every env to nominal (call :meth:`sample` next).
 
@@ -261,6 +264,8 @@ class DomainRandomizer:
             sim_dt: Physics step [s].
             base_body: The floating base (free joint), carrying payload, CoM shift and pushes.
             wheel_geoms: Geoms whose friction and restitution are randomised.
+            num_joints: Columns of the per-joint arrays (the robot's actuated joints; LimX's 8).
+            wheel_columns: Their wheel columns (no default-pose offset; LimX's (3, 7)).
         """
         self.config, self.model, self.batch, self.rng = config, model, batch, rng
         self.num_envs = n = batch.nsim
@@ -281,8 +286,10 @@ class DomainRandomizer:
         low, high = config.step_delay_range
         self.delay_range = (int(np.ceil(low / sim_dt - 1e-9)), int(np.floor(high / sim_dt + 1e-9)))
         self.qvel = batch.bind("qvel")
-        self.kp_factor, self.kd_factor, self.torque_factor = (np.ones((n, 8)) for _ in range(3))
-        self.default_offset = np.zeros((n, 8))
+        self.num_joints, self.wheel_columns = num_joints, tuple(wheel_columns)
+        nj = num_joints
+        self.kp_factor, self.kd_factor, self.torque_factor = (np.ones((n, nj)) for _ in range(3))
+        self.default_offset = np.zeros((n, nj))
         self.delay_steps = np.zeros(n, dtype=np.int64)
         self.imu_rotation = np.tile(np.eye(3), (n, 1, 1))
         self.payload, self.com_shift = np.zeros(n), np.zeros((n, 3))
@@ -306,11 +313,12 @@ class DomainRandomizer:
         """
         ids = np.arange(self.num_envs) if ids is None else np.asarray(ids, dtype=np.int64)
         cfg, k, b, nominal = self.config, ids.size, self.batch, self._nominal
+        nj = self.num_joints
         self.payload[ids] = self._row("payload_mass", *cfg.payload_mass_range, (k,), 0.0)
         com = np.array(cfg.com_shift_range)
         self.com_shift[ids] = self._row("com_shift", com[:, 0], com[:, 1], (k, 3), 0.0)
-        self.kp_factor[ids] = self._row("kp_factor", *cfg.kp_factor_range, (k, 8), 1.0)
-        self.kd_factor[ids] = self._row("kd_factor", *cfg.kd_factor_range, (k, 8), 1.0)
+        self.kp_factor[ids] = self._row("kp_factor", *cfg.kp_factor_range, (k, nj), 1.0)
+        self.kd_factor[ids] = self._row("kd_factor", *cfg.kd_factor_range, (k, nj), 1.0)
         friction = self._row("friction", *cfg.friction_range, (k,), np.nan)
         restitution = self._row("restitution", *cfg.restitution_range, (k,), np.nan)
         if cfg.hard_share > 0.0 and k:
@@ -322,11 +330,11 @@ class DomainRandomizer:
                 if cfg.on(row):
                     drawn[row][hard] = draw[hard]
         inertia = self._row("inertia", *cfg.inertia_range, (k, self._links.size), 1.0)
-        self.torque_factor[ids] = self._row("motor_torque", *cfg.motor_torque_range, (k, 8), 1.0)
+        self.torque_factor[ids] = self._row("motor_torque", *cfg.motor_torque_range, (k, nj), 1.0)
         tilt = self._row("imu_offset", *cfg.imu_offset_range, (k, 3), 0.0)
         self.imu_rotation[ids] = Rotation.from_euler("xyz", tilt, degrees=True).as_matrix()
-        offset = self._row("default_dof_pos", *cfg.default_dof_pos_range, (k, 8), 0.0)
-        offset[:, WHEEL_COLUMNS] = 0.0
+        offset = self._row("default_dof_pos", *cfg.default_dof_pos_range, (k, nj), 0.0)
+        offset[:, self.wheel_columns] = 0.0
         self.default_offset[ids] = offset
         low, high = self.delay_range
         delay = self.rng.integers(low, high + 1, k)
@@ -364,7 +372,7 @@ class DomainRandomizer:
                 b.expand(name)[ids] = getattr(self.model, name)
 
     def delayed(self, substep: int, previous: np.ndarray, current: np.ndarray) -> np.ndarray:
-        """Target in force at physics ``substep`` of a policy step, (N, 8).
+        """Target in force at physics ``substep`` of a policy step, (N, J).
 
         ``previous`` (the last policy step's targets) until ``delay_steps`` substeps have passed,
         then ``current``; a delay of at least ``decimation`` substeps holds ``previous`` all step.

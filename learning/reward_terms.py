@@ -26,9 +26,11 @@ x) are wheel centres relative to the base origin, rotated into the base frame.
 
 The compiled pieces read ``s``, a :data:`KernelState` (the ``EnvState`` arrays by name), and
 ``p``, the parameters by name (``RewardConfig``'s non-weight fields and ``dt``;
-``nominal_foot_z = None`` is NaN). Numba's disk cache follows this file: it does not see edits
-of the helpers it calls from :mod:`learning.kernels` (``rotate_inverse``) or the index arrays
-of :mod:`learning.env_state`, which the tests would then report as a disagreement.
+``nominal_foot_z = None`` is NaN). The joints are read through the state's index arrays
+(``leg_index``, ``wheel_index``, ``hip_knee_index``: the robot's joint layout), so one compiled
+pass serves every layout. Numba's disk cache follows this file: it does not see edits of the
+helpers it calls from :mod:`learning.kernels` (``rotate_inverse``), which the tests would then
+report as a disagreement.
 """
 
 from __future__ import annotations
@@ -42,13 +44,7 @@ from typing import TYPE_CHECKING, Any, cast
 import numba
 import numpy as np
 
-from learning.env_state import (
-    HIP_KNEE_INDEX,
-    LEG_INDEX,
-    WHEEL_INDEX,
-    EnvState,
-    quat_rotate_inverse,
-)
+from learning.env_state import EnvState, quat_rotate_inverse
 from learning.kernels import rotate_inverse
 
 if TYPE_CHECKING:
@@ -139,7 +135,7 @@ def _ang_vel_tracking_pb(s: EnvState, c: RewardConfig) -> np.ndarray:
 
 def _tracking_target_pos(s: EnvState, c: RewardConfig) -> np.ndarray:
     """exp(-2 e) - 0.2 e, e = |q - q_target| over the hip/knee of the lifting legs."""
-    err = (s.q[:, HIP_KNEE_INDEX] - s.instruction_targets) * s.lifting[:, :, None]
+    err = (s.q[:, s.hip_knee_index] - s.instruction_targets) * s.lifting[:, :, None]
     e = np.sqrt(np.sum(err**2, axis=(1, 2)))
     gate = s.lift_active & s.lifting.any(axis=1)  # no lifting leg: nothing to track
     return gate * (np.exp(-TARGET_POS_SHARPNESS * e) - TARGET_POS_SLOPE * e)
@@ -175,7 +171,7 @@ def _nominal_foot_position(s: EnvState, c: RewardConfig) -> np.ndarray:
 
 def _default_pose(s: EnvState, c: RewardConfig) -> np.ndarray:
     """sum_j |q_j - q_default,j| over the leg joints [rad]."""
-    return np.sum(np.abs(s.q - s.default_q)[:, LEG_INDEX], axis=1)
+    return np.sum(np.abs(s.q - s.default_q)[:, s.leg_index], axis=1)
 
 
 def _feet_distance(s: EnvState, c: RewardConfig) -> np.ndarray:
@@ -187,7 +183,7 @@ def _feet_distance(s: EnvState, c: RewardConfig) -> np.ndarray:
 
 def _wheel_zero_velocity(s: EnvState, c: RewardConfig) -> np.ndarray:
     """exp(-sum_j [swing_j] wheel_speed_j^2): swing wheels should stop spinning."""
-    return np.exp(-np.sum(s.lifting * s.qd[:, WHEEL_INDEX] ** 2, axis=1))
+    return np.exp(-np.sum(s.lifting * s.qd[:, s.wheel_index] ** 2, axis=1))
 
 
 def _same_foot_x_position(s: EnvState, c: RewardConfig) -> np.ndarray:
@@ -208,7 +204,7 @@ def _orientation(s: EnvState, c: RewardConfig) -> np.ndarray:
 
 def _wheel_spin(s: EnvState, c: RewardConfig) -> np.ndarray:
     """sum_j max(0, 0.8 |r wheel_speed_j| - |v_wheel_j| - 0.1): rim faster than the wheel moves."""
-    rim = np.abs(s.wheel_radius[:, None] * s.qd[:, WHEEL_INDEX])
+    rim = np.abs(s.wheel_radius[:, None] * s.qd[:, s.wheel_index])
     slip = WHEEL_SPIN_RATIO * rim - np.linalg.norm(s.wheel_vel, axis=2) - WHEEL_SPIN_MARGIN
     return np.sum(np.maximum(0.0, slip), axis=1)
 
@@ -221,7 +217,7 @@ def _opposite_base_vel(s: EnvState, c: RewardConfig) -> np.ndarray:
 def _opposite_wheel_vel(s: EnvState, c: RewardConfig) -> np.ndarray:
     """sum_j max(0, -sgn(cmd_x) wheel_speed_j); positive wheel speed drives forward."""
     sign = np.sign(s.commands[:, :1])
-    return np.sum(np.maximum(0.0, -sign * s.qd[:, WHEEL_INDEX]), axis=1)
+    return np.sum(np.maximum(0.0, -sign * s.qd[:, s.wheel_index]), axis=1)
 
 
 # --- Regularisation ---------------------------------------------------------------------------
@@ -274,7 +270,7 @@ def _dof_pos_limits(s: EnvState, c: RewardConfig) -> np.ndarray:
     """sum_j distance of leg joint j outside its soft range [rad] (legged_gym's form)."""
     lower, upper = np.asarray(c.leg_lower), np.asarray(c.leg_upper)
     mid, half = (lower + upper) / 2, (upper - lower) / 2 * c.soft_dof_pos_limit
-    q = s.q[:, LEG_INDEX]
+    q = s.q[:, s.leg_index]
     return np.sum(np.maximum(0.0, (mid - half) - q) + np.maximum(0.0, q - (mid + half)), axis=1)
 
 
@@ -411,7 +407,8 @@ def _lift_terms(s: Any, p: Any, out: np.ndarray) -> None:
             lift = 1.0 if s.lifting[i, side] else 0.0
             any_lift = any_lift or s.lifting[i, side]
             for j in range(2):
-                err = (s.q[i, HIP_KNEE_INDEX[side, j]] - s.instruction_targets[i, side, j]) * lift
+                hk = s.hip_knee_index[side, j]
+                err = (s.q[i, hk] - s.instruction_targets[i, side, j]) * lift
                 sq += err**2
         e = np.sqrt(sq)
         gate = 1.0 if (s.lift_active[i] and any_lift) else 0.0
@@ -444,7 +441,7 @@ def _wheel_terms(s: Any, p: Any, out: np.ndarray) -> None:
         landing = 0.0
         cmd_sign = _sign(s.commands[i, 0])
         for w in range(2):
-            speed = s.qd[i, WHEEL_INDEX[w]]
+            speed = s.qd[i, s.wheel_index[w]]
             zero_vel += (1.0 if s.lifting[i, w] else 0.0) * speed**2
             rim = abs(s.wheel_radius[i] * speed)
             vx, vy, vz = s.wheel_vel[i, w, 0], s.wheel_vel[i, w, 1], s.wheel_vel[i, w, 2]
@@ -499,8 +496,8 @@ def _joint_terms(s: Any, p: Any, out: np.ndarray) -> None:
     for i in range(out.shape[0]):
         pose = 0.0
         limits = 0.0
-        for k in range(LEG_INDEX.shape[0]):
-            j = LEG_INDEX[k]
+        for k in range(s.leg_index.shape[0]):
+            j = s.leg_index[k]
             pose += abs(s.q[i, j] - s.default_q[i, j])
             lower, upper = p.leg_lower[k], p.leg_upper[k]
             mid = (lower + upper) / 2

@@ -22,7 +22,7 @@ from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 
-from learning.env_state import LEG_INDEX, EnvState
+from learning.env_state import EnvState
 from learning.reward_terms import (
     AIR_TIME_CAP,
     COLLISION_FORCE,
@@ -41,7 +41,7 @@ from learning.reward_terms import (
     weighted_terms,
 )
 from models.errors import InvalidValueError
-from models.names import LEG_JOINT_KINDS, SIDES, side_range
+from models.names import LEG_TOPOLOGIES, SIDES, side_range
 
 if TYPE_CHECKING:
     from models.robot_spec import RobotSpec
@@ -71,16 +71,22 @@ __all__ = [
     "tracking_potentials",
 ]
 
+#: Leg joint counts of the leg topologies (``RewardConfig.leg_lower`` has one of them).
+LEG_JOINT_COUNTS = frozenset(2 * (len(kinds) - 1) for kinds in LEG_TOPOLOGIES.values())
+
 #: Weight of "same foot x position" in Stage II (paper, Table II); 0 in Stage I.
 STAGE2_SAME_FOOT_X = -2.0
 
 
 def leg_limits(spec: RobotSpec) -> tuple[tuple[float, ...], tuple[float, ...]]:
-    """``(lower, upper)`` of the 6 leg joints in LimX order [rad]: ``spec``'s ranges, R mirrored."""
+    """``(lower, upper)`` of the leg joints in the spec's layout order [rad], R mirrored.
+
+    LimX's 6 (abad, hip, knee per side) for the presets; 4 for a hip-knee-wheel robot.
+    """
     ranges = [
         side_range(kind, side, getattr(spec, f"{kind}_range"))
         for side in SIDES
-        for kind in LEG_JOINT_KINDS
+        for kind in spec.layout.leg_kinds
     ]
     return tuple(lo for lo, _ in ranges), tuple(hi for _, hi in ranges)
 
@@ -130,7 +136,8 @@ class RewardConfig:
         feet_clearance_max: h_max [m]; covers the paper's tallest 22 cm steps.
         soft_dof_pos_limit: Fraction of each leg joint range, about its middle, beyond which
             "dof pos limits" counts (0.95, LimX's wheel-foot config).
-        leg_lower: Leg joint lower limits, 6 leg joints in LimX order [rad] (default: the
+        leg_lower: Leg joint lower limits, in the robot's layout order (6 leg joints in LimX
+            order; 4 for hip-knee-wheel legs; the env checks the count) [rad] (default: the
             ``tron1`` preset's, :data:`TRON1_LEG_LOWER`; :meth:`for_robot` takes the robot's).
         leg_upper: Leg joint upper limits [rad] (:data:`TRON1_LEG_UPPER`).
     """
@@ -199,8 +206,18 @@ class RewardConfig:
         if not 0 < self.soft_dof_pos_limit <= 1:
             raise InvalidValueError("soft_dof_pos_limit", self.soft_dof_pos_limit, "in (0, 1]")
         for name in ("leg_lower", "leg_upper"):
-            if len(getattr(self, name)) != len(LEG_INDEX):
-                raise InvalidValueError(name, getattr(self, name), "6 values, LimX leg order")
+            if len(getattr(self, name)) not in LEG_JOINT_COUNTS:
+                raise InvalidValueError(
+                    name,
+                    getattr(self, name),
+                    "one value per leg joint in the robot's layout order (6 for LimX's legs, "
+                    "4 for hip-knee-wheel legs)",
+                    "use RewardConfig.for_robot(spec)",
+                )
+        if len(self.leg_lower) != len(self.leg_upper):
+            raise InvalidValueError(
+                "leg_upper", self.leg_upper, f"{len(self.leg_lower)} values, as leg_lower"
+            )
         if not all(lo < hi for lo, hi in zip(self.leg_lower, self.leg_upper, strict=True)):
             raise InvalidValueError("leg_lower", self.leg_lower, "< leg_upper per joint", "swap")
 
@@ -299,6 +316,8 @@ _BOOL_FIELDS = frozenset(
     for name, value in vars(EnvState.zeros(1)).items()
     if isinstance(value, np.ndarray) and value.dtype == np.bool_
 )
+#: The state's index arrays (the joint layout's columns), passed as int64.
+_INDEX_FIELDS = frozenset(("leg_index", "wheel_index", "hip_knee_index"))
 
 
 @functools.lru_cache(maxsize=64)
@@ -321,7 +340,7 @@ def _kernel_state(state: EnvState) -> Any:
     """The state's arrays as contiguous float64 / bool, by name."""
     arrays: list[np.ndarray] = []
     for name in KernelState._fields:
-        dtype = bool if name in _BOOL_FIELDS else float
+        dtype = bool if name in _BOOL_FIELDS else np.int64 if name in _INDEX_FIELDS else float
         arrays.append(np.ascontiguousarray(getattr(state, name), dtype=dtype))
     return KernelState(*arrays)
 

@@ -63,8 +63,8 @@ def random_state(n, seed):
     state = EnvState.zeros(n, dt=0.02)
     for f in dataclasses.fields(state):
         value = getattr(state, f.name)
-        if not isinstance(value, np.ndarray):
-            continue
+        if not isinstance(value, np.ndarray) or value.dtype.kind == "i":
+            continue  # the joint layout's index arrays stay LimX's
         if value.dtype == bool:
             new = rng.random(value.shape) < 0.5
         else:
