@@ -41,6 +41,9 @@ from models.errors import InvalidValueError
 
 RECORD = "recipe.json"
 PROVENANCE = "provenance.json"
+#: ``ctbc recipe progress``'s cache of protocol evaluations in the run folder
+#: (``ctbc_hybrid.recipe_report.CACHE``, which does not import this torch-loading module).
+PROGRESS_CACHE = "progress.json"
 STAGES = "stages"
 #: Format of ``RECORD``; a run of another format does not resume.
 RUN_FORMAT = 1
@@ -365,8 +368,31 @@ def _reuse_stage(
     shutil.copytree(stage_dir(source, stage.name), folder, dirs_exist_ok=True)
     reused = {**theirs, "reused_from": str(stage_dir(source, stage.name))}
     _write_json(folder / "stage.json", reused)
+    _take_over_progress(source, out, stage.name)
     log(f"recipe {recipe.name}: stage {stage.name} reused from {source}")
     return reused
+
+
+def _take_over_progress(source: Path, out: Path, stage: str) -> None:
+    """Copy ``source``'s cached protocol evaluations of a reused ``stage`` into ``out``'s.
+
+    The stage is the same files (its kept snapshot's checksum matched), at the same env steps
+    (its ancestors were reused too), so ``ctbc recipe progress`` need not evaluate its
+    snapshots again; a packed source keeps no snapshot to evaluate anyway. Entries ``out``
+    holds already win.
+    """
+    theirs = _read_json(source / PROGRESS_CACHE)
+    if not theirs:
+        return
+    ours = _read_json(out / PROGRESS_CACHE) or {}
+    points = ours.setdefault("points", {})
+    for budget, point in dict(theirs.get("points", {})).items():
+        if point.get("stage") == stage:
+            points.setdefault(budget, point)
+    for key, value in theirs.items():
+        if key.startswith(f"{stage}/"):
+            ours.setdefault(key, value)
+    _write_json(out / PROGRESS_CACHE, ours)
 
 
 def _provenance(
@@ -691,7 +717,7 @@ def pack(run: Path, dest: Path, recipe: Recipe) -> list[Path]:
         raise InvalidValueError("--out", str(dest), "a new or empty folder")
     record = _read_json(run / RECORD) or {}
     # The progress cache and the report made from it (ctbc results --recipe-run reads it).
-    progress = ("progress.json", "progress_report.json", "progress.md", "progress.png")
+    progress = (PROGRESS_CACHE, "progress_report.json", "progress.md", "progress.png")
     wanted: list[Path] = [Path(RECORD), Path(PROVENANCE), *map(Path, progress)]
     finished = [s.name for s in recipe.stages if (stage_dir(run, s.name) / "stage.json").is_file()]
     # Every stage another starts from, finished or not: ``--reuse`` from another recipe that

@@ -222,14 +222,32 @@ def test_reuse_takes_over_the_stages_that_trained_the_same(tmp_path, mini_run, c
     # The shared miniature's scale and settings (tests/conftest.py).
     MINI_CFG = ["--cfg", "env.num_envs=16"]
     base = ["train", "--recipe", "tron1", "--no-progress", "--budget-scale", "0.01"]
+    from ctbc_hybrid.recipe_report import CACHE
+    from learning.recipe_run import PROGRESS_CACHE
+
+    assert CACHE == PROGRESS_CACHE
+    source = tmp_path / "source"  # the miniature with a progress cache of its own
+    shutil.copytree(mini_run.path, source)
+    cache = {
+        "points": {"1e+06": {"stage": "flat-drive"}, "2e+06": {"stage": "stairs-refine"}},
+        "flat-drive/2/seed0/envs100": [1, 2],
+        "stairs-refine/2/seed0/envs100": [3, 4],
+        "kept/stairs-polish/seed0/envs100": [5, 6],
+    }
+    (source / CACHE).write_text(json.dumps(cache))
     same = tmp_path / "same"
-    argv = [*base, *MINI_CFG, "--out", str(same), "--reuse", str(mini_run.path)]
+    argv = [*base, *MINI_CFG, "--out", str(same), "--reuse", str(source)]
     assert main([*argv, "--until", "stairs-curriculum", "--update-threads", "1"]) == 0
     for name in ("flat-drive", "stairs-curriculum"):
         stage = json.loads((same / "stages" / name / "stage.json").read_text())
         theirs = json.loads((mini_run.path / "stages" / name / "stage.json").read_text())
         assert stage["reused_from"].endswith(f"stages/{name}")
         assert stage["kept_sha256"] == theirs["kept_sha256"]
+    # The reused stages' cached evaluations come along; the others' (not reused) do not.
+    assert json.loads((same / CACHE).read_text()) == {
+        "points": {"1e+06": {"stage": "flat-drive"}},
+        "flat-drive/2/seed0/envs100": [1, 2],
+    }
     other = tmp_path / "other"  # another setting in every stage: nothing is taken over
     argv = [*base, *MINI_CFG, "--cfg", "env.rewards.base_height=-19", "--out", str(other)]
     assert main([*argv, "--reuse", str(mini_run.path), "--until", "flat-drive"]) == 0
