@@ -31,16 +31,17 @@ SPEC = get_robot("tron1")
 
 def _mirror_state(env, rng: np.random.Generator) -> None:
     """Env 0 in a random state, env 1 in its mirror image about its own spawn point."""
-    joints = joint_mirror(names.JOINT_NAMES)
+    joints = joint_mirror(env.layout.joint_names)
+    nj = env.num_actions
     spawn = env.qpos[:, :2].copy()
     q, qd = env.qpos, env.qvel
     roll, pitch, yaw = rng.uniform(-0.15, 0.15, 3)
     quat = _quat(roll, pitch, yaw)
     q[0, 0:2] = spawn[0] + rng.uniform(-0.05, 0.05, 2)
     q[0, 3:7] = quat
-    q[0, env._jq] += rng.uniform(-0.2, 0.2, 8)
+    q[0, env._jq] += rng.uniform(-0.2, 0.2, nj)
     qd[0, :6] = rng.uniform(-0.5, 0.5, 6)
-    qd[0, env._jv] = rng.uniform(-2.0, 2.0, 8)
+    qd[0, env._jv] = rng.uniform(-2.0, 2.0, nj)
     offset = q[0, 0:2] - spawn[0]
     q[1, 0:2] = spawn[1] + offset * (1.0, -1.0)
     q[1, 2] = q[0, 2]
@@ -67,23 +68,26 @@ def _quat(roll: float, pitch: float, yaw: float) -> np.ndarray:
     )
 
 
-def test_a_mirrored_simulation_observes_the_mirror_of_the_original() -> None:
+@pytest.mark.parametrize("legs", ["abad-hip-knee-wheel", "hip-knee-wheel"])
+def test_a_mirrored_simulation_observes_the_mirror_of_the_original(legs) -> None:
+    spec = SPEC if legs == "abad-hip-knee-wheel" else SPEC.without_abad()
     config = EnvConfig(
         num_envs=2,
         terrain=TerrainConfig.only("flat"),
         observation_noise=0.0,
         randomization=RandomizationConfig.off(),
     )
-    env = make_env(SPEC, config, instruction="cosine")
+    env = make_env(spec, config, instruction="cosine")
     env.reset()
     rng = np.random.default_rng(3)
     _mirror_state(env, rng)
-    groups = group_mirrors(ACTOR_LAYOUT, CRITIC_LAYOUT, names.JOINT_NAMES, history_length=0)
-    actions = joint_mirror(names.JOINT_NAMES)
+    joints = env.layout.joint_names
+    groups = group_mirrors(env.actor_layout, env.critic_layout, joints, history_length=0)
+    actions = joint_mirror(joints)
     moved = 0.0
     for _ in range(15):
-        a = np.zeros((2, 8))
-        a[0] = rng.uniform(-0.5, 0.5, 8)
+        a = np.zeros((2, env.num_actions))
+        a[0] = rng.uniform(-0.5, 0.5, env.num_actions)
         a[1] = actions(a[0])
         obs, _, done, _ = env.step(a)
         assert not done.any()
