@@ -12,8 +12,9 @@ env's spawn drop, default joint angles), the success protocol's staircase as pla
 - numeric ``ctbc_trial``: time limit [s], pass margin past the top edge [m], tilt termination
   (projected gravity z above it) [-] held for the tilt time [s], contact termination [N],
   lowest base height above the terrain [m] (the env's terminations and the protocol's success);
-- text ``ctbc_termination_sensors``: the contact sensors (base and abad) whose net force ends a
-  trial above the contact termination, comma-separated.
+- text ``ctbc_termination_sensors``: the contact sensors (base and abad, or the base alone for
+  a robot without abad: ``spec.layout.termination_bodies``) whose net force ends a trial above
+  the contact termination, comma-separated.
 """
 
 from __future__ import annotations
@@ -32,12 +33,9 @@ from models.robot_spec import RobotSpec
 
 #: Format tag of the scene's ``ctbc_scene`` text field.
 SCENE_FORMAT = "ctbc-scene/1"
-#: Penalised bodies whose contact terminates (the env's: base and both abad links).
-TERMINATION_BODIES = (
-    names.BASE_LINK,
-    names.link_name("abad", "L"),
-    names.link_name("abad", "R"),
-)
+#: LimX's penalised bodies whose contact terminates (the env's: base and both abad links); a
+#: robot's own are ``spec.layout.termination_bodies``.
+TERMINATION_BODIES = names.LIMX_LAYOUT.termination_bodies
 
 
 def stairs_scene(
@@ -105,7 +103,7 @@ def stairs_scene(
     ET.SubElement(
         custom, "numeric", name="ctbc_trial", data=" ".join(repr(float(v)) for v in trial)
     )
-    sensors = ",".join(names.body_contact_sensor(b) for b in TERMINATION_BODIES)
+    sensors = ",".join(names.body_contact_sensor(b) for b in spec.layout.termination_bodies)
     ET.SubElement(custom, "text", name="ctbc_termination_sensors", data=sensors)
     ET.indent(root)
     return ET.tostring(root, encoding="unicode") + "\n"

@@ -35,7 +35,7 @@ from controllers.instruction import Instruction
 from learning.env import ClimbEnv
 from learning.env_config import CommandConfig, EnvConfig, override_env_config
 from learning.estimator import ObservationHistory
-from learning.observations import ACTOR_LAYOUT, CRITIC_LAYOUT
+from learning.observations import actor_layout, critic_layout
 from learning.randomization import RandomizationConfig
 from learning.robot_settings import randomization_for_robot
 from learning.run_folder import (
@@ -49,6 +49,7 @@ from learning.run_folder import (
 from learning.terrain_batch import HOLE_DEPTH, TerrainConfig
 from learning.train import TrainConfig, variant_env_config
 from models.errors import InvalidValueError, UnknownNameError
+from models.names import LIMX_LAYOUT, JointLayout
 from models.robot_spec import RobotSpec
 
 #: Step heights of the paper's success table [m] (paper, Table IV).
@@ -202,10 +203,11 @@ class LoadedPolicy:
 
     def new_history(self, num_envs: int) -> ObservationHistory:
         """An observation window for ``num_envs`` envs, as the actor's training built it."""
-        return ObservationHistory(num_envs, self.history_length, ACTOR_LAYOUT.size)
+        size = actor_layout(self.spec.layout).size
+        return ObservationHistory(num_envs, self.history_length, size)
 
     def act(self, groups: dict[str, np.ndarray]) -> np.ndarray:
-        """Deterministic actions (N, 8) for observation groups (from :meth:`new_history`)."""
+        """Deterministic actions (N, J) for observation groups (from :meth:`new_history`)."""
         n = next(iter(groups.values())).shape[0]
         obs = TensorDict({k: torch.from_numpy(v) for k, v in groups.items()}, batch_size=[n])
         with torch.inference_mode():
@@ -248,13 +250,19 @@ def resolve_policy(name_or_dir: str | Path) -> Path:
     )
 
 
-def template_observations(train_config: TrainConfig, num_envs: int = 1) -> TensorDict:
-    """Zero observation groups with the shapes the run's models were built from."""
+def template_observations(
+    train_config: TrainConfig, num_envs: int = 1, layout: JointLayout = LIMX_LAYOUT
+) -> TensorDict:
+    """Zero observation groups with the shapes the run's models were built from.
+
+    ``layout``: the run's robot's joints (``spec.layout``; LimX's by default).
+    """
+    actor_size = actor_layout(layout).size
     zeros = {
-        "policy": np.zeros((num_envs, ACTOR_LAYOUT.size), dtype=np.float32),
-        "critic": np.zeros((num_envs, CRITIC_LAYOUT.size), dtype=np.float32),
+        "policy": np.zeros((num_envs, actor_size), dtype=np.float32),
+        "critic": np.zeros((num_envs, critic_layout(layout).size), dtype=np.float32),
     }
-    history = ObservationHistory(num_envs, train_config.actor_history_length, ACTOR_LAYOUT.size)
+    history = ObservationHistory(num_envs, train_config.actor_history_length, actor_size)
     groups = history.start(zeros, np.zeros((num_envs, 3)))
     return TensorDict({k: torch.from_numpy(v) for k, v in groups.items()}, batch_size=[num_envs])
 
@@ -281,11 +289,12 @@ def load_policy(run_dir: str | Path, iteration: int | None = None) -> LoadedPoli
     state = load_checkpoint(checkpoint)
     cfg = train_config.rsl_rl()
     actor_class, actor_cfg = resolve_class(cfg["actor"])
+    layout = folder.spec.layout
     actor = actor_class(
-        template_observations(train_config),
+        template_observations(train_config, layout=layout),
         cfg["obs_groups"],
         "actor",
-        ClimbEnv.num_actions,
+        layout.num_joints,
         **actor_cfg,
     )
     actor.load_state_dict(state["actor_state_dict"])

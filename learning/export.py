@@ -2,10 +2,11 @@
 
 ``DIR/`` after :func:`export_policy`::
 
-    actor.onnx         obs (B, 31) [+ velocity_estimate (B, 3)] -> actions (B, J); the running
+    actor.onnx         obs (B, O) [+ velocity_estimate (B, 3)] -> actions (B, J); the running
                        observation normalisation is inside, so it takes the raw (Table I scaled)
-                       observation
-    estimator.onnx     history (B, H * 31) -> velocity_estimate (B, 3) [m/s] (runs with an
+                       observation; O = 31 and J = 8 for LimX's joints, the robot's own
+                       otherwise (a hip-knee-wheel robot: 25 and 6, no phantom abad)
+    estimator.onnx     history (B, H * O) -> velocity_estimate (B, 3) [m/s] (runs with an
                        estimator only); its own normalisation inside
     deploy.json        format ``ctbc-deploy/2``: everything a controller must reproduce, as data
                        where data fits: the joints (name, control mode, default pose, kp/kd,
@@ -47,7 +48,7 @@ import torch
 from learning.env_config import EnvConfig
 from learning.estimator import EstimatorActor
 from learning.evaluation import LoadedPolicy
-from learning.observations import ACTOR_LAYOUT
+from learning.observations import ObsLayout, actor_layout
 from learning.train import variant_env_config
 from models import names
 from models.errors import InvalidValueError
@@ -215,7 +216,7 @@ def export_policy(policy: LoadedPolicy, out_dir: Path, force: bool = False) -> d
         (out_dir / name).unlink(missing_ok=True)
     actor = policy.actor
     rng = torch.Generator().manual_seed(0)
-    obs = torch.randn(2, ACTOR_LAYOUT.size, generator=rng)
+    obs = torch.randn(2, actor_layout(policy.spec.layout).size, generator=rng)
     onnx_files: dict[str, Any] = {}
     errors: dict[str, float] = {}
     if isinstance(actor, EstimatorActor):
@@ -261,17 +262,16 @@ def _env_value(policy: LoadedPolicy, name: str) -> Any:
 
 
 def _robot_joints(spec: RobotSpec) -> list[Joint]:
-    """The robot's actuated joints in the action order (``names.JOINT_NAMES``).
+    """The robot's actuated joints in the action order (``spec.layout.joint_names``).
 
     Raises:
         InvalidValueError: The robot's joints are not the ones the env acts on.
     """
+    order = spec.layout.joint_names
     tree = {b.joint.name: b.joint for b in robot_tree(spec) if b.joint is not None}
-    if set(tree) != set(names.JOINT_NAMES):
-        raise InvalidValueError(
-            "robot joints", sorted(tree), f"the env's joints {list(names.JOINT_NAMES)}"
-        )
-    return [tree[name] for name in names.JOINT_NAMES]
+    if set(tree) != set(order):
+        raise InvalidValueError("robot joints", sorted(tree), f"the env's joints {list(order)}")
+    return [tree[name] for name in order]
 
 
 def _trigger_record(policy: LoadedPolicy, switches: EnvConfig, dt: float) -> dict[str, Any]:
@@ -420,7 +420,7 @@ def _joint_records(spec: Any) -> list[dict[str, Any]]:
     own = robot_joint_names(spec) if spec.joint_map else {}
     joints = []
     for joint in _robot_joints(spec):
-        wheel = joint.name in names.WHEEL_JOINT_NAMES
+        wheel = joint.name in spec.layout.wheel_joint_names
         record = {
             "name": joint.name,
             "control": "velocity" if wheel else "position",
@@ -439,10 +439,10 @@ def _joint_records(spec: Any) -> list[dict[str, Any]]:
     return joints
 
 
-def _observation_record() -> dict[str, Any]:
+def _observation_record(layout: ObsLayout) -> dict[str, Any]:
     """The actor observation's terms in order: slices, scales, training noise, meaning."""
     terms = []
-    for term, sl in zip(ACTOR_LAYOUT.terms, ACTOR_LAYOUT.slices.values(), strict=True):
+    for term, sl in zip(layout.terms, layout.slices.values(), strict=True):
         term_scale = term.scale if isinstance(term.scale, tuple) else (term.scale,) * term.size
         terms.append(
             {
@@ -455,7 +455,7 @@ def _observation_record() -> dict[str, Any]:
             }
         )
     return {
-        "size": ACTOR_LAYOUT.size,
+        "size": layout.size,
         "dtype": "float32",
         "terms": terms,
         "value": "each term's value times its scale (elementwise), concatenated in this "
@@ -502,11 +502,11 @@ def _actions_record(policy: LoadedPolicy, joints: list[dict[str, Any]]) -> dict[
     }
 
 
-def _history_record(train: Any) -> dict[str, Any]:
+def _history_record(train: Any, layout: ObsLayout) -> dict[str, Any]:
     """The estimator's observation history: length, frame and flattening order."""
     return {
         "length": train.history_length,
-        "frame_size": ACTOR_LAYOUT.size,
+        "frame_size": layout.size,
         "frame": "the observation vector (scaled, not normalised)",
         "flatten": "whole_frames_oldest_first",
         "flatten_meaning": "history[i * frame_size:(i + 1) * frame_size] is frame i, frame "
@@ -526,6 +526,7 @@ def deploy_record(
     sim_dt, decimation = float(_env_value(policy, "sim_dt")), int(_env_value(policy, "decimation"))
     dt = sim_dt * decimation
     joints = _joint_records(spec)
+    observation = actor_layout(spec.layout)
     scale = {str(j["name"]): float(j["action_scale"]) for j in joints}
     trigger = _trigger_record(policy, switches, dt)
     lift = trigger["lift_steps"] * dt
@@ -552,8 +553,8 @@ def deploy_record(
             "trained_with_s": [float(v) for v in trained_delay],
         },
         "commands": _commands_record(policy),
-        "observation": _observation_record(),
-        "history": _history_record(train) if train.estimator else None,
+        "observation": _observation_record(observation),
+        "history": _history_record(train, observation) if train.estimator else None,
         "estimator": copy.deepcopy(_ESTIMATOR_RECORD) if train.estimator else None,
         "actions": _actions_record(policy, joints),
         "trigger": trigger,

@@ -368,7 +368,8 @@ class _JigIndices:
     @staticmethod
     def of(model: Any, spec: RobotSpec, instruction: Instruction) -> _JigIndices:
         side = cast(Side, instruction.leg)
-        legs, wheels = list(names.LEG_JOINT_NAMES), list(names.WHEEL_JOINT_NAMES)
+        layout = spec.layout
+        legs, wheels = list(layout.leg_joint_names), list(layout.wheel_joint_names)
         return _JigIndices(
             leg_q=np.array([model.joint(n).qposadr[0] for n in legs]),
             leg_v=np.array([model.joint(n).dofadr[0] for n in legs]),

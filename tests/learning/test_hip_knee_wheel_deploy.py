@@ -1,0 +1,102 @@
+"""A hip-knee-wheel robot trained, evaluated, exported and run: only its 6 real joints.
+
+Tron1 without its abduction joints (``RobotSpec.without_abad``), trained for one iteration:
+the checkpoint's actor reads 25 inputs and drives 6 joints, the deploy contract and the ONNX
+files list those 6 (no phantom abad a motor driver would have to ignore), and the deploy
+runner follows the contract: step-synced against the env, the same observations and actions.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import onnx
+import onnxruntime as ort
+import pytest
+import torch
+
+from ctbc_hybrid.cli import main
+from learning.env import make_env
+from learning.env_config import EnvConfig
+from learning.evaluation import load_policy
+from learning.export import ACTOR_ONNX, DEPLOY_JSON, ESTIMATOR_ONNX
+from learning.train import TrainConfig, train
+from models.presets import tron1
+
+SPEC = tron1().without_abad()
+#: The robot's real joints, no abad: hip, knee, wheel of the left leg, then the right.
+JOINTS = [f"{kind}_{side}_Joint" for side in "LR" for kind in ("hip", "knee", "wheel")]
+
+
+@pytest.fixture(scope="module")
+def exported(tmp_path_factory) -> tuple[Path, Path]:
+    """A run trained for 1 iteration (estimator on) and its export through the CLI."""
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    root = tmp_path_factory.mktemp("hkw")
+    run, out = root / "run", root / "deploy"
+    config = EnvConfig(num_envs=4)
+    env = make_env(SPEC, config, "cosine")
+    train_config = TrainConfig(num_steps_per_env=4, save_interval=1)
+    train(SPEC, config, train_config, env.instructions, run, iterations=1, progress=False)
+    assert main(["export", "--policy", str(run), "--out", str(out)]) == 0
+    torch.set_num_threads(threads)
+    return run, out
+
+
+def test_the_policy_reads_25_inputs_and_drives_6_joints(exported) -> None:
+    run, _ = exported
+    policy = load_policy(run)
+    assert policy.spec == SPEC and policy.spec.layout.num_joints == 6
+    history = policy.new_history(2)
+    obs = {"policy": np.zeros((2, 25), np.float32), "critic": np.zeros((2, 111), np.float32)}
+    groups = history.start(obs, np.zeros((2, 3)))
+    assert policy.act(groups).shape == (2, 6)
+
+
+def test_the_deploy_contract_lists_only_the_robots_joints(exported) -> None:
+    _, out = exported
+    deploy = json.loads((out / DEPLOY_JSON).read_text())
+    assert [j["name"] for j in deploy["joints"]] == JOINTS
+    assert deploy["actions"]["order"] == JOINTS and deploy["actions"]["size"] == 6
+    assert [j["control"] for j in deploy["joints"]] == ["position", "position", "velocity"] * 2
+    assert not any("abad" in json.dumps(j) for j in deploy["joints"])
+    obs = deploy["observation"]
+    assert obs["size"] == 25 and [t["size"] for t in obs["terms"]] == [3, 3, 4, 6, 6, 3]
+    assert deploy["history"]["frame_size"] == 25
+    assert deploy["onnx"]["actor"]["inputs"][0]["shape"] == ["batch", 25]
+    assert deploy["onnx"]["actor"]["outputs"][0]["shape"] == ["batch", 6]
+    meta = {p.key: p.value for p in onnx.load(str(out / ACTOR_ONNX)).metadata_props}
+    assert meta["joint_names"].split(",") == JOINTS and meta["observation_sizes"] == "3,3,4,6,6,3"
+    estimator = ort.InferenceSession(str(out / ESTIMATOR_ONNX))
+    actor = ort.InferenceSession(str(out / ACTOR_ONNX))
+    history = np.zeros((3, deploy["history"]["length"] * 25), np.float32)
+    (estimate,) = estimator.run(None, {"history": history})
+    (actions,) = actor.run(None, {"obs": history[:, -25:], "velocity_estimate": estimate})
+    assert actions.shape == (3, 6)
+
+
+def test_the_deploy_runner_follows_the_env_on_six_joints(exported, tmp_path, capsys) -> None:
+    run, _ = exported
+    result = tmp_path / "compare.json"
+    argv = ["deploy", "compare", "--policy", str(run), "--heights", "0.08", "--episodes", "1"]
+    assert main([*argv, "--json", str(result)]) == 0
+    capsys.readouterr()
+    (row,) = json.loads(result.read_text())["rows"]
+    assert row["compared_steps"] > 0 and row["same_outcome"] == 1
+    diff = row["max_abs_diff"]
+    assert diff["obs"] < 1e-4 and diff["actions"] < 1e-4 and diff["torques"] < 1e-3
+
+
+def test_the_deploy_scene_ends_a_trial_on_the_robots_own_bodies() -> None:
+    import xml.etree.ElementTree as ET
+
+    from learning.deploy_scene import TERMINATION_BODIES, stairs_scene
+
+    root = ET.fromstring(stairs_scene(SPEC, 0.08))
+    sensors = root.find("custom/text[@name='ctbc_termination_sensors']")
+    assert sensors is not None and sensors.get("data") == "contact_force_base_Link"
+    assert [a.get("name") for a in root.iter("position")] == [j for j in JOINTS if "wheel" not in j]
+    assert len(TERMINATION_BODIES) == 3  # LimX's: the base and both abad links
