@@ -164,8 +164,8 @@ def run_env_bench(args: argparse.Namespace) -> int:
         config = EnvConfig(num_envs=args.envs, nthread=args.threads)
         env = make_env(spec, config)
         rng = np.random.default_rng(0)
-        noise = rng.normal(0.0, 0.3, (args.steps + 5, args.envs, 8))
-        noise[:, :, [3, 7]] += 0.5
+        noise = rng.normal(0.0, 0.3, (args.steps + 5, args.envs, env.num_actions))
+        noise[:, :, list(env.layout.wheel_index)] += 0.5  # LimX's (3, 7)
 
         def act(step: int, obs: Any) -> np.ndarray:
             return noise[step]
@@ -236,6 +236,14 @@ def _policy_env(spec: Any, envs: int, threads: int) -> tuple[Any, Callable[[int,
     from learning.train import variant_env_config
 
     policy = load_policy("tron1")
+    if spec.layout != policy.spec.layout:
+        raise InvalidValueError(
+            "--actions",
+            "policy",
+            f"a robot with the shipped policy's {policy.spec.layout.num_joints} joints (its "
+            f"legs {policy.spec.layout.topology}); {spec.name} has {spec.layout.num_joints}",
+            "use --actions random",
+        )
     trained = env_config_from_dict(policy.record["env"])
     config = variant_env_config(
         dataclasses.replace(trained, num_envs=envs, nthread=threads), policy.train_config.variant
@@ -460,7 +468,7 @@ def _collection_rate(env: Any, steps: int) -> float:
         torch.nn.ELU(),
         torch.nn.Linear(128, 128),
         torch.nn.ELU(),
-        torch.nn.Linear(128, 8),
+        torch.nn.Linear(128, env.num_actions),
     )
     obs = env.reset()
     start = time.perf_counter()

@@ -127,3 +127,19 @@ def test_rewards_and_terminations_read_the_robots_own_joints_and_bodies(env: Cli
     limx = EnvConfig(num_envs=1, rewards=RewardConfig(), use_instruction=False)
     with pytest.raises(InvalidValueError, match=r"rewards.leg_lower=.*4 values"):
         ClimbEnv(SPEC, limx)
+
+
+def test_bench_env_drives_the_robots_six_joints(tmp_path, capsys) -> None:
+    import json
+
+    from ctbc_hybrid.cli import main
+
+    robot = tmp_path / "tron1_hkw.json"
+    robot.write_text(json.dumps(SPEC.to_dict()))
+    argv = ["bench", "env", "--robot", str(robot), "--envs", "4", "--threads", "1"]
+    assert main([*argv, "--steps", "5"]) == 0
+    assert json.loads(capsys.readouterr().out)["env_steps_per_s"] > 0
+    # The shipped policy drives LimX's 8 joints: refused, one line.
+    assert main([*argv, "--steps", "5", "--actions", "policy"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "shipped policy's 8 joints" in err[0] and "has 6" in err[0]
