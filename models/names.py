@@ -4,6 +4,12 @@ All presets use LimX Dynamics' joint and link names for the wheel-foot Tron1 (FA
 Dynamics Tron1"), so code, checkpoints and deploy files are shared across robots. Nothing else in
 the library spells these strings.
 
+Which joints a robot has is its :class:`JointLayout` (``RobotSpec.layout``, from its leg
+topology): LimX's 8 (abad, hip, knee, wheel per leg; :data:`LIMX_LAYOUT`, the module constants
+:data:`JOINT_NAMES`, :data:`LEG_JOINT_NAMES`, ...) or, for a leg without abduction, 6 (hip,
+knee, wheel per leg). The env, its observations and rewards and the deploy files take their
+sizes and indices from the layout.
+
 Axis convention (LimX's URDF): pitch and abduction axes are mirrored between sides,
 ``abad_L +x / abad_R -x``, ``hip_L +y / hip_R -y``, ``knee_L -y / knee_R +y``; both wheels spin
 about ``+y`` so a positive wheel speed drives forward on both sides.
@@ -18,7 +24,9 @@ Side = Literal["L", "R"]
 JointKind = Literal["abad", "hip", "knee", "wheel"]
 
 SIDES: tuple[Side, Side] = ("L", "R")
+#: LimX's leg joint kinds (a robot's own: ``spec.layout.leg_kinds``).
 LEG_JOINT_KINDS: tuple[JointKind, JointKind, JointKind] = ("abad", "hip", "knee")
+#: Every joint kind, base to wheel.
 JOINT_KINDS: tuple[JointKind, ...] = ("abad", "hip", "knee", "wheel")
 
 BASE_LINK = "base_Link"
