@@ -556,7 +556,7 @@ def train(
         if start.resumed is not None:
             runner.alg.load(start.resumed, None, strict=True)
         elif source is not None:
-            _load_source(runner, source, init_from)
+            _load_source(runner, source, init_from, spec)
         done = runner.run(iterations, minutes, on_iteration)
     return _summary(runner, done, time.perf_counter() - began)
 
@@ -623,10 +623,26 @@ def _open_run_dir(run_dir: Path, resume: bool) -> dict[str, Any] | None:
     return None
 
 
-def _load_source(runner: TrainingRunner, source: dict[str, Any], init_from: Path | None) -> None:
-    """Start ``runner`` from another run's weights and optimiser states (``init_from``)."""
+def _load_source(
+    runner: TrainingRunner, source: dict[str, Any], init_from: Path | None, spec: RobotSpec
+) -> None:
+    """Start ``runner`` from another run's weights and optimiser states (``init_from``).
+
+    A source of another joint layout (Tron1's 8 joints for a hip-knee-wheel robot's 6) gives
+    its weights of the joints of the same names (:func:`learning.layout_transfer.
+    transfer_checkpoint`) and no optimiser states.
+    """
+    from learning.layout_transfer import transfer_checkpoint
+    from learning.run_folder import load_run_folder
+
+    load_cfg = None
+    if init_from is not None:
+        origin = load_run_folder(Path(init_from)).spec.layout
+        if origin != spec.layout:
+            source = transfer_checkpoint(source, origin, spec.layout)
+            load_cfg = {"actor": True, "critic": True, "optimizer": False}
     try:
-        runner.alg.load(source, None, strict=True)
+        runner.alg.load(source, load_cfg, strict=True)
     except (RuntimeError, KeyError) as exc:
         raise InvalidValueError(
             "--init-from",
