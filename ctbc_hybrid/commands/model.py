@@ -165,7 +165,8 @@ def _import_description() -> str:
         f"{ui.FK_TOLERANCE:g} m over random configurations, total mass, centre of mass at the "
         "default pose, and the spec's Pinocchio vs MuJoCo models) and write DIR/NAME.json. "
         "Refused (exit 2, nothing written): no wheel joint, a wheel joint that is not "
-        "continuous, a leg that is not an abad-hip-knee-wheel serial chain from the base, named "
+        "continuous, a leg that is not an abad-hip-knee-wheel or hip-knee-wheel serial chain from "
+        "the base (a hip-knee-wheel robot's spec has its 6 joints only), named "
         "joints that do not exist, a link with non-positive mass or inertia, a wheel radius "
         f"more than {ui.WHEEL_RADIUS_TOLERANCE:g} m from the collision cylinder's, an "
         f"inertia error beyond {ui.MAX_INERTIA_ERROR:g}, a collision volume change beyond "
@@ -212,7 +213,8 @@ def _add_import_geometry_arguments(parser: argparse.ArgumentParser) -> None:
             f"{', '.join(ui.NAME_PATTERNS['wheel'])}, or the only two continuous joints, and "
             "their chains to the base)"
             if kind == "wheel"
-            else f"the two {kind} joint names (default: found on the wheels' chains)",
+            else f"the two {kind} joint names (default: found on the wheels' chains"
+            + ("; legs of 3 movable joints have none: hip-knee-wheel)" if kind == "abad" else ")"),
         )
     parser.add_argument(
         "--wheel-radius",
