@@ -306,7 +306,13 @@ def _import_lines(report: dict) -> list[str]:
 
 def _joint_lines(report: dict) -> list[str]:
     """The joint map, the wheel centres moved along their axes and the import's notes."""
-    lines = ["  joints (the spec's and the deploy contract's names = sign x the URDF's):"]
+    count = len(report["joint_map"])
+    has_abad = "abad" in report["joints"]["L"]
+    legs = "abad-hip-knee-wheel" if has_abad else "hip-knee-wheel, no abduction joint"
+    lines = [
+        f"  {count} joints, legs {legs} (the spec's and the deploy contract's names = sign x "
+        "the URDF's):"
+    ]
     for side in ("L", "R"):
         listed = ", ".join(
             f"{spec_name} = {'+' if m['sign'] > 0 else '-'}{m['urdf']}"

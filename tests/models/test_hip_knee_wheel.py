@@ -212,6 +212,7 @@ def test_model_import_and_check_of_a_hip_knee_wheel_urdf(tmp_path, capsys) -> No
     argv = ["model", "import", "--urdf", str(FIXTURE), "--name", "hkw", "--out", str(out)]
     assert main([*argv, "--samples", "5"]) == 0
     printed = capsys.readouterr().out
+    assert "6 joints, legs hip-knee-wheel, no abduction joint" in printed
     assert "hip_L_Joint = -left_hip_pitch" in printed and "abad" not in printed.split("check")[0]
     written = json.loads((out / "hkw.json").read_text())
     assert written["leg_topology"] == "hip-knee-wheel" and "abad_mass" not in written
