@@ -49,13 +49,17 @@ def stairs_scene(
 
     ``tread`` defaults to the protocol's (0.30 m); ``protocol`` and ``env`` give the staircase,
     the success rule, the physics step and the terminations (defaults: the paper protocol and
-    :class:`EnvConfig`).
+    :class:`EnvConfig` on the robot's scale, :meth:`Protocol.for_robot` and
+    :func:`learning.robot_settings.env_config_for_robot`: a preset's as they are, a smaller
+    robot's tread, base-height and contact terminations its own, as ``ctbc eval`` scores it).
 
     Raises:
         InvalidValueError: A height or tread outside (0, 0.30] m / [0.10, 0.60] m.
     """
-    protocol = protocol or Protocol()
-    env = env or EnvConfig(num_envs=1)
+    from learning.robot_settings import env_config_for_robot
+
+    protocol = protocol or Protocol().for_robot(spec)
+    env = env or env_config_for_robot(spec, EnvConfig(num_envs=1))
     tread = protocol.tread if tread is None else tread
     if not 0 < height <= 0.30:
         raise InvalidValueError("--stairs height", height, "0 < height <= 0.30 m")

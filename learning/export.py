@@ -47,7 +47,7 @@ import torch
 
 from learning.env_config import EnvConfig
 from learning.estimator import EstimatorActor
-from learning.evaluation import LoadedPolicy
+from learning.evaluation import LoadedPolicy, Protocol
 from learning.observations import ObsLayout, actor_layout
 from learning.train import variant_env_config
 from models import names
@@ -464,12 +464,16 @@ def _observation_record(layout: ObsLayout) -> dict[str, Any]:
 
 
 def _commands_record(policy: LoadedPolicy) -> dict[str, Any]:
-    """The velocity command a runner sends, and how a heading command becomes a yaw rate."""
+    """The velocity command a runner sends, and how a heading command becomes a yaw rate.
+
+    The forward speed is the success protocol's on the robot's scale (``Protocol.for_robot``:
+    the paper's 0.5 m/s for a preset, a smaller robot's own).
+    """
     commands = policy.env_config.commands
     heading = commands.heading
     return {
         "mode": "yaw_rate" if heading is None else "heading",
-        "vx_mps": 0.5,
+        "vx_mps": Protocol().for_robot(policy.spec).speed,
         "vy_mps": 0.0,
         "heading_rad": float(heading[0]) if heading is not None else None,
         "heading_gain_per_s": None if heading is None else commands.heading_gain,

@@ -100,3 +100,33 @@ def test_the_deploy_scene_ends_a_trial_on_the_robots_own_bodies() -> None:
     assert sensors is not None and sensors.get("data") == "contact_force_base_Link"
     assert [a.get("name") for a in root.iter("position")] == [j for j in JOINTS if "wheel" not in j]
     assert len(TERMINATION_BODIES) == 3  # LimX's: the base and both abad links
+
+
+def test_a_small_robots_deploy_scene_and_command_are_on_its_own_scale(exported) -> None:
+    """The hobby hip-knee-wheel biped's scene: its tread and terminations, not Tron1's."""
+    import xml.etree.ElementTree as ET
+
+    from learning.deploy_scene import stairs_scene
+    from learning.evaluation import Protocol
+    from learning.robot_settings import env_config_for_robot
+    from models.urdf_import import import_urdf
+
+    fixture = Path(__file__).parents[1] / "fixtures" / "hobby_biped_hkw.urdf"
+    hobby = import_urdf(fixture, "hobby_hkw", samples=2).spec
+
+    def custom(spec, name):
+        root = ET.fromstring(stairs_scene(spec, 0.03))
+        element = root.find(f"custom/numeric[@name='{name}']")
+        assert element is not None
+        return [float(v) for v in (element.get("data") or "").split()]
+
+    own, protocol = env_config_for_robot(hobby, EnvConfig(num_envs=1)), Protocol()
+    assert custom(hobby, "ctbc_stairs")[1] == pytest.approx(protocol.for_robot(hobby).tread)
+    trial = custom(hobby, "ctbc_trial")
+    assert trial[4:] == pytest.approx([own.contact_termination, own.min_base_height])
+    assert trial[5] < 0.5 * EnvConfig().min_base_height  # Tron1's would end it standing
+    tron = custom(tron1(), "ctbc_trial")
+    assert tron[4:] == [EnvConfig().contact_termination, EnvConfig().min_base_height]
+    _, out = exported
+    deploy = json.loads((out / DEPLOY_JSON).read_text())
+    assert deploy["commands"]["vx_mps"] == pytest.approx(protocol.for_robot(SPEC).speed)
