@@ -781,7 +781,7 @@ def build_instructions(
     """
     from controllers.instruction_builders import cosine_instruction
     from controllers.lift_optimizer import LiftPlanner, LiftProblem
-    from learning.robot_settings import size_ratios
+    from learning.robot_settings import lift_margin_for_robot, size_ratios
     from models.leg import leg_from_spec
 
     speed = float(np.mean(config.commands.vx))
@@ -801,7 +801,10 @@ def build_instructions(
         elif instruction == "optimized":
             planner = LiftPlanner.for_robot(spec, side)
             tread = size_ratios(spec).tread(LiftProblem.tread)  # Tron1's 0.30 m, scaled
-            problem = LiftProblem(design_step_height, tread, speed=speed, duration=duration)
+            margin = lift_margin_for_robot(spec, LiftProblem.margin)  # Tron1's 4 cm, scaled
+            problem = LiftProblem(
+                design_step_height, tread, speed=speed, duration=duration, margin=margin
+            )
             result = planner.solve(problem)
             if not result.success:
                 result = planner.solve(problem, warm=False)

@@ -244,3 +244,15 @@ def design_step_for_robot(spec: RobotSpec, design_step: float) -> float:
     """A design step height of the anchor's scaled to ``spec``'s wheel radius [m]."""
     k = size_ratios(spec)
     return design_step if k.identity else design_step * k.radius
+
+
+def lift_margin_for_robot(spec: RobotSpec, margin: float) -> float:
+    """An optimized lift's corner margin of the anchor's scaled to ``spec``'s body [m].
+
+    The margin covers how far a PD-played lift trails its plan (``LiftProblem.margin``, 4 cm
+    on Tron1's jig), a length of the leg's motion, so it scales with the standing height as the
+    treads do: a 3 cm-wheel hobby robot 0.2 m tall gets 9 mm, and with Tron1's 4 cm its
+    optimizer found no lift onto even a 1 cm step (2.5 cm with 1 cm).
+    """
+    k = size_ratios(spec)
+    return margin if k.identity else margin * k.height

@@ -25,6 +25,7 @@ from learning.rewards import RewardConfig
 from learning.robot_settings import (
     design_step_for_robot,
     env_config_for_robot,
+    lift_margin_for_robot,
     randomization_for_robot,
     robot_quantities,
     size_ratios,
@@ -56,11 +57,27 @@ def test_a_preset_keeps_every_setting_it_was_tuned_with(name: str) -> None:
     assert env_config_for_robot(spec, config) is config
     assert randomization_for_robot(spec, randomization) is randomization
     assert design_step_for_robot(spec, 0.15) == 0.15
+    assert lift_margin_for_robot(spec, 0.04) == 0.04
     assert Protocol().for_robot(spec) == Protocol()
     assert robot_heights(spec) == PAPER_HEIGHTS
     setup = resolve_settings(name, (), seed=3)
     assert setup.env == EnvConfig(seed=3, rewards=RewardConfig.for_robot(spec))
     assert setup.instruction == InstructionConfig()
+
+
+def test_the_optimizer_plans_the_hobby_robots_lift_with_a_margin_of_its_size(
+    hobby_file: Path,
+) -> None:
+    # Tron1's 4 cm corner margin left no lift onto any step for a 3 cm wheel (not even 1 cm);
+    # scaled by the standing height it is 1.2 cm and the optimizer plans a 2 cm step.
+    from learning.env import build_instructions
+
+    spec = get_robot(str(hobby_file))
+    margin = lift_margin_for_robot(spec, 0.04)
+    assert margin == pytest.approx(0.04 * size_ratios(spec).height) and margin < 0.015
+    instructions = build_instructions(spec, env_config_for_robot(spec), "optimized", 0.02)
+    assert instructions["L"].method == "optimized"
+    assert instructions["L"].min_clearance >= margin - 1e-4
 
 
 def test_a_file_robot_gets_tron1s_settings_scaled_to_its_size(hobby_file: Path) -> None:
