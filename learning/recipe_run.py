@@ -296,6 +296,12 @@ def run_recipe(
         out.mkdir(parents=True, exist_ok=True)
         _write_json(out / RECORD, record)
     seed, scale = int(record["seed"]), float(record["budget_scale"])
+    # Everything a stage calls, loaded now: a run lasts hours, and a module first imported at a
+    # stage's selection would come from the code on disk then, beside the training's modules
+    # loaded at the start (session 18: an edit of the tree mid-run broke a selection's import).
+    import learning.evaluation
+    import learning.train  # noqa: F401
+
     done: list[dict[str, Any]] = []
     reusing = reuse is not None
     for stage in stages:
