@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -172,25 +170,15 @@ def test_a_run_without_estimator_exports_a_single_actor_over_an_old_export(tmp_p
     np.testing.assert_allclose(actions, want, atol=1e-4, rtol=1e-5)
 
 
-def test_bad_policy_is_one_line_and_exit_2(tmp_path) -> None:
-    result = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "ctbc_hybrid.cli",
-            "export",
-            "--policy",
-            str(tmp_path / "no-such-run"),
-            "--out",
-            str(tmp_path / "out"),
-        ],
-        capture_output=True,
-        text=True,
-        cwd=REPO,
-    )
-    assert result.returncode == 2
-    lines = result.stderr.strip().splitlines()
+def test_bad_policy_is_one_line_and_exit_2(tmp_path, capsys) -> None:
+    # In this process: a new interpreter cost 7 CPU s importing torch and MuJoCo for a refusal
+    # (tests/cli/test_cli.py::test_a_real_process_prints_one_line_and_exits_2 keeps that path).
+    argv = ["export", "--policy", str(tmp_path / "no-such-run"), "--out", str(tmp_path / "out")]
+    assert main(argv) == 2
+    captured = capsys.readouterr()
+    lines = captured.err.strip().splitlines()
     assert len(lines) == 1 and "--policy" in lines[0] and "no-such-run" in lines[0]
+    assert "Traceback" not in captured.err and captured.out == ""
     assert not (tmp_path / "out").exists()
 
 
