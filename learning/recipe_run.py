@@ -727,7 +727,7 @@ def pack(run: Path, dest: Path, recipe: Recipe) -> list[Path]:
     wanted: list[Path] = [Path(RECORD), Path(PROVENANCE), *map(Path, progress)]
     finished = [s.name for s in recipe.stages if (stage_dir(run, s.name) / "stage.json").is_file()]
     # Every stage another starts from, finished or not: ``--reuse`` from another recipe that
-    # branches there (tron1-annealed from tron1's stairs-polish) needs its kept snapshot.
+    # branches there (tron1 v6's stairs-anneal from v5's stairs-polish) needs its kept snapshot.
     parents = {s.parent for s in recipe.stages if s.parent}
     # The last stage a comparison's arms share: ``ctbc compare --use`` trains the other arms
     # from its kept snapshot.
