@@ -27,9 +27,12 @@ from matplotlib.figure import Figure
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 #: The miniature every recipe test shares: the whole tron1 recipe at 1 % of its iterations on
-#: 16 envs (a few seconds a stage).
+#: 16 envs (a few seconds a stage), a kept snapshot every 4 of its iterations (the recipe's 100
+#: x 0.01 would keep one every iteration): each "best" stage scores 3 candidates (iterations
+#: 4, 8 and its last) instead of 6, each a protocol run per validation seed, which was half the
+#: miniature's CPU time.
 MINI_SCALE = "0.01"
-MINI_CFG = ("--cfg", "env.num_envs=16")
+MINI_CFG = ("--cfg", "env.num_envs=16", "--cfg", "train.snapshot_interval=400")
 
 
 @dataclass(frozen=True)

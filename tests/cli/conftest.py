@@ -64,11 +64,13 @@ STUDY_HEIGHTS = "0.08,0.12"
 
 
 def _study_argv(run: Path, out: Path) -> list[str]:
-    """``ctbc compare ablations`` in miniature: ``run`` as seed 0's reference, the no-ff arm."""
+    """``ctbc compare ablations`` in miniature: ``run`` as seed 0's reference, the no-ff arm
+    (the miniature's settings, tests/conftest.py's ``MINI_CFG``)."""
     return [
         "compare", "ablations", "--recipe", "tron1", "--seeds", "0", "--arms", "no-ff",
         "--use", f"0={run}", "--budget-scale", "0.01", "--until", "stairs-curriculum",
-        "--cfg", "env.num_envs=16", "--heights", STUDY_HEIGHTS, "--eval-envs", "2",
+        "--cfg", "env.num_envs=16", "--cfg", "train.snapshot_interval=400",
+        "--heights", STUDY_HEIGHTS, "--eval-envs", "2",
         "--eval-seeds", "0,1", "--backend", "local", "--out", str(out),
     ]  # fmt: skip
 

@@ -173,7 +173,10 @@ def test_the_killed_and_resumed_miniature_finished_every_stage(mini_run) -> None
     provenance = json.loads((mini_run.path / PROVENANCE).read_text())
     record = json.loads((mini_run.path / RECORD).read_text())
     assert provenance["complete"] and record["recipe_sha256"] == recipe.sha256
-    assert record["budget_scale"] == 0.01 and record["extra"] == ["env.num_envs=16"]
+    assert record["budget_scale"] == 0.01 and record["extra"] == [
+        "env.num_envs=16",
+        "train.snapshot_interval=400",
+    ]
     stages = provenance["stages"]
     assert [s["name"] for s in stages] == [s.name for s in recipe.stages]
     for stage, declared in zip(stages, recipe.stages, strict=True):
