@@ -135,6 +135,28 @@ def final_policy(run: Path) -> Path | None:
     return path if (path / "checkpoint.pt").is_file() else None
 
 
+def recorded_recipe(run: Path) -> Recipe:
+    """The recipe a run was made by, from the text its record keeps (not today's file).
+
+    A run outlives its recipe file: the file may have changed or gone since (the tron1-annealed
+    recipe folded into tron1). Parsed for the robot the run recorded.
+
+    Raises:
+        InvalidValueError: ``run`` is not a recipe run.
+    """
+    import tomllib
+
+    from learning.recipe import parse_recipe
+
+    record = _read_json(Path(run) / RECORD)
+    if record is None or "recipe_text" not in record:
+        raise InvalidValueError("RUN", str(run), "a recipe run folder (ctbc train --recipe)")
+    text = str(record["recipe_text"])
+    path = Path(str(record.get("recipe_path", record["recipe"])))
+    robot = record.get("robot")
+    return parse_recipe(tomllib.loads(text), path, text, robot=robot)
+
+
 def _run_record(
     recipe: Recipe, seed: int, budget_scale: float, extra: tuple[str, ...], arm: Arm | None
 ) -> dict[str, Any]:

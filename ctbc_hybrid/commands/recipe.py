@@ -8,8 +8,6 @@ import json
 from pathlib import Path
 from typing import Any
 
-from models.errors import InvalidValueError
-
 
 def register(commands: argparse._SubParsersAction) -> None:
     """Add ``recipe`` with ``list`` and ``show``."""
@@ -210,17 +208,9 @@ def run_progress(args: argparse.Namespace) -> int:
 
 def run_pack(args: argparse.Namespace) -> int:
     """Copy the resumable part of a recipe run; print the files and their size."""
-    import json as json_
+    from learning.recipe_run import pack, recorded_recipe
 
-    from learning.recipe import load_recipe
-    from learning.recipe_run import RECORD, pack
-
-    record_path = args.run / RECORD
-    if not record_path.is_file():
-        raise InvalidValueError("RUN", str(args.run), "a recipe run folder (ctbc train --recipe)")
-    record = json_.loads(record_path.read_text())
-    recipe = load_recipe(record["recipe"])
-    written = pack(args.run, args.out, recipe)
+    written = pack(args.run, args.out, recorded_recipe(args.run))
     size = sum(p.stat().st_size for p in written)
     print(f"{len(written)} files, {size / 1e6:.1f} MB in {args.out}")
     return 0
