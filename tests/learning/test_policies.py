@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import json
 
 import pytest
@@ -47,6 +48,9 @@ def test_the_shipped_flat_policy_is_found_by_name_and_acts(capsys) -> None:
 
 
 def test_the_shipped_tron1_provenance_adds_up_and_matches_its_checkpoint() -> None:
+    # A recipe run's provenance (ctbc ship): stages, budgets, the kept snapshot, evaluations.
+    import hashlib
+
     import torch
 
     from learning.policies import POLICY_ROOT
@@ -54,13 +58,28 @@ def test_the_shipped_tron1_provenance_adds_up_and_matches_its_checkpoint() -> No
     folder = POLICY_ROOT / "tron1"
     provenance = json.loads((folder / "provenance.json").read_text())
     stages = provenance["stages"]
+    assert provenance["complete"] and provenance["recipe"]["recipe"]
     assert provenance["wall_clock_s"] == pytest.approx(
         sum(s["wall_clock_s"] for s in stages), abs=0.1
     )
-    assert provenance["env_steps"] == sum(s["samples"] for s in stages)
+    for stage in stages:
+        assert stage["env_steps"] == stage["iterations"] * stage["samples_per_iteration"]
+    assert provenance["env_steps"] == sum(s["env_steps"] for s in stages)
+    for parent, child in itertools.pairwise(stages):  # each stage from the one before
+        assert child["parent_checkpoint_sha256"] == parent["kept_sha256"]
+    last = stages[-1]
+    assert (
+        hashlib.sha256((folder / "checkpoint.pt").read_bytes()).hexdigest() == last["kept_sha256"]
+    )
     checkpoint = torch.load(folder / "checkpoint.pt", map_location="cpu", weights_only=True)
-    assert stages[-1]["last_iteration"] == checkpoint["iter"]
-    assert stages[-1]["wall_clock_s"] == pytest.approx(checkpoint["train_seconds"], abs=0.1)
-    for name, evaluation in provenance["evaluations"].items():
-        assert evaluation["iteration"] == checkpoint["iter"], name
-    assert provenance["previous"]["evaluations"]["paper"]["iteration"] != checkpoint["iter"]
+    assert checkpoint["iter"] == last["kept_iteration"]
+    assert last["selection"]["chosen_iteration"] == last["kept_iteration"]
+    evaluations = provenance["evaluations"]
+    pooled = evaluations["paper_pooled"]
+    for k, row in enumerate(pooled["rows"]):  # the pooled counts are the seeds' sums
+        assert row["successes"] == sum(
+            evaluations[f"paper_seed{seed}"]["rows"][k]["successes"] for seed in pooled["seeds"]
+        )
+    assert pooled["successes"] == sum(r["successes"] for r in pooled["rows"])
+    for seed in pooled["seeds"]:
+        assert evaluations[f"paper_seed{seed}"]["iteration"] == checkpoint["iter"]
