@@ -30,9 +30,14 @@ os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 #: 16 envs (a few seconds a stage), a kept snapshot every 4 of its iterations (the recipe's 100
 #: x 0.01 would keep one every iteration): each "best" stage scores 3 candidates (iterations
 #: 4, 8 and its last) instead of 6, each a protocol run per validation seed, which was half the
-#: miniature's CPU time.
+#: miniature's CPU time; and one PPO epoch an iteration, not 5 (no test of the miniature reads
+#: what it learned; an iteration took 0.17-0.24 CPU s instead of 0.30-0.33).
 MINI_SCALE = "0.01"
-MINI_CFG = ("--cfg", "env.num_envs=16", "--cfg", "train.snapshot_interval=400")
+MINI_CFG = (
+    "--cfg", "env.num_envs=16",
+    "--cfg", "train.snapshot_interval=400",
+    "--cfg", "train.num_learning_epochs=1",
+)  # fmt: skip
 
 
 @dataclass(frozen=True)

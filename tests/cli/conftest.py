@@ -70,6 +70,7 @@ def _study_argv(run: Path, out: Path) -> list[str]:
         "compare", "ablations", "--recipe", "tron1", "--seeds", "0", "--arms", "no-ff",
         "--use", f"0={run}", "--budget-scale", "0.01", "--until", "stairs-curriculum",
         "--cfg", "env.num_envs=16", "--cfg", "train.snapshot_interval=400",
+        "--cfg", "train.num_learning_epochs=1",
         "--heights", STUDY_HEIGHTS, "--eval-envs", "2",
         "--eval-seeds", "0,1", "--backend", "local", "--out", str(out),
     ]  # fmt: skip

@@ -220,7 +220,11 @@ def test_a_packed_run_in_progress_resumes_and_selects_from_what_was_packed(
 
 def test_reuse_takes_over_the_stages_that_trained_the_same(tmp_path, mini_run, capsys) -> None:
     # The shared miniature's scale and settings (tests/conftest.py).
-    MINI_CFG = ["--cfg", "env.num_envs=16", "--cfg", "train.snapshot_interval=400"]
+    MINI_CFG = [
+        "--cfg", "env.num_envs=16",
+        "--cfg", "train.snapshot_interval=400",
+        "--cfg", "train.num_learning_epochs=1",
+    ]  # fmt: skip
     base = ["train", "--recipe", "tron1", "--no-progress", "--budget-scale", "0.01"]
     from ctbc_hybrid.recipe_report import CACHE
     from learning.recipe_run import PROGRESS_CACHE

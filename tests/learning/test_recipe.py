@@ -176,6 +176,7 @@ def test_the_killed_and_resumed_miniature_finished_every_stage(mini_run) -> None
     assert record["budget_scale"] == 0.01 and record["extra"] == [
         "env.num_envs=16",
         "train.snapshot_interval=400",
+        "train.num_learning_epochs=1",
     ]
     stages = provenance["stages"]
     assert [s["name"] for s in stages] == [s.name for s in recipe.stages]
