@@ -721,7 +721,7 @@ def ship_run(
     return ship(policy_dir, name, record, force=force, root=root)
 
 
-def pack(run: Path, dest: Path, recipe: Recipe) -> list[Path]:
+def pack(run: Path, dest: Path, recipe: Recipe, *, records_only: bool = False) -> list[Path]:
     """Copy what ``--resume`` and ``ctbc recipe progress`` need of a recipe run to ``dest``.
 
     Kept: the run's records (``recipe.json``, ``provenance.json``, the progress cache and
@@ -731,7 +731,11 @@ def pack(run: Path, dest: Path, recipe: Recipe) -> list[Path]:
     the last one, and of the last stage a comparison's arms share (``[compare]``'s
     ``from_stage``'s parent, what ``ctbc compare --use`` trains the other arms from); the latest
     checkpoint of a stage in progress, with the snapshots its selection will score. Left out:
-    console logs, the other snapshots and checkpoints. Returns the files written.
+    console logs, the other snapshots and checkpoints. With ``records_only`` (a finished run's
+    record once its policy is shipped: what ``ctbc results --recipe-run`` and a reader need, a
+    few hundred kB) only the records, the progress report and each stage's ``stage.json``,
+    ``selection.json``, config and instructions: no checkpoint, snapshot or curve, so the copy
+    cannot resume. Returns the files written.
 
     Raises:
         InvalidValueError: ``run`` is not a recipe run, or ``dest`` exists and is not empty.
@@ -762,6 +766,8 @@ def pack(run: Path, dest: Path, recipe: Recipe) -> list[Path]:
             continue
         wanted += [folder / "stage.json", folder / "selection.json", folder / "run" / CONFIG]
         wanted += [folder / "run" / "instructions" / f"{s}.json" for s in ("L", "R")]
+        if records_only:
+            continue
         wanted += [p.relative_to(run) for p in (run / folder / "run" / "tb").glob("*")]
         if stage.name in finished:
             if stage.name in parents or stage.name == finished[-1]:

@@ -73,6 +73,12 @@ def register(commands: argparse._SubParsersAction) -> None:
     )
     pack.add_argument("run", type=Path, help="a recipe run folder")
     pack.add_argument("--out", type=Path, required=True, help="a new folder")
+    pack.add_argument(
+        "--records-only",
+        action="store_true",
+        help="only the records, the progress report and each stage's settings and selection "
+        "(a finished run's record for docs/ once shipped: it cannot resume)",
+    )
     pack.set_defaults(handler=run_pack)
 
 
@@ -210,7 +216,7 @@ def run_pack(args: argparse.Namespace) -> int:
     """Copy the resumable part of a recipe run; print the files and their size."""
     from learning.recipe_run import pack, recorded_recipe
 
-    written = pack(args.run, args.out, recorded_recipe(args.run))
+    written = pack(args.run, args.out, recorded_recipe(args.run), records_only=args.records_only)
     size = sum(p.stat().st_size for p in written)
     print(f"{len(written)} files, {size / 1e6:.1f} MB in {args.out}")
     return 0

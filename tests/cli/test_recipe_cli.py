@@ -218,6 +218,26 @@ def test_a_packed_run_in_progress_resumes_and_selects_from_what_was_packed(
     assert main(["recipe", "pack", str(run), "--out", str(packed)]) == 2  # not empty
 
 
+def test_a_records_only_pack_keeps_the_records_and_no_weights(tmp_path, mini_run) -> None:
+    run = tmp_path / "run"
+    shutil.copytree(mini_run.path, run)
+    (run / "progress_report.json").write_text('{"date": "d"}')  # what ctbc recipe progress writes
+    packed = tmp_path / "records"
+    argv = ["recipe", "pack", str(run), "--out", str(packed), "--records-only"]
+    assert main(argv) == 0
+    files = {p.relative_to(packed).as_posix() for p in packed.rglob("*") if p.is_file()}
+    assert not [f for f in files if f.endswith(".pt") or "/tb/" in f or f.endswith("console.log")]
+    assert {"recipe.json", "provenance.json", "progress_report.json"} <= files
+    for stage in load_recipe("tron1").stages:  # every stage's record and selection scores
+        assert f"stages/{stage.name}/stage.json" in files
+        assert f"stages/{stage.name}/run/config.json" in files
+    size = sum((packed / f).stat().st_size for f in files)
+    assert size < 0.05 * sum(p.stat().st_size for p in run.rglob("*") if p.is_file())
+    from ctbc_hybrid.results import _recipe_runs
+
+    assert _recipe_runs([packed]) == [(packed, "records")]  # what ctbc results --recipe-run takes
+
+
 def test_reuse_takes_over_the_stages_that_trained_the_same(tmp_path, mini_run, capsys) -> None:
     # The shared miniature's scale and settings (tests/conftest.py).
     MINI_CFG = [
