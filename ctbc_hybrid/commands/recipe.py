@@ -29,6 +29,13 @@ def register(commands: argparse._SubParsersAction) -> None:
     show.add_argument("name", help="a recipe name (ctbc recipe list) or a .toml file")
     show.add_argument("--seed", type=int, default=0, help="seed the configs are resolved with")
     show.add_argument(
+        "--robot",
+        default=None,
+        metavar="NAME|FILE.json",
+        help="the robot an any-robot recipe (generic) is resolved for: a preset or a spec file "
+        "(ctbc model import); a recipe for one robot takes only its own (default: the recipe's)",
+    )
+    show.add_argument(
         "--cfg",
         action="append",
         default=[],
@@ -102,7 +109,7 @@ def run_show(args: argparse.Namespace) -> int:
     """The recipe's stages (parent, why, budget, settings, selection) and the total budget."""
     from learning.recipe import load_recipe
 
-    recipe = load_recipe(args.name)
+    recipe = load_recipe(args.name, robot=args.robot)
     extra = tuple(args.cfg)
     if args.full:
         out = {}

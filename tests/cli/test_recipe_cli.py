@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import shutil
+from pathlib import Path
 
 import pytest
 
@@ -319,3 +320,15 @@ def test_progress_defaults_to_the_robots_own_heights_and_shipped_policy(tmp_path
         run.mkdir()
         (run / RECORD).write_text(json.dumps({"recipe_text": load_recipe(name).text}))
         assert run_robot(run) == name and default_heights(run) == heights
+
+
+def test_recipe_show_resolves_an_any_robot_recipe_for_a_spec_file(capsys) -> None:
+    # The hobby biped the project did not make (docs/robots/README.md), as ctbc train takes it.
+    spec = Path(__file__).parents[2] / "docs" / "robots" / "hobby_hkw.json"
+    assert main(["recipe", "show", "generic", "--robot", str(spec)]) == 0
+    out = capsys.readouterr().out
+    assert f"robot {spec}:" in out
+    assert "by successes at 1.5, 3, 4.5 cm" in out  # 0.5, 1.0, 1.5 x its 0.03 m wheel
+    assert "by successes at 6.35, 12.7, 19.05 cm" not in out  # not Tron1's
+    assert main(["recipe", "show", "tron1", "--robot", "r0"]) == 2  # a one-robot recipe
+    assert "the recipe's robot 'tron1'" in capsys.readouterr().err
