@@ -504,8 +504,13 @@ def assumed_fields(
     the ``tron1`` preset's values: ``leg_kp`` x ``M L`` (the same sag under the robot's weight),
     ``leg_kd`` x ``M L^1.5`` (the same damping ratio of a leg of inertia ``M L^2``),
     ``leg_armature`` x ``M L^2``, ``wheel_kd`` x ``M r``, ``wheel_armature`` x the wheel's axial
-    inertia, ``wheel_action_scale`` x ``1 / r`` (the same rim speed per unit action),
-    ``leg_action_scale`` as Tron1's. Tyre contact: the ``tron1`` preset's for ``pneumatic``, the
+    inertia, ``wheel_action_scale`` x ``sqrt(L) / r`` (the same rim speed per unit action in
+    units of ``sqrt(g L)``, a pendulum's speed: a robot of a third of Tron1's leg balances
+    with 0.6 of Tron1's rim speed per radian of pitch; with Tron1's rim speed per unit action
+    the 2.8 kg hobby biped's flat-drive episodes stayed at 21-30 policy steps for 100-150 PPO
+    iterations, from tron1-flat's weights or from new networks, and with this scale they grew
+    to 950 in 150 from tron1-flat's, docs/EXPERIMENTS.md run 32), ``leg_action_scale`` as
+    Tron1's. Tyre contact: the ``tron1`` preset's for ``pneumatic``, the
     ``r0`` preset's for ``solid``. The default pose is the zero configuration (clipped into the
     ranges by the caller).
     """
@@ -528,7 +533,9 @@ def assumed_fields(
         "wheel_kd": ref.wheel_kd * total_mass * wheel_radius / (ref.total_mass * ref.wheel_radius),
         "wheel_armature": ref.wheel_armature * wheel_axial / ref.wheel_inertia_axial,
         "leg_action_scale": ref.leg_action_scale,
-        "wheel_action_scale": ref.wheel_action_scale * ref.wheel_radius / wheel_radius,
+        "wheel_action_scale": ref.wheel_action_scale
+        * (ref.wheel_radius / wheel_radius)
+        * math.sqrt(leg_length / ref_len),
     }
 
 
