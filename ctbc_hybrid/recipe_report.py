@@ -291,7 +291,10 @@ def progress(
     if final is not None and provenance.get("complete"):
         last = provenance["stages"][-1]
         label = f"kept: {last['name']} @ {last['kept_iteration']}"
-        kept = rows.row(label, final, None, f"kept/{last['name']}", provenance["env_steps"])
+        # The run's env steps when the kept snapshot was written, not at the run's end.
+        before = provenance["env_steps"] - last["env_steps"]
+        at = before + last.get("kept_env_steps", last["env_steps"])
+        kept = rows.row(label, final, None, f"kept/{last['name']}", at)
         table.append({**kept, "budget": None})
     base = None
     if baseline:

@@ -150,9 +150,15 @@ def test_progress_evaluates_the_latest_snapshot_at_each_budget_and_caches(
     assert [b for b, _ in points] == [every, 2 * every, 3 * every]
     for budget, point in points:
         assert point.env_steps <= budget
+    provenance = json.loads((run / "provenance.json").read_text())
+    last = provenance["stages"][-1]  # as if the kept snapshot were halfway through its stage
+    last["kept_env_steps"] = last["env_steps"] // 2
+    (run / "provenance.json").write_text(json.dumps(provenance))
     report = progress(run, every=every, seeds=(1,), envs=1, baseline=None, log=lambda _: None)
     assert [r["budget"] for r in report["rows"]] == [every, 2 * every, 3 * every, None]
     assert f"| kept: {LAST} @" in markdown(report)
+    # The kept row stands at the run's env steps when its snapshot was written.
+    assert report["rows"][-1]["env_steps"] == total - last["env_steps"] + last["env_steps"] // 2
     calls = []
     monkeypatch.setattr(learning.evaluation, "evaluate", lambda *a, **k: calls.append(a))
     again = progress(run, every=every, seeds=(1,), envs=1, baseline=None, log=lambda _: None)
