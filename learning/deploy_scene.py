@@ -24,7 +24,7 @@ import xml.etree.ElementTree as ET
 from learning.env import SPAWN_DROP
 from learning.env_config import EnvConfig
 from learning.evaluation import Protocol
-from learning.terrain_batch import TerrainConfig, box_geom
+from learning.terrain_batch import BOX_BOTTOM, TerrainConfig, box_geom
 from models import names
 from models.errors import InvalidValueError
 from models.kinematic_tree import default_joint_angles, robot_tree, standing_height
@@ -71,7 +71,14 @@ def stairs_scene(
     for k in range(protocol.step_count):
         x0 = protocol.start_x + k * tread
         length = tread if k < protocol.step_count - 1 else platform
-        geoms.append(box_geom(f"stair_{k}", (x0, x0 + length), width / 2, (k + 1) * height))
+        top = (k + 1) * height
+        box = box_geom(f"stair_{k}", (x0, x0 + length), width / 2, top)
+        # The centre as the env places it (BatchTerrain._place_box), to the last bit: box_geom's
+        # BOX_BOTTOM + (top - BOX_BOTTOM) / 2 can differ from it by an ulp (1e-17 m), and a wheel
+        # on the box (a cylinder-box contact, found by convex collision to 1e-6) answered that with
+        # velocities 1e-4 apart after one control step (ctbc_hybrid.deploy.agreement.compare).
+        box.set("pos", f"{(x0 + (x0 + length)) / 2} 0 {(top + BOX_BOTTOM) / 2}")
+        geoms.append(box)
     xml = build_mjcf(
         spec,
         floor=True,

@@ -37,13 +37,20 @@ def compare(
     ``deploy_dir``: an export of ``policy_dir`` (made here in a temporary folder when None).
     ``max_steps``: stop every trial after this many control steps (None: the time limit).
     ``sync``: before every control step, give each runner the env's physics state (positions,
-    velocities, the solver's warm start), observation, history and last action, so what is
-    compared is one control step of the controller, not the growth of round-off. Free-running,
-    the two are equal to the last bit until a wheel first touches two stair boxes at once: the
-    env's boxes sit in a per-simulation bounding-volume tree, the scene's in a compiled one, so
-    those contacts come in another order and the solver's answer differs in its last digits,
-    which the closed loop (the last action is an input) then amplifies. The runner's trigger
-    state (window, lifts, refractory) is never copied: its lifts must start at the env's steps
+    velocities, the solver's warm start), observation, history and last action, and step it with
+    the env's actor output (its own ONNX action, read from the same input, is what ``actions``
+    compares), so what is compared is one control step of the controller, not the growth of a
+    difference: the fused action, targets, physics, trigger and observation then agree to the
+    bit. At a riser both are needed, the env's action and the env's box positions. A wheel (a
+    cylinder) on a stair box is a contact MuJoCo's convex collision finds to its 1e-6
+    tolerance, so its normal is not continuous in the state: a change of 1e-7 in one joint
+    target turned it by 1e-3 and moved the joint and base velocities 5e-4 after one control
+    step (the 6-joint run of issue 26 at its first riser; the ONNX actor differs from the torch
+    one by ~3e-6), and so does a 1e-17 shift of the box (the scene's boxes sit where the env
+    puts them, to the bit, for that reason). Free-running, the two differ by the actor's
+    round-off alone until a wheel first touches a riser; from there the closed loop (the last
+    action is an input) amplifies it. The runner's trigger state (window, lifts, refractory) is
+    never copied: its lifts must start at the env's steps
     on forces alone.
     """
     import torch
@@ -172,9 +179,15 @@ def _compare_height(
         pos = env.state.base_pos
         passed = env.terrain.passed(ids, pos[:, 0], pos[:, 1], protocol.pass_margin)
         for i, (c, data) in enumerate(zip(controllers, datas, strict=True)):
-            env_running, record = not env_end[i], None
+            env_running, record, own = not env_end[i], None, None
             if not run_end[i]:
-                record = c.step(data)
+                if sync and env_running:
+                    # The runner's ONNX action is compared; its step plays the env's (the same
+                    # controller step on the same input: see the docstring of compare).
+                    own = c.act()
+                    record = c.step(data, actions[i])
+                else:
+                    record = c.step(data)
                 run_lifts[i] += [(k, int(leg)) for leg in np.flatnonzero(record.started)]
                 run_end[i], tilt[i] = trial.outcome(c, data, tilt[i])
             if env_running:
@@ -185,7 +198,7 @@ def _compare_height(
                     env_end[i] = "terminated"
             if env_running and record is not None:
                 _widen(diff, "obs", obs["policy"][i], record.obs)
-                _widen(diff, "actions", actions[i], record.actions)
+                _widen(diff, "actions", actions[i], record.actions if own is None else own)
                 _widen(diff, "fused", env.state.actions[i], record.fused)
                 _widen(diff, "torques", env.state.tau[i], record.torques)
                 compared += 1

@@ -15,8 +15,8 @@ from ctbc_hybrid.deploy.agreement import compare
 from ctbc_hybrid.deploy.runner import Controller, Deploy, DeployError, load_scene
 
 REPO = Path(__file__).resolve().parents[2]
-#: Largest differences allowed per control step, runner against env (torch actor vs ONNX).
-OBS_TOL, ACTION_TOL, TORQUE_TOL = 1e-4, 1e-4, 1e-3
+#: Largest action difference allowed per control step, runner against env (ONNX vs torch actor).
+ACTION_TOL = 1e-4
 
 
 @pytest.fixture(scope="module")
@@ -44,14 +44,17 @@ def test_the_runner_imports_no_library_code() -> None:
 def test_runner_and_env_agree_step_by_step_with_the_trigger_firing(deployed) -> None:
     out, _ = deployed
     # 15 cm: the wheels push on the risers, the trigger lifts the legs and the instruction plays
-    # (k_ff = 1); each control step starts from the env's physics state, the runner's trigger
-    # keeps its own.
+    # (k_ff = 1); each control step starts from the env's physics state and plays the env's
+    # actor output, the runner's trigger keeps its own. Downstream of the network everything is
+    # equal to the bit: at a riser the wheel-box contact turns a 1e-7 change of a target (or a
+    # 1e-17 shift of a box) into 1e-5-1e-3 of the observation (compare's docstring), so any
+    # tolerance would hide a real difference there.
     result = compare("tron1", (0.15,), episodes=1, deploy_dir=out, max_steps=260, sync=True)
     (row,) = result["rows"]
     d = row["max_abs_diff"]
     assert row["compared_steps"] == 260 and d["start_obs"] == 0.0
-    assert d["obs"] < OBS_TOL and d["actions"] < ACTION_TOL and d["fused"] < ACTION_TOL
-    assert d["torques"] < TORQUE_TOL
+    assert d["obs"] == 0.0 and d["fused"] == 0.0 and d["torques"] == 0.0, d
+    assert 0.0 < d["actions"] < ACTION_TOL  # the runner's own ONNX action on the same input
     lifts = row["lift_steps"][0]
     assert len(lifts["env"]) >= 2 and lifts["runner"] == lifts["env"]
 

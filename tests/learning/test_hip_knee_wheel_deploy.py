@@ -1,9 +1,11 @@
 """A hip-knee-wheel robot trained, evaluated, exported and run: only its 6 real joints.
 
-Tron1 without its abduction joints (``RobotSpec.without_abad``), trained for one iteration:
-the checkpoint's actor reads 25 inputs and drives 6 joints, the deploy contract and the ONNX
-files list those 6 (no phantom abad a motor driver would have to ignore), and the deploy
-runner follows the contract: step-synced against the env, the same observations and actions.
+Tron1 without its abduction joints (``RobotSpec.without_abad``), started from the shipped
+``tron1-flat`` (``learning.layout_transfer``) and trained for one iteration: the checkpoint's
+actor reads 25 inputs and drives 6 joints, the deploy contract and the ONNX files list those 6
+(no phantom abad a motor driver would have to ignore), and the deploy runner follows the
+contract: step-synced against the env, the same observations and actions, with an actor that
+drives to the stairs and lifts its legs there.
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ from learning.env import make_env
 from learning.env_config import EnvConfig
 from learning.evaluation import load_policy
 from learning.export import ACTOR_ONNX, DEPLOY_JSON, ESTIMATOR_ONNX
+from learning.policies import policy_dir
 from learning.train import TrainConfig, train
 from models.presets import tron1
 
@@ -32,7 +35,7 @@ JOINTS = [f"{kind}_{side}_Joint" for side in "LR" for kind in ("hip", "knee", "w
 
 @pytest.fixture(scope="module")
 def exported(tmp_path_factory) -> tuple[Path, Path]:
-    """A run trained for 1 iteration (estimator on) and its export through the CLI."""
+    """A run started from tron1-flat, trained for 1 iteration (estimator on), and its export."""
     threads = torch.get_num_threads()
     torch.set_num_threads(1)
     root = tmp_path_factory.mktemp("hkw")
@@ -40,7 +43,11 @@ def exported(tmp_path_factory) -> tuple[Path, Path]:
     config = EnvConfig(num_envs=4)
     env = make_env(SPEC, config, "cosine")
     train_config = TrainConfig(num_steps_per_env=4, save_interval=1)
-    train(SPEC, config, train_config, env.instructions, run, iterations=1, progress=False)
+    source = policy_dir("tron1-flat")
+    train(
+        SPEC, config, train_config, env.instructions, run, iterations=1, progress=False,
+        init_from=source,
+    )  # fmt: skip
     assert main(["export", "--policy", str(run), "--out", str(out)]) == 0
     torch.set_num_threads(threads)
     return run, out
@@ -85,9 +92,16 @@ def test_the_deploy_runner_follows_the_env_on_six_joints(exported, tmp_path, cap
     assert main([*argv, "--json", str(result)]) == 0
     capsys.readouterr()
     (row,) = json.loads(result.read_text())["rows"]
-    assert row["compared_steps"] > 0 and row["same_outcome"] == 1
+    assert row["compared_steps"] > 100 and row["same_outcome"] == 1
+    # The transferred actor reaches the first riser: both trigger lifts at the same steps.
+    (lifts,) = row["lift_steps"]
+    assert len(lifts["env"]) >= 1 and lifts["runner"] == lifts["env"]
+    # Synced, the runner plays the env's actor output: downstream of the network everything is
+    # equal to the bit (ctbc_hybrid.deploy.agreement.compare; with the runner's own ONNX action
+    # this run's observations differed by 1e-3 after its wheel met the riser).
     diff = row["max_abs_diff"]
-    assert diff["obs"] < 1e-4 and diff["actions"] < 1e-4 and diff["torques"] < 1e-3
+    assert diff["obs"] == 0.0 and diff["fused"] == 0.0 and diff["torques"] == 0.0, diff
+    assert diff["actions"] < 1e-4
 
 
 def test_the_deploy_scene_ends_a_trial_on_the_robots_own_bodies() -> None:
