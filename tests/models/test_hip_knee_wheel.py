@@ -13,7 +13,6 @@ from pathlib import Path
 
 import mujoco
 import numpy as np
-import pinocchio as pin
 import pytest
 
 from ctbc_hybrid.cli import main
@@ -99,34 +98,14 @@ def test_the_hip_knee_wheel_urdf_imports_without_abad_and_agrees_with_the_urdf(h
     }
 
 
-def test_one_configuration_by_hand_puts_the_hkw_wheels_where_the_urdf_does(hkw) -> None:
+def test_one_configuration_by_hand_puts_the_hkw_wheels_where_the_urdf_does(
+    hkw, wheels_where_the_urdf_puts_them
+) -> None:
     """Independent of compare_with_urdf: the signs and the tyre offset applied here."""
-    model = pin.buildModelFromUrdf(str(FIXTURE), pin.JointModelFreeFlyer())
-    spec_model = load_pinocchio(hkw.spec)
-    angles = {"hip": -0.7, "knee": 1.1, "wheel": 0.5}
-    q, qs = pin.neutral(model), pin.neutral(spec_model)
-    for side, leg in hkw.joints.items():
-        for kind, urdf_name in leg.by_kind().items():
-            angle = names.side_value(kind, side, angles[kind])
-            for m, vec, joint, value in (
-                (model, q, urdf_name, hkw.signs[urdf_name] * angle),
-                (spec_model, qs, names.joint_name(kind, side), angle),
-            ):
-                j = m.joints[m.getJointId(joint)]
-                if j.nq == 2:
-                    vec[j.idx_q : j.idx_q + 2] = (math.cos(value), math.sin(value))
-                else:
-                    vec[j.idx_q] = value
-    data, sdata = model.createData(), spec_model.createData()
-    pin.forwardKinematics(model, data, q)
-    pin.forwardKinematics(spec_model, sdata, qs)
-    for side, leg in hkw.joints.items():
-        urdf_centre = data.oMi[model.getJointId(leg.wheel)].act(
-            np.asarray(hkw.wheel_offsets[leg.wheel])
-        )
-        spec_centre = sdata.oMi[spec_model.getJointId(names.joint_name("wheel", side))].translation
-        assert np.abs(urdf_centre - spec_centre).max() < 1e-9
-    assert abs(spec_centre[2] + 0.25) > 0.02  # the legs are bent
+    centres = wheels_where_the_urdf_puts_them(
+        hkw, FIXTURE, {"hip": -0.7, "knee": 1.1, "wheel": 0.5}
+    )
+    assert abs(centres["R"][2] + 0.25) > 0.02  # the legs are bent
 
 
 def test_the_spec_file_has_no_abad_field_and_round_trips(hkw, tmp_path) -> None:

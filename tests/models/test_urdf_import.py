@@ -14,10 +14,9 @@ import pinocchio as pin
 import pytest
 
 from ctbc_hybrid.cli import main
-from models import names
 from models.checks import compare_with_urdf
 from models.errors import InvalidValueError
-from models.loaders import load_mujoco, load_pinocchio
+from models.loaders import load_mujoco
 from models.presets import get_robot, r0, robot_from_cli, tron1
 from models.robot_spec import RobotSpec
 from models.urdf import build_urdf
@@ -87,47 +86,15 @@ def test_the_hobby_urdf_agrees_with_its_imported_spec(hobby: UrdfImport) -> None
     assert len(dropped["meshes"]) == 3 and len(dropped["transmissions"]) == 2
 
 
-def test_one_configuration_by_hand_puts_the_wheels_where_the_urdf_does(hobby) -> None:
+def test_one_configuration_by_hand_puts_the_wheels_where_the_urdf_does(
+    hobby, wheels_where_the_urdf_puts_them
+) -> None:
     """Independent of compare_with_urdf: the signs and tyre offset, applied here."""
-    model = pin.buildModelFromUrdf(str(FIXTURE), pin.JointModelFreeFlyer())
-    spec_model = load_pinocchio(hobby.spec)
     angles = {"abad": 0.2, "hip": -0.7, "knee": 1.1, "wheel": 0.5}
-    q, qs = pin.neutral(model), pin.neutral(spec_model)
-    for side, leg in hobby.joints.items():
-        for kind, name in leg.by_kind().items():
-            for m, vec, joint, angle in (
-                (model, q, name, hobby.signs[name] * angles[kind]),
-                (
-                    spec_model,
-                    qs,
-                    names.joint_name(kind, side),
-                    names.side_value(kind, side, angles[kind]),
-                ),
-            ):
-                j = m.joints[m.getJointId(joint)]
-                if j.nq == 2:
-                    vec[j.idx_q : j.idx_q + 2] = (math.cos(angle), math.sin(angle))
-                else:
-                    vec[j.idx_q] = angle
     # The right leg's spec angles mirror the left's, so the URDF's are the mirrored ones too.
-    for kind, name in hobby.joints["R"].by_kind().items():
-        j = model.joints[model.getJointId(name)]
-        angle = hobby.signs[name] * names.side_value(kind, "R", angles[kind])
-        if j.nq == 2:
-            q[j.idx_q : j.idx_q + 2] = (math.cos(angle), math.sin(angle))
-        else:
-            q[j.idx_q] = angle
-    data, sdata = model.createData(), spec_model.createData()
-    pin.forwardKinematics(model, data, q)
-    pin.forwardKinematics(spec_model, sdata, qs)
-    for side, leg in hobby.joints.items():
-        urdf_centre = data.oMi[model.getJointId(leg.wheel)].act(
-            np.asarray(hobby.wheel_offsets[leg.wheel])
-        )
-        spec_centre = sdata.oMi[spec_model.getJointId(names.joint_name("wheel", side))].translation
-        assert np.abs(urdf_centre - spec_centre).max() < 1e-9
+    centres = wheels_where_the_urdf_puts_them(hobby, FIXTURE, angles)
     # The legs are bent: the wheel centre moved from its zero-pose place.
-    assert abs(spec_centre[2] + 0.25) > 0.02
+    assert abs(centres["R"][2] + 0.25) > 0.02
 
 
 def test_the_check_catches_a_spec_one_millimetre_off(hobby) -> None:
