@@ -48,6 +48,10 @@ REFERENCE_ROBOT = "tron1"
 PROTOCOL_SPEED = 0.5
 #: The paper protocol's tread for Tron1 [m] (``learning.evaluation.Protocol.tread``).
 PROTOCOL_TREAD = 0.30
+#: An optimized lift's corner margin for Tron1 [m] (``controllers.lift_optimizer.LiftProblem``).
+LIFT_MARGIN = 0.04
+#: The jig's contact-trigger threshold for Tron1 [N] (``learning.jig.JIG_TRIGGER_THRESHOLD``).
+JIG_THRESHOLD = 10.0
 #: A robot's protocol speed is at most this share of its wheels' top rim speed [-]: the largest
 #: commands (twice the protocol speed in the recipes) then leave half the wheel speed for
 #: balancing. Tron1's 0.5 m/s is 0.10 of its 5.08 m/s, r0's 0.5 m/s 0.23 of its 2.2 m/s.
@@ -256,3 +260,77 @@ def lift_margin_for_robot(spec: RobotSpec, margin: float) -> float:
     """
     k = size_ratios(spec)
     return margin if k.identity else margin * k.height
+
+
+@dataclass(frozen=True)
+class LiftSettings:
+    """The step and approach a lift of a robot is planned and checked for by default.
+
+    What ``ctbc profile`` and ``ctbc jig`` use where ``--tread/--speed/--margin/--threshold``
+    are not given; a preset's are Tron1's protocol numbers as they were tuned (0.30 m,
+    0.5 m/s, 0.04 m, the jig's 10 N), any other robot's those scaled as the env scales its own
+    (:func:`lift_settings`).
+
+    Attributes:
+        tread: Tread depth [m] (:meth:`SizeRatios.tread` of the protocol's 0.30 m).
+        speed: Forward base speed [m/s] (the protocol's 0.5 m/s x the speed ratio).
+        margin: The optimized lift's corner margin [m] (:func:`lift_margin_for_robot`).
+        trigger_threshold: The jig's contact-trigger threshold [N] (``learning.jig``'s
+            ``JIG_TRIGGER_THRESHOLD`` x the mass ratio, as the env's trigger threshold).
+        anchor: The robot the numbers are scaled from (:func:`anchor`).
+        ratios: ``spec``'s size over the anchor's.
+    """
+
+    tread: float
+    speed: float
+    margin: float
+    trigger_threshold: float
+    anchor: str
+    ratios: SizeRatios
+
+    def describe(self) -> str:
+        """One line: the values and where they come from."""
+        values = (
+            f"tread {self.tread:.4g} m, speed {self.speed:.4g} m/s, margin {self.margin:.4g} m, "
+            f"jig trigger {self.trigger_threshold:.4g} N"
+        )
+        k = self.ratios
+        if k.identity:
+            return f"{values} ({self.anchor}'s own)"
+        return (
+            f"{values} ({self.anchor}'s {PROTOCOL_TREAD:g} m, {PROTOCOL_SPEED:g} m/s, "
+            f"{LIFT_MARGIN:g} m, {JIG_THRESHOLD:g} N scaled to this robot: standing height "
+            f"x{k.height:.3g}, speed x{k.speed:.3g}, mass x{k.mass:.3g})"
+        )
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON form (values and ratios)."""
+        return {
+            "tread_m": self.tread,
+            "speed_m_s": self.speed,
+            "margin_m": self.margin,
+            "trigger_threshold_n": self.trigger_threshold,
+            "scaled_from": self.anchor,
+            "ratios": dataclasses.asdict(self.ratios),
+        }
+
+
+def lift_settings(spec: RobotSpec) -> LiftSettings:
+    """``spec``'s default tread, speed, corner margin and jig trigger threshold.
+
+    A preset itself gets exactly 0.30 m, 0.5 m/s, 0.04 m and 10 N; another robot (a spec
+    file, a preset with ``--set`` changes) those of its anchor scaled as the env and the
+    evaluation protocol scale theirs: the tread x the standing-height ratio (at least
+    ``MIN_TREAD``), the speed x the speed ratio, the margin x the standing-height ratio, the
+    threshold x the mass ratio. The hobby biped (tests/fixtures/hobby_biped.urdf): 0.10 m,
+    0.225 m/s, 12 mm, 1.3 N.
+    """
+    k = size_ratios(spec)
+    return LiftSettings(
+        tread=k.tread(PROTOCOL_TREAD),
+        speed=PROTOCOL_SPEED if k.identity else PROTOCOL_SPEED * k.speed,
+        margin=lift_margin_for_robot(spec, LIFT_MARGIN),
+        trigger_threshold=JIG_THRESHOLD if k.identity else JIG_THRESHOLD * k.mass,
+        anchor=anchor(spec).name,
+        ratios=k,
+    )

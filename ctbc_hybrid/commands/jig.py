@@ -34,6 +34,7 @@ from learning.jig import (
     sweep_heights,
     sweep_markdown,
 )
+from learning.robot_settings import lift_settings
 from models.errors import InvalidValueError
 
 
@@ -79,14 +80,29 @@ def register(commands: argparse._SubParsersAction) -> None:
     parser.add_argument(
         "--plot", type=Path, help="with --instruction and --heights: PNG of the wheel paths"
     )
-    parser.add_argument("--tread", type=float, default=0.30, help="compare: tread [m]")
-    parser.add_argument("--speed", type=float, default=0.5, help="compare: base speed [m/s]")
-    parser.add_argument("--margin", type=float, default=0.04, help="compare: optimizer margin [m]")
+    parser.add_argument(
+        "--tread",
+        type=float,
+        help="compare, free: tread [m] (default: 0.30 for a preset, another robot's scaled by "
+        "its standing height; learning.robot_settings.lift_settings)",
+    )
+    parser.add_argument(
+        "--speed",
+        type=float,
+        help="compare, free: base speed [m/s] (default: 0.5 for a preset, another robot's "
+        "scaled by its speed ratio)",
+    )
+    parser.add_argument(
+        "--margin",
+        type=float,
+        help="compare: optimizer margin [m] (default: 0.04 for a preset, another robot's "
+        "scaled by its standing height)",
+    )
     parser.add_argument(
         "--threshold",
         type=float,
-        default=JIG_TRIGGER_THRESHOLD,
-        help="trigger threshold [N] (see learning/jig.py for why not the paper's 30 N)",
+        help=f"trigger threshold [N] (default: {JIG_TRIGGER_THRESHOLD:g} for a preset, another "
+        "robot's scaled by its mass; see learning/jig.py for why not the paper's 30 N)",
     )
     parser.add_argument(
         "--out", type=Path, help="folder for jig_compare.{json,md} or jig_sweep.{json,md}"
@@ -127,6 +143,9 @@ def run(args: argparse.Namespace) -> int:
     if args.mode == "free":
         return _free(args)
     spec = robot_from_args(args)
+    defaults = lift_settings(spec)
+    if args.threshold is None:
+        args.threshold = defaults.trigger_threshold
     if args.mode != "compare":
         if not args.instruction:
             raise InvalidValueError("--instruction", None, "an instruction JSON file")
@@ -140,7 +159,12 @@ def run(args: argparse.Namespace) -> int:
             return _sweep(spec, Instruction.load(path), args)
         instruction = at_step(Instruction.load(path), args.step_height, args.at_speed)
         result = run_jig(spec, instruction, trigger_threshold=args.threshold)
-        print(json.dumps(result.to_dict(), indent=2))
+        shown = {
+            **result.to_dict(),
+            "trigger_threshold_n": args.threshold,
+            "defaults": defaults.describe(),
+        }
+        print(json.dumps(shown, indent=2))  # JSON only: scripts read it
         return 0
     if args.heights is None:
         raise InvalidValueError(
@@ -151,18 +175,32 @@ def run(args: argparse.Namespace) -> int:
     if args.out is not None:
         paths = [args.out / "jig_compare.json", args.out / "jig_compare.md"]
         check_writable(paths, args.force)
+    tread = defaults.tread if args.tread is None else args.tread
+    speed = defaults.speed if args.speed is None else args.speed
+    margin = defaults.margin if args.margin is None else args.margin
     report = compare_methods(
         spec,
         heights,
         leg=args.leg,
-        tread=args.tread,
-        speed=args.speed,
-        margin=args.margin,
+        tread=tread,
+        speed=speed,
+        margin=margin,
         threshold=args.threshold,
         command="ctbc " + " ".join(getattr(args, "argv", [])),
     )
+    report["settings"] = {
+        "tread_m": tread,
+        "speed_m_s": speed,
+        "margin_m": margin,
+        "trigger_threshold_n": args.threshold,
+        "defaults": defaults.describe(),
+    }
     text = markdown(report)
     print(text)
+    print(
+        f"tread {tread:.4g} m, speed {speed:.4g} m/s, margin {margin:.4g} m, trigger "
+        f"{args.threshold:.4g} N; defaults: {defaults.describe()}"
+    )
     if paths:
         paths[0].write_text(json.dumps(report, indent=1, default=str) + "\n")
         paths[1].write_text(text)
@@ -182,6 +220,7 @@ def _sweep(spec: Any, instruction: Instruction, args: argparse.Namespace) -> int
     sweep = sweep_heights(spec, instruction, heights, speeds, trigger_threshold=args.threshold)
     text = sweep_markdown(sweep)
     print(text)
+    print(f"trigger threshold {args.threshold:.4g} N; defaults: {lift_settings(spec).describe()}")
     if paths:
         paths[0].write_text(json.dumps(sweep, indent=1) + "\n")
         paths[1].write_text(text)
@@ -202,6 +241,7 @@ def _free(args: argparse.Namespace) -> int:
     from learning.evaluation import load_policy
     from learning.free_jig import FreeJigConfig, compare_instructions, free_instructions
     from learning.free_jig import markdown as free_markdown
+    from models.presets import get_robot
 
     if args.heights is None:
         raise InvalidValueError("--heights", None, "step heights [m]", "e.g. --heights 0.04,0.15")
@@ -210,14 +250,20 @@ def _free(args: argparse.Namespace) -> int:
             "--instruction", None, "an instruction file and/or --method cosine|policy"
         )
     heights = parse_heights("--heights", args.heights)
-    config = FreeJigConfig(
-        envs_per_height=args.envs,
-        speed=args.speed,
-        seconds=args.seconds,
-        tread=args.tread,
-        randomization=not args.no_dr,
-        seed=args.seed,
-    )
+
+    def config_for(spec: Any) -> FreeJigConfig:
+        """The jig's settings for ``spec``: its own tread and speed where not given."""
+        defaults = lift_settings(spec)
+        return FreeJigConfig(
+            envs_per_height=args.envs,
+            speed=defaults.speed if args.speed is None else args.speed,
+            seconds=args.seconds,
+            tread=defaults.tread if args.tread is None else args.tread,
+            randomization=not args.no_dr,
+            seed=args.seed,
+        )
+
+    config_for(get_robot("tron1"))  # a bad value fails here, before any policy loads
     paths = [] if args.out is None else [args.out / "free_jig.json", args.out / "free_jig.md"]
     check_writable(paths, args.force)
     files = list(args.instruction or [])
@@ -232,18 +278,24 @@ def _free(args: argparse.Namespace) -> int:
     tables, report_rows = [], {}
     for name in args.policy or [FREE_POLICY]:
         policy = load_policy(name)
+        config = config_for(policy.spec)
         instructions = free_instructions(policy, files, args.method)
         results = compare_instructions(policy, instructions, heights, config)
         heading = (
             f"free-base jig: {name} (k_ff {policy.k_ff:g}) balancing, "
             f"{config.envs_per_height} envs per height, DR {'off' if args.no_dr else 'on'}, "
-            f"seed {config.seed}, {config.speed:g} m/s"
+            f"seed {config.seed}, {config.speed:.4g} m/s on {config.tread:.4g} m treads"
         )
         text = free_markdown(results)
         print(heading)
         print(text)
         tables.append(f"## {heading}\n\n{text}")
-        report_rows[name] = {"k_ff": policy.k_ff, "results": results}
+        report_rows[name] = {
+            "k_ff": policy.k_ff,
+            "speed_m_s": config.speed,
+            "tread_m": config.tread,
+            "results": results,
+        }
     wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
     if paths:
         (name,) = report_rows if len(report_rows) == 1 else (None,)

@@ -104,13 +104,23 @@ def _add_step_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--wheel-radii", help="table: wheel radii [m], LO:HI:STEP ranges and/or comma-separated"
     )
-    parser.add_argument("--tread", type=float, default=0.30, help="tread depth [m]")
-    parser.add_argument("--speed", type=float, default=0.5, help="forward base speed [m/s]")
+    parser.add_argument(
+        "--tread",
+        type=float,
+        help="tread depth [m] (default: 0.30 for a preset; another robot's scaled by its "
+        "standing height, learning.robot_settings.lift_settings)",
+    )
+    parser.add_argument(
+        "--speed",
+        type=float,
+        help="forward base speed [m/s] (default: 0.5 for a preset; another robot's scaled by "
+        "its speed ratio)",
+    )
     parser.add_argument(
         "--margin",
         type=float,
-        help="clearance from the step [m] (default: 0.04; --method blind: the robot's corner "
-        "margin, 0.02 for tron1)",
+        help="clearance from the step [m] (default: 0.04 for a preset, another robot's scaled "
+        "by its standing height; --method blind: the robot's corner margin, 0.02 for tron1)",
     )
     parser.add_argument(
         "--method",
@@ -131,9 +141,10 @@ def _add_blind_envelope_arguments(blind: argparse._ArgumentGroup) -> None:
     blind.add_argument(
         "--speed-range",
         metavar="LO,HI",
-        default=",".join(f"{v:g}" for v in DEFAULT_SPEED_RANGE),
-        help="base speeds at the trigger [m/s]: the protocol's 0.5 m/s +- 0.05 by default; a "
-        "band much wider does not fit the landing window (the summary prints how wide fits)",
+        help="base speeds at the trigger [m/s]: the protocol's 0.5 m/s +- 0.05 by default "
+        f"({','.join(f'{v:g}' for v in DEFAULT_SPEED_RANGE)}; another robot's x its speed "
+        "ratio); a band much wider does not fit the landing window (the summary prints how "
+        "wide fits)",
     )
     defaults = BlindLiftProblem()
     blind.add_argument(
@@ -290,8 +301,56 @@ def _duration(text: str) -> float | None:
         raise InvalidValueError("--duration", text, "seconds or `free`") from None
 
 
+def settings_from_args(args: argparse.Namespace) -> dict[str, Any]:
+    """The tread, speed and margin used, each given or the robot's default, and from where.
+
+    The defaults are the robot's :func:`learning.robot_settings.lift_settings` (a preset's
+    0.30 m, 0.5 m/s and 0.04 m, another robot's scaled to its size); an ``--urdf`` leg, with
+    no robot to scale from, gets those of ``LiftProblem`` (Tron1's). With ``--method blind``
+    the speed is ``--speed-range`` (default the protocol's 0.45-0.55 m/s, x the speed ratio)
+    and the margin the robot's corner margin (``controllers.blind_lift.robot_settings``, x
+    the standing-height ratio as :func:`learning.robot_settings.lift_margin_for_robot`).
+    Sets each of ``args.tread``, ``args.speed``, ``args.margin`` and ``args.speed_range`` not
+    given; returns what the command prints.
+    """
+    from learning.robot_settings import lift_margin_for_robot, lift_settings
+
+    if args.urdf is None:
+        spec = robot_from_args(args)
+        defaults = lift_settings(spec)
+        tread, speed, margin = defaults.tread, defaults.speed, defaults.margin
+        source = defaults.describe()
+        if args.method == BLIND:
+            margin = lift_margin_for_robot(spec, robot_settings(spec.name)["margin"])
+            k = defaults.ratios.speed
+            low, high = DEFAULT_SPEED_RANGE if k == 1.0 else (v * k for v in DEFAULT_SPEED_RANGE)
+            speed_range = f"{low:.6g},{high:.6g}"
+    else:  # --method blind refuses --urdf (blind_planner_from_args)
+        tread, speed, margin = LiftProblem.tread, LiftProblem.speed, DEFAULT_MARGIN
+        source = (
+            "LiftProblem's (Tron1's): --urdf gives no robot to scale from; import it with "
+            "`ctbc model import` and use --robot FILE.json for its own"
+        )
+    given = [
+        f"--{name}" for name in ("tread", "speed", "margin") if getattr(args, name) is not None
+    ]
+    args.tread = tread if args.tread is None else args.tread
+    args.speed = speed if args.speed is None else args.speed
+    args.margin = margin if args.margin is None else args.margin
+    used: dict[str, Any] = {"tread_m": args.tread, "margin_m": args.margin}
+    if args.method == BLIND:
+        if args.speed_range is None:
+            args.speed_range = speed_range
+        else:
+            given.append("--speed-range")
+        used["speed_range_m_s"] = args.speed_range
+    else:
+        used["speed_m_s"] = args.speed
+    return {**used, "given": given, "defaults": source}
+
+
 def problem_from_args(args: argparse.Namespace, step_height: float) -> LiftProblem:
-    """The optimizer inputs given on the command line."""
+    """The optimizer inputs given on the command line (:func:`settings_from_args` first)."""
     return LiftProblem(
         step_height=step_height,
         tread=args.tread,
@@ -315,10 +374,12 @@ def run_profile(args: argparse.Namespace) -> int:
     planner = planner_from_args(args)
     outputs = [args.out] + ([args.plot] if args.plot else [])
     check_writable(outputs, args.force)
+    settings = settings_from_args(args)
     problem = problem_from_args(args, args.step_height)
     instruction = make_instruction(args.method, planner, problem, args.amplitude)
     instruction.save(args.out)
     result = summary(instruction)
+    result["settings"] = settings
     result["out"] = str(args.out)
     if args.plot:
         from ctbc_hybrid.profile_plot import plot_instructions
@@ -361,6 +422,7 @@ def run_table(args: argparse.Namespace) -> int:
             example="0.10:0.127:0.027",
         )
     check_writable([args.out / n for n in TABLE_FILES], args.force)
+    settings = settings_from_args(args)
     command = "ctbc " + " ".join(getattr(args, "argv", []))
     table = sweep(
         planner, problem_from_args(args, heights[0]), heights, radii, args.amplitude, command
@@ -372,6 +434,7 @@ def run_table(args: argparse.Namespace) -> int:
         json.dumps(
             {
                 "highest_feasible_step_m": best,
+                "settings": settings,
                 "files": [str(p) for p in paths],
                 "wall_clock_s": table["wall_clock_s"],
             },
@@ -393,7 +456,13 @@ def blind_planner_from_args(args: argparse.Namespace) -> BlindLiftPlanner:
 def blind_problem_from_args(
     args: argparse.Namespace, planner: BlindLiftPlanner
 ) -> BlindLiftProblem:
-    """The blind problem given on the command line (the robot's default height range)."""
+    """The blind problem given on the command line (the robot's default height range).
+
+    The tread, speed range and margin not given are the robot's (:func:`settings_from_args`,
+    called here unless the command did).
+    """
+    if args.tread is None or args.speed_range is None:
+        settings_from_args(args)
     if args.height_range is None:
         heights = default_height_range(planner.robot, planner.leg.wheel_radius)
     else:
@@ -429,6 +498,7 @@ def run_blind(args: argparse.Namespace) -> int:
             "--step-height", args.step_height, "absent with --method blind", "use --height-range"
         )
     planner = blind_planner_from_args(args)
+    settings = settings_from_args(args)
     problem = blind_problem_from_args(args, planner)
     outputs = [args.out] + ([args.plot] if args.plot else [])
     check_writable(outputs, args.force)
@@ -439,6 +509,7 @@ def run_blind(args: argparse.Namespace) -> int:
         raise InvalidValueError("check", sorted(result.check.violations), "a passing check")
     result.instruction.save(args.out)
     print(summary_text(blind_summary(result, planner.leg)))
+    print(f"  settings     {_settings_line(settings)}")
     print(f"  wrote        {args.out}")
     if args.plot:
         from ctbc_hybrid.profile_plot import plot_instructions
@@ -463,6 +534,7 @@ def run_blind_table(args: argparse.Namespace) -> int:
     planner = blind_planner_from_args(args)
     if args.height_range is None:
         args.height_range = f"0,{BLIND_TABLE_CEILING:g}"
+    settings = settings_from_args(args)
     problem = blind_problem_from_args(args, planner)
     radii: tuple[float, ...] = (planner.leg.wheel_radius,)
     if args.wheel_radii is not None:
@@ -483,5 +555,16 @@ def run_blind_table(args: argparse.Namespace) -> int:
     paths[0].write_text(json.dumps(table, indent=1) + "\n")
     paths[1].write_text(text)
     print(text)
+    print(f"settings: {_settings_line(settings)}")
     print(f"wrote {paths[0]} and {paths[1]} ({table['wall_clock_s']} s)")
     return 0
+
+
+def _settings_line(settings: dict[str, Any]) -> str:
+    """:func:`settings_from_args`'s result as one line of text."""
+    speed = settings.get("speed_range_m_s", settings.get("speed_m_s"))
+    given = f"; given: {', '.join(settings['given'])}" if settings["given"] else ""
+    return (
+        f"tread {settings['tread_m']:.4g} m, speed {speed} m/s, margin "
+        f"{settings['margin_m']:.4g} m{given}; defaults: {settings['defaults']}"
+    )
