@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 
 import numpy as np
 
@@ -246,12 +247,30 @@ def projected_cosine_instruction(
     )
 
 
+def highest_step(
+    ok: Callable[[float], bool], low: float, high: float, tolerance: float
+) -> float | None:
+    """Bisection of the highest step height in ``[low, high]`` [m] that ``ok`` accepts.
+
+    The result is a height ``ok`` accepted (or ``None`` if it rejects ``low``), within
+    ``tolerance`` of a height it rejected; where ``ok`` is not monotonic (an IPOPT solve may
+    fail below a height it planned), one such height, not necessarily the highest.
+    """
+    if not ok(low):
+        return None
+    lo, hi = low, high
+    while hi - lo > tolerance:
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if ok(mid) else (lo, mid)
+    return lo
+
+
 def highest_feasible_step(
     planner: LiftPlanner, problem: LiftProblem, *, low: float = 0.01, tolerance: float = 0.005
 ) -> float | None:
     """Highest step height [m] up to ``problem.step_height`` the optimizer can plan.
 
-    Bisection with warm starts; ``None`` if not even ``low`` is feasible.
+    Bisection (:func:`highest_step`) with warm starts; ``None`` if not even ``low`` is feasible.
     """
     import dataclasses
 
@@ -262,13 +281,7 @@ def highest_feasible_step(
             result = planner.solve(trial, warm=False)
         return result.success
 
-    if not ok(low):
-        return None
-    lo, hi = low, problem.step_height
-    while hi - lo > tolerance:
-        mid = 0.5 * (lo + hi)
-        lo, hi = (mid, hi) if ok(mid) else (lo, mid)
-    return lo
+    return highest_step(ok, low, problem.step_height, tolerance)
 
 
 def optimized_instruction(planner: LiftPlanner, problem: LiftProblem) -> Instruction:

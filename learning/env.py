@@ -26,7 +26,7 @@ analytic heights for the height scan, wheel clearance and base height.
 from __future__ import annotations
 
 import dataclasses
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import mujoco
 import mujoco.batch
@@ -54,6 +54,9 @@ from models.errors import InvalidValueError
 from models.kinematic_tree import default_joint_angles, standing_height
 from models.mjcf import build_mjcf
 from models.robot_spec import RobotSpec
+
+if TYPE_CHECKING:
+    from controllers.lift_optimizer import LiftPlanner, LiftProblem
 
 #: Spawn height above the standing height [m] (a small drop onto the floor).
 SPAWN_DROP = 0.02
@@ -805,17 +808,25 @@ def build_instructions(
             problem = LiftProblem(
                 design_step_height, tread, speed=speed, duration=duration, margin=margin
             )
-            result = planner.solve(problem)
-            if not result.success:
+            result = planner.solve(problem)  # a new planner's first solve is cold
+            if not result.success and result.warm_started:
                 result = planner.solve(problem, warm=False)
             if not result.success:  # never train on a plan that fails its own check
+                low = min(0.01, design_step_height / 2)
+                highest = _highest_plannable_design_step(spec, problem, low, {side: planner})
+                fix = (
+                    f"no step from {low:g} m up is plannable for "
+                    f"both legs at {speed:g} m/s; set instruction.source=cosine"
+                    if highest is None
+                    else f"highest plannable for both legs: {highest:g} m at {speed:g} m/s; set "
+                    f"instruction.design_step={highest:g} or instruction.source=cosine"
+                )
                 raise InvalidValueError(
                     "instruction.design_step",
                     design_step_height,
                     f"a step the optimizer can plan for {spec.name}'s {side} leg at "
                     f"{speed:g} m/s (IPOPT: {result.status}, constraints checked)",
-                    "lower instruction.design_step (e.g. about 1.2 wheel radii) or use "
-                    "instruction.source=cosine",
+                    fix,
                 )
             instructions[side] = result.instruction
         elif isinstance(instruction, Instruction):
@@ -823,6 +834,32 @@ def build_instructions(
         else:
             raise InvalidValueError("instruction", instruction, '"optimized", "cosine" or a file')
     return instructions
+
+
+def _highest_plannable_design_step(
+    spec: RobotSpec, problem: LiftProblem, low: float, planners: dict[str, LiftPlanner]
+) -> float | None:
+    """The highest design step [m] in ``[low, problem.step_height]`` both legs plan, or ``None``.
+
+    What :func:`build_instructions` names when the design step fails: a bisection
+    (:func:`controllers.instruction_builders.highest_step`, 1 mm) over heights rounded to
+    0.1 mm, each solved cold on both legs as a new env's planners solve it, so the height it
+    returns plans when given as the design step. ``planners`` are reused (their NLPs are
+    built), the other leg's is made. The hobby biped (tests/fixtures/hobby_biped.urdf) at its
+    0.29 m/s: 0.0235 m against its 0.0354 m default (1.2 wheel radii), the whole refusal 6.7 s
+    of CPU time, the bisection about 4.5 s of it (2026-12-24).
+    """
+    from controllers.instruction_builders import highest_step
+    from controllers.lift_optimizer import LiftPlanner
+
+    legs = {side: planners.get(side) or LiftPlanner.for_robot(spec, side) for side in names.SIDES}
+
+    def plannable(height: float) -> bool:
+        trial = dataclasses.replace(problem, step_height=round(height, 4))
+        return all(leg.solve(trial, warm=False).success for leg in legs.values())
+
+    highest = highest_step(plannable, low, problem.step_height, tolerance=0.001)
+    return None if highest is None else round(highest, 4)
 
 
 def _for_side(instruction: Instruction, spec: RobotSpec, side: str) -> Instruction:

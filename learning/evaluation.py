@@ -102,12 +102,15 @@ class Protocol:
         self.randomization_config()  # a bad override fails here, naming itself
 
     def for_robot(self, spec: RobotSpec) -> Protocol:
-        """This protocol on ``spec``'s scale: its tread and speed scaled as the training's.
+        """This protocol on ``spec``'s scale: its lengths and speed scaled as the training's.
 
         Unchanged for a preset itself (:func:`learning.robot_settings.size_ratios`); for
-        another robot the tread x its standing-height ratio (at least the terrain's
-        ``MIN_TREAD``) and the speed x its speed ratio, so a protocol of Tron1's numbers
-        becomes the robot's. The domain randomisation is scaled where the env is built
+        another robot the lengths of the body and terrain x its standing-height ratio (the
+        tread, at least the terrain's ``MIN_TREAD``; the first riser's distance ``start_x``;
+        the ``pass_margin`` past the top edge) and the speed x its speed ratio, so a protocol
+        of Tron1's numbers becomes the robot's: the hobby biped (0.28 m tall) starts 0.46 m
+        before its first riser and passes 0.09 m past the top, Tron1 (0.907 m) 1.5 m and
+        0.3 m. The domain randomisation is scaled where the env is built
         (:func:`protocol_env_config`).
         """
         from learning.robot_settings import size_ratios
@@ -115,7 +118,13 @@ class Protocol:
         k = size_ratios(spec)
         if k.identity:
             return self
-        return dataclasses.replace(self, tread=k.tread(self.tread), speed=self.speed * k.speed)
+        return dataclasses.replace(
+            self,
+            tread=k.tread(self.tread),
+            speed=self.speed * k.speed,
+            start_x=self.start_x * k.height,
+            pass_margin=self.pass_margin * k.height,
+        )
 
     def randomization_config(self) -> RandomizationConfig:
         """Table III with ``randomization_overrides`` applied, or every row off.

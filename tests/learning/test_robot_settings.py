@@ -16,9 +16,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from controllers.lift_optimizer import LiftProblem
 from learning.env import ClimbEnv, make_env
 from learning.env_config import EnvConfig
 from learning.evaluation import PAPER_HEIGHTS, Protocol, robot_heights
+from learning.jig import JIG_TRIGGER_THRESHOLD
 from learning.randomization import RandomizationConfig
 from learning.recipe import InstructionConfig, load_recipe, resolve_settings
 from learning.rewards import RewardConfig
@@ -26,6 +28,7 @@ from learning.robot_settings import (
     design_step_for_robot,
     env_config_for_robot,
     lift_margin_for_robot,
+    lift_settings,
     randomization_for_robot,
     robot_quantities,
     size_ratios,
@@ -60,6 +63,12 @@ def test_a_preset_keeps_every_setting_it_was_tuned_with(name: str) -> None:
     assert lift_margin_for_robot(spec, 0.04) == 0.04
     assert Protocol().for_robot(spec) == Protocol()
     assert robot_heights(spec) == PAPER_HEIGHTS
+    lift = lift_settings(spec)  # ctbc profile's and ctbc jig's defaults, as they were
+    assert (lift.tread, lift.speed, lift.margin, lift.trigger_threshold) == (0.30, 0.5, 0.04, 10.0)
+    assert (lift.tread, lift.speed, lift.margin) == (
+        LiftProblem.tread, LiftProblem.speed, LiftProblem.margin
+    )  # fmt: skip
+    assert lift.trigger_threshold == JIG_TRIGGER_THRESHOLD
     setup = resolve_settings(name, (), seed=3)
     assert setup.env == EnvConfig(seed=3, rewards=RewardConfig.for_robot(spec))
     assert setup.instruction == InstructionConfig()
@@ -68,16 +77,38 @@ def test_a_preset_keeps_every_setting_it_was_tuned_with(name: str) -> None:
 def test_the_optimizer_plans_the_hobby_robots_lift_with_a_margin_of_its_size(
     hobby_file: Path,
 ) -> None:
-    # Tron1's 4 cm corner margin left no lift onto any step for a 3 cm wheel (not even 1 cm);
-    # scaled by the standing height it is 1.2 cm and the optimizer plans a 2 cm step.
+    """The default design step (1.2 wheel radii) is above what the hobby leg plans: the error
+    names the highest design step both legs plan, and that one then plans.
+
+    Tron1's 4 cm corner margin left no lift onto any step for a 3 cm wheel (not even 1 cm);
+    scaled by the standing height it is 1.2 cm. Its default design step, 3.5 cm at the
+    commands' mean 0.29 m/s, fails (IPOPT: infeasible); 2.35 cm plans (2026-12-21).
+    """
+    import re
+
     from learning.env import build_instructions
 
     spec = get_robot(str(hobby_file))
     margin = lift_margin_for_robot(spec, 0.04)
     assert margin == pytest.approx(0.04 * size_ratios(spec).height) and margin < 0.015
-    instructions = build_instructions(spec, env_config_for_robot(spec), "optimized", 0.02)
-    assert instructions["L"].method == "optimized"
-    assert instructions["L"].min_clearance >= margin - 1e-4
+    config = env_config_for_robot(spec)
+    design_step = design_step_for_robot(spec, InstructionConfig.design_step)
+    with pytest.raises(InvalidValueError, match=r"instruction\.design_step=") as refused:
+        build_instructions(spec, config, "optimized", design_step)
+    found = re.search(
+        r"highest plannable for both legs: ([0-9.]+) m at ([0-9.]+) m/s; "
+        r"set instruction.design_step=\1 or instruction.source=cosine",
+        str(refused.value),
+    )
+    assert found is not None, str(refused.value)
+    highest, speed = float(found.group(1)), float(found.group(2))
+    assert speed == pytest.approx(float(np.mean(config.commands.vx)), abs=1e-4)
+    assert 0.01 < highest < design_step
+    instructions = build_instructions(spec, config, "optimized", highest)
+    for side in names.SIDES:
+        assert instructions[side].method == "optimized"
+        assert instructions[side].step.height == highest
+        assert instructions[side].min_clearance >= margin - 1e-4
 
 
 def test_a_file_robot_gets_tron1s_settings_scaled_to_its_size(hobby_file: Path) -> None:
@@ -102,10 +133,46 @@ def test_a_file_robot_gets_tron1s_settings_scaled_to_its_size(hobby_file: Path) 
     assert design_step_for_robot(spec, 0.15) == pytest.approx(0.15 * r)
     protocol = Protocol().for_robot(spec)
     assert (protocol.tread, protocol.speed) == pytest.approx((max(MIN_TREAD, 0.30 * h), speed))
+    # The first riser's distance and the pass margin are lengths of the body, as the tread.
+    assert (protocol.start_x, protocol.pass_margin) == pytest.approx((1.5 * h, 0.3 * h))
+    assert protocol.start_x < 0.5 and protocol.pass_margin < 0.1
+    lift = lift_settings(spec)  # ctbc profile's and ctbc jig's defaults
+    assert (lift.tread, lift.speed) == pytest.approx((max(MIN_TREAD, 0.30 * h), speed))
+    assert (lift.margin, lift.trigger_threshold) == pytest.approx((0.04 * h, 10.0 * m))
+    assert lift.anchor == "tron1" and lift.ratios == size_ratios(spec)
     assert robot_heights(spec) == pytest.approx((0.015, 0.03, 0.045))
     # A preset with a field changed is another robot: scaled from its own preset.
     wide = get_robot("r0", wheel_radius=0.11)
     assert env_config_for_robot(wide).terrain.hardest[0] == pytest.approx(0.40)
+
+
+def test_the_hobby_robots_protocol_fits_the_terrain(hobby_file: Path) -> None:
+    """Its scaled staircase is placed as the evaluation places it (``place_terrain``), its pass
+    margin scored as the evaluation scores it (``BatchTerrain.passed``)."""
+    import mujoco
+    import mujoco.batch
+
+    from learning.terrain_batch import BatchTerrain
+    from models.mjcf import build_mjcf
+
+    spec = get_robot(str(hobby_file))
+    protocol = Protocol().for_robot(spec)
+    n, heights = 3, np.array(robot_heights(spec))
+    terrain = BatchTerrain(TerrainConfig.only("stairs", step_count=protocol.step_count), n)
+    model = mujoco.MjModel.from_xml_string(
+        build_mjcf(spec, floor=True, world_geoms=terrain.geoms())
+    )
+    batch = mujoco.batch.Batch(model, n)
+    terrain.bind(model, batch)
+    ids = np.arange(n)
+    tread, start = np.full(n, protocol.tread), np.full(n, protocol.start_x)
+    terrain.set_stairs(ids, heights, tread, start)
+    assert terrain.start == pytest.approx(start)
+    top = terrain.top_edge
+    assert top == pytest.approx(protocol.start_x + (protocol.step_count - 1) * protocol.tread)
+    y = np.zeros(n)
+    assert terrain.passed(ids, top + 1.01 * protocol.pass_margin, y, protocol.pass_margin).all()
+    assert not terrain.passed(ids, top + 0.99 * protocol.pass_margin, y, protocol.pass_margin).any()
 
 
 def test_the_generic_recipe_takes_its_numbers_from_the_robot(hobby_file: Path) -> None:
