@@ -197,7 +197,8 @@ def env_config_for_robot(spec: RobotSpec, config: EnvConfig | None = None) -> En
     Unchanged for a preset itself. Otherwise (module docstring): the base-height termination
     and the base CoM shift x the height ratio; the commanded forward speeds and the push
     velocity x the speed ratio; the curriculum's risers x the wheel-radius ratio and its treads
-    x the height ratio (at least ``MIN_TREAD``); the trigger threshold, the base-contact
+    x the height ratio (at least ``MIN_TREAD``), its run-up to the first riser, promotion margin
+    and top platform x the height ratio; the trigger threshold, the base-contact
     termination and the payload range x the mass ratio. The rewards are
     ``RewardConfig.for_robot``'s (``config.rewards``, left as given).
     """
@@ -210,6 +211,13 @@ def env_config_for_robot(spec: RobotSpec, config: EnvConfig | None = None) -> En
         terrain,
         easiest=(terrain.easiest[0] * k.radius, k.tread(terrain.easiest[1])),
         hardest=(terrain.hardest[0] * k.radius, k.tread(terrain.hardest[1])),
+        # Lengths of the course, as the protocol's (Protocol.for_robot): with Tron1's 1-2 m
+        # run-up, 0.3 m margin and 3 m platform, the hobby biped (0.28 m tall, commands of
+        # 0.14-0.32 m/s) needed 3-15 s to reach its first riser of a 20 s episode and its
+        # curriculum stalled at level 0.2 of 20 (docs/EXPERIMENTS.md run 32).
+        start_x=(terrain.start_x[0] * k.height, terrain.start_x[1] * k.height),
+        promote_margin=terrain.promote_margin * k.height,
+        platform_length=terrain.platform_length * k.height,
     )
     vx = config.commands.vx
     return dataclasses.replace(

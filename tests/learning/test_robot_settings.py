@@ -124,6 +124,11 @@ def test_a_file_robot_gets_tron1s_settings_scaled_to_its_size(hobby_file: Path) 
     assert cfg.commands.vx == pytest.approx(tuple(v * speed / 0.5 for v in base.commands.vx))
     assert cfg.terrain.easiest == pytest.approx((base.terrain.easiest[0] * r, 0.50 * h))
     assert cfg.terrain.hardest == pytest.approx((base.terrain.hardest[0] * r, MIN_TREAD))
+    # The course's lengths: run-up, promotion margin, top platform (Tron1's 1-2, 0.3, 3 m).
+    run_up = tuple(x * h for x in base.terrain.start_x)
+    assert cfg.terrain.start_x == pytest.approx(run_up) and cfg.terrain.start_x[1] < 0.7
+    assert cfg.terrain.promote_margin == pytest.approx(base.terrain.promote_margin * h)
+    assert cfg.terrain.platform_length == pytest.approx(base.terrain.platform_length * h)
     assert cfg.trigger.threshold == pytest.approx(30.0 * m)
     assert cfg.contact_termination == pytest.approx(10.0 * m)
     dr = cfg.randomization
