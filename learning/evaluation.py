@@ -11,10 +11,15 @@ velocity estimator reads the same observation history as in training
 
 ``Protocol.terrain`` picks what each height is evaluated on (``TERRAINS``): ``stairs`` (the
 above), ``open-stairs`` (the paper's open-gap stairs: the same steps, treads and start as slabs
-4 cm thick with 5 cm open gaps, :meth:`learning.terrain_batch.BatchTerrain.set_open_stairs`) or
-``hole`` (the paper's 10 cm hole escape: every env spawns in a 1 m square pit, the heights are
-its depths (default ``HOLE_DEPTHS``), and an env succeeds when its base passes the pit's far edge
-by ``pass_margin`` within the pit's width, :meth:`learning.terrain_batch.BatchTerrain.set_hole`).
+``open_thickness`` thick (4 cm) with ``open_gap`` open gaps (5 cm),
+:meth:`learning.terrain_batch.BatchTerrain.set_open_stairs`) or ``hole`` (the paper's 10 cm hole
+escape: every env spawns in a square pit ``hole_width`` wide (1 m), the heights are its depths
+(default ``HOLE_DEPTHS``), and an env succeeds when its base passes the pit's far edge by
+``pass_margin`` within the pit's width, :meth:`learning.terrain_batch.BatchTerrain.set_hole`).
+
+Every length and height of the protocol is Tron1's; :meth:`Protocol.for_robot` scales them to
+another robot (a spec file) and :func:`robot_heights` gives its heights (pit depths on the hole),
+so a 3 cm-wheel hobby robot is scored on its own stairs, slabs and pit, not Tron1's.
 """
 
 from __future__ import annotations
@@ -46,7 +51,15 @@ from learning.run_folder import (
     load_run_folder,
     snapshot_path,
 )
-from learning.terrain_batch import HOLE_DEPTH, TerrainConfig
+from learning.terrain_batch import (
+    HOLE_DEPTH,
+    HOLE_OUTER_WIDTH,
+    HOLE_WIDTH,
+    MAX_STEP_HEIGHT,
+    OPEN_GAP,
+    OPEN_THICKNESS,
+    TerrainConfig,
+)
 from learning.train import TrainConfig, variant_env_config
 from models.errors import InvalidValueError, UnknownNameError
 from models.names import LIMX_LAYOUT, JointLayout
@@ -82,6 +95,12 @@ class Protocol:
             ``friction_range=0.6,1.3`` or ``restitution=false``); empty: the paper's table.
         terrain: What each height is evaluated on, one of ``TERRAINS`` (``"hole"``: the
             heights are pit depths; ``step_count``, ``tread`` and ``start_x`` do not apply).
+        open_thickness: Open stairs: slab thickness [m] (the paper's 4 cm,
+            ``OpenStairs.thickness``); no thicker than the lowest evaluated riser
+            (:meth:`for_heights`).
+        open_gap: Open stairs: open gap from a slab's back to the next slab's front [m] (5 cm:
+            0.25 m slabs at the 0.30 m tread), less than ``tread``.
+        hole_width: Hole: side of the square pit [m] (the paper's 1 m, ``Hole.width``).
     """
 
     name: str = "paper"
@@ -95,10 +114,26 @@ class Protocol:
     randomization: bool = True
     randomization_overrides: tuple[str, ...] = ()
     terrain: str = "stairs"
+    open_thickness: float = OPEN_THICKNESS
+    open_gap: float = OPEN_GAP
+    hole_width: float = HOLE_WIDTH
 
     def __post_init__(self) -> None:
         if self.terrain not in TERRAINS:
             raise UnknownNameError("protocol terrain", self.terrain, TERRAINS)
+        checks = (
+            ("open_thickness", self.open_thickness, 0 < self.open_thickness <= MAX_STEP_HEIGHT,
+             f"0 < thickness <= {MAX_STEP_HEIGHT} m", "Protocol().for_robot(spec) gives a "
+             "robot's own (Tron1's 4 cm x its wheel-radius ratio)"),
+            ("open_gap", self.open_gap, 0 <= self.open_gap < self.tread,
+             f"0 <= gap < tread ({self.tread:g} m)", "the slabs are tread - gap deep"),
+            ("hole_width", self.hole_width, 0 < self.hole_width < HOLE_OUTER_WIDTH,
+             f"0 < width < {HOLE_OUTER_WIDTH:g} m", "the ground around the pit is "
+             f"{HOLE_OUTER_WIDTH:g} m square"),
+        )  # fmt: skip
+        for name, value, ok, valid, fix in checks:
+            if not ok:  # NaN fails too
+                raise InvalidValueError(f"protocol {name}", value, valid, fix)
         self.randomization_config()  # a bad override fails here, naming itself
 
     def for_robot(self, spec: RobotSpec) -> Protocol:
@@ -107,11 +142,21 @@ class Protocol:
         Unchanged for a preset itself (:func:`learning.robot_settings.size_ratios`); for
         another robot the lengths of the body and terrain x its standing-height ratio (the
         tread, at least the terrain's ``MIN_TREAD``; the first riser's distance ``start_x``;
-        the ``pass_margin`` past the top edge) and the speed x its speed ratio, so a protocol
-        of Tron1's numbers becomes the robot's: the hobby biped (0.28 m tall) starts 0.46 m
-        before its first riser and passes 0.09 m past the top, Tron1 (0.907 m) 1.5 m and
-        0.3 m. The domain randomisation is scaled where the env is built
-        (:func:`protocol_env_config`).
+        the ``pass_margin`` past the top edge; the open stairs' ``open_gap``; the pit's
+        ``hole_width``), the open stairs' slab thickness ``open_thickness`` x its wheel-radius
+        ratio, and the speed x its speed ratio, so a protocol of Tron1's numbers becomes the
+        robot's: the hobby biped (3 cm wheels, 0.28 m tall) starts 0.46 m before its first
+        riser, passes 0.09 m past the top, climbs 9.4 mm slabs with 15 mm gaps and escapes a
+        0.31 m pit; Tron1 (12.7 cm, 0.907 m) 1.5 m, 0.3 m, 4 cm, 5 cm and 1 m.
+
+        The slab thickness goes with the wheel, not the body: with the riser open, the slab's
+        front face is the obstacle the wheel meets (the part of a riser that is there), a
+        height like the risers, which the protocol scores in wheel radii
+        (:func:`robot_heights`). Tron1's 4 cm is 0.31 of its wheel radius and half its lowest
+        riser (8 cm); the hobby's 9.4 mm keeps the 0.31 and is under its lowest riser (0.5
+        wheel radii, 15 mm), where Tron1's 4 cm was refused (a slab is at most its rise).
+        :meth:`for_heights` bounds it by the lowest riser evaluated. The domain randomisation
+        is scaled where the env is built (:func:`protocol_env_config`).
         """
         from learning.robot_settings import size_ratios
 
@@ -124,7 +169,24 @@ class Protocol:
             speed=self.speed * k.speed,
             start_x=self.start_x * k.height,
             pass_margin=self.pass_margin * k.height,
+            open_thickness=self.open_thickness * k.radius,
+            open_gap=self.open_gap * k.height,
+            hole_width=self.hole_width * k.height,
         )
+
+    def for_heights(self, heights: tuple[float, ...] | list[float]) -> Protocol:
+        """This protocol with its open-stairs slabs no thicker than the lowest of ``heights``.
+
+        A slab is at most its rise (its bottom would reach below the slab before it;
+        :meth:`learning.terrain_batch.BatchTerrain.set_open_stairs` refuses it), so on open
+        stairs ``open_thickness`` becomes ``min(open_thickness, min(heights))``: one thickness
+        for every height of a table, the protocol's own wherever it fits (Tron1's 4 cm at the
+        paper's 8-22 cm stays). ``self`` where nothing changes (another terrain, no height
+        below the thickness).
+        """
+        if self.terrain != "open-stairs" or not heights or min(heights) >= self.open_thickness:
+            return self
+        return dataclasses.replace(self, open_thickness=float(min(heights)))
 
     def randomization_config(self) -> RandomizationConfig:
         """Table III with ``randomization_overrides`` applied, or every row off.
@@ -330,15 +392,26 @@ def load_policy(run_dir: str | Path, iteration: int | None = None) -> LoadedPoli
 PROTOCOL_RADII = (0.5, 1.0, 1.5)
 
 
-def robot_heights(spec: RobotSpec) -> tuple[float, ...]:
-    """The step heights the protocol scores ``spec`` at by default [m].
+def robot_heights(spec: RobotSpec, terrain: str = "stairs") -> tuple[float, ...]:
+    """The step heights the protocol scores ``spec`` at by default on ``terrain`` [m].
 
-    ``PAPER_HEIGHTS`` for a preset as it is (r0's too, as before), else ``PROTOCOL_RADII`` x
-    its wheel radius.
+    Stairs and open stairs: ``PAPER_HEIGHTS`` for a preset as it is (r0's too, as before), else
+    ``PROTOCOL_RADII`` x its wheel radius. The hole (``terrain="hole"``, the heights are pit
+    depths): ``HOLE_DEPTHS`` for a preset, else those x the wheel-radius ratio (a pit's wall is
+    a height the wheel climbs; the hobby biped's 10 cm becomes 2.4 cm, 0.79 wheel radii as
+    Tron1's).
+
+    Raises:
+        UnknownNameError: ``terrain`` not one of ``TERRAINS``.
     """
     from learning.robot_settings import size_ratios
 
-    if size_ratios(spec).identity:
+    if terrain not in TERRAINS:
+        raise UnknownNameError("protocol terrain", terrain, TERRAINS)
+    k = size_ratios(spec)
+    if terrain == "hole":
+        return HOLE_DEPTHS if k.identity else tuple(d * k.radius for d in HOLE_DEPTHS)
+    if k.identity:
         return PAPER_HEIGHTS
     return tuple(k * spec.wheel_radius for k in PROTOCOL_RADII)
 
@@ -371,10 +444,15 @@ def place_terrain(env: ClimbEnv, protocol: Protocol, height: float) -> None:
     n = env.num_envs
     ids = np.arange(n)
     if protocol.terrain == "hole":
-        env.terrain.set_hole(ids, np.full(n, height))
+        env.terrain.set_hole(ids, np.full(n, height), protocol.hole_width)
     elif protocol.terrain == "open-stairs":
         env.terrain.set_open_stairs(
-            ids, np.full(n, height), np.full(n, protocol.tread), np.full(n, protocol.start_x)
+            ids,
+            np.full(n, height),
+            np.full(n, protocol.tread),
+            np.full(n, protocol.start_x),
+            gap=protocol.open_gap,
+            thickness=protocol.open_thickness,
         )
     else:
         env.set_stairs(
@@ -392,13 +470,16 @@ def evaluate(
 
     ``heights`` [m] default to ``PAPER_HEIGHTS`` (``HOLE_DEPTHS`` on the hole, where they are
     pit depths; rows keep the key ``height_m``), for a robot that is not a preset to
-    :func:`robot_heights`; ``protocol`` to ``Protocol().for_robot(policy.spec)``. The result's
-    ``protocol`` records every protocol field, its name and terrain included, and
-    ``randomization`` the DR it resolved to (ranges in force, the restitution gate).
+    :func:`robot_heights`; ``protocol`` to ``Protocol().for_robot(policy.spec)``. Open stairs'
+    slabs are no thicker than the lowest height (:meth:`Protocol.for_heights`). The result's
+    ``protocol`` records every protocol field as evaluated, its name, terrain and slab
+    thickness included, and ``randomization`` the DR it resolved to (ranges in force, the
+    restitution gate).
     """
     protocol = protocol or Protocol().for_robot(policy.spec)
     if heights is None:
-        heights = HOLE_DEPTHS if protocol.terrain == "hole" else robot_heights(policy.spec)
+        heights = robot_heights(policy.spec, protocol.terrain)
+    protocol = protocol.for_heights(heights)
     torch.set_num_threads(1)
     config = protocol_env_config(policy, protocol, seed)
     env = ClimbEnv(policy.spec, config, policy.instructions)

@@ -17,8 +17,11 @@ instruction does to the balance and whether it gets the wheel onto the tread:
 - ``airborne``: how long the first-lifted wheel was off every surface after the trigger [s]
   (until it first touched down again, within the run);
 - ``onto_tread``: the first-lifted wheel rested on the first tread (bottom within
-  ``ON_TREAD_TOLERANCE`` of the tread, centre past the edge, in contact) within
+  ``FreeJigConfig.on_tread_tolerance`` of the tread, centre past the edge, in contact) within
   ``ONTO_TREAD_WINDOW`` of the trigger.
+
+The staircase, speed and tolerance are Tron1's by default; ``FreeJigConfig.for_robot`` scales
+them to another robot (``ctbc jig free`` does, for the policy's robot).
 
 Every env of a height sees the same staircase; they differ by the evaluation protocol's
 domain randomisation (on by default, seeded), so a table row is a small sample, not one
@@ -41,6 +44,7 @@ from controllers.instruction import Instruction
 from learning.env import ClimbEnv, build_instructions
 from learning.evaluation import LoadedPolicy, Protocol, protocol_env_config
 from models.errors import InvalidValueError
+from models.robot_spec import RobotSpec
 
 #: How close to the tread the lifted wheel's bottom must come to count as on it [m].
 ON_TREAD_TOLERANCE = 0.01
@@ -52,16 +56,21 @@ ONTO_TREAD_WINDOW = 1.2
 class FreeJigConfig:
     """Settings of :func:`run_free_jig`.
 
+    The defaults are Tron1's; :meth:`for_robot` gives another robot's.
+
     Attributes:
         envs_per_height: Simulations per step height.
         speed: Commanded forward speed [m/s].
-        start_x: First riser ahead of the spawn [m] (the trigger arms 1 s after a reset).
+        start_x: First riser ahead of the spawn [m] (the trigger arms 1 s after a reset;
+            Tron1's wheel, 0.127 m ahead of the base, meets it 1.55 s after one at 0.5 m/s).
         seconds: Simulated time per run [s].
         step_count: Steps of each staircase.
         tread: Tread depth [m].
         randomization: The evaluation protocol's domain randomisation on (off: every env of a
             height is the same run).
         seed: Seed of the env's random draws.
+        on_tread_tolerance: How close to the tread the lifted wheel's bottom must come to
+            count as on it [m] (``ON_TREAD_TOLERANCE``).
     """
 
     envs_per_height: int = 16
@@ -72,6 +81,7 @@ class FreeJigConfig:
     tread: float = 0.30
     randomization: bool = True
     seed: int = 0
+    on_tread_tolerance: float = ON_TREAD_TOLERANCE
 
     def __post_init__(self) -> None:
         checks = [
@@ -81,10 +91,39 @@ class FreeJigConfig:
             ("seconds", self.seconds, 0.5 <= self.seconds <= 30, "0.5..30 s"),
             ("step_count", self.step_count, 1 <= self.step_count <= 20, "1..20"),
             ("tread", self.tread, 0.1 <= self.tread <= 2, "0.1..2 m"),
-        ]
+            ("on_tread_tolerance", self.on_tread_tolerance, 0 < self.on_tread_tolerance <= 0.1,
+             "0 < tolerance <= 0.1 m"),
+        ]  # fmt: skip
         for name, value, ok, valid in checks:
             if not ok or (isinstance(value, float) and math.isnan(value)):
                 raise InvalidValueError(name, value, valid)
+
+    def for_robot(self, spec: RobotSpec) -> FreeJigConfig:
+        """These settings on ``spec``'s scale (``self`` for a preset itself).
+
+        As the evaluation protocol scales its own (``Protocol.for_robot``,
+        :func:`learning.robot_settings.size_ratios`): the speed x the speed ratio, the tread
+        x the standing-height ratio (at least the terrain's ``MIN_TREAD``), the on-tread
+        tolerance x the wheel-radius ratio (a height at the wheel). The riser's distance
+        ``start_x`` x the speed ratio: the trigger arms 1 s after a reset and the run lasts
+        ``seconds``, times the env keeps for every robot, so the riser comes as long after a
+        reset as Tron1's (1.8 s at the commanded speed): the hobby biped's wheel (3 cm, at
+        0.225 m/s) meets it 1.67 s after one, Tron1's 1.55 s; by the height ratio (0.28 m)
+        at 1.10 s, as its trigger has just armed. The hobby: 0.405 m, 0.225 m/s, 0.10 m
+        treads, 2.4 mm.
+        """
+        from learning.robot_settings import size_ratios
+
+        k = size_ratios(spec)
+        if k.identity:
+            return self
+        return dataclasses.replace(
+            self,
+            speed=self.speed * k.speed,
+            start_x=self.start_x * k.speed,
+            tread=k.tread(self.tread),
+            on_tread_tolerance=self.on_tread_tolerance * k.radius,
+        )
 
 
 def _pitch(quat: np.ndarray) -> np.ndarray:
@@ -225,7 +264,7 @@ def _rollout(
         airborne[landed] = t - t_first[landed]
         wheel = s.wheel_pos[rows, side]
         on = (
-            (np.abs(wheel[:, 2] - r - height) < ON_TREAD_TOLERANCE)
+            (np.abs(wheel[:, 2] - r - height) < config.on_tread_tolerance)
             & (wheel[:, 0] > config.start_x)
             & (wheel[:, 0] < config.start_x + config.tread)
             & s.wheel_contact[rows, side]

@@ -27,12 +27,17 @@ env's next reset draws a training kind again:
   (``tread`` is ``OpenStairs.going``), and ``tread - gap`` deep (default gap 5 cm: 0.25 m slabs
   at the protocol's 0.30 m, OpenStairs' defaults); the top landing is the stairs'
   ``platform_length`` deep (OpenStairs' own default is 1 m). Nothing below or between the
-  slabs: from above, the gaps show the floor.
+  slabs: from above, the gaps show the floor. Thickness and gap are per placement: the
+  defaults are the paper's, for Tron1; ``learning.evaluation.Protocol.for_robot`` scales them
+  to another robot (a 3 cm-wheel robot's lowest riser, 1.5 cm, is lower than a 4 cm slab
+  may be).
 - ``hole`` (:meth:`BatchTerrain.set_hole`): the paper's hole escape,
   :class:`models.terrain_shapes.Hole` (a square pit, default 1 m wide and 0.10 m deep) centred
   on the spawn point. The pit floor is the world floor (z = 0, where every env spawns), the
   ground around it four obstacle boxes ``depth`` high forming a ``HOLE_OUTER_WIDTH`` square:
-  ``Hole(depth, width, HOLE_OUTER_WIDTH)`` shifted up by ``depth``.
+  ``Hole(depth, width, HOLE_OUTER_WIDTH)`` shifted up by ``depth``. Depth and width are per
+  placement (``Protocol.for_robot`` scales the width, ``learning.evaluation.robot_heights``
+  the depth to another robot).
 """
 
 from __future__ import annotations
@@ -498,9 +503,15 @@ class BatchTerrain:
             raise InvalidValueError(
                 "gap", float(gap.max()), "0 <= gap < tread m", "the slabs are tread - gap deep"
             )
-        if np.any((thickness <= 0) | (thickness > height)):
+        bad = ~((thickness > 0) & (thickness <= height))
+        if np.any(bad):
+            rise = float(np.broadcast_to(height, bad.shape)[bad][0])
             raise InvalidValueError(
-                "thickness", float(thickness.max()), "0 < thickness <= step height m"
+                "thickness",
+                float(thickness[bad][0]),
+                f"0 < thickness <= step height m (here {rise:g} m)",
+                "a slab is at most its rise: thinner slabs (Protocol.open_thickness; "
+                "Protocol.for_robot scales Tron1's 4 cm to a robot's wheel) or higher steps",
             )
         self._place_staircase(ids, OPEN_STAIRS, height, tread, start, tread - gap, thickness)
         self.gap[ids], self.thickness[ids] = gap, thickness

@@ -45,13 +45,15 @@ def register(commands: argparse._SubParsersAction) -> None:
         default="stairs",
         help="paper protocol's terrain: stairs; open-stairs (the paper's open-gap stairs: the same "
         "steps as 4 cm slabs with 5 cm open gaps); hole (the paper's hole escape: spawn in a 1 m "
-        "square pit, --heights are its depths, pass its far edge by 0.3 m)",
+        "square pit, --heights are its depths, pass its far edge by 0.3 m); Tron1's sizes, a "
+        "robot that is not a preset gets them scaled (learning.evaluation.Protocol.for_robot)",
     )
     parser.add_argument(
         "--heights",
         help="step heights [m] in (0, 1), comma-separated and/or LO:HI:STEP ranges (default: "
         "8-22 cm, the paper's; a robot that is not a preset: 0.5, 1.0 and 1.5 x its wheel "
-        "radius; --terrain hole: pit depths, default 0.10)",
+        "radius; --terrain hole: pit depths, default 0.10, another robot's x its wheel-radius "
+        "ratio)",
     )
     snapshot = parser.add_mutually_exclusive_group()
     snapshot.add_argument(
@@ -103,7 +105,6 @@ def run(args: argparse.Namespace) -> int:
     import dataclasses
 
     from learning.evaluation import (
-        HOLE_DEPTHS,
         PAPER_CTBC_ROW,
         PAPER_HEIGHTS,
         Protocol,
@@ -142,7 +143,7 @@ def run(args: argparse.Namespace) -> int:
         policy = dataclasses.replace(policy, spec=_robot(args, policy.spec))
     # The robot's own heights and protocol (a preset's are the paper's): a file robot is scored
     # at multiples of its wheel radius, on treads and at a speed scaled to its size.
-    default_heights = HOLE_DEPTHS if args.terrain == "hole" else robot_heights(policy.spec)
+    default_heights = robot_heights(policy.spec, args.terrain)
     heights = default_heights if given is None else given
     if args.protocol == "tracking":
         from learning.evaluation import TRACKING_SPEEDS, evaluate_tracking, tracking_table

@@ -236,6 +236,7 @@ def _free(args: argparse.Namespace) -> int:
     With ``--out DIR``: ``DIR/free_jig.json`` (every row, the command) and ``DIR/free_jig.md``
     (what made it: command, date, machine, commit, wall and CPU time; then the tables).
     """
+    import dataclasses
     import time
 
     from learning.evaluation import load_policy
@@ -252,13 +253,14 @@ def _free(args: argparse.Namespace) -> int:
     heights = parse_heights("--heights", args.heights)
 
     def config_for(spec: Any) -> FreeJigConfig:
-        """The jig's settings for ``spec``: its own tread and speed where not given."""
-        defaults = lift_settings(spec)
-        return FreeJigConfig(
+        """The jig's settings for ``spec``: its own (``FreeJigConfig.for_robot``) if not given."""
+        own = FreeJigConfig().for_robot(spec)
+        return dataclasses.replace(
+            own,
             envs_per_height=args.envs,
-            speed=defaults.speed if args.speed is None else args.speed,
+            speed=own.speed if args.speed is None else args.speed,
             seconds=args.seconds,
-            tread=defaults.tread if args.tread is None else args.tread,
+            tread=own.tread if args.tread is None else args.tread,
             randomization=not args.no_dr,
             seed=args.seed,
         )

@@ -95,3 +95,42 @@ def test_jig_free_bad_input_exits_2_with_one_line(argv, needle, capsys):
         code = exc.code
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and len(err) == 1 and needle in err[0], err
+
+
+class _Captured(Exception):
+    """Raised by the stand-in simulation: the jig's settings were seen, nothing ran."""
+
+
+def test_jig_free_runs_a_small_robot_on_its_own_staircase(flat_policy, monkeypatch):
+    """A policy of a robot that is not a preset gets its own riser distance, speed, tread and
+    on-tread tolerance (``FreeJigConfig.for_robot``); a given --speed/--tread still wins."""
+    import dataclasses
+    from pathlib import Path
+
+    import learning.evaluation as evaluation
+    import learning.free_jig as free_jig
+    from ctbc_hybrid.cli import main
+    from learning.free_jig import FreeJigConfig
+    from models.presets import get_robot
+
+    hobby = get_robot(str(Path(__file__).parents[2] / "docs" / "robots" / "hobby_hkw.json"))
+    policy = dataclasses.replace(flat_policy, spec=hobby)
+    seen: list[FreeJigConfig] = []
+
+    def simulate(policy, instructions, heights, config):
+        seen.append(config)
+        raise _Captured
+
+    monkeypatch.setattr(evaluation, "load_policy", lambda name, iteration=None: policy)
+    monkeypatch.setattr(free_jig, "free_instructions", lambda *args: {"cosine": None})
+    monkeypatch.setattr(free_jig, "compare_instructions", simulate)
+    argv = ["jig", "free", "--method", "cosine", "--heights", "0.015", "--envs", "2"]
+    with pytest.raises(_Captured):
+        main(argv)
+    with pytest.raises(_Captured):
+        main([*argv, "--speed", "0.3", "--tread", "0.2"])
+    own, given = seen
+    expected = FreeJigConfig(envs_per_height=2).for_robot(hobby)
+    assert own == expected and own.start_x == pytest.approx(0.405)
+    assert own.start_x < FreeJigConfig().start_x and own.on_tread_tolerance < 0.01
+    assert given == dataclasses.replace(expected, speed=0.3, tread=0.2)
