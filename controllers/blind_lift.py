@@ -69,6 +69,15 @@ import numpy as np
 import pinocchio as pin
 
 from controllers.clearance import contact_offset, wheel_step_clearance
+from controllers.defaults import (
+    BLIND,
+    BLIND_DESCENT_SPEED_LIMIT,
+    BLIND_LIFT_KNOTS,
+    BLIND_PRE_TRIGGER_TIME,
+    BLIND_SCENARIO_HEIGHTS,
+    BLIND_SCENARIO_SPEEDS,
+    DEFAULT_SPEED_RANGE,
+)
 from controllers.instruction import Instruction, SolverInfo, StepGeometry
 from controllers.leg_kinematics import casadi_frame_placement, leg_kinematics
 from controllers.lift_optimizer import (
@@ -84,8 +93,6 @@ from models.errors import InvalidValueError
 from models.leg import Leg
 from models.robot_spec import RobotSpec
 
-#: The method tag a blind instruction carries in ``Instruction.params["method"]``.
-BLIND = "blind"
 #: Tolerances of :func:`check_blind_profile` beyond the NLP's own (joint limits are exact).
 SPEED_SLACK = 0.05  # [m/s] on the wheel's vertical speed between knots
 WINDOW_SLACK = 2e-3  # [m] on the landing window between knots
@@ -96,10 +103,6 @@ SOLVED = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 #: evaluation protocol's highest step, 22 cm (paper, Table of success rates: 8-22 cm); r0 up to
 #: 10 cm, above the 7.5 cm steps it climbs (paper, Sec. V: "5 cm and 7.5 cm steps").
 DEFAULT_HEIGHT_RANGES: dict[str, tuple[float, float]] = {"tron1": (0.0, 0.22), "r0": (0.0, 0.10)}
-#: Default speed range [m/s]: the protocol's 0.5 m/s (learning.evaluation.Protocol) +- 0.05.
-#: Training commands span more (0.3-0.7 m/s on the tron1 recipe's stairs), but one profile
-#: serves only a band as wide as its landing window allows (BlindLiftProblem.spread_bound).
-DEFAULT_SPEED_RANGE = (0.45, 0.55)
 
 
 def default_height_range(robot: str, wheel_radius: float) -> tuple[float, float]:
@@ -270,23 +273,23 @@ class BlindLiftProblem:
     """
 
     height_range: tuple[float, float] = (0.0, 0.22)
-    speed_range: tuple[float, float] = (0.45, 0.55)
-    scenario_heights: int = 8
-    scenario_speeds: int = 3
+    speed_range: tuple[float, float] = DEFAULT_SPEED_RANGE
+    scenario_heights: int = BLIND_SCENARIO_HEIGHTS
+    scenario_speeds: int = BLIND_SCENARIO_SPEEDS
     tread: float = 0.30
     margin: float = 0.02
     margin_ramp: float = 0.15
     over_tread_margin: float = 0.02
     riser_margin: float = 0.01
     roll_over_fraction: float = 0.15
-    pre_trigger_time: float = 0.08
+    pre_trigger_time: float = BLIND_PRE_TRIGGER_TIME
     release_time: float = 0.25
-    descent_speed_limit: float = 1.5
+    descent_speed_limit: float = BLIND_DESCENT_SPEED_LIMIT
     acceleration_limit: float = 150.0
     end_acceleration_limit: float = 60.0
     jerk_limit: float = 3000.0
     lift_duration: float = 0.6
-    lift_knots: int = 14
+    lift_knots: int = BLIND_LIFT_KNOTS
     segment_knots: int = 2
     end_pose: EndPose = "free"
     reaction_weight: float = 1e-3

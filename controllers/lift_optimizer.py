@@ -60,6 +60,8 @@ import pinocchio as pin
 
 from controllers.clearance import FAR, edge_clearance, wheel_step_clearance
 from controllers.cosine import PAPER_PERIOD
+from controllers.defaults import DEFAULT_ACCELERATION_LIMIT as DEFAULT_ACCELERATION_LIMIT
+from controllers.defaults import LIFT_KNOTS
 from controllers.instruction import Instruction, SolverInfo, StepGeometry
 from controllers.leg_kinematics import casadi_frame_placement, leg_kinematics
 from models.errors import InvalidValueError
@@ -67,9 +69,6 @@ from models.leg import Leg
 from models.robot_spec import RobotSpec
 
 GRAVITY = 9.81
-#: Default bound on joint acceleration [rad/s^2]; the paper's cosine (T = PAPER_PERIOD, A = 0.25)
-#: needs 55.
-DEFAULT_ACCELERATION_LIMIT = 150.0
 Cost = Literal["effort", "jerk"]
 PHI_SMOOTHING = 0.1
 #: Penetration allowed between knots by :func:`check_profile` [m] (the chord of a 30-knot lift
@@ -106,7 +105,7 @@ class LiftProblem:
     speed: float = 0.5
     margin: float = 0.04
     duration: float | None = PAPER_PERIOD
-    knots: int = 30
+    knots: int = LIFT_KNOTS
     cost: Cost = "effort"
     acceleration_limit: float = DEFAULT_ACCELERATION_LIMIT
     margin_ramp: float = 0.15

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from typing import Any
 
+from controllers.defaults import METHODS as METHODS  # every method, in table order
 from controllers.instruction import Instruction
 from controllers.instruction_builders import (
     cosine_instruction,
@@ -17,9 +18,6 @@ from controllers.instruction_builders import (
     projected_cosine_instruction,
 )
 from controllers.lift_optimizer import InfeasibleStepError, LiftPlanner, LiftProblem
-
-#: Every method, in the order tables show them.
-METHODS = ("optimized", "cosine", "projected-cosine")
 
 
 def make_instruction(

@@ -43,6 +43,7 @@ import mujoco
 import numpy as np
 
 from controllers.clearance import contact_offset, wheel_step_clearance
+from controllers.defaults import JIG_TRIGGER_THRESHOLD as JIG_TRIGGER_THRESHOLD  # [N], run_jig
 from controllers.instruction import Instruction
 from models import names
 from models.errors import CtbcError, InvalidValueError
@@ -54,8 +55,6 @@ from models.terrain_mjcf import terrain_elements
 from models.terrain_shapes import Stairs
 
 BASE_JOINT = "jig_base_x"
-#: Trigger threshold of the jig [N]; see :func:`run_jig` for why it is not the paper's 30 N.
-JIG_TRIGGER_THRESHOLD = 10.0
 #: Reflected inertia of the base slide joint [kg]: the legs' forces move it by < 1 um per step.
 BASE_ARMATURE = 1e6
 #: Physics steps per target update (200 Hz / 4 = 50 Hz, LimX's decimation, FACTS.md).

@@ -24,10 +24,9 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from controllers.cosine import PAPER_PERIOD
-from controllers.lift_optimizer import LiftPlanner, LiftProblem
+from controllers.defaults import LIFT_KNOTS
 from ctbc_hybrid.commands.common import add_robot_arguments, robot_from_args
 from models.errors import InvalidValueError
-from models.leg import leg_from_spec
 
 if TYPE_CHECKING:
     from learning.env_config import EnvConfig
@@ -47,7 +46,9 @@ def register(commands: argparse._SubParsersAction) -> None:
     )
     add_robot_arguments(profile)
     profile.add_argument("--step-height", type=float, default=0.15, help="[m]")
-    profile.add_argument("--knots", type=int, default=30, help="time intervals of the profile")
+    profile.add_argument(
+        "--knots", type=int, default=LIFT_KNOTS, help="time intervals of the profile"
+    )
     profile.add_argument("--repeats", type=int, default=10, help="solves timed; medians reported")
     profile.add_argument("--json", type=Path, help="also write the result here")
     profile.set_defaults(handler=run_profile_bench)
@@ -98,6 +99,9 @@ def register(commands: argparse._SubParsersAction) -> None:
 
 def run_profile_bench(args: argparse.Namespace) -> int:
     """Time cold and warm solves; print JSON."""
+    from controllers.lift_optimizer import LiftPlanner, LiftProblem
+    from models.leg import leg_from_spec
+
     if args.repeats < 1:
         raise InvalidValueError("--repeats", args.repeats, ">= 1")
     spec = robot_from_args(args)

@@ -17,6 +17,7 @@ import json
 from pathlib import Path
 from typing import Any
 
+from controllers.defaults import JIG_TRIGGER_THRESHOLD
 from controllers.instruction import Instruction
 from ctbc_hybrid.commands.common import (
     add_force_argument,
@@ -24,17 +25,7 @@ from ctbc_hybrid.commands.common import (
     check_writable,
     robot_from_args,
 )
-from ctbc_hybrid.jig_compare import compare_methods, markdown
 from ctbc_hybrid.value_lists import parse_heights, parse_values
-from learning.jig import (
-    JIG_TRIGGER_THRESHOLD,
-    at_step,
-    plot_wheel_paths,
-    run_jig,
-    sweep_heights,
-    sweep_markdown,
-)
-from learning.robot_settings import lift_settings
 from models.errors import InvalidValueError
 
 
@@ -142,6 +133,11 @@ def run(args: argparse.Namespace) -> int:
     """One instruction, the comparison, or the free-base jig."""
     if args.mode == "free":
         return _free(args)
+    # MuJoCo, CasADi and Pinocchio load here, not for --help
+    from ctbc_hybrid.jig_compare import compare_methods, markdown
+    from learning.jig import at_step, run_jig
+    from learning.robot_settings import lift_settings
+
     spec = robot_from_args(args)
     defaults = lift_settings(spec)
     if args.threshold is None:
@@ -209,6 +205,9 @@ def run(args: argparse.Namespace) -> int:
 
 def _sweep(spec: Any, instruction: Instruction, args: argparse.Namespace) -> int:
     """One instruction against every ``--heights`` (x ``--speeds``): table, files, plot."""
+    from learning.jig import plot_wheel_paths, sweep_heights, sweep_markdown
+    from learning.robot_settings import lift_settings
+
     heights = parse_heights("--heights", args.heights)
     speeds = None
     if args.speeds is not None:

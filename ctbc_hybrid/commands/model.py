@@ -7,9 +7,6 @@ import json
 import math
 from pathlib import Path
 
-import mujoco
-import pinocchio as pin
-
 from ctbc_hybrid.commands.common import (
     add_force_argument,
     add_robot_arguments,
@@ -18,10 +15,8 @@ from ctbc_hybrid.commands.common import (
     robot_from_args,
 )
 from ctbc_hybrid.files import write_text_atomic
-from models.checks import compare_models
 from models.errors import InvalidValueError
 from models.kinematic_tree import standing_height
-from models.loaders import load_mujoco, load_pinocchio
 from models.mjcf import build_mjcf
 from models.presets import PRESETS
 from models.robot_spec import field_docs, parse_overrides
@@ -108,6 +103,12 @@ def run_export(args: argparse.Namespace) -> int:
 
 def run_check(args: argparse.Namespace) -> int:
     """Print :func:`models.checks.compare_models` for the robot as JSON."""
+    import mujoco
+    import pinocchio as pin
+
+    from models.checks import compare_models
+    from models.loaders import load_mujoco, load_pinocchio
+
     spec = robot_from_args(args)
     if args.from_dir is None:
         pin_model, mj_model = load_pinocchio(spec), load_mujoco(spec)
@@ -155,7 +156,7 @@ def _short(value: object) -> str:
 
 def _import_description() -> str:
     """``ctbc model import --help``'s description, with the import's bounds."""
-    from models import urdf_import as ui
+    from models import urdf_import_limits as ui
 
     return (
         "Read link offsets, masses, centres of mass, inertias, joint limits, the "
@@ -202,7 +203,7 @@ def _register_import(sub: argparse._SubParsersAction) -> None:
 
 def _add_import_geometry_arguments(parser: argparse.ArgumentParser) -> None:
     """The joints, radii, tyre, mirror tolerance and base orientation of ``model import``."""
-    from models import urdf_import as ui
+    from models import urdf_import_limits as ui
 
     for kind in ("abad", "hip", "knee", "wheel"):
         parser.add_argument(

@@ -17,37 +17,33 @@ import argparse
 import dataclasses
 import json
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from controllers.blind_lift import (
-    BLIND,
-    DEFAULT_SPEED_RANGE,
-    ROBOT_FIELDS,
-    BlindLiftPlanner,
-    BlindLiftProblem,
-    blind_summary,
-    default_height_range,
-    plan_blind_lift,
-    robot_settings,
-    summary_text,
-)
 from controllers.cosine import PAPER_PERIOD
-from controllers.lift_optimizer import DEFAULT_ACCELERATION_LIMIT, LiftPlanner, LiftProblem
+from controllers.defaults import (
+    BLIND,
+    BLIND_DESCENT_SPEED_LIMIT,
+    BLIND_LIFT_KNOTS,
+    BLIND_PRE_TRIGGER_TIME,
+    BLIND_SCENARIO_HEIGHTS,
+    BLIND_SCENARIO_SPEEDS,
+    DEFAULT_ACCELERATION_LIMIT,
+    DEFAULT_SPEED_RANGE,
+    LIFT_KNOTS,
+    METHODS,
+)
 from ctbc_hybrid.commands.common import (
     add_force_argument,
     add_robot_arguments,
     check_writable,
     robot_from_args,
 )
-from ctbc_hybrid.lift_methods import METHODS, make_instruction, summary
 from ctbc_hybrid.value_lists import parse_heights, parse_values
 from models.errors import InvalidValueError
-from models.leg import leg_from_urdf
 
-#: The optimized lift's corner margin when --margin is not given [m] (LiftProblem's default).
-DEFAULT_MARGIN: float = next(
-    f.default for f in dataclasses.fields(LiftProblem) if f.name == "margin"
-)  # type: ignore[assignment]
+if TYPE_CHECKING:  # CasADi and Pinocchio load in the handlers, not for --help
+    from controllers.blind_lift import BlindLiftPlanner, BlindLiftProblem
+    from controllers.lift_optimizer import LiftPlanner, LiftProblem
 
 
 def register(commands: argparse._SubParsersAction) -> None:
@@ -146,17 +142,16 @@ def _add_blind_envelope_arguments(blind: argparse._ArgumentGroup) -> None:
         "ratio); a band much wider does not fit the landing window (the summary prints how "
         "wide fits)",
     )
-    defaults = BlindLiftProblem()
     blind.add_argument(
         "--descent-speed-limit",
         type=float,
-        default=defaults.descent_speed_limit,
+        default=BLIND_DESCENT_SPEED_LIMIT,
         help="largest downward wheel speed while it comes down, hence at touchdown [m/s]",
     )
     blind.add_argument(
         "--pre-trigger-time",
         type=float,
-        default=defaults.pre_trigger_time,
+        default=BLIND_PRE_TRIGGER_TIME,
         help="time from the first riser contact to the lift acting [s]: the trigger's window "
         "and the actuator delay (the jig table's `trigger after contact` column measures it)",
     )
@@ -221,21 +216,20 @@ def _add_blind_limit_arguments(blind: argparse._ArgumentGroup) -> None:
 
 def _add_blind_grid_arguments(blind: argparse._ArgumentGroup) -> None:
     """The blind program's scenario grid and knots, and the table's bisection tolerance."""
-    defaults = BlindLiftProblem()
     blind.add_argument(
         "--scenario-heights",
         type=int,
-        default=defaults.scenario_heights,
+        default=BLIND_SCENARIO_HEIGHTS,
         help="heights planned against (the check uses a finer grid)",
     )
     blind.add_argument(
         "--scenario-speeds",
         type=int,
-        default=defaults.scenario_speeds,
+        default=BLIND_SCENARIO_SPEEDS,
         help="speeds planned against",
     )
     blind.add_argument(
-        "--lift-knots", type=int, default=defaults.lift_knots, help="intervals of the rise"
+        "--lift-knots", type=int, default=BLIND_LIFT_KNOTS, help="intervals of the rise"
     )
     blind.add_argument(
         "--tolerance",
@@ -262,7 +256,9 @@ def _add_shape_arguments(parser: argparse.ArgumentParser) -> None:
         default="effort",
         help="the optimized lift's cost: joint accelerations squared, or their rate (jerk)",
     )
-    parser.add_argument("--knots", type=int, default=30, help="time intervals of the profile")
+    parser.add_argument(
+        "--knots", type=int, default=LIFT_KNOTS, help="time intervals of the profile"
+    )
     parser.add_argument(
         "--acceleration-limit",
         type=float,
@@ -273,6 +269,9 @@ def _add_shape_arguments(parser: argparse.ArgumentParser) -> None:
 
 def planner_from_args(args: argparse.Namespace) -> LiftPlanner:
     """A lift planner for ``--robot/--set/--leg`` or ``--urdf/--hip/...`` (with ``--kp/--kd``)."""
+    from controllers.lift_optimizer import LiftPlanner
+    from models.leg import leg_from_urdf
+
     if args.urdf is None:
         return LiftPlanner.for_robot(robot_from_args(args), args.leg)
     for option in ("hip", "knee", "wheel", "wheel_radius"):
@@ -313,6 +312,8 @@ def settings_from_args(args: argparse.Namespace) -> dict[str, Any]:
     Sets each of ``args.tread``, ``args.speed``, ``args.margin`` and ``args.speed_range`` not
     given; returns what the command prints.
     """
+    from controllers.blind_lift import robot_settings
+    from controllers.lift_optimizer import LiftProblem
     from learning.robot_settings import lift_margin_for_robot, lift_settings
 
     if args.urdf is None:
@@ -326,7 +327,7 @@ def settings_from_args(args: argparse.Namespace) -> dict[str, Any]:
             low, high = DEFAULT_SPEED_RANGE if k == 1.0 else (v * k for v in DEFAULT_SPEED_RANGE)
             speed_range = f"{low:.6g},{high:.6g}"
     else:  # --method blind refuses --urdf (blind_planner_from_args)
-        tread, speed, margin = LiftProblem.tread, LiftProblem.speed, DEFAULT_MARGIN
+        tread, speed, margin = LiftProblem.tread, LiftProblem.speed, LiftProblem.margin
         source = (
             "LiftProblem's (Tron1's): --urdf gives no robot to scale from; import it with "
             "`ctbc model import` and use --robot FILE.json for its own"
@@ -351,11 +352,13 @@ def settings_from_args(args: argparse.Namespace) -> dict[str, Any]:
 
 def problem_from_args(args: argparse.Namespace, step_height: float) -> LiftProblem:
     """The optimizer inputs given on the command line (:func:`settings_from_args` first)."""
+    from controllers.lift_optimizer import LiftProblem
+
     return LiftProblem(
         step_height=step_height,
         tread=args.tread,
         speed=args.speed,
-        margin=DEFAULT_MARGIN if args.margin is None else args.margin,
+        margin=LiftProblem.margin if args.margin is None else args.margin,
         duration=_duration(args.duration),
         knots=args.knots,
         cost=args.cost,
@@ -371,6 +374,8 @@ def run_profile(args: argparse.Namespace) -> int:
         return run_table(args)
     if args.step_height is None:
         raise InvalidValueError("--step-height", None, "a riser height [m]", "e.g. 0.15")
+    from ctbc_hybrid.lift_methods import make_instruction, summary
+
     planner = planner_from_args(args)
     outputs = [args.out] + ([args.plot] if args.plot else [])
     check_writable(outputs, args.force)
@@ -446,6 +451,8 @@ def run_table(args: argparse.Namespace) -> int:
 
 def blind_planner_from_args(args: argparse.Namespace) -> BlindLiftPlanner:
     """The blind planner of ``--robot/--set/--leg`` (a blind profile needs a robot preset)."""
+    from controllers.blind_lift import BlindLiftPlanner
+
     if args.urdf is not None:
         raise InvalidValueError(
             "--urdf", str(args.urdf), "--robot NAME with --method blind", "drop --urdf"
@@ -461,6 +468,13 @@ def blind_problem_from_args(
     The tread, speed range and margin not given are the robot's (:func:`settings_from_args`,
     called here unless the command did).
     """
+    from controllers.blind_lift import (
+        ROBOT_FIELDS,
+        BlindLiftProblem,
+        default_height_range,
+        robot_settings,
+    )
+
     if args.tread is None or args.speed_range is None:
         settings_from_args(args)
     if args.height_range is None:
@@ -493,6 +507,8 @@ def blind_problem_from_args(
 
 def run_blind(args: argparse.Namespace) -> int:
     """Plan one blind profile, check it, write it only if the check passed, print a summary."""
+    from controllers.blind_lift import blind_summary, plan_blind_lift, summary_text
+
     if args.step_height is not None:
         raise InvalidValueError(
             "--step-height", args.step_height, "absent with --method blind", "use --height-range"
