@@ -165,10 +165,11 @@ class InfeasibleStepError(InvalidValueError):
         best = "none" if highest is None else f"{highest:.3f} m"
         super().__init__(
             "step_height",
-            height,
-            f"a step {robot} can lift its wheel onto at {speed} m/s (highest feasible: {best})",
+            float(f"{height:.6g}"),  # a derived height reads 0.15, not 0.15000000000000002
+            f"a step {robot} can lift its wheel onto at {speed:.6g} m/s (highest feasible: {best})",
             "lower the step or the speed, lengthen or free the duration (--duration free)",
         )
+        self.value = height  # the exact value for a caller; the message shows it rounded
 
 
 def _swing_dynamics(leg: Leg) -> ca.Function:

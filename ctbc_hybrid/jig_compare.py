@@ -93,9 +93,9 @@ def compare_methods(
 def markdown(report: dict[str, Any]) -> str:
     """Table: per method the heights cleared, the highest, the peak knee speed."""
     lines = [
-        f"Jig, `{report['robot']}` (r = {report['wheel_radius_m']} m, knee limit "
-        f"{report['knee_velocity_limit_rad_s']} rad/s), {report['speed_m_s']} m/s, tread "
-        f"{report['tread_m']} m; {report['date']}, {report['wall_clock_s']} s.",
+        f"Jig, `{report['robot']}` (r = {report['wheel_radius_m']:g} m, knee limit "
+        f"{report['knee_velocity_limit_rad_s']:g} rad/s), {report['speed_m_s']:g} m/s, tread "
+        f"{report['tread_m']:g} m; {report['date']}, {report['wall_clock_s']} s.",
         "",
         "| method | cleared heights [m] | highest cleared [m] | peak knee speed there [rad/s] "
         "| largest peak knee speed [rad/s] |",

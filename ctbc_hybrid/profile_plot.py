@@ -142,7 +142,7 @@ def plot_instructions(
         ax = axes[0, col]
         draw_sagittal(ax, ins, leg)
         ax.set_title(
-            f"{ins.method}: step h = {100 * ins.step.height:.1f} cm, v = {ins.speed} m/s, "
+            f"{ins.method}: step h = {100 * ins.step.height:.1f} cm, v = {ins.speed:g} m/s, "
             f"wheel rises {100 * wheel_rise(ins):.1f} cm\n"
             f"min clearance {100 * ins.min_clearance:.1f} cm, {ins.solver.name} "
             f"{1000 * ins.solver.solve_time_s:.1f} ms",

@@ -158,7 +158,8 @@ def markdown(table: dict[str, Any]) -> str:
     """A Markdown table of the sweep plus the highest feasible step per method and radius."""
     lines = [
         f"Lift instructions for `{table['robot']}` (leg {table['leg']}), speed "
-        f"{table['speed_m_s']} m/s, tread {table['tread_m']} m, margin {table['margin_m']} m; "
+        f"{table['speed_m_s']:g} m/s, tread {table['tread_m']:g} m, margin "
+        f"{table['margin_m']:g} m; "
         f"{table['date']} on {table['machine']}, {table['wall_clock_s']} s.",
         "",
         "| r [m] | h [m] | method | feasible | min clearance [m] | peak hip [rad/s] "
@@ -210,7 +211,7 @@ def plot_region(table: dict[str, Any], path: Path) -> None:
         ax.set_xlabel("wheel radius [m]")
         ax.set_ylabel("step height [m]")
         ax.legend(fontsize=7, loc="upper left")
-    fig.suptitle(f"{table['robot']}: feasible steps at {table['speed_m_s']} m/s (green)")
+    fig.suptitle(f"{table['robot']}: feasible steps at {table['speed_m_s']:g} m/s (green)")
     fig.savefig(path, dpi=110)
 
 

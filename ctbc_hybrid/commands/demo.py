@@ -305,7 +305,7 @@ def _plot_summary(
     title = (
         f"the instruction this policy plays (its instructions/L.json): {ins.method}, "
         f"k_ff {policy.k_ff:.3g}\n{drawn} {100 * ins.step.height:.0f} cm step at "
-        f"{ins.speed} m/s: the wheel centre rises {100 * wheel_rise(ins):.1f} cm, "
+        f"{ins.speed:g} m/s: the wheel centre rises {100 * wheel_rise(ins):.1f} cm, "
         f"clearance {100 * ins.min_clearance:.1f} cm"
     )
     if ins.min_clearance < 0:

@@ -331,6 +331,21 @@ def test_jig_scores_a_profile_and_compares_methods(tmp_path, capsys) -> None:
     assert report["methods"]["cosine"]["highest_cleared"] is None
 
 
+def test_jig_compare_heading_rounds_derived_speeds_and_treads() -> None:
+    from ctbc_hybrid.jig_compare import markdown
+
+    report = {
+        "robot": "hobby", "wheel_radius_m": 0.0425, "knee_velocity_limit_rad_s": 20.0,
+        "speed_m_s": 0.5 * 0.44999999999999996, "tread_m": 0.30 / 3, "date": "2026-12-21",
+        "wall_clock_s": 1.5, "methods": {},
+    }  # fmt: skip
+    heading = markdown(report).splitlines()[0]
+    assert heading == (
+        "Jig, `hobby` (r = 0.0425 m, knee limit 20 rad/s), 0.225 m/s, tread 0.1 m; "
+        "2026-12-21, 1.5 s."
+    )
+
+
 def test_bench_profile_prints_timings_with_a_baseline(capsys) -> None:
     code, out, _ = run(capsys, "bench", "profile", "--repeats", "1")
     report = json.loads(out)

@@ -168,6 +168,15 @@ def test_infeasible_step_names_the_highest_feasible_one(tron1_planner) -> None:
     assert optimized_instruction(tron1_planner, LiftProblem(step_height=highest)).step.height
 
 
+def test_infeasible_step_message_shows_derived_values_rounded() -> None:
+    # The hobby biped's speed is Tron1's 0.5 m/s x its speed ratio: 0.22499999999999998.
+    err = InfeasibleStepError(0.05 * 3, 0.0235, "hobby", 0.22499999999999998)
+    text = str(err)
+    assert text.startswith("step_height=0.15 is invalid") and "at 0.225 m/s" in text
+    assert "0.2249999" not in text and "0.15000000" not in text
+    assert err.value == 0.05 * 3 and err.highest_feasible == 0.0235  # exact for callers
+
+
 def test_free_duration_is_shorter_than_the_paper_period(tron1_planner) -> None:
     ins = optimized_instruction(tron1_planner, LiftProblem(step_height=0.10, duration=None))
     assert 0.1 <= ins.duration < 0.6
