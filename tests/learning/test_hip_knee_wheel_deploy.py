@@ -20,12 +20,9 @@ import pytest
 import torch
 
 from ctbc_hybrid.cli import main
-from learning.env import make_env
 from learning.env_config import EnvConfig
 from learning.evaluation import load_policy
 from learning.export import ACTOR_ONNX, DEPLOY_JSON, ESTIMATOR_ONNX
-from learning.policies import policy_dir
-from learning.train import TrainConfig, train
 from models.presets import tron1
 
 SPEC = tron1().without_abad()
@@ -34,23 +31,15 @@ JOINTS = [f"{kind}_{side}_Joint" for side in "LR" for kind in ("hip", "knee", "w
 
 
 @pytest.fixture(scope="module")
-def exported(tmp_path_factory) -> tuple[Path, Path]:
-    """A run started from tron1-flat, trained for 1 iteration (estimator on), and its export."""
+def exported(hkw_run, tmp_path_factory) -> tuple[Path, Path]:
+    """The shared hip-knee-wheel run (tests/learning/conftest.py: started from tron1-flat,
+    trained for 1 iteration, estimator on) and its export."""
     threads = torch.get_num_threads()
     torch.set_num_threads(1)
-    root = tmp_path_factory.mktemp("hkw")
-    run, out = root / "run", root / "deploy"
-    config = EnvConfig(num_envs=4)
-    env = make_env(SPEC, config, "cosine")
-    train_config = TrainConfig(num_steps_per_env=4, save_interval=1)
-    source = policy_dir("tron1-flat")
-    train(
-        SPEC, config, train_config, env.instructions, run, iterations=1, progress=False,
-        init_from=source,
-    )  # fmt: skip
-    assert main(["export", "--policy", str(run), "--out", str(out)]) == 0
+    out = tmp_path_factory.mktemp("hkw-deploy") / "deploy"
+    assert main(["export", "--policy", str(hkw_run), "--out", str(out)]) == 0
     torch.set_num_threads(threads)
-    return run, out
+    return hkw_run, out
 
 
 def test_the_policy_reads_25_inputs_and_drives_6_joints(exported) -> None:

@@ -22,7 +22,6 @@ from learning.policies import policy_dir
 from learning.run_folder import CHECKPOINT, load_checkpoint
 from models.errors import InvalidValueError
 from models.names import LIMX_LAYOUT, joint_layout
-from models.presets import tron1
 
 HKW = joint_layout("hip-knee-wheel")
 N = 5
@@ -111,16 +110,6 @@ def test_the_cut_networks_reproduce_the_source_on_the_shared_joints(networks) ->
     assert not any("optimizer" in k for k in networks["cut"])
 
 
-def test_a_hip_knee_wheel_run_starts_from_tron1_flat(tmp_path) -> None:
-    from learning.env import make_env
-    from learning.env_config import EnvConfig
-    from learning.train import TrainConfig, train
-
-    spec = tron1().without_abad()
-    config = EnvConfig(num_envs=2)
-    env = make_env(spec, config, "cosine")
-    train_config = TrainConfig(num_steps_per_env=2)
-    run = tmp_path / "run"
-    source = policy_dir("tron1-flat")
-    train(spec, config, train_config, env.instructions, run, iterations=1, init_from=source)
-    assert load_policy(run).spec.layout == HKW
+def test_a_hip_knee_wheel_run_starts_from_tron1_flat(hkw_run) -> None:
+    """tests/learning/conftest.py's run, trained from tron1-flat, is a hip-knee-wheel policy."""
+    assert load_policy(hkw_run).spec.layout == HKW
