@@ -1,7 +1,9 @@
 """Default settings of the lift planners and the jig, importable without their dependencies.
 
 :class:`controllers.lift_optimizer.LiftProblem`, :class:`controllers.blind_lift.BlindLiftProblem`
-and :mod:`learning.jig` take these defaults from here, and so do the ``ctbc`` argument parsers
+, :class:`learning.evaluation.Protocol` (its tread and speed), :mod:`learning.robot_settings`
+(the anchors it scales) and :mod:`learning.jig` take these defaults from here, and so do the
+``ctbc`` argument parsers
 (``ctbc profile``, ``ctbc jig``, ``ctbc bench``): each value is declared once, and a parser is
 built (``--help`` answered, a bad argument refused) without loading CasADi, Pinocchio, MuJoCo
 or torch. This module imports nothing.
@@ -22,11 +24,30 @@ DEFAULT_ACCELERATION_LIMIT = 150.0
 #: An optimized lift's time intervals (``LiftProblem.knots``).
 LIFT_KNOTS = 30
 
+#: The success protocol's tread for Tron1 [m]: ``learning.evaluation.Protocol.tread``, the step
+#: an instruction is planned for (``LiftProblem.tread``, ``BlindLiftProblem.tread``) and the
+#: anchor :mod:`learning.robot_settings` scales to other robots. The design's "paper" protocol
+#: (shared/design/ARCHITECTURE.md, Protocols); the paper gives no tread for its success table
+#: (ctbc.tex, tab:stairs_success), only its training stairs' 50 cm to 28 cm (fig:terrain level).
+PROTOCOL_TREAD = 0.30
+#: The success protocol's commanded forward speed for Tron1 [m/s]: ``Protocol.speed``, the
+#: speed a lift is planned for (``LiftProblem.speed``) and :mod:`learning.robot_settings`'s
+#: anchor. From the same design protocol (command vx 0.5 m/s); the paper states none for it.
+PROTOCOL_SPEED = 0.5
+#: An optimized lift's clearance from the step's edge corner for Tron1 [m] (``LiftProblem.margin``;
+#: why 4 cm: its docstring); :mod:`learning.robot_settings` scales it to other robots.
+LIFT_MARGIN = 0.04
+
+#: Half-width of a blind profile's default speed band [m/s] (:data:`DEFAULT_SPEED_RANGE`).
+BLIND_SPEED_HALF_BAND = 0.05
 #: Default speed range of a blind profile [m/s]: the protocol's 0.5 m/s
-#: (learning.evaluation.Protocol) +- 0.05. Training commands span more (0.3-0.7 m/s on the
+#: (:data:`PROTOCOL_SPEED`) +- 0.05. Training commands span more (0.3-0.7 m/s on the
 #: tron1 recipe's stairs), but one profile serves only a band as wide as its landing window
 #: allows (BlindLiftProblem.spread_bound).
-DEFAULT_SPEED_RANGE = (0.45, 0.55)
+DEFAULT_SPEED_RANGE = (
+    PROTOCOL_SPEED - BLIND_SPEED_HALF_BAND,
+    PROTOCOL_SPEED + BLIND_SPEED_HALF_BAND,
+)
 #: A blind profile's scenario heights (``BlindLiftProblem.scenario_heights``).
 BLIND_SCENARIO_HEIGHTS = 8
 #: A blind profile's scenario speeds (``BlindLiftProblem.scenario_speeds``).

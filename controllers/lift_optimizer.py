@@ -61,7 +61,7 @@ import pinocchio as pin
 from controllers.clearance import FAR, edge_clearance, wheel_step_clearance
 from controllers.cosine import PAPER_PERIOD
 from controllers.defaults import DEFAULT_ACCELERATION_LIMIT as DEFAULT_ACCELERATION_LIMIT
-from controllers.defaults import LIFT_KNOTS
+from controllers.defaults import LIFT_KNOTS, LIFT_MARGIN, PROTOCOL_SPEED, PROTOCOL_TREAD
 from controllers.instruction import Instruction, SolverInfo, StepGeometry
 from controllers.leg_kinematics import casadi_frame_placement, leg_kinematics
 from models.errors import InvalidValueError
@@ -84,8 +84,10 @@ class LiftProblem:
 
     Attributes:
         step_height: Riser height [m], > 0.
-        tread: Tread depth [m] (``inf`` for a single step).
-        speed: Forward base speed [m/s], >= 0.
+        tread: Tread depth [m] (``inf`` for a single step); by default the success protocol's
+            (``controllers.defaults.PROTOCOL_TREAD``, as ``learning.evaluation.Protocol``).
+        speed: Forward base speed [m/s], >= 0; by default the protocol's
+            (``controllers.defaults.PROTOCOL_SPEED``).
         margin: Clearance from the step's edge corner [m], >= 0. The default, 4 cm, covers the
             tracking error of a PD-played lift: on the jig, Tron1 (kp = 42) cleared 10-18 cm
             steps with 2 cm and 5-27.5 cm with 4 cm.
@@ -101,9 +103,9 @@ class LiftProblem:
     """
 
     step_height: float
-    tread: float = 0.30
-    speed: float = 0.5
-    margin: float = 0.04
+    tread: float = PROTOCOL_TREAD
+    speed: float = PROTOCOL_SPEED
+    margin: float = LIFT_MARGIN
     duration: float | None = PAPER_PERIOD
     knots: int = LIFT_KNOTS
     cost: Cost = "effort"

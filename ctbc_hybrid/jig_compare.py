@@ -14,6 +14,7 @@ from collections.abc import Sequence
 from datetime import UTC, datetime
 from typing import Any
 
+from controllers.defaults import LIFT_MARGIN, PROTOCOL_SPEED, PROTOCOL_TREAD
 from controllers.instruction import Instruction
 from controllers.lift_optimizer import LiftPlanner, LiftProblem
 from ctbc_hybrid.lift_methods import METHODS, make_instruction
@@ -27,9 +28,9 @@ def compare_methods(
     *,
     methods: Sequence[str] = METHODS,
     leg: str = "L",
-    tread: float = 0.30,
-    speed: float = 0.5,
-    margin: float = 0.04,
+    tread: float = PROTOCOL_TREAD,
+    speed: float = PROTOCOL_SPEED,
+    margin: float = LIFT_MARGIN,
     threshold: float = JIG_TRIGGER_THRESHOLD,
     command: str = "",
 ) -> dict[str, Any]:

@@ -36,6 +36,7 @@ from rsl_rl.models import MLPModel
 from rsl_rl.utils import resolve_class
 from tensordict import TensorDict
 
+from controllers.defaults import PROTOCOL_SPEED, PROTOCOL_TREAD
 from controllers.instruction import Instruction
 from learning.env import ClimbEnv
 from learning.env_config import CommandConfig, EnvConfig, override_env_config
@@ -106,8 +107,8 @@ class Protocol:
     name: str = "paper"
     envs: int = 100
     step_count: int = 5
-    tread: float = 0.30
-    speed: float = 0.5
+    tread: float = PROTOCOL_TREAD
+    speed: float = PROTOCOL_SPEED
     start_x: float = 1.5
     pass_margin: float = 0.3
     time_limit: float = 20.0

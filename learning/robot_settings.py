@@ -36,6 +36,10 @@ import re
 from dataclasses import dataclass
 from typing import Any
 
+from controllers.defaults import JIG_TRIGGER_THRESHOLD as JIG_TRIGGER_THRESHOLD
+from controllers.defaults import LIFT_MARGIN as LIFT_MARGIN
+from controllers.defaults import PROTOCOL_SPEED as PROTOCOL_SPEED
+from controllers.defaults import PROTOCOL_TREAD as PROTOCOL_TREAD
 from learning.env_config import EnvConfig
 from learning.randomization import RandomizationConfig
 from learning.terrain_batch import MIN_TREAD
@@ -44,14 +48,9 @@ from models.robot_spec import RobotSpec
 
 #: The robot whose numbers the defaults are (the anchor of every robot that is not a preset).
 REFERENCE_ROBOT = "tron1"
-#: The paper protocol's commanded speed for Tron1 [m/s] (``learning.evaluation.Protocol.speed``).
-PROTOCOL_SPEED = 0.5
-#: The paper protocol's tread for Tron1 [m] (``learning.evaluation.Protocol.tread``).
-PROTOCOL_TREAD = 0.30
-#: An optimized lift's corner margin for Tron1 [m] (``controllers.lift_optimizer.LiftProblem``).
-LIFT_MARGIN = 0.04
-#: The jig's contact-trigger threshold for Tron1 [N] (``learning.jig.JIG_TRIGGER_THRESHOLD``).
-JIG_THRESHOLD = 10.0
+# The anchors scaled here (Tron1's protocol speed and tread, the optimized lift's corner margin,
+# the jig's trigger threshold) are declared once, in controllers.defaults, which
+# learning.evaluation.Protocol, controllers.lift_optimizer.LiftProblem and learning.jig read too.
 #: A robot's protocol speed is at most this share of its wheels' top rim speed [-]: the largest
 #: commands (twice the protocol speed in the recipes) then leave half the wheel speed for
 #: balancing. Tron1's 0.5 m/s is 0.10 of its 5.08 m/s, r0's 0.5 m/s 0.23 of its 2.2 m/s.
@@ -307,7 +306,7 @@ class LiftSettings:
             return f"{values} ({self.anchor}'s own)"
         return (
             f"{values} ({self.anchor}'s {PROTOCOL_TREAD:g} m, {PROTOCOL_SPEED:g} m/s, "
-            f"{LIFT_MARGIN:g} m, {JIG_THRESHOLD:g} N scaled to this robot: standing height "
+            f"{LIFT_MARGIN:g} m, {JIG_TRIGGER_THRESHOLD:g} N scaled to this robot: standing height "
             f"x{k.height:.3g}, speed x{k.speed:.3g}, mass x{k.mass:.3g})"
         )
 
@@ -338,7 +337,7 @@ def lift_settings(spec: RobotSpec) -> LiftSettings:
         tread=k.tread(PROTOCOL_TREAD),
         speed=PROTOCOL_SPEED if k.identity else PROTOCOL_SPEED * k.speed,
         margin=lift_margin_for_robot(spec, LIFT_MARGIN),
-        trigger_threshold=JIG_THRESHOLD if k.identity else JIG_THRESHOLD * k.mass,
+        trigger_threshold=(JIG_TRIGGER_THRESHOLD if k.identity else JIG_TRIGGER_THRESHOLD * k.mass),
         anchor=anchor(spec).name,
         ratios=k,
     )

@@ -17,7 +17,7 @@ import json
 from pathlib import Path
 from typing import Any
 
-from controllers.defaults import JIG_TRIGGER_THRESHOLD
+from controllers.defaults import JIG_TRIGGER_THRESHOLD, LIFT_MARGIN, PROTOCOL_SPEED, PROTOCOL_TREAD
 from controllers.instruction import Instruction
 from ctbc_hybrid.commands.common import (
     add_force_argument,
@@ -74,20 +74,20 @@ def register(commands: argparse._SubParsersAction) -> None:
     parser.add_argument(
         "--tread",
         type=float,
-        help="compare, free: tread [m] (default: 0.30 for a preset, another robot's scaled by "
-        "its standing height; learning.robot_settings.lift_settings)",
+        help=f"compare, free: tread [m] (default: {PROTOCOL_TREAD:.2f} for a preset, another "
+        "robot's scaled by its standing height; learning.robot_settings.lift_settings)",
     )
     parser.add_argument(
         "--speed",
         type=float,
-        help="compare, free: base speed [m/s] (default: 0.5 for a preset, another robot's "
-        "scaled by its speed ratio)",
+        help=f"compare, free: base speed [m/s] (default: {PROTOCOL_SPEED:g} for a preset, "
+        "another robot's scaled by its speed ratio)",
     )
     parser.add_argument(
         "--margin",
         type=float,
-        help="compare: optimizer margin [m] (default: 0.04 for a preset, another robot's "
-        "scaled by its standing height)",
+        help=f"compare: optimizer margin [m] (default: {LIFT_MARGIN:g} for a preset, another "
+        "robot's scaled by its standing height)",
     )
     parser.add_argument(
         "--threshold",

@@ -27,10 +27,14 @@ from controllers.defaults import (
     BLIND_PRE_TRIGGER_TIME,
     BLIND_SCENARIO_HEIGHTS,
     BLIND_SCENARIO_SPEEDS,
+    BLIND_SPEED_HALF_BAND,
     DEFAULT_ACCELERATION_LIMIT,
     DEFAULT_SPEED_RANGE,
     LIFT_KNOTS,
+    LIFT_MARGIN,
     METHODS,
+    PROTOCOL_SPEED,
+    PROTOCOL_TREAD,
 )
 from ctbc_hybrid.commands.common import (
     add_force_argument,
@@ -103,20 +107,21 @@ def _add_step_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--tread",
         type=float,
-        help="tread depth [m] (default: 0.30 for a preset; another robot's scaled by its "
-        "standing height, learning.robot_settings.lift_settings)",
+        help=f"tread depth [m] (default: {PROTOCOL_TREAD:.2f} for a preset; another robot's "
+        "scaled by its standing height, learning.robot_settings.lift_settings)",
     )
     parser.add_argument(
         "--speed",
         type=float,
-        help="forward base speed [m/s] (default: 0.5 for a preset; another robot's scaled by "
-        "its speed ratio)",
+        help=f"forward base speed [m/s] (default: {PROTOCOL_SPEED:g} for a preset; another "
+        "robot's scaled by its speed ratio)",
     )
     parser.add_argument(
         "--margin",
         type=float,
-        help="clearance from the step [m] (default: 0.04 for a preset, another robot's scaled "
-        "by its standing height; --method blind: the robot's corner margin, 0.02 for tron1)",
+        help=f"clearance from the step [m] (default: {LIFT_MARGIN:g} for a preset, another "
+        "robot's scaled by its standing height; --method blind: the robot's corner margin, "
+        "0.02 for tron1)",
     )
     parser.add_argument(
         "--method",
@@ -137,7 +142,8 @@ def _add_blind_envelope_arguments(blind: argparse._ArgumentGroup) -> None:
     blind.add_argument(
         "--speed-range",
         metavar="LO,HI",
-        help="base speeds at the trigger [m/s]: the protocol's 0.5 m/s +- 0.05 by default "
+        help=f"base speeds at the trigger [m/s]: the protocol's {PROTOCOL_SPEED:g} m/s "
+        f"+- {BLIND_SPEED_HALF_BAND:g} by default "
         f"({','.join(f'{v:g}' for v in DEFAULT_SPEED_RANGE)}; another robot's x its speed "
         "ratio); a band much wider does not fit the landing window (the summary prints how "
         "wide fits)",

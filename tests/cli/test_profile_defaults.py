@@ -131,3 +131,78 @@ def test_a_blind_profiles_speeds_tread_and_margin_are_the_robots(hobby_file: Pat
     given = settings("--robot", str(hobby_file), "--speed-range", "0.2,0.25", "--margin", "0.01")
     assert (given["speed_range_m_s"], given["margin_m"]) == ("0.2,0.25", 0.01)
     assert given["given"] == ["--margin", "--speed-range"]
+
+
+def test_each_default_is_read_from_its_one_declaration(capsys: pytest.CaptureFixture[str]) -> None:
+    """Tron1's protocol tread and speed, the optimized lift's corner margin and the jig's trigger
+    threshold are declared once (controllers.defaults): every dataclass and function default,
+    robot_settings' anchors and the --help texts that print them agree with it, and with the
+    numbers the presets were tuned with."""
+    import inspect
+
+    from controllers import defaults
+    from controllers.blind_lift import BlindLiftProblem
+    from controllers.instruction_builders import cosine_instruction, projected_cosine_instruction
+    from controllers.lift_optimizer import LiftProblem
+    from ctbc_hybrid import results
+    from ctbc_hybrid.jig_compare import compare_methods
+    from learning import robot_settings
+    from learning.evaluation import Protocol
+    from learning.free_jig import FreeJigConfig
+    from learning.jig import run_jig
+
+    def default(function: object, name: str) -> object:
+        return inspect.signature(function).parameters[name].default  # type: ignore[arg-type]
+
+    treads = {
+        "Protocol": Protocol.tread,
+        "LiftProblem": LiftProblem.tread,
+        "BlindLiftProblem": BlindLiftProblem.tread,
+        "FreeJigConfig": FreeJigConfig.tread,
+        "compare_methods": default(compare_methods, "tread"),
+        "cosine_instruction": default(cosine_instruction, "tread"),
+        "projected_cosine_instruction": default(projected_cosine_instruction, "tread"),
+        "results.JIG_TREAD": results.JIG_TREAD,
+        "robot_settings": robot_settings.PROTOCOL_TREAD,
+    }
+    speeds = {
+        "Protocol": Protocol.speed,
+        "LiftProblem": LiftProblem.speed,
+        "FreeJigConfig": FreeJigConfig.speed,
+        "compare_methods": default(compare_methods, "speed"),
+        "cosine_instruction": default(cosine_instruction, "speed"),
+        "projected_cosine_instruction": default(projected_cosine_instruction, "speed"),
+        "results.JIG_SPEED": results.JIG_SPEED,
+        "robot_settings": robot_settings.PROTOCOL_SPEED,
+        "DEFAULT_SPEED_RANGE centre": sum(defaults.DEFAULT_SPEED_RANGE) / 2,
+    }
+    margins = {
+        "LiftProblem": LiftProblem.margin,
+        "compare_methods": default(compare_methods, "margin"),
+        "results.JIG_MARGIN": results.JIG_MARGIN,
+        "robot_settings": robot_settings.LIFT_MARGIN,
+    }
+    thresholds = {
+        "run_jig": default(run_jig, "trigger_threshold"),
+        "compare_methods": default(compare_methods, "threshold"),
+        "robot_settings": robot_settings.JIG_TRIGGER_THRESHOLD,
+    }
+    for declared, tuned, found in (
+        (defaults.PROTOCOL_TREAD, 0.30, treads),
+        (defaults.PROTOCOL_SPEED, 0.5, speeds),
+        (defaults.LIFT_MARGIN, 0.04, margins),
+        (defaults.JIG_TRIGGER_THRESHOLD, 10.0, thresholds),
+    ):
+        assert declared == tuned  # what tron1 and r0 were tuned and trained with
+        assert {k: v for k, v in found.items() if v != declared} == {}
+    helps = {}
+    for command in ("profile", "jig"):
+        with pytest.raises(SystemExit):
+            main([command, "--help"])
+        helps[command] = " ".join(capsys.readouterr().out.split())
+    for command, text in helps.items():
+        assert f"(default: {defaults.PROTOCOL_TREAD:.2f} for a preset" in text, command
+        assert f"(default: {defaults.PROTOCOL_SPEED:g} for a preset" in text, command
+        assert f"(default: {defaults.LIFT_MARGIN:g} for a preset" in text, command
+    assert f"(default: {defaults.JIG_TRIGGER_THRESHOLD:g} for a preset" in helps["jig"]
+    assert f"the protocol's {defaults.PROTOCOL_SPEED:g} m/s" in helps["profile"]
