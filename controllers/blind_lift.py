@@ -77,6 +77,7 @@ from controllers.defaults import (
     BLIND_SCENARIO_HEIGHTS,
     BLIND_SCENARIO_SPEEDS,
     DEFAULT_SPEED_RANGE,
+    PROTOCOL_TREAD,
 )
 from controllers.instruction import Instruction, SolverInfo, StepGeometry
 from controllers.leg_kinematics import casadi_frame_placement, leg_kinematics
@@ -276,7 +277,7 @@ class BlindLiftProblem:
     speed_range: tuple[float, float] = DEFAULT_SPEED_RANGE
     scenario_heights: int = BLIND_SCENARIO_HEIGHTS
     scenario_speeds: int = BLIND_SCENARIO_SPEEDS
-    tread: float = 0.30
+    tread: float = PROTOCOL_TREAD
     margin: float = 0.02
     margin_ramp: float = 0.15
     over_tread_margin: float = 0.02

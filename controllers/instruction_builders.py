@@ -18,6 +18,7 @@ import numpy as np
 
 from controllers.clearance import contact_offset, edge_clearance
 from controllers.cosine import PAPER_HIP_KNEE_RATIO, PAPER_PERIOD, cosine_hip_knee
+from controllers.defaults import PROTOCOL_SPEED, PROTOCOL_TREAD
 from controllers.instruction import Instruction, SolverInfo, StepGeometry
 from controllers.lift_optimizer import (
     DEFAULT_ACCELERATION_LIMIT,
@@ -149,8 +150,8 @@ def cosine_instruction(
     leg: Leg,
     *,
     step_height: float,
-    tread: float = 0.30,
-    speed: float = 0.5,
+    tread: float = PROTOCOL_TREAD,
+    speed: float = PROTOCOL_SPEED,
     amplitude: float | None = None,
     period: float = PAPER_PERIOD,
     knots: int = 30,
@@ -191,8 +192,8 @@ def projected_cosine_instruction(
     leg: Leg,
     *,
     step_height: float,
-    tread: float = 0.30,
-    speed: float = 0.5,
+    tread: float = PROTOCOL_TREAD,
+    speed: float = PROTOCOL_SPEED,
     amplitude: float | None = None,
     period: float = PAPER_PERIOD,
     knots: int = 30,

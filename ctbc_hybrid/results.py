@@ -36,6 +36,7 @@ from functools import partial
 from pathlib import Path
 from typing import Any
 
+from controllers.defaults import LIFT_MARGIN, PROTOCOL_SPEED, PROTOCOL_TREAD
 from ctbc_hybrid.files import (
     copy_file_atomic,
     log_to_stderr,
@@ -62,7 +63,7 @@ TRANSFER_HEIGHTS = (0.05, 0.075)
 JIG_ROBOTS = ("tron1", "r0")
 JIG_HEIGHTS = tuple(round(0.05 + 0.025 * i, 10) for i in range(9))
 #: Settings of ``ctbc jig compare`` the jig section uses (its defaults).
-JIG_LEG, JIG_TREAD, JIG_SPEED, JIG_MARGIN = "L", 0.30, 0.5, 0.04
+JIG_LEG, JIG_TREAD, JIG_SPEED, JIG_MARGIN = "L", PROTOCOL_TREAD, PROTOCOL_SPEED, LIFT_MARGIN
 #: ``ctbc compare`` outputs a compare folder may hold, in the order shown.
 COMPARE_KINDS = ("instructions", "ablations")
 

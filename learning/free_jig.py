@@ -40,6 +40,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from controllers.defaults import PROTOCOL_SPEED, PROTOCOL_TREAD
 from controllers.instruction import Instruction
 from learning.env import ClimbEnv, build_instructions
 from learning.evaluation import LoadedPolicy, Protocol, protocol_env_config
@@ -74,11 +75,11 @@ class FreeJigConfig:
     """
 
     envs_per_height: int = 16
-    speed: float = 0.5
+    speed: float = PROTOCOL_SPEED
     start_x: float = 0.9
     seconds: float = 3.5
     step_count: int = 3
-    tread: float = 0.30
+    tread: float = PROTOCOL_TREAD
     randomization: bool = True
     seed: int = 0
     on_tread_tolerance: float = ON_TREAD_TOLERANCE

@@ -23,6 +23,7 @@ import time
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from controllers.defaults import PROTOCOL_SPEED, PROTOCOL_TREAD
 from ctbc_hybrid.commands.common import DefaultsHelpFormatter, add_force_argument, check_writable
 from models.errors import InvalidValueError
 
@@ -187,7 +188,7 @@ def _model_stages(report: dict[str, Any], files: dict[str, Path], clock: _Clock)
     )
     leg = leg_from_spec(spec, "L")
     planner = LiftPlanner.for_robot(spec, "L")
-    problem = LiftProblem(step_height=DEMO_STEP, speed=0.5)
+    problem = LiftProblem(step_height=DEMO_STEP)  # the protocol's tread and speed
     cold = planner.solve(problem, warm=False)
     warm = planner.solve(dataclasses.replace(problem, step_height=DEMO_STEP + 0.005))
     optimized = cold.instruction
@@ -401,7 +402,8 @@ def _print_summary(report: dict[str, Any], files: dict[str, Path]) -> None:
         paper = tuple(result["paper_ctbc_percent"].values())
         print()
         print(
-            f"Success by step height, paper protocol (DR on, 0.5 m/s, 5 steps, tread 0.30 m), "
+            f"Success by step height, paper protocol (DR on, {PROTOCOL_SPEED:g} m/s, 5 steps, "
+            f"tread {PROTOCOL_TREAD:.2f} m), "
             f"reduced sweep: {result['reduced_sweep']}:"
         )
         table = markdown_table(result, paper if None not in paper else None)
