@@ -63,3 +63,8 @@ BLIND_LIFT_KNOTS = 14
 #: Trigger threshold of the jig [N]; see :func:`learning.jig.run_jig` for why it is not the
 #: paper's 30 N.
 JIG_TRIGGER_THRESHOLD = 10.0
+
+#: The paper's cosine instruction was "designed for about 10 cm" of wheel lift on the Tron1
+#: (paper, Sec. III-D) [m]: the default peak rise of ``cosine_instruction`` (its amplitude from
+#: :func:`controllers.instruction_builders.default_amplitude`), ``InstructionConfig.cosine_lift``.
+PAPER_LIFT_HEIGHT = 0.10

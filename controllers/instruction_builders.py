@@ -18,7 +18,7 @@ import numpy as np
 
 from controllers.clearance import contact_offset, edge_clearance
 from controllers.cosine import PAPER_HIP_KNEE_RATIO, PAPER_PERIOD, cosine_hip_knee
-from controllers.defaults import PROTOCOL_SPEED, PROTOCOL_TREAD
+from controllers.defaults import PAPER_LIFT_HEIGHT, PROTOCOL_SPEED, PROTOCOL_TREAD
 from controllers.instruction import Instruction, SolverInfo, StepGeometry
 from controllers.lift_optimizer import (
     DEFAULT_ACCELERATION_LIMIT,
@@ -31,9 +31,6 @@ from controllers.lift_optimizer import (
 from controllers.limit_projection import LimitProjector, ProjectionResult
 from models.errors import InvalidValueError
 from models.leg import Leg
-
-#: The paper's cosine was "designed for about 10 cm" of lift (paper, Sec. III-D).
-PAPER_LIFT_HEIGHT = 0.10
 
 
 def wheel_paths(

@@ -33,6 +33,7 @@ import mujoco.batch
 import numpy as np
 
 from controllers.contact_trigger import ContactTrigger, PeriodicSchedule
+from controllers.defaults import PAPER_LIFT_HEIGHT
 from controllers.instruction import Instruction
 from learning.env_config import EnvConfig
 from learning.env_state import EnvState, layout_indices, quat_rotate_inverse
@@ -759,10 +760,12 @@ def make_env(
     config: EnvConfig | None = None,
     instruction: str | Instruction = "optimized",
     design_step_height: float = DESIGN_STEP,
+    cosine_lift: float = PAPER_LIFT_HEIGHT,
 ) -> ClimbEnv:
     """An env with instructions for both legs (:func:`build_instructions`)."""
     cfg = config or EnvConfig()
-    return ClimbEnv(spec, cfg, build_instructions(spec, cfg, instruction, design_step_height))
+    both = build_instructions(spec, cfg, instruction, design_step_height, cosine_lift)
+    return ClimbEnv(spec, cfg, both)
 
 
 def build_instructions(
@@ -770,19 +773,23 @@ def build_instructions(
     config: EnvConfig,
     instruction: str | Instruction = "optimized",
     design_step_height: float = DESIGN_STEP,
+    cosine_lift: float = PAPER_LIFT_HEIGHT,
 ) -> dict[str, Instruction]:
     """The instructions of both legs an env of ``config`` plays.
 
     ``"optimized"`` is planned for ``design_step_height`` at the commands' mean speed, on
     Tron1's 0.30 m tread scaled to the robot (``SizeRatios.tread``; a preset's unchanged);
-    ``"cosine"`` is the paper's; both last one lift (:func:`lift_duration`). An ``Instruction``
-    for one leg is mirrored onto the other by the legs' lift signs.
+    ``"cosine"`` is the paper's, its amplitude lifting the wheel ``cosine_lift`` at its peak
+    (the paper's 10 cm by default, whatever the robot); both last one lift
+    (:func:`lift_duration`). An ``Instruction`` for one leg is mirrored onto the other by the
+    legs' lift signs.
 
     Raises:
-        InvalidValueError: ``instruction`` is none of those, or the optimized plan fails its
-            own check (a plan that fails is never trained on).
+        InvalidValueError: ``instruction`` is none of those, the optimized plan fails its own
+            check (a plan that fails is never trained on), or the leg cannot lift its wheel
+            ``cosine_lift``.
     """
-    from controllers.instruction_builders import cosine_instruction
+    from controllers.instruction_builders import cosine_instruction, default_amplitude
     from controllers.lift_optimizer import LiftPlanner, LiftProblem
     from learning.robot_settings import lift_margin_for_robot, size_ratios
     from models.leg import leg_from_spec
@@ -793,8 +800,18 @@ def build_instructions(
     for side in names.SIDES:
         if instruction == "cosine":
             leg = leg_from_spec(spec, side)
+            try:
+                amplitude = default_amplitude(leg, cosine_lift)
+            except InvalidValueError as exc:
+                raise InvalidValueError(
+                    "instruction.cosine_lift",
+                    cosine_lift,
+                    f"a peak wheel rise {spec.name}'s {side} leg reaches ({exc.valid})",
+                    "lower instruction.cosine_lift",
+                ) from None
             instructions[side] = cosine_instruction(
                 leg,
+                amplitude=amplitude,
                 step_height=design_step_height,
                 speed=speed,
                 period=duration,

@@ -58,6 +58,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from controllers.defaults import PAPER_LIFT_HEIGHT
 from learning.env import DESIGN_STEP
 from learning.env_config import EnvConfig, override_config
 from learning.rewards import RewardConfig
@@ -100,10 +101,14 @@ class InstructionConfig:
         source: ``cosine`` (the paper's), ``optimized`` (``controllers.lift_optimizer``,
             planned for ``design_step``) or the path of an instruction file (one leg, mirrored).
         design_step: Step height the optimized instruction is planned for [m].
+        cosine_lift: Peak wheel rise of the cosine instruction [m] (the paper's "about 10 cm"
+            on the Tron1, Sec. III-D; the same 10 cm on any robot unless stated, e.g.
+            ``"0.79*wheel_radius"`` for the Tron1's share of its wheel).
     """
 
     source: str = "optimized"
     design_step: float = DESIGN_STEP
+    cosine_lift: float = PAPER_LIFT_HEIGHT
 
 
 @dataclass(frozen=True)
@@ -196,7 +201,8 @@ class StageSetup:
 
         name = self.instruction.source
         source = name if name in ("cosine", "optimized") else Instruction.load(Path(name))
-        return build_instructions(self.spec, self.env, source, self.instruction.design_step)
+        ins = self.instruction
+        return build_instructions(self.spec, self.env, source, ins.design_step, ins.cosine_lift)
 
 
 @dataclass(frozen=True)

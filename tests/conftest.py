@@ -186,8 +186,9 @@ def _plans_made_once() -> Iterator[None]:
 
     ``learning.env.build_instructions`` builds two lift NLPs and solves them cold on every call
     (5-30 s, a few dozen envs in the suite); its result depends only on the robot, the lift's
-    duration, the commands' mean speed and the design step, so equal calls get a copy of the
-    first call's instructions (the same arrays a new cold solve gives). Instruction objects
+    duration, the commands' mean speed, the design step and the cosine's lift, so equal calls
+    get a copy of the first call's instructions (the same arrays a new cold solve gives).
+    Instruction objects
     and files given by the caller are planned as before.
     """
     import copy
@@ -200,18 +201,25 @@ def _plans_made_once() -> Iterator[None]:
     build = env_module.build_instructions
     made: dict[tuple, dict] = {}
 
-    def build_once(spec, config, instruction="optimized", design_step_height=0.15):
+    def build_once(
+        spec,
+        config,
+        instruction="optimized",
+        design_step_height=env_module.DESIGN_STEP,
+        cosine_lift=env_module.PAPER_LIFT_HEIGHT,
+    ):
         if not isinstance(instruction, str):
-            return build(spec, config, instruction, design_step_height)
+            return build(spec, config, instruction, design_step_height, cosine_lift)
         key = (
             json.dumps(spec.to_dict(), sort_keys=True, default=str),
             env_module.lift_duration(config),
             float(np.mean(config.commands.vx)),
             instruction,
             float(design_step_height),
+            float(cosine_lift),
         )
         if key not in made:
-            made[key] = build(spec, config, instruction, design_step_height)
+            made[key] = build(spec, config, instruction, design_step_height, cosine_lift)
         return copy.deepcopy(made[key])
 
     with pytest.MonkeyPatch.context() as patch:
