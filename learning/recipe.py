@@ -103,7 +103,7 @@ class InstructionConfig:
         design_step: Step height the optimized instruction is planned for [m].
         cosine_lift: Peak wheel rise of the cosine instruction [m] (the paper's "about 10 cm"
             on the Tron1, Sec. III-D; the same 10 cm on any robot unless stated, e.g.
-            ``"0.79*wheel_radius"`` for the Tron1's share of its wheel).
+            ``"0.7874*wheel_radius"`` for the Tron1's share of its wheel).
     """
 
     source: str = "optimized"
