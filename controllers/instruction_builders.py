@@ -268,29 +268,30 @@ def highest_feasible_step(
 ) -> float | None:
     """Highest step height [m] up to ``problem.step_height`` the optimizer can plan.
 
-    Bisection (:func:`highest_step`) with warm starts; ``None`` if not even ``low`` is feasible.
+    Bisection (:func:`highest_step`) with warm starts and :meth:`LiftPlanner.solve`'s retries
+    from other initial points (without them IPOPT's local failures made feasibility non-monotone
+    in height: the hobby biped's 2 and 3 cm failed cold between heights it planned); ``None`` if
+    not even ``low`` is feasible.
     """
     import dataclasses
 
     def ok(h: float) -> bool:
-        trial = dataclasses.replace(problem, step_height=h)
-        result = planner.solve(trial)
-        if not result.success and result.warm_started:
-            result = planner.solve(trial, warm=False)
-        return result.success
+        # solve() retries a failure from other initial points (cold, cosine, continuation).
+        return planner.solve(dataclasses.replace(problem, step_height=h)).success
 
     return highest_step(ok, low, problem.step_height, tolerance)
 
 
 def optimized_instruction(planner: LiftPlanner, problem: LiftProblem) -> Instruction:
-    """Solve one lift; on failure retry cold, then raise with the highest feasible step.
+    """Solve one lift (with its retries); on failure raise with the highest feasible step.
+
+    :meth:`LiftPlanner.solve` starts warm and retries a failure cold, from the cosine and by
+    continuation in height.
 
     Raises:
         InfeasibleStepError: No lift exists (its message names the highest feasible height).
     """
     result = planner.solve(problem)
-    if not result.success and result.warm_started:
-        result = planner.solve(problem, warm=False)
     if result.success:
         return result.instruction
     highest = highest_feasible_step(planner, problem)

@@ -49,6 +49,7 @@ constraint on the knots and the clearance on a 10x finer grid.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass, field
@@ -59,9 +60,15 @@ import numpy as np
 import pinocchio as pin
 
 from controllers.clearance import FAR, edge_clearance, wheel_step_clearance
-from controllers.cosine import PAPER_PERIOD
+from controllers.cosine import PAPER_PERIOD, cosine_hip_knee
 from controllers.defaults import DEFAULT_ACCELERATION_LIMIT as DEFAULT_ACCELERATION_LIMIT
-from controllers.defaults import LIFT_KNOTS, LIFT_MARGIN, PROTOCOL_SPEED, PROTOCOL_TREAD
+from controllers.defaults import (
+    LIFT_KNOTS,
+    LIFT_MARGIN,
+    PAPER_LIFT_HEIGHT,
+    PROTOCOL_SPEED,
+    PROTOCOL_TREAD,
+)
 from controllers.instruction import Instruction, SolverInfo, StepGeometry
 from controllers.leg_kinematics import casadi_frame_placement, leg_kinematics
 from models.errors import InvalidValueError
@@ -76,6 +83,15 @@ PHI_SMOOTHING = 0.1
 CHORD_SLACK = 2e-3
 #: How far past the riser the wheel centre must end [m]: on the tread, as the jig checks it.
 OVER_TREAD_MARGIN = 0.01
+#: Initial points :meth:`LiftPlanner.solve` tries, in order, after a failed first attempt:
+#: the paper's cosine path (its 10 cm lift), the cosine with a peak lift of
+#: ``STEP_SIZED_LIFT`` x the step, and a continuation in step height from half the step.
+RETRY_GUESSES = ("cosine", "step-sized cosine", "continuation")
+STEP_SIZED_LIFT = 1.5
+#: Most IPOPT solves of one continuation (the cold half-height ones included).
+CONTINUATION_SOLVES = 4
+#: Smallest height increment of a continuation, as a fraction of the step.
+CONTINUATION_MIN_STEP = 0.1
 
 
 @dataclass(frozen=True)
@@ -143,10 +159,14 @@ class LiftResult:
         instruction: The profile as an ``Instruction`` (also when not successful, for plots).
         status: IPOPT's return status.
         iterations: IPOPT iterations.
-        solve_time_s: Wall-clock time of the IPOPT call [s].
+        solve_time_s: Wall-clock time of the IPOPT calls [s] (all attempts).
         max_violation: Largest constraint violation found by :func:`check_profile`.
         warm_started: Whether the solve started from a previous solution.
         violated: Constraint group -> largest violation at the returned point (only > 1e-6).
+        attempts: IPOPT calls made (more than 1 when the first failed and others were tried).
+        initial_guess: Where the returned point's solve started: ``"first"`` (the stored
+            solution or the geometric guess), else one of :data:`RETRY_GUESSES` or
+            ``"geometric"`` (a cold retry after a failed warm start).
     """
 
     success: bool
@@ -157,6 +177,8 @@ class LiftResult:
     max_violation: float
     warm_started: bool
     violated: dict[str, float] = field(default_factory=dict)
+    attempts: int = 1
+    initial_guess: str = "first"
 
 
 class InfeasibleStepError(InvalidValueError):
@@ -531,24 +553,62 @@ class LiftPlanner:
         self._warm.clear()
 
     def solve(
-        self, problem: LiftProblem, wheel_radius: float | None = None, *, warm: bool = True
+        self,
+        problem: LiftProblem,
+        wheel_radius: float | None = None,
+        *,
+        warm: bool = True,
+        retry: bool = True,
     ) -> LiftResult:
         """Solve one lift; warm-started from the last success of the same structure.
+
+        IPOPT converges locally: from one initial point it may stop at a point of local
+        infeasibility (``Infeasible_Problem_Detected``, the corner row a fraction of a mm short)
+        or run out of iterations on a step it plans from another point (the hobby biped's 2 cm
+        failed cold where 1.9 and 2.1 cm solved). So when the first attempt fails and ``retry``
+        is set, it tries in turn (:data:`RETRY_GUESSES`): cold from the geometric guess (if the
+        first was warm), cold from the paper's cosine path (its 10 cm lift, then a lift sized
+        to the step), and a continuation in step height from a cold solve of half the step.
+        Every attempt's point is checked by :func:`check_profile`; the first that passes is
+        returned, else the first attempt's (failed) result.
 
         Args:
             problem: The step and options.
             wheel_radius: Override the leg's wheel radius [m] (a "what if" for sweeps).
-            warm: Use the stored solution (if any) as the initial point.
+            warm: Use the stored solution (if any) as the first initial point.
+            retry: On failure, try the other initial points before giving up.
         """
         leg = self.leg
         r = leg.wheel_radius if wheel_radius is None else float(wheel_radius)
         if not (math.isfinite(r) and r > 0):
             raise InvalidValueError("wheel_radius", r, "> 0 m")
-        nlp = self.nlp(problem)
         key = (problem.knots, problem.cost, problem.duration is None)
+        stored = self._warm.get(key) if warm else None
+        first = self._attempt(problem, r, stored, None)
+        if first.success or not retry:
+            return first
+        spent, attempts = first.solve_time_s, 1
+        guesses: list[str] = (["geometric"] if stored is not None else []) + list(RETRY_GUESSES)
+        for guess in guesses:
+            if guess == "continuation":
+                result, n_solves, seconds = self._continuation(problem, r)
+            else:
+                x0 = self._guess(problem, r, guess)
+                result = None if x0 is None else self._attempt(problem, r, None, x0)
+                n_solves = 0 if result is None else 1
+                seconds = 0.0 if result is None else result.solve_time_s
+            spent, attempts = spent + seconds, attempts + n_solves
+            if result is not None and result.success:
+                result.solve_time_s, result.attempts, result.initial_guess = spent, attempts, guess
+                return result
+        first.solve_time_s, first.attempts = spent, attempts
+        return first
+
+    def _params(self, problem: LiftProblem, r: float) -> dict[str, float]:
+        leg = self.leg
         # A free duration starts from the paper's.
         duration = problem.duration if problem.duration is not None else PAPER_PERIOD
-        params = {
+        return {
             "r": r,
             "h": problem.step_height,
             "tread": problem.tread if math.isfinite(problem.tread) else FAR,
@@ -561,18 +621,78 @@ class LiftPlanner:
             "q_k0": leg.q_knee_reference,
             "w_time": problem.time_weight,
         }
+
+    def _guess(self, problem: LiftProblem, r: float, guess: str) -> np.ndarray | None:
+        """The initial point named ``guess`` (see :data:`RETRY_GUESSES`), ``None`` if none."""
+        nlp = self.nlp(problem)
+        params = self._params(problem, r)
+        if guess == "geometric":
+            return self._initial_guess(nlp, problem, params)
+        from controllers.instruction_builders import default_amplitude
+
+        lift = PAPER_LIFT_HEIGHT if guess == "cosine" else STEP_SIZED_LIFT * problem.step_height
+        try:
+            amplitude = default_amplitude(self.leg, lift)
+        except InvalidValueError:
+            return None  # the leg's cosine cannot lift that high
+        return self._cosine_guess(nlp, problem, params, amplitude)
+
+    def _continuation(self, problem: LiftProblem, r: float) -> tuple[LiftResult | None, int, float]:
+        """Homotopy in step height: cold at half the step, then warm steps up to it.
+
+        The half-height solve starts from the geometric guess, else the cosine's. The step
+        grows (x2) after a success and halves after a failure, within ``CONTINUATION_SOLVES``
+        solves and down to ``CONTINUATION_MIN_STEP`` of the height. Returns the target's
+        result (``None`` if not reached), the solves made and their time.
+        """
+        target = problem.step_height
+        height = 0.5 * target
+        half = dataclasses.replace(problem, step_height=height)
+        solves, seconds = 0, 0.0
+        for guess in ("geometric", "cosine"):
+            x0 = self._guess(half, r, guess)
+            if x0 is None:
+                continue
+            current = self._attempt(half, r, None, x0)
+            solves, seconds = solves + 1, seconds + current.solve_time_s
+            if current.success:
+                break
+        else:
+            return None, solves, seconds
+        key = (problem.knots, problem.cost, problem.duration is None)
+        step = target - height
+        while solves < CONTINUATION_SOLVES and step >= CONTINUATION_MIN_STEP * target:
+            trial = min(target, height + step)
+            at = problem if trial >= target else dataclasses.replace(problem, step_height=trial)
+            current = self._attempt(at, r, self._warm[key], None)
+            solves, seconds = solves + 1, seconds + current.solve_time_s
+            if current.success:
+                if trial >= target:
+                    return current, solves, seconds
+                height, step = trial, 2 * step
+            else:
+                step = 0.5 * step
+        return None, solves, seconds
+
+    def _attempt(
+        self, problem: LiftProblem, r: float, stored: _Warm | None, x0: np.ndarray | None
+    ) -> LiftResult:
+        """One IPOPT call from ``stored`` (warm), ``x0`` (cold) or the geometric guess."""
+        leg = self.leg
+        nlp = self.nlp(problem)
+        key = (problem.knots, problem.cost, problem.duration is None)
+        params = self._params(problem, r)
         p = np.array([params[name] for name in PARAMS])
         lbx, ubx = self._bounds(nlp, problem)
         lbg, ubg = (b.copy() for b in nlp.g_bounds)
         torque_rows = nlp.g_dynamic_bounds["torque"]
         tau_max = np.tile([leg.hip_torque_limit, leg.knee_torque_limit], nlp.n)
         lbg[torque_rows], ubg[torque_rows] = -tau_max, tau_max
-        stored = self._warm.get(key) if warm else None
         args = {"p": p, "lbx": lbx, "ubx": ubx, "lbg": lbg, "ubg": ubg}
         if stored is not None:
             args.update(x0=stored.x, lam_x0=stored.lam_x, lam_g0=stored.lam_g)
         else:
-            args["x0"] = self._initial_guess(nlp, problem, params)
+            args["x0"] = self._initial_guess(nlp, problem, params) if x0 is None else x0
         solver = nlp.warm_solver if stored is not None else nlp.solver
         t0 = time.perf_counter()
         sol = solver(**args)
@@ -667,6 +787,47 @@ class LiftPlanner:
                 current = np.clip(current + step, lo, hi)
             q[:, k] = current
         q[:, 0] = q0
+        return self._path_point(
+            nlp, problem, q, wx[1:] + v * t[1:], wz[1:] + base_z, edge, duration
+        )
+
+    def _cosine_guess(
+        self, nlp: _Nlp, problem: LiftProblem, params: dict[str, float], amplitude: float
+    ) -> np.ndarray:
+        """The paper's cosine (hip amplitude ``amplitude`` [rad], hip:knee 1:2) as a point."""
+        leg, n = self.leg, nlp.n
+        r, h, duration = params["r"], params["h"], params["T"]
+        t = np.linspace(0.0, duration, n + 1)
+        sh, sk = leg.lift_signs()
+        offsets = cosine_hip_knee(t, amplitude, duration, hip_sign=sh, knee_sign=sk)
+        lo = np.array([[leg.hip_range[0]], [leg.knee_range[0]]])
+        hi = np.array([[leg.hip_range[1]], [leg.knee_range[1]]])
+        q0 = np.array([[leg.q_hip_reference], [leg.q_knee_reference]])
+        q = np.clip(q0 + np.vstack([offsets.hip, offsets.knee]), lo, hi)
+        centre = np.array([leg.wheel_centre_in_root(a, b) for a, b in q.T])
+        c0 = leg.wheel_centre_in_root(*q0.ravel())
+        edge = float(c0[0] + np.sqrt(r * r - (r - min(h, r)) ** 2))
+        cx = centre[1:, 0] + params["v"] * t[1:]
+        cz = centre[1:, 2] + params["z_base"]
+        return self._path_point(nlp, problem, q, cx, cz, edge, duration)
+
+    def _path_point(
+        self,
+        nlp: _Nlp,
+        problem: LiftProblem,
+        q: np.ndarray,
+        cx: np.ndarray,
+        cz: np.ndarray,
+        edge: float,
+        duration: float,
+    ) -> np.ndarray:
+        """The NLP point of knot angles ``q`` (2, N+1) with wheel centres ``cx, cz`` (knots 1..N).
+
+        Velocities by central differences (zero at both ends), accelerations their differences
+        (clipped to the bound); separating directions from each box's nearest point to the centre.
+        """
+        n = nlp.n
+        h = problem.step_height
         qd = np.asarray(np.gradient(q, duration / n, axis=1))
         qd[:, 0] = qd[:, -1] = 0.0
         a = np.diff(qd, axis=1) / (duration / n)
@@ -676,8 +837,6 @@ class LiftPlanner:
         x0[nlp.slices["a"]] = np.clip(
             a, -problem.acceleration_limit, problem.acceleration_limit
         ).T.ravel()
-        cx = wx[1:] + v * t[1:]
-        cz = wz[1:] + base_z
         end1 = edge + (problem.tread if math.isfinite(problem.tread) else FAR)
         phi = np.empty((2, n))
         for j, (x0_box, top_box) in enumerate(((edge, h), (end1, 2 * h))):

@@ -13,6 +13,7 @@ from controllers.instruction import Instruction
 from controllers.instruction_builders import (
     cosine_instruction,
     default_amplitude,
+    highest_feasible_step,
     lift_height,
     optimized_instruction,
     projected_cosine_instruction,
@@ -254,3 +255,32 @@ def test_check_profile_finds_a_lift_that_lands_moving_or_accelerates_too_hard(
     first = 2 * np.abs([ins.q_hip[1] - ins.q_hip[0], ins.q_knee[1] - ins.q_knee[0]]) / dt**2
     assert first.max() > slow.acceleration_limit
     assert check_profile(ins, leg, slow) >= 0.5 * dt**2 * (first.max() - slow.acceleration_limit)
+
+
+@pytest.fixture(scope="module")
+def hobby_lift() -> tuple[LiftPlanner, LiftProblem]:
+    """The hobby biped's left leg at its own tread, speed and margin (as `ctbc profile` sets)."""
+    from pathlib import Path
+
+    from learning.robot_settings import lift_settings
+
+    spec = get_robot(str(Path(__file__).parents[2] / "docs" / "robots" / "hobby_hkw.json"))
+    s = lift_settings(spec)
+    problem = LiftProblem(0.02, tread=s.tread, speed=s.speed, margin=s.margin)
+    return LiftPlanner.for_robot(spec, "L"), problem
+
+
+def test_hobby_feasibility_is_monotone_in_height(hobby_lift) -> None:
+    # Cold IPOPT from the geometric guess alone failed at 2.0, 2.9-3.1 cm (max iterations, or a
+    # point of local infeasibility a fraction of a mm short on the corner row) between heights
+    # it planned; the retries (cosine path, continuation) plan every height of the grid.
+    planner, problem = hobby_lift
+    heights = np.round(np.arange(0.010, 0.0301, 0.002), 4)
+    for h in heights:
+        trial = dataclasses.replace(problem, step_height=float(h))
+        result = planner.solve(trial, warm=False)
+        assert result.success, (h, result.status, result.violated)
+        assert check_profile(result.instruction, planner.leg, trial) <= 1e-5
+    # With no failure below a success, the bisection's highest is a real bound of the grid.
+    highest = highest_feasible_step(planner, dataclasses.replace(problem, step_height=0.03))
+    assert highest is not None and highest >= 0.03 - 0.005
