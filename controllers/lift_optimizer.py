@@ -59,7 +59,7 @@ import casadi as ca
 import numpy as np
 import pinocchio as pin
 
-from controllers.clearance import FAR, edge_clearance, wheel_step_clearance
+from controllers.clearance import FAR, contact_offset, edge_clearance, wheel_step_clearance
 from controllers.cosine import PAPER_PERIOD, cosine_hip_knee
 from controllers.defaults import DEFAULT_ACCELERATION_LIMIT as DEFAULT_ACCELERATION_LIMIT
 from controllers.defaults import (
@@ -506,6 +506,11 @@ def standing_base_height(leg: Leg, wheel_radius: float | None = None) -> float:
     return float(r - leg.wheel_centre_in_root(leg.q_hip_reference, leg.q_knee_reference)[2])
 
 
+def _structure(problem: LiftProblem) -> tuple[int, Cost, bool]:
+    """A problem's NLP structure (knots, cost, free duration): its NLP's and warm start's key."""
+    return (problem.knots, problem.cost, problem.duration is None)
+
+
 @dataclass
 class LiftPlanner:
     """Builds lift NLPs once per (knots, cost, free time) and warm-starts every later solve.
@@ -543,7 +548,7 @@ class LiftPlanner:
 
     def nlp(self, problem: LiftProblem) -> _Nlp:
         """The built NLP for this problem's structure (built on first use)."""
-        key = (problem.knots, problem.cost, problem.duration is None)
+        key = _structure(problem)
         if key not in self._nlps:
             self._nlps[key] = build_lift_problem(self.leg, *key)
         return self._nlps[key]
@@ -582,7 +587,7 @@ class LiftPlanner:
         r = leg.wheel_radius if wheel_radius is None else float(wheel_radius)
         if not (math.isfinite(r) and r > 0):
             raise InvalidValueError("wheel_radius", r, "> 0 m")
-        key = (problem.knots, problem.cost, problem.duration is None)
+        key = _structure(problem)
         stored = self._warm.get(key) if warm else None
         first = self._attempt(problem, r, stored, None)
         if first.success or not retry:
@@ -659,7 +664,7 @@ class LiftPlanner:
                 break
         else:
             return None, solves, seconds
-        key = (problem.knots, problem.cost, problem.duration is None)
+        key = _structure(problem)
         step = target - height
         while solves < CONTINUATION_SOLVES and step >= CONTINUATION_MIN_STEP * target:
             trial = min(target, height + step)
@@ -680,7 +685,7 @@ class LiftPlanner:
         """One IPOPT call from ``stored`` (warm), ``x0`` (cold) or the geometric guess."""
         leg = self.leg
         nlp = self.nlp(problem)
-        key = (problem.knots, problem.cost, problem.duration is None)
+        key = _structure(problem)
         params = self._params(problem, r)
         p = np.array([params[name] for name in PARAMS])
         lbx, ubx = self._bounds(nlp, problem)
@@ -756,7 +761,7 @@ class LiftPlanner:
         q0 = np.array([leg.q_hip_reference, leg.q_knee_reference])
         c0 = leg.wheel_centre_in_root(*q0)
         base_z = params["z_base"]
-        edge = float(c0[0] + np.sqrt(r * r - (r - min(h, r)) ** 2))
+        edge = float(c0[0] + contact_offset(r, h))
         land = edge + np.sqrt((r + m) ** 2 - r * r) + 0.02
         top = h + r + m
         way_t = np.array([0.0, 0.4, 0.75, 1.0]) * duration
@@ -806,7 +811,7 @@ class LiftPlanner:
         q = np.clip(q0 + np.vstack([offsets.hip, offsets.knee]), lo, hi)
         centre = np.array([leg.wheel_centre_in_root(a, b) for a, b in q.T])
         c0 = leg.wheel_centre_in_root(*q0.ravel())
-        edge = float(c0[0] + np.sqrt(r * r - (r - min(h, r)) ** 2))
+        edge = float(c0[0] + contact_offset(r, h))
         cx = centre[1:, 0] + params["v"] * t[1:]
         cz = centre[1:, 2] + params["z_base"]
         return self._path_point(nlp, problem, q, cx, cz, edge, duration)

@@ -61,9 +61,7 @@ def make_instruction(
             **common,
         )
     if wheel_radius is not None and wheel_radius != leg.wheel_radius:
-        result = planner.solve(problem, wheel_radius)
-        if not result.success:
-            result = planner.solve(problem, wheel_radius, warm=False)
+        result = planner.solve(problem, wheel_radius)  # retries a failure cold itself
         if not result.success:
             raise InfeasibleStepError(problem.step_height, None, planner.robot, problem.speed)
         return result.instruction

@@ -106,9 +106,7 @@ def _score(
     }
     try:
         if method == "optimized":
-            result = planner.solve(problem, radius)
-            if not result.success and result.warm_started:
-                result = planner.solve(problem, radius, warm=False)
+            result = planner.solve(problem, radius)  # retries a failure cold itself
             ins = result.instruction
             feasible = result.success
             row["warm_started"] = result.warm_started

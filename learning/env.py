@@ -825,9 +825,7 @@ def build_instructions(
             problem = LiftProblem(
                 design_step_height, tread, speed=speed, duration=duration, margin=margin
             )
-            result = planner.solve(problem)  # a new planner's first solve is cold
-            if not result.success and result.warm_started:
-                result = planner.solve(problem, warm=False)
+            result = planner.solve(problem)  # retries a failure from other initial points
             if not result.success:  # never train on a plan that fails its own check
                 low = min(0.01, design_step_height / 2)
                 highest = _highest_plannable_design_step(spec, problem, low, {side: planner})
